@@ -1,4 +1,5 @@
-"""Cross-check drivetrain_sim.analysis against OpenTorsion 0.3.2, an independent library.
+"""
+Cross-check drivetrain_sim.analysis against OpenTorsion 0.3.2, an independent library.
 
 The chain Jn –Cn– J1 –C– J2 (absorber on the flywheel J1) is built from
 OpenTorsion's own elements. OpenTorsion numbers the nodes of a serial chain
@@ -88,7 +89,8 @@ def _nodes(params):
 
 
 def _hand_frequencies(params):
-    """Elastic natural frequencies in closed form, rad/s, ascending.
+    """
+    Elastic natural frequencies in closed form, rad/s, ascending.
 
     Two masses: ω² = C·(1/J1 + 1/J2). Three masses: det(K − ω²M) = −ω²·(a·ω⁴ − b·ω² + c)
     with a = J1·J2·Jn, b = Cn·J2·(J1 + Jn) + C·Jn·(J1 + J2), c = C·Cn·(J1 + J2 + Jn).
