@@ -65,10 +65,12 @@ def damped_modes(params):
     rows = [i for k in keep for i in (k, k + 1)]
     a = a[np.ix_(rows, rows)]
     values, vectors = eig(a)
-    scale = np.max(np.abs(values))
+    # The rigid-body pair is a Jordan block at λ = 0: rounding splits it by
+    # about √(ε·‖A‖), far above ε·‖A‖, so it is recognised by its size.
+    rigid = np.sqrt(np.finfo(float).eps * np.linalg.norm(a, 1)) * 1e3
     modes = []
     for lam, vec in zip(values, vectors.T):
-        if lam.imag <= _RIGID_TOLERANCE * scale:
+        if lam.imag <= 0.0 or abs(lam) < rigid:
             continue
         shape = vec[0::2]
         shape = shape / shape[np.argmax(np.abs(shape))]

@@ -218,34 +218,13 @@ def test_damped_modes_match_opentorsion(base, absorber, damping):
         assert np.all(zeta > 1e-3)  # the damping matrix did reach the modes
 
 
-# Cases where analysis.damped_modes, on this machine's numpy/LAPACK, returns the split
-# rigid-body pair (Im λ ≈ 3e-7 rad/s) as an extra "mode": its filter Im λ <= 1e-9·max|λ|
-# is below the √(ε·‖A‖) splitting of the defective double eigenvalue 0 (see
-# _RIGID_FRACTION). strict: once damped_modes is fixed these XPASS and fail, so the
-# marks get removed.
-_SPURIOUS_RIGID_MODE = {
-    ('paper', 'absorber', 'undamped'), ('paper', 'absorber', 'moderate-damping'),
-    ('stiff-shaft', 'absorber', 'light-damping'),
-    ('light-vehicle', 'absorber', 'undamped'), ('light-vehicle', 'absorber', 'light-damping'),
-    ('light-vehicle', 'absorber', 'moderate-damping'),
-    ('light-vehicle', 'no-absorber', 'undamped'),
-    ('light-vehicle', 'no-absorber', 'light-damping'),
-    ('light-vehicle', 'no-absorber', 'moderate-damping'),
-}
-
-
 def _rigid_cases():
     for base in PARAMETER_SETS:
         for absorber in ABSORBER:
             for damping in [UNDAMPED] + DAMPING:
                 key = (base.id, absorber.id, damping.id)
-                marks = ()
-                if key in _SPURIOUS_RIGID_MODE:
-                    marks = pytest.mark.xfail(
-                        strict=True, reason='damped_modes keeps the rigid-body pair '
-                        '(filter Im λ <= 1e-9·max|λ| is below its √(ε·‖A‖) splitting)')
                 yield pytest.param(base.values[0], absorber.values[0], damping.values[0],
-                                   id='-'.join(key), marks=marks)
+                                   id='-'.join(key))
 
 
 @pytest.mark.parametrize('base, absorber, damping', list(_rigid_cases()))
