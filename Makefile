@@ -1,0 +1,70 @@
+# drivetrain_sim: environment, tests and demo. `make test` / `make run` on a fresh
+# clone create .venv themselves (Python 3.11, pins in requirements.txt).
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := test
+
+PYTHON ?= python3.11
+VENV := $(CURDIR)/.venv
+VENV_PY := $(VENV)/bin/python
+# Two stamps: the pinned requirements, and the editable install of this package.
+REQS_STAMP := $(VENV)/.requirements.stamp
+PKG_STAMP := $(VENV)/.package.stamp
+
+# --- Environment of every recipe -------------------------------------------------
+# DDS traffic must stay on loopback: mandatory, not overridable from the environment.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+unexport ROS_STATIC_PEERS
+# Default domain; override with `make test ROS_DOMAIN_ID=7` or in the environment.
+ROS_DOMAIN_ID ?= 42
+export ROS_DOMAIN_ID
+export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
+export MPLBACKEND := Agg
+export PATH := $(VENV)/bin:$(PATH)
+# The venv is the ROS underlay (the wheels install their ament index there); a
+# sourced /opt/ros PYTHONPATH would shadow the venv's packages with another Python's.
+export AMENT_PREFIX_PATH := $(VENV)
+unexport PYTHONPATH
+
+.PHONY: venv test run lint clean distclean
+
+venv: $(PKG_STAMP)
+
+$(VENV_PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(REQS_STAMP): requirements.txt | $(VENV_PY)
+	$(VENV_PY) -m pip install $$(grep -E '^pip==' requirements.txt || echo --upgrade pip)
+	$(VENV_PY) -m pip install -r requirements.txt
+	touch $@
+
+# --no-build-isolation: build with the pinned setuptools from requirements.txt.
+# An editable install puts the console scripts on .venv/bin but skips setup.py's
+# data_files, so the ament index entry and share/ are linked into the venv by hand
+# (as `colcon build --symlink-install` would): get_package_share_directory() then
+# finds the live config/ of this checkout. Keep in step with data_files in setup.py.
+$(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg
+	$(VENV_PY) -m pip install --no-deps --no-build-isolation -e .
+	mkdir -p $(VENV)/share/ament_index/resource_index/packages $(VENV)/share/drivetrain_sim
+	ln -sfn $(CURDIR)/resource/drivetrain_sim \
+		$(VENV)/share/ament_index/resource_index/packages/drivetrain_sim
+	ln -sfn $(CURDIR)/package.xml $(VENV)/share/drivetrain_sim/package.xml
+	ln -sfn $(CURDIR)/config $(VENV)/share/drivetrain_sim/config
+	touch $@
+
+test: venv
+	$(VENV_PY) -m pytest test -q
+
+run: venv
+	$(VENV)/bin/drivetrain-sim paper
+
+lint: venv
+	$(VENV_PY) -m pytest test/test_flake8.py test/test_pep257.py -q
+
+clean:
+	rm -rf build install log .pytest_cache .hypothesis *.egg-info
+	find . -path ./.venv -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
+
+# clean, and remove the virtual environment too
+distclean: clean
+	rm -rf $(VENV)
