@@ -1,4 +1,5 @@
-"""Natural frequencies, mode shapes and the steady forced response of eq. (1).
+"""
+Natural frequencies, mode shapes and the steady forced response of eq. (1).
 
 Coordinates are (φ1, φ2, φn), or (φ1, φ2) without the absorber (see
 model.matrices). The excitation MB·cos(ωt) acts on J1, as in the paper.
@@ -17,7 +18,8 @@ _RIGID_TOLERANCE = 1e-9
 
 @dataclass(frozen=True)
 class Modes:
-    """Undamped modes: frequencies (rad/s, ascending, rigid mode 0 included) and shapes.
+    """
+    Undamped modes: frequencies (rad/s, ascending, rigid mode 0 included) and shapes.
 
     shapes[:, r] is mode r, normalized to unit largest |component| with the
     largest component positive.
@@ -28,7 +30,7 @@ class Modes:
 
     @property
     def elastic_frequencies(self):
-        """The non-zero natural frequencies, rad/s, ascending."""
+        """Return the non-zero natural frequencies, rad/s, ascending."""
         return self.frequencies[self.frequencies > 0.0]
 
 
@@ -55,7 +57,8 @@ class DampedMode:
 
 
 def damped_modes(params):
-    """Eigenvalues of the state matrix, one per oscillating mode (Im λ > 0), ascending.
+    """
+    Eigenvalues of the state matrix, one per oscillating mode (Im λ > 0), ascending.
 
     The rigid-body pair (λ = 0, and −d·(…) for a damped shaft) is left out: it
     does not oscillate.
@@ -83,7 +86,8 @@ def damped_modes(params):
 
 @dataclass(frozen=True)
 class ForcedResponse:
-    """Complex steady amplitudes at excitation frequencies ω (arrays over ω).
+    """
+    Complex steady amplitudes at excitation frequencies ω (arrays over ω).
 
     A quantity q(t) = Re(Q·e^{iωt}); |Q| is its amplitude. Angles in rad,
     torques in N·m. phin is None without the absorber.
@@ -98,7 +102,8 @@ class ForcedResponse:
 
 
 def forced_response(params, frequency, amplitude=None):
-    """Steady response to amplitude·cos(ωt) on J1: (K − ω²M + iωD)·X = F.
+    """
+    Steady response to amplitude·cos(ωt) on J1: (K − ω²M + iωD)·X = F.
 
     frequency: a number or an array, rad/s (> 0: the free-free chain has no
     static response). amplitude: N·m, by default the excitation amplitude MB.

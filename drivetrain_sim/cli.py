@@ -20,7 +20,7 @@ def _paper(args):
 
 
 def build_parser():
-    """The argument parser with every subcommand."""
+    """Build the argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
         prog='drivetrain-sim',
         description='Torsional vibrations of a car drivetrain with a tuned absorber.')

@@ -1,4 +1,5 @@
-"""Road load and engine torque map: what drives J1 and resists J2 beyond the paper.
+"""
+Road load and engine torque map: what drives J1 and resists J2 beyond the paper.
 
 The paper runs free (Mg = Mc, constant speed). To drive the car up through
 the resonance a user needs a resistance that grows with speed and an engine
@@ -21,7 +22,8 @@ _ROLLING_RAMP = 0.5
 
 @dataclass(frozen=True)
 class RoadLoad:
-    """Rolling, aerodynamic and grade resistance reduced to the propeller shaft.
+    """
+    Rolling, aerodynamic and grade resistance reduced to the propeller shaft.
 
     F = m·g·(f·cos α + sin α) + ½·ρ·CdA·v·|v|, T = F·r / i0, v = φ2'·r / i0.
     Defaults: a GAZ-24-like car (1420 kg, 0.34-m wheels, final drive 4.1).
@@ -72,7 +74,8 @@ class RoadLoad:
 
 @dataclass(frozen=True)
 class EngineMap:
-    """Full-load torque over engine speed, and the pedal's share of it.
+    """
+    Full-load torque over engine speed, and the pedal's share of it.
 
     Mg = throttle · T_full(n), linear between the table's points and held
     beyond them; n = φ1' in rpm (the paper's direct gear: the engine turns

@@ -1,4 +1,5 @@
-"""The paper's three-mass drivetrain: parameters, derived quantities and matrices.
+"""
+The paper's three-mass drivetrain: parameters, derived quantities and matrices.
 
 Model (design.md section 2; the paper's eq. (1) with the errata applied)::
 
@@ -55,7 +56,8 @@ def _is_finite_number(value):
 
 @dataclass(frozen=True)
 class Drivetrain:
-    """Parameters of the three-mass chain, SI units, reduced to the propeller shaft.
+    """
+    Parameters of the three-mass chain, SI units, reduced to the propeller shaft.
 
     engine_inertia        J1, engine + gearbox, kg·m² (the paper's m)
     vehicle_inertia       J2, vehicle reduced to the propeller shaft, kg·m² (q)
@@ -118,7 +120,8 @@ class Drivetrain:
 
 def vehicle_inertia(wheel_inertia, wheel_count, vehicle_weight, wheel_diameter,
                     final_drive_ratio):
-    """Vehicle reduced to the propeller shaft, J2, kg·m².
+    """
+    Vehicle reduced to the propeller shaft, J2, kg·m².
 
     Corrected form of the paper's J2 = Jk·n + Q·D²/(4·g·i²) (erratum 4 in
     design.md): the kinetic energy of the wheels and of the translating
@@ -140,7 +143,8 @@ def vehicle_inertia(wheel_inertia, wheel_count, vehicle_weight, wheel_diameter,
 
 
 def shaft_stiffness(propeller_stiffness, half_axle_stiffness, final_drive_ratio):
-    """Unit stiffness of the link J1–J2 at the propeller shaft, C, N·m/rad.
+    """
+    Return the unit stiffness of the link J1–J2 at the propeller shaft, C, N·m/rad.
 
     Corrected form of the paper's C = 2C1C2/(2C1C2 + 2C2 + i²C2) (erratum 5):
     C1 (propeller shaft and clutch springs) in series with the two half-axles
@@ -156,7 +160,8 @@ def shaft_stiffness(propeller_stiffness, half_axle_stiffness, final_drive_ratio)
 
 
 def matrices(p):
-    """Mass, damping and stiffness matrices (M, D, K) of eq. (1), coordinates (φ1, φ2, φn).
+    """
+    Return the mass, damping and stiffness matrices M, D, K of eq. (1), coordinates (φ1, φ2, φn).
 
     Without the absorber the chain is (φ1, φ2). The absorber term uses Cn
     (erratum 1).
@@ -175,7 +180,8 @@ def matrices(p):
 
 
 def state_matrix(p):
-    """First-order form x' = A·x + B·u of eq. (1).
+    """
+    First-order form x' = A·x + B·u of eq. (1).
 
     State x = (φ1, φ1', φ2, φ2', φn, φn'), the ordering of the paper's
     Figure 4 program (y0..y5); input u = (torque on J1, torque on J2).

@@ -1,4 +1,5 @@
-"""The paper's Figure 4 program, run as printed, beside the exact solution.
+"""
+The paper's Figure 4 program, run as printed, beside the exact solution.
 
 The program (symbols as printed)::
 
@@ -114,7 +115,7 @@ def program_metrics(with_absorber=True):
 
 
 def exact_run(with_absorber=True, step=EXACT_SAMPLE_STEP):
-    """The exact solution of Figure 4's system from rest over 0..1 s, as Outputs."""
+    """Return the exact solution of Figure 4's system from rest over 0..1 s, as Outputs."""
     sim = Simulator(paper_drivetrain(with_absorber), step=step)
     return sim.run(round(DURATION / step))
 

@@ -44,7 +44,7 @@ def rows(result):
 
 
 def table(result):
-    """The reproduction as a fixed-width text table."""
+    """Format the reproduction as a fixed-width text table."""
     header = ('quantity', 'paper', 'rkfixed', 'exact', 'steady', 'why they differ')
     lines = ['%-42s %10s %11s %11s %11s  %s' % header]
     for name, paper, rk, ex, ss, why in rows(result):
@@ -52,9 +52,9 @@ def table(result):
         cells += ['%11.4g' % v for v in (rk, ex, ss)]
         lines.append('%-42s %s  %s' % (name, ' '.join(cells), why))
     lines.append('')
-    lines.append('rkfixed: Figure 4 as printed (RK4, 200 steps over 1 s); exact: matrix-exponential '
-                 'solution, peaks over 0..1 s sampled every 0.1 ms; steady: forced response at '
-                 'w = 196 rad/s. Shaft torques include p = 200 N*m.')
+    lines.append('rkfixed: Figure 4 as printed (RK4, 200 steps over 1 s); '
+                 'exact: matrix-exponential solution, peaks over 0..1 s sampled every 0.1 ms; '
+                 'steady: forced response at w = 196 rad/s. Shaft torques include p = 200 N*m.')
     return '\n'.join(lines)
 
 

@@ -1,4 +1,5 @@
-"""Mathcad's rkfixed: classical fourth-order Runge–Kutta with a fixed step.
+"""
+Mathcad's rkfixed: classical fourth-order Runge–Kutta with a fixed step.
 
 The paper's Figure 4 program calls ``U := rkfixed(y, 0, 1, 200, G)``; this is
 that function, so the program can be run as printed.
@@ -8,7 +9,8 @@ import numpy as np
 
 
 def rkfixed(y0, x1, x2, npoints, derivative):
-    """Integrate y' = derivative(x, y) from x1 to x2 in npoints equal RK4 steps.
+    """
+    Integrate y' = derivative(x, y) from x1 to x2 in npoints equal RK4 steps.
 
     Returns Mathcad's matrix: npoints + 1 rows, column 0 the abscissa x,
     columns 1.. the components of y (so U<1> is y0, U<3> is y2, U<5> is y4).

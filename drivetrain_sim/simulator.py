@@ -1,4 +1,5 @@
-"""Exact stepping of the three-mass drivetrain (the paper's eq. (1), errata applied).
+"""
+Exact stepping of the three-mass drivetrain (the paper's eq. (1), errata applied).
 
 The linear part is discretized exactly with a matrix exponential. The
 periodic engine torque MB·cos(φe) is part of the state, as a unit
@@ -81,7 +82,8 @@ def discretize(params, step, frequency):
 
 
 def outputs(params, z, time):
-    """Shaft torque C(φ1−φ2)+d(φ1'−φ2'), absorber torque Cn(φ1−φn)+dn(φ1'−φn') etc.
+    """
+    Shaft torque C(φ1−φ2)+d(φ1'−φ2'), absorber torque Cn(φ1−φn)+dn(φ1'−φn') etc.
 
     z is one augmented state (10,) or a sequence (n, 10). The absorber
     torque is zero when the absorber is disabled.
@@ -104,7 +106,8 @@ def outputs(params, z, time):
 
 
 class Simulator:
-    """State and exact stepping of the drivetrain; see the module docstring.
+    """
+    State and exact stepping of the drivetrain; see the module docstring.
 
     step: the physics step h, s. load: an object with torque(φ2') and
     depends_on_speed (ConstantLoad by default, zero torque).
@@ -128,11 +131,12 @@ class Simulator:
     # -- parameters and inputs -------------------------------------------
     @property
     def params(self):
-        """The Drivetrain parameters in force."""
+        """Return the Drivetrain parameters in force."""
         return self._params
 
     def set_params(self, params):
-        """Change parameters from the next step on; angles and speeds stay as they are.
+        """
+        Change parameters from the next step on; angles and speeds stay as they are.
 
         The discretization is rebuilt (lazily); the mean torque takes the new
         params.mean_torque. Enabling the absorber starts it aligned with the
@@ -161,7 +165,8 @@ class Simulator:
 
     # -- state -----------------------------------------------------------
     def steady_start(self, speed=0.0):
-        """Put the chain in its steady state at a constant speed, t = 0, φe = 0.
+        """
+        Put the chain in its steady state at a constant speed, t = 0, φe = 0.
 
         The shaft carries the mean torque, twist Mg/C, and the absorber no
         torque. This is the start the paper's Figure 4 program assumes: it
@@ -187,7 +192,7 @@ class Simulator:
 
     @property
     def y(self):
-        """A copy of (φ1, φ1', φ2, φ2', φn, φn')."""
+        """Return a copy of (φ1, φ1', φ2, φ2', φn, φn')."""
         return self.z[:6].copy()
 
     @property
@@ -196,11 +201,11 @@ class Simulator:
         return math.atan2(self.z[_SIN], self.z[_COS])
 
     def is_finite(self):
-        """True while every state is a finite number."""
+        """Tell whether every state is a finite number."""
         return bool(np.all(np.isfinite(self.z)))
 
     def outputs(self):
-        """Outputs of the present state."""
+        """Return the Outputs of the present state."""
         return outputs(self._params, self.z, self.time)
 
     # -- stepping --------------------------------------------------------
@@ -212,7 +217,7 @@ class Simulator:
         return p.excitation_frequency
 
     def step_matrix(self):
-        """The one-step map in force for the next step (cached per ωe)."""
+        """Return the one-step map in force for the next step (cached per ωe)."""
         frequency = self.excitation_frequency()
         phi = self._cache.get(frequency)
         if phi is None:
@@ -223,7 +228,7 @@ class Simulator:
         return phi
 
     def _power(self, n):
-        """The map of n steps at a fixed ωe (cached: the node asks for the same n)."""
+        """Return the map of n steps at a fixed ωe (cached: the node asks for the same n)."""
         key = ('power', self.excitation_frequency(), n)
         phi_n = self._cache.get(key)
         if phi_n is None:
@@ -248,7 +253,8 @@ class Simulator:
         return self.outputs()
 
     def run(self, n, every=1):
-        """Advance n steps; return Outputs at every `every`-th step (excluding the start).
+        """
+        Advance n steps; return Outputs at every `every`-th step (excluding the start).
 
         With a time-invariant map (fixed ωe, load independent of speed) the
         steps are taken in vectorized blocks of matrix powers, the same map

@@ -1,4 +1,4 @@
-"""`drivetrain-sim paper`: the paper's stated results against the program and the exact solution."""
+"""`drivetrain-sim paper`: what the paper states against the program and the exact solution."""
 
 import json
 import os
@@ -14,7 +14,7 @@ from drivetrain_sim.rkfixed import rkfixed
 
 @pytest.fixture(scope='module')
 def result():
-    """The JSON the console script prints."""
+    """Run the console script and parse the JSON it prints."""
     out = subprocess.run([sys.executable, '-m', 'drivetrain_sim.cli', 'paper', '--json'],
                          check=True, capture_output=True, text=True, timeout=120)
     return json.loads(out.stdout)

@@ -18,7 +18,7 @@ def test_one_step_is_the_rk4_polynomial():
 
 
 def test_result_matrix_is_mathcads():
-    """npoints + 1 rows: the abscissa in column 0, then y0, y1, … in columns 1.."""
+    """Return npoints + 1 rows: the abscissa in column 0, then y0, y1, … in columns 1.."""
     u = rkfixed([0.0, 1.0], 0.0, 2.0, 8, lambda t, y: np.array([y[1], -y[0]]))
     assert u.shape == (9, 3)
     np.testing.assert_allclose(u[:, 0], np.linspace(0.0, 2.0, 9), rtol=1e-15)

@@ -12,7 +12,8 @@ PAPER = Drivetrain(mean_torque=0.0)
 
 
 def modal_solution(params, times):
-    """Undamped response to MB·cos(ωt) on J1 from rest, summed over modes (no stepping).
+    """
+    Undamped response to MB·cos(ωt) on J1 from rest, summed over modes (no stepping).
 
     Mass-normalized modes v_r of K·v = ω_r²·M·v decouple eq. (1): each modal
     coordinate obeys q'' + ω_r²·q = f_r·cos(ωt), q(0) = q'(0) = 0, whose solution
@@ -178,8 +179,8 @@ def test_speed_dependent_load_converges_to_the_ode_solution():
 
     params = PAPER.with_changes(mean_torque=150.0)
     y0 = [0.0, 50.0, 0.0, 50.0, 0.0, 50.0]
-    ref = nonlinear_reference(params.with_changes(excitation_order=1e-12, excitation_amplitude=0.0),
-                              y0, 0.5, load_slope=2.0)
+    still = params.with_changes(excitation_order=1e-12, excitation_amplitude=0.0)
+    ref = nonlinear_reference(still, y0, 0.5, load_slope=2.0)
     errors = []
     for step in (4e-4, 2e-4):
         sim = Simulator(params.with_changes(excitation_amplitude=0.0), step=step,
