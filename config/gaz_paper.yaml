@@ -23,6 +23,7 @@ drivetrain_sim:
       frequency: 196.0       # w, rad/s
       order: 0.0             # fixed frequency, as in the paper
     load:
+      model: constant        # the paper's resistance: a constant Mc
       torque: 200.0          # Mc = Mg: free-running
     initial:
       speed: 196.0           # steady shaft speed, rad/s

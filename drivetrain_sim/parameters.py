@@ -1,4 +1,5 @@
-"""The physical parameters by their ROS names, with units, meanings and ranges.
+"""
+The physical parameters by their ROS names, with units, meanings and ranges.
 
 One table serves the node (it declares each entry with a descriptor and a
 FloatingPointRange), the parameter YAML files (config/) and the CLI's
@@ -10,6 +11,7 @@ import math
 
 import yaml
 
+from .loads import EngineMap, RoadLoad
 from .model import Drivetrain, ParameterError
 
 NODE_NAME = 'drivetrain_sim'
@@ -41,10 +43,19 @@ class ParameterSpec:
                                      'it must be true or false')
             return value
         if isinstance(self.default, str):
-            if not isinstance(value, str):
+            choices = CHOICES.get(self.name)
+            if not isinstance(value, str) or (choices and value not in choices):
+                allowed = ' or '.join(repr(c) for c in choices) if choices else 'a string'
                 raise ParameterError(f'{self.name} = {value!r} is not allowed: '
-                                     'it must be a string')
+                                     f'it must be {allowed}')
             return value
+        if isinstance(self.default, list):
+            if not isinstance(value, (list, tuple)) or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in value):
+                raise ParameterError(f'{self.name} = {value!r} is not allowed: '
+                                     f'it must be a list of finite numbers ({self.unit})')
+            return [float(v) for v in value]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f'{self.name} = {value!r} is not allowed: '
                                  f'it must be a number in {self.range_text()}')
@@ -56,7 +67,9 @@ class ParameterSpec:
         return value
 
     def range_text(self):
-        """The allowed range, e.g. '[1e-06, 10000] kg·m²'."""
+        """Return the allowed range, e.g. '[1e-06, 10000] kg·m²'."""
+        if self.low is None:
+            return 'any finite value'
         return f'[{self.low:g}, {self.high:g}] {self.unit}'.rstrip()
 
 
@@ -64,7 +77,9 @@ _D = Drivetrain()
 
 #: The drivetrain of eq. (1). Lower bounds of inertias and stiffnesses are
 #: small positive numbers because the model refuses zero (a singular mass
-#: matrix, or a chain that falls apart).
+#: matrix, or a chain that falls apart). Defaults are the node's built-in
+#: car: the paper's GAZ, excited by engine order 2 (a 4-stroke four), driven
+#: by its inputs (config/gaz_paper.yaml holds the paper's own case).
 DRIVETRAIN = (
     ParameterSpec('engine.inertia', 'engine_inertia', _D.engine_inertia, 'kg·m²',
                   'J1: engine + gearbox reduced to the propeller shaft (paper: m)',
@@ -89,29 +104,78 @@ DRIVETRAIN = (
     ParameterSpec('excitation.frequency', 'excitation_frequency',
                   _D.excitation_frequency, 'rad/s',
                   'ωe when excitation.order is 0 (paper: w)', 0.0, 1e5),
-    ParameterSpec('excitation.order', 'excitation_order', _D.excitation_order, '',
-                  'k > 0: ωe = k·φ1\' (engine order per shaft revolution); 0: fixed ωe',
+    ParameterSpec('excitation.order', 'excitation_order', 2.0, '',
+                  "k > 0: ωe = k·φ1' (engine order, the paper's direct gear); 0: fixed ωe",
                   0.0, 48.0),
-    ParameterSpec('engine.mean_torque', 'mean_torque', _D.mean_torque, 'N·m',
-                  'Mg: mean engine torque at the shaft, until engine/torque or '
-                  'engine/throttle set it', -1e5, 1e5),
+    ParameterSpec('engine.mean_torque', 'mean_torque', 0.0, 'N·m',
+                  'Mg: mean engine torque at the shaft while no engine/torque or '
+                  'engine/throttle input has arrived', -1e4, 1e4),
 )
 
-#: The paper's resisting torque and start (not part of eq. (1)'s matrices).
+_R = RoadLoad()
+_E = EngineMap()
+
+#: What resists J2, and where the run starts.
 LOAD_AND_START = (
+    ParameterSpec('load.model', None, 'road', '',
+                  "'constant': load.torque (the paper's Mc); 'road': rolling + aero + grade"),
     ParameterSpec('load.torque', None, 200.0, 'N·m',
-                  'Mc: constant resisting torque on J2 (paper: Mc = Mg)', -1e5, 1e5),
-    ParameterSpec('initial.speed', None, 196.0, 'rad/s',
-                  'steady shaft speed at the start and after a reset (paper: w)',
+                  'Mc: constant resisting torque on J2 when load.model is constant',
+                  -1e4, 1e4),
+    ParameterSpec('load.vehicle_mass', None, _R.mass, 'kg', 'vehicle mass', 1.0, 1e6),
+    ParameterSpec('load.rolling_resistance', None, _R.rolling_resistance, '',
+                  'rolling resistance coefficient f', 0.0, 1.0),
+    ParameterSpec('load.drag_area', None, _R.drag_area, 'm²', 'drag area Cd·A', 0.0, 100.0),
+    ParameterSpec('load.air_density', None, _R.air_density, 'kg/m³', 'air density ρ',
+                  0.0, 10.0),
+    ParameterSpec('load.wheel_radius', None, _R.wheel_radius, 'm', 'driven wheel radius r',
+                  0.01, 5.0),
+    ParameterSpec('load.final_drive_ratio', None, _R.final_drive_ratio, '',
+                  'final drive ratio i0 (shaft speed / wheel speed)', 0.1, 100.0),
+    ParameterSpec('load.grade', None, _R.grade, 'rad', 'road grade α, uphill > 0',
+                  -1.0, 1.0),
+    ParameterSpec('engine.full_load.speeds', None, list(_E.speeds_rpm), 'rpm',
+                  'engine speeds of the full-load torque table, increasing'),
+    ParameterSpec('engine.full_load.torques', None, list(_E.torques), 'N·m',
+                  'full-load torque at each speed (throttle 1), at the shaft'),
+    ParameterSpec('initial.speed', None, 80.0, 'rad/s',
+                  'steady shaft speed at the start and after a reset (paper: w = 196)',
                   -1e4, 1e4),
 )
 
-SPECS = {s.name: s for s in DRIVETRAIN + LOAD_AND_START}
+#: How the node runs: read-only ones cannot change while it runs.
+NODE = (
+    ParameterSpec('timing.mode', None, 'realtime', '',
+                  "'realtime' (steady clock), 'fast' (as fast as possible, publishes "
+                  "/clock) or 'external' (lockstep with /clock; implied by use_sim_time)",
+                  live=False),
+    ParameterSpec('timing.step', None, 1e-4, 's', 'physics step h', 1e-6, 1e-2, live=False),
+    ParameterSpec('timing.duration', None, 0.0, 's',
+                  'simulated time after which the node stops by itself; 0: never',
+                  0.0, 1e7, live=False),
+    ParameterSpec('publish_rate', None, 1000.0, 'Hz',
+                  'output rate (a whole number of physics steps per period)', 1.0, 10000.0,
+                  live=False),
+    ParameterSpec('input_timeout', None, 0.5, 's',
+                  'an input older than this is stale: zero torque, zero throttle',
+                  0.001, 3600.0),
+    ParameterSpec('recording.enabled', None, False, '', 'record the run to MCAP',
+                  live=False),
+    ParameterSpec('recording.path', None, '', '',
+                  'MCAP file of the run; empty: a timestamped file in ~/.ros/drivetrain_sim',
+                  live=False),
+)
+
+SPECS = {s.name: s for s in DRIVETRAIN + LOAD_AND_START + NODE}
+#: Allowed words of the string parameters.
+CHOICES = {'load.model': ('constant', 'road'),
+           'timing.mode': ('realtime', 'fast', 'external')}
 
 
 def defaults():
-    """Every parameter at its default, by ROS name."""
-    return {name: spec.default for name, spec in SPECS.items()}
+    """Every parameter at its default, by ROS name (lists copied)."""
+    return {name: (list(spec.default) if isinstance(spec.default, list) else spec.default)
+            for name, spec in SPECS.items()}
 
 
 def check_values(values, specs=None):
@@ -125,12 +189,26 @@ def check_values(values, specs=None):
     return checked
 
 
-def drivetrain(values, base=None):
-    """Drivetrain with the given ROS-named values applied over base (default: the paper's)."""
-    base = Drivetrain() if base is None else base
-    changes = {SPECS[n].field: v for n, v in values.items()
-               if n in SPECS and SPECS[n].field}
-    return base.with_changes(**changes)
+def drivetrain(values):
+    """Drivetrain of the node's defaults with the given ROS-named values applied."""
+    merged = dict(defaults(), **values)
+    return Drivetrain(**{s.field: merged[s.name] for s in DRIVETRAIN})
+
+
+def road_load(values):
+    """Build the RoadLoad from the load.* values (defaults where absent)."""
+    v = dict(defaults(), **values)
+    return RoadLoad(mass=v['load.vehicle_mass'], rolling_resistance=v['load.rolling_resistance'],
+                    drag_area=v['load.drag_area'], air_density=v['load.air_density'],
+                    wheel_radius=v['load.wheel_radius'],
+                    final_drive_ratio=v['load.final_drive_ratio'], grade=v['load.grade'])
+
+
+def engine_map(values):
+    """Build the EngineMap from engine.full_load.* (defaults where absent)."""
+    v = dict(defaults(), **values)
+    return EngineMap(speeds_rpm=tuple(v['engine.full_load.speeds']),
+                     torques=tuple(v['engine.full_load.torques']))
 
 
 def flatten(tree, prefix=''):

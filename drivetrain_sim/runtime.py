@@ -1,0 +1,155 @@
+"""
+The node's simulation without ROS: parameters, inputs, one cycle at a time.
+
+The node (a thin rclpy shell) and the offline tools drive the same Runtime,
+so the same parameters and inputs give the same numbers everywhere. A cycle
+is one publish period: the mean torque is chosen from the inputs (see
+inputs.py), held over the period, and the Simulator advances the period's
+whole number of physics steps.
+"""
+
+from dataclasses import dataclass
+import math
+
+from . import parameters as P
+from .analysis import undamped_modes
+from .inputs import InputArbiter
+from .model import ParameterError
+from .simulator import ConstantLoad, Simulator
+
+#: Highest natural frequency × step the node accepts: at 1 the fastest mode
+#: still gets 6 steps a period, so its motion is resolved in what is published
+#: and a speed-dependent load or an engine-order frequency, held over a step,
+#: stays accurate.
+RESOLUTION_LIMIT = 1.0
+
+
+@dataclass(frozen=True)
+class Components:
+    """What a set of parameter values builds: the model, the load, the engine map."""
+
+    drivetrain: object
+    load: object
+    engine_map: object
+
+
+def build(values):
+    """Check a complete set of values and build its Components; raise ParameterError."""
+    values = P.check_values(values)
+    drivetrain = P.drivetrain(values)
+    load = (ConstantLoad(values['load.torque']) if values['load.model'] == 'constant'
+            else P.road_load(values))
+    engine_map = P.engine_map(values)
+    step = values['timing.step']
+    fastest = float(undamped_modes(drivetrain).frequencies.max())
+    if fastest * step > RESOLUTION_LIMIT:
+        raise ParameterError(
+            f'the fastest natural frequency, {fastest:.6g} rad/s, is beyond what the physics '
+            f'step {step:g} s resolves: it must be at most {RESOLUTION_LIMIT / step:.6g} rad/s '
+            '(lower a stiffness or raise an inertia)')
+    if drivetrain.excitation_order == 0.0 and drivetrain.excitation_frequency * step > \
+            RESOLUTION_LIMIT:
+        raise ParameterError(
+            f'excitation.frequency = {drivetrain.excitation_frequency:g} rad/s is beyond what '
+            f'the physics step resolves: it must be at most {RESOLUTION_LIMIT / step:.6g} rad/s')
+    return Components(drivetrain, load, engine_map)
+
+
+def steps_per_cycle(values):
+    """Physics steps in one publish period; refuse a rate that is not a whole number of steps."""
+    ratio = 1.0 / (values['publish_rate'] * values['timing.step'])
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * n:
+        raise ParameterError(
+            f"publish_rate = {values['publish_rate']:g} Hz is not allowed with timing.step = "
+            f"{values['timing.step']:g} s: the period must be a whole number of steps")
+    return n
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """What one cycle did: outputs (None after a non-finite reset), the torque source."""
+
+    outputs: object
+    source: str
+    stale_changed: bool
+    fault: bool
+
+
+class Runtime:
+    """Parameters, inputs and the Simulator of one node (or one offline run)."""
+
+    def __init__(self, values=None):
+        """Start from the defaults with `values` (ROS names) over them; raise ParameterError."""
+        merged = P.defaults()
+        merged.update(values or {})
+        self.values = P.check_values(merged)
+        self.components = build(self.values)
+        self.cycle_steps = steps_per_cycle(self.values)
+        self.step = self.values['timing.step']
+        self.period = self.cycle_steps * self.step
+        self.sim = Simulator(self.components.drivetrain, step=self.step,
+                             load=self.components.load)
+        self.inputs = InputArbiter(self.values['input_timeout'])
+        self.faults = 0
+        self.reset()
+
+    # -- parameters --------------------------------------------------------
+    def propose(self, changes):
+        """
+        Validate changes against the rest; return the new values and Components.
+
+        Nothing is applied: a refused change leaves everything as it was.
+        """
+        for name in changes:
+            spec = P.SPECS.get(name)
+            if spec is not None and not spec.live and changes[name] != self.values[name]:
+                raise ParameterError(f'{name} cannot change while the node runs: '
+                                     'set it at start (--ros-args -p or a params file)')
+        values = dict(self.values)
+        values.update(P.check_values(changes))
+        return values, build(values)
+
+    def apply(self, changes):
+        """Apply validated changes from the next physics step on; motion stays continuous."""
+        values, components = self.propose(changes)
+        self.values, self.components = values, components
+        self.sim.set_params(components.drivetrain)
+        self.sim.set_load(components.load)
+        self.inputs.timeout = values['input_timeout']
+
+    # -- state ---------------------------------------------------------------
+    def reset(self):
+        """Back to the steady state at initial.speed; time and parameters are kept."""
+        time = self.sim.time
+        self.sim.steady_start(self.values['initial.speed'])
+        self.sim.set_state(self.sim.y, phase=0.0, time=time)
+
+    def offer(self, topic, value, now):
+        """Take an input from engine/torque or engine/throttle; raise ParameterError if refused."""
+        self.inputs.offer(topic, value, now)
+
+    def cycle(self, now):
+        """Advance one publish period with the mean torque the inputs give at `now`."""
+        return self.advance(self.cycle_steps, now)
+
+    def advance(self, steps, now):
+        """Advance `steps` physics steps with the torque chosen at `now`."""
+        torque, source, changed = self.inputs.mean_torque(
+            now, self.sim.z[1], self.components.engine_map, self.values['engine.mean_torque'])
+        self.sim.set_mean_torque(torque)
+        if steps > 0:
+            self.sim.advance(steps)
+        if not self.sim.is_finite():
+            self.faults += 1
+            self.reset()
+            return Cycle(None, source, changed, True)
+        return Cycle(self.sim.outputs(), source, changed, False)
+
+    def steps_until(self, time):
+        """Whole physics steps from the present simulation time to `time` (>= 0)."""
+        return max(0, math.floor((time - self.sim.time) / self.step + 1e-6))
+
+    def vehicle_speed(self, shaft_speed):
+        """Vehicle speed, m/s, from the shaft speed through the wheel radius and final drive."""
+        return P.road_load(self.values).vehicle_speed(shaft_speed)
