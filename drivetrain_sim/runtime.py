@@ -26,19 +26,20 @@ RESOLUTION_LIMIT = 1.0
 
 @dataclass(frozen=True)
 class Components:
-    """What a set of parameter values builds: the model, the load, the engine map."""
+    """What a set of parameter values builds: the model, the load, the engine map, the road."""
 
     drivetrain: object
     load: object
     engine_map: object
+    road: object
 
 
 def build(values):
     """Check a complete set of values and build its Components; raise ParameterError."""
     values = P.check_values(values)
     drivetrain = P.drivetrain(values)
-    load = (ConstantLoad(values['load.torque']) if values['load.model'] == 'constant'
-            else P.road_load(values))
+    road = P.road_load(values)
+    load = ConstantLoad(values['load.torque']) if values['load.model'] == 'constant' else road
     engine_map = P.engine_map(values)
     step = values['timing.step']
     fastest = float(undamped_modes(drivetrain).frequencies.max())
@@ -52,7 +53,7 @@ def build(values):
         raise ParameterError(
             f'excitation.frequency = {drivetrain.excitation_frequency:g} rad/s is beyond what '
             f'the physics step resolves: it must be at most {RESOLUTION_LIMIT / step:.6g} rad/s')
-    return Components(drivetrain, load, engine_map)
+    return Components(drivetrain, load, engine_map, road)
 
 
 def steps_per_cycle(values):
@@ -151,5 +152,5 @@ class Runtime:
         return max(0, math.floor((time - self.sim.time) / self.step + 1e-6))
 
     def vehicle_speed(self, shaft_speed):
-        """Vehicle speed, m/s, from the shaft speed through the wheel radius and final drive."""
-        return P.road_load(self.values).vehicle_speed(shaft_speed)
+        """Return the vehicle speed, m/s, at a shaft speed (wheel radius and final drive)."""
+        return self.components.road.vehicle_speed(shaft_speed)

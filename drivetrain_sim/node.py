@@ -1,0 +1,310 @@
+"""
+The drivetrain_sim node: the three-mass model streaming over ROS 2.
+
+A thin shell around runtime.Runtime: it declares the parameters, turns
+messages into inputs and outputs into messages, and paces the cycles:
+
+- realtime: a dedicated thread sleeps to absolute deadlines on the steady
+  clock (timing.Pacer), then runs one cycle; simulation time t is stamped as
+  the ROS time at start + t;
+- fast: the same thread without sleeping, publishing /clock = t;
+- external (use_sim_time or timing.mode external): each /clock message
+  advances the physics to its time (whole steps) and the outputs carry it.
+
+The SingleThreadedExecutor spins in its own thread (design.md section 5:
+the EventsExecutor does not shut down cleanly); a lock keeps the executor's
+callbacks and the loop thread from touching the Runtime at once.
+"""
+
+import array
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+from sensor_msgs.msg import JointState
+from diagnostic_msgs.msg import DiagnosticArray
+
+from . import parameters as P
+from . import ros_messages as M
+from .inputs import STALE, THROTTLE, TORQUE
+from .model import ParameterError
+from .runtime import Runtime
+from .timing import Pacer
+
+DIAGNOSTICS_PERIOD = 1.0
+#: How long the simulation status stays ERROR after a non-finite reset, s.
+FAULT_HOLD = 5.0
+
+
+def descriptor(spec):
+    """Return the ParameterDescriptor of a ParameterSpec: meaning, unit, range, read-only."""
+    d = ParameterDescriptor(description=spec.full_description, read_only=not spec.live)
+    if spec.low is not None and isinstance(spec.default, float):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    if spec.name in P.CHOICES:
+        d.additional_constraints = 'one of: ' + ', '.join(P.CHOICES[spec.name])
+    if not spec.live:
+        d.additional_constraints = (d.additional_constraints + '; ' if
+                                    d.additional_constraints else '') + \
+            'read-only: set it at start (--ros-args -p NAME:=VALUE or a params file)'
+    return d
+
+
+def _plain(value):
+    return list(value) if isinstance(value, (array.array, tuple)) else value
+
+
+class DrivetrainNode(Node):
+    """The drivetrain_sim node (see the module docstring and README)."""
+
+    def __init__(self, stop_event=None, **kwargs):
+        """Declare the interface; raise ParameterError if the start parameters are refused."""
+        super().__init__('drivetrain_sim', **kwargs)
+        self.stop_event = stop_event or threading.Event()
+        for spec in P.SPECS.values():
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        values = {name: _plain(self.get_parameter(name).value) for name in P.SPECS}
+        self.runtime = Runtime(values)
+        self.mode = 'external' if self.get_parameter('use_sim_time').value \
+            else values['timing.mode']
+        self.duration = values['timing.duration']
+        self.lock = threading.Lock()
+        self._epoch_ns = self.get_clock().now().nanoseconds if self.mode == 'realtime' else 0
+        self._clock_now = None       # the latest /clock time in external mode, s
+        self._fault_time = None
+        self._published = 0
+        self._last_diag = (time.monotonic(), 0)
+        self.pacer = None
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+
+        self.pub_joints = self.create_publisher(JointState, 'drivetrain/joint_states',
+                                                M.OUTPUT_QOS)
+        self.pub_shaft = self.create_publisher(Float64, 'drivetrain/shaft_torque', M.OUTPUT_QOS)
+        self.pub_absorber = self.create_publisher(Float64, 'drivetrain/absorber_torque',
+                                                  M.OUTPUT_QOS)
+        self.pub_absorber_state = self.create_publisher(JointState, 'drivetrain/absorber_state',
+                                                        M.OUTPUT_QOS)
+        self.pub_speed = self.create_publisher(Float64, 'drivetrain/vehicle_speed', M.OUTPUT_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_clock = (self.create_publisher(Clock, '/clock', M.CLOCK_OUT_QOS)
+                          if self.mode == 'fast' else None)
+        # Inputs before /clock: when both are waiting, the executor takes them in
+        # creation order, so an input sent before a tick applies to that tick.
+        self.create_subscription(Float64, 'engine/torque',
+                                 lambda m: self._on_input(TORQUE, m.data), M.INPUT_QOS)
+        self.create_subscription(Float64, 'engine/throttle',
+                                 lambda m: self._on_input(THROTTLE, m.data), M.INPUT_QOS)
+        if self.mode == 'external':
+            self.create_subscription(Clock, '/clock', self._on_clock, M.CLOCK_IN_QOS)
+        self.create_service(Trigger, 'drivetrain/reset', self._on_reset)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self._thread = None
+        self.get_logger().info(
+            f'{self.mode} mode, step {self.runtime.step:g} s, '
+            f'{1.0 / self.runtime.period:g} Hz publishing, load {values["load.model"]}')
+
+    # -- loop ----------------------------------------------------------------
+    def start(self):
+        """Start the loop thread (realtime and fast modes)."""
+        if self.mode in ('realtime', 'fast'):
+            self._thread = threading.Thread(target=self._loop, name='drivetrain_loop',
+                                            daemon=True)
+            self._thread.start()
+
+    def stop(self):
+        """Stop the loop thread and wait for it."""
+        self.stop_event.set()
+        if self._thread is not None:
+            self._thread.join()
+
+    def _loop(self):
+        try:
+            if self.mode == 'realtime':
+                self.pacer = Pacer(self.runtime.period)
+                while not self.stop_event.is_set():
+                    self.pacer.wait()
+                    self._run_cycle(time.monotonic())
+            else:
+                while not self.stop_event.is_set():
+                    self._run_cycle(time.monotonic())
+        except Exception as error:          # the loop must never die silently
+            self.get_logger().fatal(f'simulation loop failed: {error!r}')
+            self.stop_event.set()
+            raise
+
+    def _run_cycle(self, now):
+        with self.lock:
+            cycle = self.runtime.cycle(now)
+            sim_time = self.runtime.sim.time
+        stamp_ns = self._epoch_ns + round(sim_time * 1e9)
+        self._after_cycle(cycle, stamp_ns)
+        if self.duration and sim_time >= self.duration - 0.5 * self.runtime.step:
+            self.get_logger().info(f'timing.duration {self.duration:g} s reached: stopping')
+            self.stop_event.set()
+
+    def _on_clock(self, msg):
+        t_ns = M.nanoseconds(msg.clock)
+        t = t_ns / 1e9
+        with self.lock:
+            sim = self.runtime.sim
+            if self._clock_now is None or t < sim.time - 0.5 * self.runtime.step:
+                if self._clock_now is not None:
+                    self.get_logger().warning(
+                        f'/clock went back from {sim.time:.6f} s to {t:.6f} s: '
+                        'resetting the simulation to its initial state')
+                self._clock_now = t
+                self.runtime.reset()
+                sim.set_state(sim.y, phase=0.0, time=t)
+                cycle = self.runtime.advance(0, t)
+            else:
+                self._clock_now = t
+                cycle = self.runtime.advance(self.runtime.steps_until(t), t)
+        self._after_cycle(cycle, t_ns)
+
+    def _after_cycle(self, cycle, stamp_ns):
+        if cycle.stale_changed:
+            if cycle.source == STALE:
+                self.get_logger().warning(
+                    'engine inputs are stale (older than input_timeout '
+                    f'{self.runtime.values["input_timeout"]:g} s): zero mean torque, '
+                    'zero throttle until they return')
+            else:
+                self.get_logger().info(f'engine inputs are back: {cycle.source}')
+        if cycle.fault:
+            self._fault_time = time.monotonic()
+            self.get_logger().error('the state became non-finite: reset to the initial '
+                                    'state; the simulation goes on')
+            return
+        self._publish(cycle.outputs, M.stamp(stamp_ns))
+
+    def _publish(self, out, stamp_msg):
+        if self.pub_clock is not None:
+            self.pub_clock.publish(M.clock(stamp_msg))
+        self.pub_joints.publish(M.joint_states(out, stamp_msg))
+        self.pub_shaft.publish(M.float64(out.shaft_torque))
+        self.pub_absorber.publish(M.float64(out.absorber_torque))
+        self.pub_absorber_state.publish(M.absorber_state(out, stamp_msg))
+        self.pub_speed.publish(M.float64(self.runtime.vehicle_speed(out.vehicle_speed)))
+        self._published += 1
+
+    # -- inputs, parameters, services ---------------------------------------
+    def _input_time(self):
+        return self._clock_now if self.mode == 'external' else time.monotonic()
+
+    def _on_input(self, topic, value):
+        with self.lock:
+            try:
+                self.runtime.offer(topic, value, self._input_time() or 0.0)
+            except ParameterError as error:
+                self.get_logger().warning(f'refused {topic}: {error}',
+                                          throttle_duration_sec=1.0)
+
+    def _on_set_parameters(self, params):
+        changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
+        try:
+            with self.lock:
+                self.runtime.propose(changes)
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _post_set_parameters(self, params):
+        changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
+        if changes:
+            with self.lock:
+                self.runtime.apply(changes)
+            self.get_logger().info('parameters changed: ' + ', '.join(
+                f'{k}={v}' for k, v in changes.items()))
+
+    def _on_reset(self, request, response):
+        with self.lock:
+            self.runtime.reset()
+            t = self.runtime.sim.time
+        response.success = True
+        response.message = (f'reset at t = {t:.6f} s to the steady state at '
+                            f'{self.runtime.values["initial.speed"]:g} rad/s')
+        self.get_logger().info(response.message)
+        return response
+
+    # -- diagnostics ---------------------------------------------------------
+    def _publish_diagnostics(self):
+        with self.lock:
+            rt = self.runtime
+            now = self._input_time() or 0.0
+            source = rt.inputs.source(now)
+            age = rt.inputs.age(now)
+            inputs = {'source': source, 'age_s': 'none' if age is None else f'{age:.3f}',
+                      'received': rt.inputs.received, 'refused': rt.inputs.refused,
+                      'stale_events': rt.inputs.stale_events,
+                      'last_refusal': rt.inputs.last_refusal or '-',
+                      'mean_torque_Nm': f'{rt.sim.mean_torque:.3f}'}
+            sim = {'time_s': f'{rt.sim.time:.6f}', 'non_finite_resets': rt.faults}
+        wall, count = time.monotonic(), self._published
+        rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
+        self._last_diag = (wall, count)
+        timing = {'mode': self.mode, 'publish_rate_hz': f'{rate:.1f}',
+                  'published': count}
+        level, message = M.OK, 'on time'
+        if self.pacer is not None:
+            stats = self.pacer.period_percentiles()
+            timing.update(late_cycles=self.pacer.late, resyncs=self.pacer.resyncs,
+                          max_lateness_ms=f'{self.pacer.max_lateness_ns / 1e6:.3f}')
+            if stats:
+                timing.update(period_p50_ms=f'{stats[0] * 1e3:.3f}',
+                              period_p99_ms=f'{stats[1] * 1e3:.3f}',
+                              period_max_ms=f'{stats[2] * 1e3:.3f}')
+            if self.pacer.late:
+                level, message = M.WARN, f'{self.pacer.late} late cycles'
+        faulted = self._fault_time is not None and wall - self._fault_time < FAULT_HOLD
+        statuses = [
+            M.status('drivetrain_sim: timing', level, message, timing),
+            M.status('drivetrain_sim: inputs', M.WARN if source == STALE else M.OK,
+                     'stale: zero torque' if source == STALE else f'from {source}', inputs),
+            M.status('drivetrain_sim: simulation', M.ERROR if faulted else M.OK,
+                     'state became non-finite: reset' if faulted else 'finite', sim),
+            M.status('drivetrain_sim: recorder', M.OK, 'disabled', {}),
+        ]
+        self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
+
+
+def main(args=None):
+    """Run the node until SIGINT, SIGTERM or timing.duration; exit code 0 on a clean stop."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        node = DrivetrainNode(stop_event=stop)
+    except ParameterError as error:
+        print(f'drivetrain_node: refused parameters: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, name='drivetrain_executor', daemon=True)
+    spinner.start()
+    node.start()
+    while not stop.wait(0.1):
+        pass
+    node.stop()
+    executor.shutdown()
+    spinner.join()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
