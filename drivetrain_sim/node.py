@@ -24,6 +24,8 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock as RosClock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -109,7 +111,9 @@ class DrivetrainNode(Node):
         if self.mode == 'external':
             self.create_subscription(Clock, '/clock', self._on_clock, M.CLOCK_IN_QOS)
         self.create_service(Trigger, 'drivetrain/reset', self._on_reset)
-        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        # On the steady clock: diagnostics go on when /clock stops or runs fast.
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._thread = None
         self.get_logger().info(
             f'{self.mode} mode, step {self.runtime.step:g} s, '
@@ -287,7 +291,8 @@ def main(args=None):
         signal.signal(sig, lambda *_: stop.set())
     try:
         node = DrivetrainNode(stop_event=stop)
-    except ParameterError as error:
+    except (ParameterError, InvalidParameterValueException,
+            InvalidParameterTypeException) as error:
         print(f'drivetrain_node: refused parameters: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2

@@ -228,7 +228,7 @@ def load_parameter_file(path, node_name=NODE_NAME):
     with open(path, encoding='utf-8') as stream:
         document = yaml.safe_load(stream) or {}
     flat = {}
-    for key in ('/**', node_name, '/' + node_name):
+    for key in ('/**', '/**/' + node_name, node_name, '/' + node_name):
         section = document.get(key, {})
         flat.update(flatten(section.get('ros__parameters', {})))
     if not flat:
