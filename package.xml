@@ -23,6 +23,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <!--
     mcap (Python) and rerun-sdk come from pip. The rosdep database (ros/rosdistro
     rosdep/python.yaml, as checked) has no key for either yet; these two follow its

@@ -25,6 +25,7 @@ setup(
         'mcap',
         'rerun-sdk',
         'matplotlib',
+        'threadpoolctl',
     ],
     zip_safe=True,
     maintainer='drivetrain_sim maintainers',

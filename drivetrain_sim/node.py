@@ -35,7 +35,7 @@ from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 from diagnostic_msgs.msg import DiagnosticArray
 
-from . import parameters as P
+from . import parameters as P, single_threaded_blas
 from . import ros_messages as M
 from .inputs import STALE, THROTTLE, TORQUE
 from .model import ParameterError
@@ -285,6 +285,7 @@ class DrivetrainNode(Node):
 
 def main(args=None):
     """Run the node until SIGINT, SIGTERM or timing.duration; exit code 0 on a clean stop."""
+    single_threaded_blas()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

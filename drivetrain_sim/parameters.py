@@ -79,7 +79,9 @@ _D = Drivetrain()
 #: small positive numbers because the model refuses zero (a singular mass
 #: matrix, or a chain that falls apart). Defaults are the node's built-in
 #: car: the paper's GAZ, excited by engine order 2 (a 4-stroke four), driven
-#: by its inputs (config/gaz_paper.yaml holds the paper's own case).
+#: by its inputs, with some damping a real driveline has (d = 0.35 N·m·s/rad
+#: is ~3 % of critical for the shaft mode, dn = 0.05 N·m·s/rad ~2.5 % for the
+#: absorber); config/gaz_paper.yaml holds the paper's own, undamped case.
 DRIVETRAIN = (
     ParameterSpec('engine.inertia', 'engine_inertia', _D.engine_inertia, 'kg·m²',
                   'J1: engine + gearbox reduced to the propeller shaft (paper: m)',
@@ -88,13 +90,13 @@ DRIVETRAIN = (
                   'J2: vehicle reduced to the propeller shaft (paper: q)', 1e-6, 1e6),
     ParameterSpec('shaft.stiffness', 'shaft_stiffness', _D.shaft_stiffness, 'N·m/rad',
                   'C: stiffness of the elastic link J1–J2 (paper: c)', 1e-3, 1e8),
-    ParameterSpec('shaft.damping', 'shaft_damping', _D.shaft_damping, 'N·m·s/rad',
+    ParameterSpec('shaft.damping', 'shaft_damping', 0.35, 'N·m·s/rad',
                   'd: viscous damping of the elastic link (0 in the paper)', 0.0, 1e5),
     ParameterSpec('absorber.stiffness', 'absorber_stiffness', _D.absorber_stiffness,
                   'N·m/rad', 'Cn: absorber spring stiffness (paper: k)', 1e-3, 1e8),
     ParameterSpec('absorber.inertia', 'absorber_inertia', _D.absorber_inertia, 'kg·m²',
                   'Jn: absorber disc inertia (paper: r)', 1e-6, 1e4),
-    ParameterSpec('absorber.damping', 'absorber_damping', _D.absorber_damping,
+    ParameterSpec('absorber.damping', 'absorber_damping', 0.05,
                   'N·m·s/rad', 'dn: absorber viscous damping (0 in the paper)', 0.0, 1e5),
     ParameterSpec('absorber.enabled', 'absorber_enabled', _D.absorber_enabled, '',
                   'the absorber is on the flywheel (false: taken off)'),
@@ -138,7 +140,7 @@ LOAD_AND_START = (
                   'engine speeds of the full-load torque table, increasing'),
     ParameterSpec('engine.full_load.torques', None, list(_E.torques), 'N·m',
                   'full-load torque at each speed (throttle 1), at the shaft'),
-    ParameterSpec('initial.speed', None, 80.0, 'rad/s',
+    ParameterSpec('initial.speed', None, 60.0, 'rad/s',
                   'steady shaft speed at the start and after a reset (paper: w = 196)',
                   -1e4, 1e4),
 )

@@ -68,14 +68,20 @@ class Outputs:
     load_torque: np.ndarray
 
 
-def discretize(params, step, frequency):
-    """Return expm(F·step), the exact one-step map of the augmented state z."""
+def generator(params):
+    """Return F, the continuous-time matrix of z' = F·z, at ωe = 0."""
     a, b = state_matrix(params)
     f = np.zeros((STATE_SIZE, STATE_SIZE))
     f[:6, :6] = a
     f[:6, _COS] = params.excitation_amplitude * b[:, 0]
     f[:6, _MEAN] = b[:, 0]
     f[:6, _LOAD] = -b[:, 1]
+    return f
+
+
+def discretize(params, step, frequency, f=None):
+    """Return expm(F·step), the exact one-step map of the augmented state z."""
+    f = generator(params) if f is None else f.copy()
     f[_COS, _SIN] = -frequency
     f[_SIN, _COS] = frequency
     return expm(f * step)
@@ -120,6 +126,7 @@ class Simulator:
         self.load = load if load is not None else ConstantLoad(0.0)
         self._params = params
         self._cache = {}
+        self._generator = None
         self._time_origin = 0.0
         self.time = 0.0
         self._steps = 0
@@ -146,6 +153,7 @@ class Simulator:
             self._align_absorber()
         self._params = params
         self._cache.clear()
+        self._generator = None
         self.z[_MEAN] = params.mean_torque
 
     def set_mean_torque(self, torque):
@@ -223,7 +231,9 @@ class Simulator:
         if phi is None:
             if len(self._cache) > 8:
                 self._cache.clear()
-            phi = discretize(self._params, self.h, frequency)
+            if self._generator is None:
+                self._generator = generator(self._params)
+            phi = discretize(self._params, self.h, frequency, self._generator)
             self._cache[frequency] = phi
         return phi
 

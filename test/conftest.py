@@ -17,3 +17,8 @@ os.environ['ROS_DOMAIN_ID'] = os.environ.get('DRIVETRAIN_SIM_TEST_DOMAIN',
 os.environ['MPLBACKEND'] = 'Agg'
 # Without a sourced ROS, the venv holding the ROS wheels is the ament prefix.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+
+# Tests run the same single-threaded BLAS the node and the CLI run.
+from drivetrain_sim import single_threaded_blas  # noqa: E402
+
+single_threaded_blas()
