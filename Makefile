@@ -56,7 +56,7 @@ test: venv
 	$(VENV_PY) -m pytest test -q
 
 run: venv
-	$(VENV)/bin/drivetrain-sim paper
+	$(VENV)/bin/drivetrain-sim demo
 
 lint: venv
 	$(VENV_PY) -m pytest test/test_flake8.py test/test_pep257.py -q
