@@ -19,6 +19,55 @@ def _paper(args):
     return 0
 
 
+def _analyze(args):
+    from .tuning_report import analyze, analyze_text, plot_analysis
+    try:
+        result = analyze(args.config, args.set, order=args.order,
+                         damping_ratio=args.damping_ratio, rpm_range=args.rpm_range)
+    except (OSError, ValueError) as error:
+        print(f'drivetrain-sim analyze: {error}', file=sys.stderr)
+        return 2
+    print(json.dumps(result, indent=2) if args.json else analyze_text(result))
+    if args.plot:
+        for path in plot_analysis(result, args.plot):
+            print(f'wrote {path}', file=sys.stderr)
+    return 0
+
+
+def _tune(args):
+    from .tuning_report import plot_tuning, tune, tune_text
+    try:
+        result = tune(args.config, args.set, frequency=args.frequency,
+                      speed_band=args.speed_band, order=args.order,
+                      max_inertia=args.max_inertia, max_twist=args.max_twist,
+                      damping_ratio=args.damping_ratio, runup=args.runup,
+                      runup_rate=args.runup_rate, runup_step=args.runup_step,
+                      progress=args.progress)
+    except (OSError, ValueError) as error:
+        print(f'drivetrain-sim tune: {error}', file=sys.stderr)
+        return 2
+    print(json.dumps(result, indent=2) if args.json else tune_text(result))
+    if args.plot:
+        for path in plot_tuning(result, args.plot):
+            print(f'wrote {path}', file=sys.stderr)
+    return 0
+
+
+def _add_sizing_options(command):
+    """Add the options analyze and tune share."""
+    command.add_argument('--config', metavar='FILE',
+                         help='ROS 2 parameter YAML file (default: the built-in car)')
+    command.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
+                         help='override a parameter of the file (repeatable)')
+    command.add_argument('--order', type=float, metavar='K',
+                         help="engine order of the excitation, ωe = K·engine speed (default: "
+                              "the file's excitation.order if > 0, else 2)")
+    command.add_argument('--damping-ratio', type=float, default=0.02, metavar='Z',
+                         help='damping ratio put on a link the file leaves undamped, for the '
+                              'damped curves (default 0.02)')
+    command.add_argument('--json', action='store_true', help='print one JSON object')
+
+
 def build_parser():
     """Build the argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -30,6 +79,42 @@ def build_parser():
     paper.add_argument('--json', action='store_true', help='print one JSON object')
     paper.add_argument('--plot', metavar='DIR', help='write Figures 5 and 6 as PNG into DIR')
     paper.set_defaults(func=_paper)
+    analyze = sub.add_parser('analyze', help='natural frequencies, mode shapes and shaft-torque '
+                                             'response over engine and vehicle speed, with '
+                                             'and without the absorber')
+    _add_sizing_options(analyze)
+    analyze.add_argument('--rpm-range', type=float, nargs=2, metavar=('LO', 'HI'),
+                         help='engine speeds of the response curves (default: around the '
+                              'natural frequencies)')
+    analyze.add_argument('--plot', metavar='DIR', help='write response.png and modes.png')
+    analyze.set_defaults(func=_analyze)
+    tune = sub.add_parser('tune', help="recommend Cn, Jn, dn: the paper's criterion, Den "
+                                       "Hartog's optimum and a numerical optimum over a band")
+    _add_sizing_options(tune)
+    target = tune.add_mutually_exclusive_group()
+    target.add_argument('--frequency', type=float, metavar='W',
+                        help='target excitation frequency, rad/s (default: the shaft '
+                             'resonance without the absorber); band W/2..2W')
+    target.add_argument('--speed-band', type=float, nargs=2, metavar=('LO', 'HI'),
+                        help='vehicle speeds, km/h, over which (c) minimises the worst shaft '
+                             'torque (default: 1/2..2 x the target)')
+    tune.add_argument('--max-inertia', type=float, metavar='JN',
+                      help="mass budget: largest Jn, kg*m^2 (default: the file's Jn)")
+    tune.add_argument('--max-twist', type=float, metavar='RAD',
+                      help='spring travel: largest absorber twist amplitude, rad (default: '
+                           'no limit)')
+    tune.add_argument('--runup', action='store_true',
+                      help='also run up through the band in the time domain: no absorber, '
+                           "the file's absorber and the optimised one")
+    tune.add_argument('--runup-rate', type=float, default=200.0, metavar='RPM_PER_S',
+                      help='engine acceleration of the run-up, rpm/s (default 200)')
+    tune.add_argument('--runup-step', type=float, default=5e-4, metavar='S',
+                      help='physics step of the run-up, s (default 5e-4)')
+    tune.add_argument('--progress', action=argparse.BooleanOptionalAction, default=None,
+                      help='progress bar on stderr (default: when stderr is a terminal)')
+    tune.add_argument('--plot', metavar='DIR',
+                      help='write tuning_response.png (and runup.png with --runup)')
+    tune.set_defaults(func=_tune)
     return parser
 
 
