@@ -1,0 +1,93 @@
+"""
+Benchmark: 10 000 candidate absorbers (Cn, Jn) over 500 frequencies, vectorised vs a loop.
+
+Usage: .venv/bin/python benchmarks/bench_tuning.py [--candidates N] [--frequencies F]
+[--repeat R]
+
+Three ways to get the worst shaft torque of every candidate over the band:
+
+- worst_over_band: the closed form evaluated in blocks, reduced on the fly
+  (what `drivetrain-sim tune` uses);
+- shaft_torque_matrix: the same closed form, keeping the full (N, F) matrix;
+- the loop: analysis.forced_response (a batched 3×3 solve over the
+  frequencies) once per candidate, with a fresh Drivetrain each.
+
+All three run on the same candidates in the same process; the script checks
+that they agree (relative 1e-9) and prints the wall times and the ratios.
+"""
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
+
+from drivetrain_sim.analysis import forced_response  # noqa: E402
+from drivetrain_sim.frequency_response import shaft_damping_for_ratio, \
+    shaft_torque_matrix, worst_over_band  # noqa: E402
+from drivetrain_sim.model import Drivetrain  # noqa: E402
+from drivetrain_sim.progress import Progress  # noqa: E402
+
+
+def _timed(function, repeat):
+    times, result = [], None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = function()
+        times.append(time.perf_counter() - start)
+    return result, times
+
+
+def main(argv=None):
+    """Run the benchmark and print its table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--candidates', type=int, default=10_000)
+    parser.add_argument('--frequencies', type=int, default=500)
+    parser.add_argument('--repeat', type=int, default=5,
+                        help='repeats of each vectorised timing (the loop runs once)')
+    args = parser.parse_args(argv)
+    base = Drivetrain()
+    params = base.with_changes(shaft_damping=shaft_damping_for_ratio(base, 0.02))
+    rng = np.random.default_rng(1)
+    n = args.candidates
+    cn = rng.uniform(50.0, 800.0, n)
+    jn = rng.uniform(1e-3, 2e-2, n)
+    dn = np.full(n, 0.3)
+    omega = np.geomspace(98.0, 394.0, args.frequencies)
+
+    worst, t_worst = _timed(lambda: worst_over_band(params, omega, cn, jn, dn), args.repeat)
+    matrix, t_matrix = _timed(lambda: shaft_torque_matrix(params, omega, cn, jn, dn),
+                              args.repeat)
+    loop = np.empty(n)
+    start = time.perf_counter()
+    with Progress(n, 'loop over candidates') as bar:
+        for k in range(n):
+            chain = params.with_changes(absorber_stiffness=cn[k], absorber_inertia=jn[k],
+                                        absorber_damping=dn[k])
+            loop[k] = np.abs(forced_response(chain, omega, 1.0).shaft_torque).max()
+            if k % 200 == 0:
+                bar.update(k + 1)
+        bar.update(n)
+    t_loop = time.perf_counter() - start
+
+    np.testing.assert_allclose(worst.shaft_torque, loop, rtol=1e-9)
+    np.testing.assert_allclose(np.abs(matrix).max(axis=1), loop, rtol=1e-9)
+    print(f'{n} candidates x {omega.size} frequencies = {n * omega.size:,} complex responses '
+          f'(numpy {np.__version__}, {os.cpu_count()} CPUs)')
+    print('%-44s %10s %10s %10s' % ('method', 'best s', 'median s', 'loop/this'))
+    for name, times in (('worst_over_band (vectorised, reduced)', t_worst),
+                        ('shaft_torque_matrix (vectorised, full N x F)', t_matrix),
+                        ('loop: analysis.forced_response per candidate', [t_loop])):
+        best = min(times)
+        print('%-44s %10.4f %10.4f %10.1f' % (name, best, statistics.median(times),
+                                              t_loop / best))
+    print('results agree to 1e-9 relative (worst |shaft torque| per candidate)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
