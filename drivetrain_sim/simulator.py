@@ -14,7 +14,8 @@ For a fixed excitation frequency and inputs held between steps this is the
 exact solution of eq. (1) at the step times: the step size changes nothing
 but rounding. Two things are held over a step (zero-order hold), where the
 paper has nothing to hold: a load that depends on the vehicle's speed, and,
-with an engine-order excitation (ωe = order·φ1'), the frequency ωe.
+with an engine-order excitation (ωe = order·φ1'), the frequency ωe, whose
+excitation columns then come from excitation.ExcitationTable.
 
 One Simulator serves the node, the CLI and the tests.
 """
@@ -25,6 +26,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
+from .excitation import ExcitationTable
 from .model import check_finite, check_positive, state_matrix
 
 STATE_SIZE = 10
@@ -127,6 +129,7 @@ class Simulator:
         self._params = params
         self._cache = {}
         self._generator = None
+        self._table = None
         self._time_origin = 0.0
         self.time = 0.0
         self._steps = 0
@@ -154,6 +157,7 @@ class Simulator:
         self._params = params
         self._cache.clear()
         self._generator = None
+        self._table = None
         self.z[_MEAN] = params.mean_torque
 
     def set_mean_torque(self, torque):
@@ -248,8 +252,20 @@ class Simulator:
 
     def step(self):
         """Advance one physics step h."""
-        self.z = self.step_matrix() @ self.z
+        if self._params.excitation_order > 0.0:
+            self.z = self._order_table().step(self.z, self.excitation_frequency())
+        else:
+            self.z = self.step_matrix() @ self.z
         self._after_steps(1)
+
+    def _order_table(self):
+        if self._table is None:
+            if self._generator is None:
+                self._generator = generator(self._params)
+            f = self._generator
+            self._table = ExcitationTable(
+                self._params, self.h, lambda w: discretize(self._params, self.h, w, f))
+        return self._table
 
     def advance(self, n):
         """Advance n steps; return the final state's Outputs."""

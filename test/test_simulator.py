@@ -190,3 +190,24 @@ def test_speed_dependent_load_converges_to_the_ode_solution():
         errors.append(abs(sim.y[3] - ref[4]))
     assert errors[-1] < 1e-4 * abs(ref[4])
     assert 1.6 < errors[0] / errors[1] < 2.5
+
+
+def test_order_excitation_table_equals_the_matrix_exponential():
+    """Interpolated excitation columns within (Δ·h)²/24 of expm's, and the whole step too."""
+    from drivetrain_sim.excitation import ExcitationTable, SPACING
+    from drivetrain_sim.simulator import discretize
+    params = PAPER.with_changes(excitation_order=2.0, shaft_damping=0.35)
+    h = 1e-4
+    table = ExcitationTable(params, h, lambda w: discretize(params, h, w))
+    bound = (SPACING * h) ** 2 / 24          # 2.6e-11 of |Ψ|
+    rng = np.random.default_rng(7)
+    for w in np.concatenate([rng.uniform(1.0, 900.0, 60), [0.0, 161.76, 243.39, 0.3]]):
+        exact = discretize(params, h, w)
+        psi = exact[:6, 6:8]
+        assert np.max(np.abs(table.columns(w) - psi)) <= 1.05 * bound * np.max(np.abs(psi))
+        z = np.concatenate([rng.normal(size=6) * [0.1, 100, 0.1, 100, 0.3, 100],
+                            [np.cos(1.0), np.sin(1.0), 150.0, 20.0]])
+        # The step adds Ψ·(cos, sin): its error is the columns' (|cos|, |sin| <= 1, two terms).
+        np.testing.assert_allclose(table.step(z, w), exact @ z, rtol=0,
+                                   atol=2.1 * bound * np.max(np.abs(psi))
+                                   + 1e-14 * np.abs(z).max())
