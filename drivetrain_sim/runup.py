@@ -221,9 +221,15 @@ def run_up(params, spec, name='', progress=None, chunks=50):
     trace = {'time_s': cat['time'][keep], 'engine_speed_rad_s': cat['engine_speed'][keep],
              'ramp_engine_speed_rad_s': spec.start_speed + spec.rate * cat['time'][keep],
              'vehicle_shaft_speed_rad_s': cat['vehicle_speed'][keep],
-             'shaft_torque_nm': torque[keep], 'absorber_twist_rad': twist[keep],
-             'shaft_torque_max_envelope_nm': _envelope(torque, keep, np.maximum),
-             'shaft_torque_min_envelope_nm': _envelope(torque, keep, np.minimum)}
+             'shaft_torque_nm': torque[keep], 'absorber_twist_rad': twist[keep]}
+    # Envelope: max and min over windows of one excitation period at the start
+    # (the longest period of the run), so it brackets the vibration.
+    window = max(1, int(round(2.0 * math.pi / (spec.order * spec.start_speed) / spec.step)))
+    edges = np.arange(0, torque.size, window)
+    trace['envelope_ramp_engine_speed_rad_s'] = spec.start_speed + spec.rate * cat['time'][
+        np.minimum(edges + window // 2, torque.size - 1)]
+    trace['envelope_max_shaft_torque_nm'] = np.maximum.reduceat(torque, edges)
+    trace['envelope_min_shaft_torque_nm'] = np.minimum.reduceat(torque, edges)
     return RunupResult(
         name=name, stiffness=chain.absorber_stiffness if chain.absorber_enabled else 0.0,
         inertia=chain.absorber_inertia if chain.absorber_enabled else 0.0,
@@ -252,10 +258,3 @@ def sampled_peak(values):
         if curvature < 0.0:
             return k, float(b - 0.125 * (a - c) ** 2 / curvature)
     return k, float(values[k])
-
-
-def _envelope(values, keep, reduce):
-    """Largest (or smallest) value between consecutive kept samples, for plots."""
-    edges = np.append(keep, values.size)
-    return np.array([reduce.reduce(values[a:max(b, a + 1)])
-                     for a, b in zip(edges[:-1], edges[1:])])

@@ -376,9 +376,10 @@ def _why(r, limits, scale, amplitude, band):
         return ('Jn = Cn/w^2 with the configured Cn puts the undamped antiresonance sqrt(Cn/Jn) '
                 'on w = %.2f rad/s: there the absorber\'s spring torque balances MB, the '
                 'flywheel stands still and the steady shaft torque is %.2g N*m. But the chain '
-                'now has modes at %s rad/s, damped by the shaft alone, and the worst over the '
-                'band is there. %s' % (r.details['target_frequency_rad_s'],
-                                       a.shaft_torque_at_target * amplitude, modes_text, twist))
+                'now has modes at %s rad/s, %s, and the worst over the band is there. %s' % (
+                    r.details['target_frequency_rad_s'], a.shaft_torque_at_target * amplitude,
+                    modes_text, 'damped by the shaft alone' if r.damping == 0.0 else
+                    'damped only by the shaft and dn = %.3g N*m*s/rad' % r.damping, twist))
     if r.method == 'den_hartog':
         d = r.details
         return ('Jn = %.4g kg*m^2 is mu = %.4f of the mode\'s effective inertia %.4g kg*m^2 '
@@ -549,6 +550,10 @@ def plot_tuning(result, directory):
             name, f['stiffness'], f['inertia'], f['damping'])
         top.semilogy(kmh, amplitude * np.abs(r.shaft_torque), label=label)
         bottom.semilogy(kmh, amplitude * np.abs(r.absorber_twist), label=name)
+    # The undamped antiresonance dips to ~0: show four decades below the top only.
+    for ax in (top, bottom):
+        high = max(line.get_ydata().max() for line in ax.get_lines())
+        ax.set_ylim(high * 1e-4, high * 2.0)
     top.set_ylabel('shaft torque amplitude [N·m]')
     bottom.set_ylabel('absorber twist amplitude [rad]')
     bottom.set_xlabel(f"vehicle speed [km/h] (engine order {s['order']:g}, direct gear)")
@@ -566,12 +571,12 @@ def plot_tuning(result, directory):
         u = result['runup']
         fig, ax = plt.subplots(figsize=(9, 5))
         for name, c in u['cases'].items():
-            rpm = np.array(c['trace']['ramp_engine_speed_rad_s']) * _RPM
-            ax.fill_between(rpm, c['trace']['shaft_torque_min_envelope_nm'],
-                            c['trace']['shaft_torque_max_envelope_nm'], alpha=0.4,
+            rpm = np.array(c['trace']['envelope_ramp_engine_speed_rad_s']) * _RPM
+            ax.fill_between(rpm, c['trace']['envelope_min_shaft_torque_nm'],
+                            c['trace']['envelope_max_shaft_torque_nm'], alpha=0.35,
                             label='%s: K = %.2f' % (name.replace('_', ' '), c['dynamic_factor']))
         ax.set_xlabel('engine speed [rpm] (ramp)')
-        ax.set_ylabel('shaft torque [N·m]')
+        ax.set_ylabel('shaft torque, envelope over one period [N·m]')
         ax.set_title('run-up at %g rpm/s' % u['rate_rpm_per_s'])
         ax.grid(True, alpha=0.3)
         ax.legend()

@@ -71,6 +71,10 @@ def test_runup_follows_an_independent_integration(changes):
     assert np.max(np.abs(ours - theirs)) <= 2e-3 * swing
     k, peak = sampled_peak(theirs)
     assert result.peak_shaft_torque == pytest.approx(peak, abs=2e-3 * swing)
+    # The plotted envelope brackets every sample, and reaches the sampled extremes.
+    top, bottom = (result.trace[f'envelope_{k}_shaft_torque_nm'] for k in ('max', 'min'))
+    assert top.max() >= ours.max() and bottom.min() <= ours.min()
+    assert top.max() <= result.peak_shaft_torque
 
 
 def test_without_excitation_the_chain_accelerates_rigidly():
