@@ -63,6 +63,21 @@ def _json_list(values):
     return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
 
 
+def finite_json(value):
+    """Return value with every infinite or undefined float replaced by None (strict JSON)."""
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
 def _speeds(scale, w):
     return {'frequency_rad_s': float(w), 'engine_rpm': float(scale.engine_rpm(w)),
             'vehicle_speed_km_h': float(scale.vehicle_speed_km_h(w))}
@@ -132,7 +147,7 @@ def analyze(path=None, assignments=(), order=None, damping_ratio=DEFAULT_DAMPING
         'with_absorber': {k: _json_list(v) for k, v in curves['with_absorber'].items()},
         'without_absorber': {k: _json_list(v) for k, v in curves['without_absorber'].items()},
     }
-    return result
+    return finite_json(result)
 
 
 def analyze_text(result, rows=16):
@@ -333,7 +348,7 @@ def tune(path=None, assignments=(), frequency=None, speed_band=None, order=None,
         result['runup'] = _runup(params, band, scale, c, runup_rate, runup_step, mean, bar)
     bar.update(total, 'tune: done')
     bar.close()
-    return result
+    return finite_json(result)
 
 
 def _figures(a, scale, amplitude, mean, band):

@@ -50,6 +50,13 @@ def _three_mass_frequencies(j1, j2, jn, c, cn):
     return sorted(math.sqrt(x) for x in ((b - root) / (2 * a), (b + root) / (2 * a)))
 
 
+def _strict(text):
+    """Parse JSON, refusing NaN and Infinity (not JSON, though Python writes them)."""
+    def refuse(constant):
+        raise ValueError(f'{constant} in the JSON output')
+    return json.loads(text, parse_constant=refuse)
+
+
 def _km_h(w, order=2.0):
     return w / order * WHEEL_RADIUS / FINAL_DRIVE * 3.6
 
@@ -57,14 +64,14 @@ def _km_h(w, order=2.0):
 @pytest.fixture(scope='module')
 def analysis():
     """Run analyze --json on the paper's file."""
-    return json.loads(_run('analyze', '--config', str(CONFIG), '--json').stdout)
+    return _strict(_run('analyze', '--config', str(CONFIG), '--json').stdout)
 
 
 @pytest.fixture(scope='module')
 def tuning():
     """Run tune --json --runup on the paper's file (a quick run-up: 2000 rpm/s)."""
-    return json.loads(_run('tune', '--config', str(CONFIG), '--json', '--runup',
-                           '--runup-rate', '2000').stdout)
+    return _strict(_run('tune', '--config', str(CONFIG), '--json', '--runup',
+                        '--runup-rate', '2000').stdout)
 
 
 def test_analyze_natural_frequencies_are_the_closed_forms(analysis, gaz):
@@ -170,8 +177,8 @@ def test_tune_runup(tuning):
 
 def test_tune_speed_band_and_limits(gaz):
     """--speed-band sets the band in km/h; --max-twist bounds (c); an impossible one fails."""
-    out = json.loads(_run('tune', '--config', str(CONFIG), '--json', '--speed-band', '20', '50',
-                          '--max-twist', '0.2').stdout)
+    out = _strict(_run('tune', '--config', str(CONFIG), '--json', '--speed-band', '20', '50',
+                       '--max-twist', '0.2').stdout)
     assert out['band']['vehicle_speed_km_h'] == pytest.approx([20.0, 50.0], rel=1e-12)
     assert out['band']['frequency_rad_s'][0] == pytest.approx(
         20 / 3.6 * FINAL_DRIVE / WHEEL_RADIUS * 2, rel=1e-12)
