@@ -16,18 +16,10 @@ undamped chain would keep it for ever). Results: the peak shaft torque,
 the dynamic factor K = max shaft torque / Ts (the paper's K_y), the peak
 absorber twist, and the speeds where they occur.
 
-Two things differ from a bare Simulator run, both in RunupSimulator below:
-
-- The excitation's phase is locked to the crank, φe = k·φ1 (+ its start
-  value), after every step: that is what φe' = k·φ1' integrates to. The
-  Simulator holds ωe = k·φ1' over a step and integrates the phase on its
-  own, which in a run-up lags by k·α·h/2 per second of run (0.15 rad over
-  7 s at h = 1 ms): the drift would move the peaks.
-- Since the phase is re-locked each step, ωe only matters within a step,
-  so it is rounded to a grid (FREQUENCY_RESOLUTION) and the step maps are
-  cached on that grid: a step is then one 10×10 product instead of a
-  matrix exponential. The phase error within a step stays below
-  (resolution/2)·h, about 1e-4 rad, and does not accumulate.
+The Simulator locks the excitation's phase to the crank, φe = k·φ1 + φe(0),
+after every step, so the peaks fall where they should in a run-up, and
+takes ωe's excitation columns from its interpolation table
+(excitation.py), so a step costs a few small products, not an exponential.
 """
 
 from dataclasses import dataclass
@@ -37,61 +29,16 @@ import time
 import numpy as np
 
 from .frequency_response import response
-from .simulator import ConstantLoad, discretize, Simulator
+from .simulator import ConstantLoad, Simulator
 
 #: Physics step of the run-up, s: exact for the linear part; at 400 rad/s the
 #: excitation turns 0.2 rad a step (peaks are interpolated between samples).
 DEFAULT_STEP = 5e-4
-#: Grid of the excitation frequency held within a step, rad/s.
-FREQUENCY_RESOLUTION = 0.25
-# Indices of cos φe and sin φe in the Simulator's augmented state z (its docstring).
-_COS, _SIN = 6, 7
 #: Default rate of the run-up, engine rpm per second.
 DEFAULT_RATE_RPM_S = 200.0
 _RPM = 60.0 / (2.0 * math.pi)
 #: Samples kept for the JSON/plots of each run (decimated evenly).
 TRACE_POINTS = 2000
-
-
-class RunupSimulator(Simulator):
-    """
-    The Simulator with the excitation phase locked to the crank, φe = k·φ1 + φe(0).
-
-    See the module docstring: the held ωe is rounded to `resolution` and the
-    step maps are cached on that grid.
-    """
-
-    def __init__(self, params, step, load, resolution=FREQUENCY_RESOLUTION):
-        """Start at rest like Simulator; set_state() then fixes the phase offset."""
-        super().__init__(params, step=step, load=load)
-        self.resolution = float(resolution)
-        self._maps = {}
-        self._offset = 0.0
-
-    def set_state(self, y, phase=0.0, time=0.0):
-        """Set the state as Simulator.set_state; φe − k·φ1 is kept from here on."""
-        super().set_state(y, phase=phase, time=time)
-        self._offset = phase - self.params.excitation_order * self.z[0]
-
-    def excitation_frequency(self):
-        """Return k·|φ1'| rounded to the resolution, rad/s."""
-        w = super().excitation_frequency()
-        return round(w / self.resolution) * self.resolution
-
-    def step_matrix(self):
-        """Return the one-step map at the rounded ωe (cached per grid value)."""
-        w = self.excitation_frequency()
-        phi = self._maps.get(w)
-        if phi is None:
-            phi = discretize(self.params, self.h, w)
-            self._maps[w] = phi
-        return phi
-
-    def step(self):
-        """Advance one step, then lock the phase to the crank."""
-        super().step()
-        phase = self.params.excitation_order * self.z[0] + self._offset
-        self.z[_COS], self.z[_SIN] = math.cos(phase), math.sin(phase)
 
 
 @dataclass(frozen=True)
@@ -186,7 +133,7 @@ def run_up(params, spec, name='', progress=None, chunks=50):
     chain = params.with_changes(excitation_order=spec.order, mean_torque=spec.mean_torque,
                                 excitation_amplitude=spec.amplitude)
     y, load = initial_state(chain, spec)
-    sim = RunupSimulator(chain, step=spec.step, load=ConstantLoad(load))
+    sim = Simulator(chain, step=spec.step, load=ConstantLoad(load))
     sim.set_state(y)
     steps = spec.steps
     sizes = np.diff(np.linspace(0, steps, chunks + 1).round().astype(int))

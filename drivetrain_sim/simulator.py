@@ -15,7 +15,11 @@ exact solution of eq. (1) at the step times: the step size changes nothing
 but rounding. Two things are held over a step (zero-order hold), where the
 paper has nothing to hold: a load that depends on the vehicle's speed, and,
 with an engine-order excitation (ωe = order·φ1'), the frequency ωe, whose
-excitation columns then come from excitation.ExcitationTable.
+excitation columns then come from excitation.ExcitationTable. With an engine
+order the phase is also locked to the crank after every step, φe = order·φ1
++ its start value, which is what φe' = order·φ1' integrates to: a phase
+integrated on its own from the held ωe would lag by order·φ1''·h/2 per
+second of a run-up.
 
 One Simulator serves the node, the CLI and the tests.
 """
@@ -130,6 +134,7 @@ class Simulator:
         self._cache = {}
         self._generator = None
         self._table = None
+        self._phase_offset = 0.0
         self._time_origin = 0.0
         self.time = 0.0
         self._steps = 0
@@ -154,7 +159,9 @@ class Simulator:
         """
         if params.absorber_enabled and not self._params.absorber_enabled:
             self._align_absorber()
+        phase = self.phase
         self._params = params
+        self._lock_phase_here(phase)
         self._cache.clear()
         self._generator = None
         self._table = None
@@ -189,6 +196,7 @@ class Simulator:
         self.z[:6] = (p.mean_torque / p.shaft_stiffness, speed, 0.0, speed,
                       p.mean_torque / p.shaft_stiffness, speed)
         self.z[_COS], self.z[_SIN] = 1.0, 0.0
+        self._lock_phase_here(0.0)
         self._set_time(0.0)
         self._refresh_load()
 
@@ -199,6 +207,7 @@ class Simulator:
             raise ValueError(f'state must be 6 finite numbers, got {y!r}')
         self.z[:6] = y
         self.z[_COS], self.z[_SIN] = math.cos(phase), math.sin(phase)
+        self._lock_phase_here(phase)
         self._set_time(time)
         self._refresh_load()
 
@@ -222,10 +231,10 @@ class Simulator:
 
     # -- stepping --------------------------------------------------------
     def excitation_frequency(self):
-        """ωe for the next step: fixed, or order·|φ1'| (engine-order excitation), rad/s."""
+        """ωe for the next step: fixed, or order·φ1' (engine-order excitation), rad/s."""
         p = self._params
         if p.excitation_order > 0.0:
-            return p.excitation_order * abs(self.z[1])
+            return p.excitation_order * self.z[1]
         return p.excitation_frequency
 
     def step_matrix(self):
@@ -323,10 +332,18 @@ class Simulator:
             self._align_absorber()
         if self.load.depends_on_speed:
             self._refresh_load()
-        if self._steps % _RENORMALIZE_EVERY < n:
+        order = self._params.excitation_order
+        if order > 0.0:
+            phase = order * self.z[0] + self._phase_offset
+            self.z[_COS], self.z[_SIN] = math.cos(phase), math.sin(phase)
+        elif self._steps % _RENORMALIZE_EVERY < n:
             norm = math.hypot(self.z[_COS], self.z[_SIN])
             if norm > 0.0:
                 self.z[_COS:_SIN + 1] /= norm
+
+    def _lock_phase_here(self, phase):
+        """Keep φe − order·φ1 at its present value from here on (engine order only)."""
+        self._phase_offset = phase - self._params.excitation_order * self.z[0]
 
     def _set_time(self, time):
         self._time_origin = float(time)

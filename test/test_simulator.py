@@ -155,7 +155,7 @@ def nonlinear_reference(params, y0, duration, load_slope=0.0):
 
 
 def test_engine_order_excitation_converges_to_the_nonlinear_solution():
-    """ωe = 2·φ1': the stepper holds ωe over a step, so its error falls about as h."""
+    """ωe = 2·φ1', phase locked to 2·φ1 after each step: the error falls as h² (ωe held)."""
     params = PAPER.with_changes(excitation_order=2.0, shaft_damping=0.5, mean_torque=3.0)
     y0 = [0.0, 98.0, 0.0, 98.0, 0.0, 98.0]
     ref = nonlinear_reference(params, y0, 0.5)
@@ -165,8 +165,8 @@ def test_engine_order_excitation_converges_to_the_nonlinear_solution():
         sim.set_state(y0)
         sim.run(round(0.5 / step))
         errors.append(abs(sim.y[0] - sim.y[2] - (ref[0] - ref[1])))
-    assert errors[-1] < 1e-3 * 0.05    # twist amplitude is ~0.05 rad
-    assert 1.6 < errors[0] / errors[1] < 2.5 and 1.6 < errors[1] / errors[2] < 2.5
+    assert errors[-1] < 1e-5 * 0.05    # twist amplitude is ~0.05 rad
+    assert 3.2 < errors[0] / errors[1] < 5.0 and 3.2 < errors[1] / errors[2] < 5.0
 
 
 def test_speed_dependent_load_converges_to_the_ode_solution():
