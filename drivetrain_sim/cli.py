@@ -4,6 +4,8 @@ import argparse
 import json
 import sys
 
+from . import single_threaded_blas
+
 
 def _paper(args):
     from .paper import reproduce
@@ -68,6 +70,12 @@ def _add_sizing_options(command):
     command.add_argument('--json', action='store_true', help='print one JSON object')
 
 
+def _demo(args):
+    from .demo import run
+    summaries = run(args.duration)
+    return 0 if len(summaries) == 2 else 1
+
+
 def build_parser():
     """Build the argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -115,12 +123,18 @@ def build_parser():
     tune.add_argument('--plot', metavar='DIR',
                       help='write tuning_response.png (and runup.png with --runup)')
     tune.set_defaults(func=_tune)
+    demo = sub.add_parser('demo', help='what `make run` runs: two drivetrain_node processes '
+                                       '(with and without the absorber) on a throttle run-up')
+    demo.add_argument('--duration', type=float, default=20.0, metavar='S',
+                      help='simulated (and real) seconds of the run-up (default 20)')
+    demo.set_defaults(func=_demo)
     return parser
 
 
 def main(argv=None):
     """Entry point of the `drivetrain-sim` console script."""
     args = build_parser().parse_args(argv)
+    single_threaded_blas()
     try:
         return args.func(args)
     except BrokenPipeError:

@@ -30,7 +30,7 @@ def throttle_at(t, duration, start=0.3, end=0.8):
 
 
 def node_command():
-    """The drivetrain_node executable beside this Python, else `python -m drivetrain_sim.node`."""
+    """Return the drivetrain_node beside this Python, else `python -m drivetrain_sim.node`."""
     exe = shutil.which('drivetrain_node', path=os.path.dirname(sys.executable))
     return [exe] if exe else [sys.executable, '-m', 'drivetrain_sim.node']
 

@@ -11,7 +11,7 @@ STEP = 1e-4
 
 
 def drivetrains():
-    """Valid drivetrains whose fastest mode the 0.1-ms step resolves (ω·h < 0.5)."""
+    """Draw valid drivetrains whose fastest mode the 0.1-ms step resolves (ω·h < 0.5)."""
     return st.builds(
         Drivetrain,
         engine_inertia=st.floats(0.01, 1.0),
@@ -28,7 +28,7 @@ def drivetrains():
 
 
 def starts():
-    """Initial (φ1, φ1', φ2, φ2', φn, φn')."""
+    """Draw initial states (φ1, φ1', φ2, φ2', φn, φn')."""
     angle, speed = st.floats(-0.5, 0.5), st.floats(-300.0, 300.0)
     return st.tuples(angle, speed, angle, speed, angle, speed)
 

@@ -8,7 +8,7 @@ README = (Path(__file__).resolve().parent.parent / 'README.md').read_text(encodi
 
 
 def test_every_parameter_is_in_the_readme_table():
-    """Each declared parameter has a row `| \\`name\\` | default | …` in the README."""
+    """Each declared parameter has a row of the README's parameter table."""
     missing = [name for name in P.SPECS if f'| `{name}` |' not in README]
     assert not missing
 
