@@ -1,0 +1,86 @@
+"""
+Drive scenarios: time-stamped throttle or torque points, from YAML (config/*.yaml).
+
+A scenario file (see config/scenario_runup.yaml)::
+
+    duration: 20.0            # s of simulated time
+    interpolation: linear     # or step: hold each point until the next
+    parameters:               # optional overrides of node parameters
+      absorber.enabled: true
+    points:                   # each a time and a throttle (0..1) or a torque (N·m)
+      - {time: 0.0, throttle: 0.3}
+      - {time: 20.0, throttle: 0.8}
+
+No ROS imports.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+
+from .inputs import THROTTLE, TORQUE, check_torque
+from .loads import check_throttle
+from .model import ParameterError
+from .parameters import flatten
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Input points of one drive and how to read between them."""
+
+    duration: float
+    times: tuple
+    topic: str                      # inputs.THROTTLE or inputs.TORQUE
+    values: tuple
+    interpolation: str = 'linear'
+    parameters: dict = field(default_factory=dict)
+
+    def value_at(self, t):
+        """Return the input at time t, s (held before the first and after the last point)."""
+        times, values = np.asarray(self.times), np.asarray(self.values)
+        if self.interpolation == 'step':
+            k = int(np.searchsorted(times, t, side='right')) - 1
+            return float(values[max(k, 0)])
+        return float(np.interp(t, times, values))
+
+
+def parse(document, source='scenario'):
+    """Build a Scenario from a parsed YAML mapping; raise ParameterError naming what is wrong."""
+    if not isinstance(document, dict):
+        raise ParameterError(f'{source}: a scenario is a mapping with duration and points')
+    interpolation = document.get('interpolation', 'linear')
+    if interpolation not in ('linear', 'step'):
+        raise ParameterError(f"{source}: interpolation = {interpolation!r}: use 'linear' "
+                             "or 'step'")
+    points = document.get('points') or []
+    if not points:
+        raise ParameterError(f'{source}: no points: give a list of {{time, throttle}} or '
+                             '{time, torque}')
+    kinds = {k for p in points for k in p if k != 'time'}
+    if len(kinds) != 1 or not kinds <= {'throttle', 'torque'}:
+        raise ParameterError(f'{source}: every point needs a time and one of throttle or '
+                             f'torque, the same in all points (got {sorted(kinds)})')
+    kind = kinds.pop()
+    check = check_throttle if kind == 'throttle' else check_torque
+    times, values = [], []
+    for p in points:
+        t = p.get('time')
+        if not isinstance(t, (int, float)) or t < 0 or (times and t < times[-1]):
+            raise ParameterError(f'{source}: point times must be numbers >= 0 in order, '
+                                 f'got {t!r}')
+        times.append(float(t))
+        values.append(check(p[kind]))
+    duration = document.get('duration', times[-1])
+    if not isinstance(duration, (int, float)) or duration <= 0:
+        raise ParameterError(f'{source}: duration = {duration!r} must be a number > 0 (s)')
+    return Scenario(duration=float(duration), times=tuple(times),
+                    topic=THROTTLE if kind == 'throttle' else TORQUE, values=tuple(values),
+                    interpolation=interpolation,
+                    parameters=flatten(document.get('parameters') or {}))
+
+
+def load(path):
+    """Read a scenario YAML file."""
+    with open(path, encoding='utf-8') as stream:
+        return parse(yaml.safe_load(stream), source=str(path))

@@ -1,0 +1,94 @@
+"""Scenario files and the offline event loop that replays the node's cycle."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivetrain_sim.inputs import THROTTLE
+from drivetrain_sim.model import ParameterError
+from drivetrain_sim.offline import drive, Event, INPUT, PARAMETERS, scenario_events, Sink, \
+    ticks_of
+from drivetrain_sim.runtime import Runtime
+from drivetrain_sim.scenario import load, parse
+
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
+
+
+def test_example_scenario_reads_and_interpolates():
+    """config/scenario_runup.yaml: a 20-s ramp 0.3 → 0.8, 0.55 halfway, held at the ends."""
+    s = load(CONFIG / 'scenario_runup.yaml')
+    assert s.duration == 20.0 and s.topic == THROTTLE
+    assert s.value_at(10.0) == pytest.approx(0.55, rel=1e-12)
+    assert s.value_at(-1.0) == 0.3 and s.value_at(99.0) == 0.8
+    assert s.parameters == {'absorber.enabled': True}
+
+
+def test_step_interpolation_holds_each_point():
+    """interpolation: step holds a point until the next one."""
+    s = parse({'interpolation': 'step', 'points': [{'time': 0, 'torque': 10},
+                                                   {'time': 1, 'torque': 30}]})
+    assert s.value_at(0.999) == 10.0 and s.value_at(1.0) == 30.0 and s.duration == 1.0
+
+
+@pytest.mark.parametrize('document, words', [
+    ({'points': []}, 'no points'),
+    ({'points': [{'time': 0, 'throttle': 7}]}, 'throttle = 7'),
+    ({'points': [{'time': 0, 'throttle': 0.1}, {'time': 1, 'torque': 5}]}, 'one of'),
+    ({'points': [{'time': 2, 'throttle': 0.1}, {'time': 1, 'throttle': 0.2}]}, 'in order'),
+    ({'duration': -1, 'points': [{'time': 0, 'throttle': 0.1}]}, 'duration'),
+    ({'interpolation': 'cubic', 'points': [{'time': 0, 'throttle': 0.1}]}, 'interpolation'),
+])
+def test_bad_scenarios_are_refused_with_the_reason(document, words):
+    """Each malformed scenario is refused, the message says what is wrong."""
+    with pytest.raises(ParameterError, match=words):
+        parse(document)
+
+
+class Keep(Sink):
+    """Collect what drive() reports."""
+
+    def __init__(self):
+        """Start empty."""
+        self.outputs, self.refused = [], []
+
+    def on_event(self, event, accepted, reason):
+        """Keep the refusals."""
+        if not accepted:
+            self.refused.append(reason)
+
+    def on_output(self, time, cycle):
+        """Keep the shaft torque."""
+        self.outputs.append((time, float(cycle.outputs.shaft_torque)))
+
+
+def test_drive_equals_the_runtime_stepped_by_hand():
+    """Events apply from the first tick after their time: the same numbers as a manual loop."""
+    period = 1e-3
+    events = [Event(0.0, INPUT, THROTTLE, 0.4), Event(0.0495, INPUT, THROTTLE, 0.9),
+              Event(0.08, PARAMETERS, '', {'absorber.inertia': 0.006}),
+              Event(0.09, INPUT, THROTTLE, 7.0)]
+    sink = Keep()
+    applied, refused = drive(Runtime(), ticks_of(0.12, period), events, sink)
+    assert (applied, refused) == (3, 1) and 'throttle = 7' in sink.refused[0]
+    rt = Runtime()
+    manual = []
+    for k in range(1, 121):
+        if k == 1:
+            rt.offer(THROTTLE, 0.4, 0.0)
+        if k == 50:
+            rt.offer(THROTTLE, 0.9, 0.0495)
+        if k == 81:
+            rt.apply({'absorber.inertia': 0.006})
+        manual.append(float(rt.cycle(k * period).outputs.shaft_torque))
+    assert [v for _, v in sink.outputs] == manual
+    assert np.allclose([t for t, _ in sink.outputs], np.arange(1, 121) * period)
+
+
+def test_scenario_events_precede_the_tick_they_drive():
+    """One input a period, stamped a period before the tick, with the scenario's value."""
+    s = parse({'duration': 0.01, 'points': [{'time': 0, 'throttle': 0.2},
+                                            {'time': 0.01, 'throttle': 0.3}]})
+    events = scenario_events(s, 1e-3)
+    assert len(events) == 10 and events[0].time == 0.0
+    assert events[5].value == pytest.approx(0.25, rel=1e-12)
