@@ -1,0 +1,798 @@
+"""
+Benchmark: the core's accuracy for cost, against its peers, in one run (issue 7, part 1).
+
+Usage: .venv/bin/python benchmarks/bench_core.py [--quick]
+
+Two cases, each simulated by the project and by its peers, every output
+sampled at 1 kHz and compared with an independent reference:
+
+A  the paper's case, config/gaz_paper.yaml: undamped, fixed excitation
+   MB·cos(196 t), Mg = Mc = 200 N·m, steady start at 196 rad/s, 10 s
+   (1 s with --quick). Reference: the closed form (the steady state plus the
+   undamped modal solution of the deviations from rest, as Figure 4
+   integrates them). The project: Simulator.run() at a 0.1-ms step.
+B  a throttle run-up of the node's built-in car (Runtime() defaults: engine
+   order 2, road load, damping), throttle 0.3 -> 0.8 over 60 s offered every
+   1-ms cycle, 60 s (the first 2 s of it with --quick). Reference: DOP853 at
+   rtol = atol = 1e-12 of eq. (1) written here independently as an ODE with
+   the phase as a state (phi_e' = order·phi1'), Mg = throttle(t)·T_full(phi1'),
+   Tload = road load(phi2'). The project: Runtime.cycle() in a loop, which
+   holds Mg over each 1-ms cycle and the load and omega_e over each 0.1-ms step.
+
+Peers, each on a ladder of settings, cheapest first, stopping at the first
+rung that is at least as accurate as the project in every error metric
+(max angle error, rad, and max shaft-torque error, N·m) or when the ladder's
+time budget is spent: scipy solve_ivp RK45 and DOP853 (rtol = atol, t_eval at
+the 1-kHz samples), classical RK4 (the paper's rkfixed, written with scalar
+floats: the fastest plain-Python RK4 here) at a step 1 ms / n, and
+OpenTorsion 0.3.2's Assembly.dsim (case A only: it is linear).
+
+Every figure and ratio is measured in this run. Wall times are the best of 3
+for runs under 2 s, else one run.
+"""
+
+import argparse
+import bisect
+import cProfile
+import datetime
+import math
+import os
+import platform
+import pstats
+import sys
+import time
+import warnings
+
+import numpy as np
+import scipy
+from scipy.integrate import solve_ivp
+from scipy.linalg import eigh
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
+
+import drivetrain_sim  # noqa: E402
+from drivetrain_sim import parameters as P  # noqa: E402
+from drivetrain_sim.loads import EngineMap, RoadLoad  # noqa: E402
+from drivetrain_sim.model import matrices  # noqa: E402
+from drivetrain_sim.runtime import Runtime  # noqa: E402
+from drivetrain_sim.simulator import ConstantLoad, Simulator  # noqa: E402
+
+REPO = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
+PAPER_FILE = os.path.join(REPO, 'config', 'gaz_paper.yaml')
+SAMPLE = 1e-3              # output period, s (1 kHz)
+STEP = 1e-4                # the project's physics step, s
+REPEAT_UNDER = 2.0         # runs shorter than this (s) are timed best of 3
+RAMP = (0.3, 0.8, 60.0)    # throttle from, to, over seconds (case B)
+GOAL_RATIO = 20.0
+GOAL_RATE = 1000.0
+STALL = 1.25               # progress a rung must make on the best torque error
+
+
+def log(text):
+    """Progress on stderr: the table on stdout stays clean."""
+    print(text, file=sys.stderr, flush=True)
+
+
+def timed(function, repeat=3):
+    """Run function, again (repeat times in all) if under REPEAT_UNDER s; (result, best s)."""
+    start = time.perf_counter()
+    result = function()
+    best = time.perf_counter() - start
+    if best < REPEAT_UNDER:
+        for _ in range(repeat - 1):
+            start = time.perf_counter()
+            function()
+            best = min(best, time.perf_counter() - start)
+    return result, best
+
+
+class Run:
+    """One measured run: what, its setting, wall time, errors (None: not available)."""
+
+    def __init__(self, method, setting, wall, duration, angle_error, torque_error, note=''):
+        self.method, self.setting, self.wall = method, setting, wall
+        self.duration = duration
+        self.angle_error, self.torque_error = angle_error, torque_error
+        self.note = note
+        self.reached = None
+        self.ratio = None
+        self.peak = None          # case B: max |shaft torque| over the run, N·m
+
+    @property
+    def rate(self):
+        """Return simulated seconds per wall second."""
+        return self.duration / self.wall
+
+    def at_least_as_accurate_as(self, target):
+        """Every error this run has is <= the target's (metrics it lacks are skipped)."""
+        checks = [(mine, theirs) for mine, theirs in
+                  ((self.angle_error, target.angle_error),
+                   (self.torque_error, target.torque_error)) if mine is not None]
+        return bool(checks) and all(mine <= theirs for mine, theirs in checks)
+
+
+def errors(angles, torque, ref_angles, ref_torque):
+    """Max |angle error| over phi1, phi2, phin (rad) and max |shaft torque error| (N·m)."""
+    angle = None if angles is None else float(np.max(np.abs(angles - ref_angles)))
+    return angle, float(np.max(np.abs(torque - ref_torque)))
+
+
+def ladder(method, settings, attempt, target, budget):
+    """
+    Try settings cheapest first; return (rungs, chosen).
+
+    attempt(setting) -> (Run, timed_function). The first rung at least as
+    accurate as target is chosen. The ladder also stops when the next rung
+    would overrun its time budget (s), or when three rungs in a row fail to
+    cut the best shaft-torque error so far by STALL (rounding has won); the
+    most accurate rung tried is then chosen.
+    A chosen rung that ran under REPEAT_UNDER s is re-timed, best of 3.
+    """
+    tried, spent = [], 0.0
+    chosen = None
+    for setting in settings:
+        run, again = attempt(setting)
+        tried.append((run, again))
+        spent += run.wall
+        log(f'  {method:<11} {run.setting:<24} {run.wall:8.3f} s  angle {_e(run.angle_error)}'
+            f'  torque {_e(run.torque_error)}')
+        if run.at_least_as_accurate_as(target):
+            chosen = (run, again)
+            chosen[0].reached = True
+            break
+        # Stalled: the last three rungs all failed to beat the best before them by STALL.
+        errs = [r.torque_error for r, _ in tried]
+        stalled = len(errs) > 3 and min(errs[-3:]) * STALL > min(errs[:-3])
+        # The next rung's cost, extrapolated from the growth of the last two.
+        growth = max(1.0, run.wall / tried[-2][0].wall) if len(tried) > 1 else 1.0
+        if stalled or spent + run.wall * growth > budget:
+            run.note += ' (stalled)' if stalled else ' (budget spent)'
+            break
+    if chosen is None:
+        chosen = min(tried, key=lambda ra: (ra[0].torque_error, ra[0].angle_error or 0.0))
+        chosen[0].reached = False
+    run, again = chosen
+    if run.wall < REPEAT_UNDER:
+        _, best = timed(again)
+        run.wall = min(run.wall, best)
+    return [r for r, _ in tried], run
+
+
+def tolerance_ladder(loosest, tightest):
+    """Return tolerances from loosest to tightest in steps of sqrt(10): 1e-3, 3e-4, 1e-4, ..."""
+    values, exponent = [], math.log10(loosest)
+    while exponent >= math.log10(tightest) - 1e-9:
+        mantissa = 1.0 if abs(exponent - round(exponent)) < 1e-9 else 3.0
+        values.append(mantissa * 10.0 ** math.floor(exponent + 1e-9))
+        exponent -= 0.5
+    return values
+
+
+# --------------------------------------------------------------------------------------
+# Case A: the paper's case
+# --------------------------------------------------------------------------------------
+
+class PaperCase:
+    """config/gaz_paper.yaml: the parameters, the closed-form reference, the runs."""
+
+    def __init__(self, duration):
+        self.values = P.load_parameter_file(PAPER_FILE)
+        self.params = P.drivetrain(self.values)
+        p = self.params
+        assert p.excitation_order == 0.0 and p.shaft_damping == 0.0 == p.absorber_damping
+        self.load = float(self.values['load.torque'])
+        self.speed = float(self.values['initial.speed'])
+        assert self.load == p.mean_torque, 'the paper case is free-running: Mg = Mc'
+        self.duration = duration
+        self.times = SAMPLE * np.arange(1, round(duration / SAMPLE) + 1)
+        self.ref_angles, self.ref_torque = self.reference(self.times)
+        # The unknown-to-the-peers start: steady twist Mg/C, every mass at `speed`.
+        twist = p.mean_torque / p.shaft_stiffness
+        self.y0 = [twist, self.speed, 0.0, self.speed, twist, self.speed]
+
+    def reference(self, times):
+        """
+        Return the closed form: steady state (twist Mg/C, speed w0) plus modal deviations.
+
+        Mass-normalised modes v_r of K·v = w_r²·M·v decouple the undamped eq. (1):
+        q_r'' + w_r²·q_r = f_r·cos(w t) from rest gives
+        q_r = f_r·(cos w t − cos w_r t)/(w_r² − w²), and f_r·(1 − cos w t)/w² for the
+        rigid mode (as test_simulator.modal_solution).
+        """
+        p = self.params
+        mass, _, stiff = matrices(p)
+        omega2, v = eigh(stiff, mass)
+        w = p.excitation_frequency
+        f = v.T @ np.array([p.excitation_amplitude, 0.0, 0.0])
+        t = times[:, None]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            q = np.where(np.abs(omega2) < 1e-8, f * (1.0 - np.cos(w * t)) / w ** 2,
+                         f * (np.cos(w * t) - np.cos(np.sqrt(np.abs(omega2)) * t))
+                         / (np.abs(omega2) - w ** 2))
+        dev = q @ v.T
+        twist = p.mean_torque / p.shaft_stiffness
+        rigid = self.speed * times
+        angles = np.stack([twist + rigid + dev[:, 0], rigid + dev[:, 1],
+                           twist + rigid + dev[:, 2]], axis=1)
+        torque = p.mean_torque + p.shaft_stiffness * (dev[:, 0] - dev[:, 1])
+        return angles, torque
+
+    def check(self, angles, torque):
+        return errors(angles, torque, self.ref_angles, self.ref_torque)
+
+    # -- the project ----------------------------------------------------------------
+    def project(self, step):
+        every = round(SAMPLE / step)
+
+        def go():
+            sim = Simulator(self.params, step=step, load=ConstantLoad(self.load))
+            sim.steady_start(self.speed)
+            return sim.run(round(self.duration / step), every=every)
+        out, wall = timed(go)
+        assert np.allclose(out.time, self.times, atol=1e-9)
+        angles = np.stack([out.engine_angle, out.vehicle_angle, out.absorber_angle], axis=1)
+        return Run('project', f'run(), h={step * 1e3:g} ms', wall, self.duration,
+                   *self.check(angles, out.shaft_torque))
+
+    # -- peers ------------------------------------------------------------------------
+    def _constants(self):
+        p = self.params
+        return (p.engine_inertia, p.vehicle_inertia, p.absorber_inertia, p.shaft_stiffness,
+                p.absorber_stiffness, p.excitation_amplitude, p.excitation_frequency,
+                p.mean_torque, self.load)
+
+    def rhs(self):
+        """Eq. (1), undamped, fixed-frequency excitation, constant load: y' = G(t, y)."""
+        j1, j2, jn, c, cn, mb, w, mg, ml = self._constants()
+        cos = math.cos
+
+        def g(t, y):
+            p1, v1, p2, v2, pn, vn = y
+            shaft = c * (p1 - p2)
+            absorber = cn * (p1 - pn)
+            return [v1, (mg + mb * cos(w * t) - shaft - absorber) / j1,
+                    v2, (shaft - ml) / j2, vn, absorber / jn]
+        return g
+
+    def solve_ivp_run(self, method, tol):
+        g = self.rhs()
+
+        def go():
+            return solve_ivp(g, (0.0, self.duration), self.y0, method=method, rtol=tol,
+                             atol=tol, t_eval=self.times)
+        start = time.perf_counter()
+        sol = go()
+        wall = time.perf_counter() - start
+        assert sol.success, sol.message
+        y = sol.y
+        torque = self.params.shaft_stiffness * (y[0] - y[2])
+        run = Run(method, f'rtol=atol={tol:.0e}', wall, self.duration,
+                  *self.check(y[[0, 2, 4]].T, torque), note=f'{sol.nfev} f-evals')
+        return run, go
+
+    def rk4_run(self, n):
+        """Classical RK4 (Mathcad's rkfixed) at h = 1 ms / n, scalar floats."""
+        j1, j2, jn, c, cn, mb, w, mg, ml = self._constants()
+        h = SAMPLE / n
+        steps = round(self.duration / h)
+        y0 = self.y0
+
+        def go():
+            cos = math.cos
+            out = np.empty((steps // n, 3))
+            p1, v1, p2, v2, pn, vn = y0
+            h2, h6 = h / 2.0, h / 6.0
+
+            def acc(t, p1, p2, pn):
+                shaft = c * (p1 - p2)
+                absorber = cn * (p1 - pn)
+                return ((mg + mb * cos(w * t) - shaft - absorber) / j1, (shaft - ml) / j2,
+                        absorber / jn)
+            for k in range(steps):
+                t = k * h
+                b1, d1, f1 = acc(t, p1, p2, pn)
+                a1, c1, e1 = v1, v2, vn
+                a2, c2, e2 = v1 + h2 * b1, v2 + h2 * d1, vn + h2 * f1
+                b2, d2, f2 = acc(t + h2, p1 + h2 * a1, p2 + h2 * c1, pn + h2 * e1)
+                a3, c3, e3 = v1 + h2 * b2, v2 + h2 * d2, vn + h2 * f2
+                b3, d3, f3 = acc(t + h2, p1 + h2 * a2, p2 + h2 * c2, pn + h2 * e2)
+                a4, c4, e4 = v1 + h * b3, v2 + h * d3, vn + h * f3
+                b4, d4, f4 = acc(t + h, p1 + h * a3, p2 + h * c3, pn + h * e3)
+                p1 += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+                p2 += h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+                pn += h6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+                v1 += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                v2 += h6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+                vn += h6 * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
+                if (k + 1) % n == 0:
+                    out[(k + 1) // n - 1] = p1, p2, pn
+            return out
+        start = time.perf_counter()
+        angles = go()
+        wall = time.perf_counter() - start
+        torque = self.params.shaft_stiffness * (angles[:, 0] - angles[:, 1])
+        return Run('RK4', f'h=1 ms/{n}', wall, self.duration,
+                   *self.check(angles, torque), note=f'{steps} steps'), go
+
+    def opentorsion_run(self, h, midpoint):
+        """
+        Run OpenTorsion 0.3.2's Assembly.dsim, its zero-order-hold discrete solver.
+
+        dsim starts from rest only (its `x0 == None` test refuses an array), so it
+        simulates the deviations, as Figure 4 does; the steady 200 N·m is added to its
+        shaft torque. It returns shaft torques and disk speeds, no angles. `midpoint`:
+        the excitation is sampled at t + h/2 instead of t (second order instead of
+        first for the held input: the best one can do with dsim's input hold).
+        """
+        import opentorsion as ot
+        j1, j2, jn, c, cn, mb, w, mg, ml = self._constants()
+        steps = round(self.duration / h)
+        every = round(SAMPLE / h)
+
+        def go():
+            disks = [ot.Disk(0, jn), ot.Disk(1, j1), ot.Disk(2, j2)]
+            shafts = [ot.Shaft(0, 1, k=cn, c=0.0), ot.Shaft(1, 2, k=c, c=0.0)]
+            assembly = ot.Assembly(shafts, disk_elements=disks)
+            times = h * np.arange(steps + 1)
+            excitation = ot.TransientExcitation(assembly.dofs, times)
+            excitation.add_transient(1, mb * np.cos(w * (times + (0.5 * h if midpoint else 0.0))))
+            torques, _speeds, _ = assembly.dsim(excitation)
+            return torques[1, every::every] + mg    # shaft J1–J2: C·(phi1 − phi2)
+        start = time.perf_counter()
+        torque = go()
+        wall = time.perf_counter() - start
+        _, torque_error = self.check(self.ref_angles, torque)
+        setting = f'ts={h * 1e3:g} ms' + (', u(t+ts/2)' if midpoint else ', u(t)')
+        return Run('OpenTorsion' + ('*' if midpoint else ''), setting, wall, self.duration,
+                   None, torque_error,
+                   note='no angles out'), go
+
+
+# --------------------------------------------------------------------------------------
+# Case B: the throttle run-up of the node's built-in car
+# --------------------------------------------------------------------------------------
+
+def throttle(t):
+    """Return the pedal: RAMP[0] -> RAMP[1] linearly over RAMP[2] s, held after."""
+    start, end, over = RAMP
+    return start + (end - start) * min(max(t, 0.0), over) / over
+
+
+class RunUpCase:
+    """Runtime() defaults with a throttle ramp; an independent ODE; the runs."""
+
+    def __init__(self, duration):
+        self.duration = duration
+        self.values = P.check_values(P.defaults())
+        v = self.values
+        assert v['load.model'] == 'road' and v['excitation.order'] > 0.0
+        self.times = SAMPLE * np.arange(1, round(duration / SAMPLE) + 1)
+        speed = v['initial.speed']
+        # Runtime.reset(): steady start at initial.speed with Mg = engine.mean_torque, phase 0.
+        twist = v['engine.mean_torque'] / v['shaft.stiffness']
+        self.x0 = [twist, speed, 0.0, speed, twist, speed, 0.0]
+        self._check_own_maps()
+
+    # -- the model, written again -------------------------------------------------------
+    def _maps(self):
+        """T_full(phi1') and Tload(phi2') in plain floats (independent of loads.py)."""
+        v = self.values
+        speeds = [s * 2.0 * math.pi / 60.0 for s in v['engine.full_load.speeds']]
+        torques = [float(x) for x in v['engine.full_load.torques']]
+        weight = v['load.vehicle_mass'] * 9.80665
+        grade, f = v['load.grade'], v['load.rolling_resistance']
+        rolling, climbing = weight * f * math.cos(grade), weight * math.sin(grade)
+        aero = 0.5 * v['load.air_density'] * v['load.drag_area']
+        ratio = v['load.wheel_radius'] / v['load.final_drive_ratio']
+        tanh = math.tanh
+
+        def full_load(w):
+            w = abs(w)
+            if w <= speeds[0]:
+                return torques[0]
+            if w >= speeds[-1]:
+                return torques[-1]
+            j = bisect.bisect_right(speeds, w)
+            return torques[j - 1] + (torques[j] - torques[j - 1]) * (w - speeds[j - 1]) \
+                / (speeds[j] - speeds[j - 1])
+
+        def road(w2):
+            u = w2 * ratio              # vehicle speed, m/s
+            return (rolling * tanh(u / 0.5) + climbing + aero * u * abs(u)) * ratio
+        return full_load, road
+
+    def _check_own_maps(self):
+        """Check the maps written here against EngineMap and RoadLoad (same model, own code)."""
+        full_load, road = self._maps()
+        engine, load = P.engine_map(self.values), P.road_load(self.values)
+        assert isinstance(engine, EngineMap) and isinstance(load, RoadLoad)
+        for w in (-30.0, 0.0, 10.0, 62.0, 100.0, 180.0, 333.0, 500.0):
+            assert abs(full_load(w) - engine.full_load_torque(w)) < 1e-9
+            assert abs(road(w) - load.torque(w)) < 1e-9
+
+    def _constants(self):
+        v = self.values
+        return (v['engine.inertia'], v['vehicle.inertia'], v['absorber.inertia'],
+                v['shaft.stiffness'], v['shaft.damping'], v['absorber.stiffness'],
+                v['absorber.damping'], v['excitation.amplitude'], v['excitation.order'])
+
+    def rhs(self):
+        """Eq. (1) with damping, Mg = throttle(t)·T_full(phi1'), road load, phi_e' = k·phi1'."""
+        j1, j2, jn, c, d, cn, dn, mb, order = self._constants()
+        full_load, road = self._maps()
+        cos = math.cos
+
+        def g(t, x):
+            p1, v1, p2, v2, pn, vn, pe = x
+            shaft = c * (p1 - p2) + d * (v1 - v2)
+            absorber = cn * (p1 - pn) + dn * (v1 - vn)
+            engine = throttle(t) * full_load(v1) + mb * cos(pe)
+            return [v1, (engine - shaft - absorber) / j1, v2, (shaft - road(v2)) / j2,
+                    vn, absorber / jn, order * v1]
+        return g
+
+    def shaft_torque(self, y):
+        _, _, _, c, d, _, _, _, _ = self._constants()
+        return c * (y[0] - y[2]) + d * (y[1] - y[3])
+
+    def reference(self, tol=1e-12):
+        start = time.perf_counter()
+        sol = solve_ivp(self.rhs(), (0.0, self.duration), self.x0, method='DOP853',
+                        rtol=tol, atol=tol, t_eval=self.times)
+        wall = time.perf_counter() - start
+        assert sol.success, sol.message
+        return sol.y[[0, 2, 4]].T, self.shaft_torque(sol.y), wall, sol.nfev, sol.y
+
+    def set_reference(self, angles, torque):
+        self.ref_angles, self.ref_torque = angles, torque
+
+    def check(self, angles, torque, upto=None):
+        n = len(torque) if upto is None else upto
+        return errors(angles[:n], torque[:n], self.ref_angles[:n], self.ref_torque[:n])
+
+    # -- the project ------------------------------------------------------------------
+    def project_outputs(self, duration, changes=None):
+        """Runtime.cycle() in a loop, the throttle offered before every cycle; 1-kHz samples."""
+        runtime = Runtime(changes)
+        cycles = round(duration / runtime.period)
+        per_sample = round(SAMPLE / runtime.period)
+        out = np.empty((cycles // per_sample, 4))
+        for k in range(cycles):
+            t = k * runtime.period
+            runtime.offer('engine/throttle', throttle(t), t)
+            o = runtime.cycle(t).outputs
+            if (k + 1) % per_sample == 0:
+                out[(k + 1) // per_sample - 1] = (o.engine_angle, o.vehicle_angle,
+                                                  o.absorber_angle, o.shaft_torque)
+        return out
+
+    def project(self):
+        out, wall = timed(lambda: self.project_outputs(self.duration))
+        run = Run('project', 'Runtime.cycle(), h=0.1 ms', wall, self.duration,
+                  *self.check(out[:, :3], out[:, 3]))
+        run.peak = float(np.max(np.abs(out[:, 3])))
+        return run
+
+    def diagnostics(self, duration):
+        """Where the project's error comes from, over the first `duration` s."""
+        n = round(duration / SAMPLE)
+        rows = []
+        for label, changes in (('h=0.1 ms, Mg held 1 ms (as shipped)', None),
+                               ('h=0.01 ms, Mg held 1 ms', {'timing.step': 1e-5}),
+                               ('h=0.1 ms, Mg held 0.1 ms (10-kHz cycle)',
+                                {'publish_rate': 10000.0})):
+            start = time.perf_counter()
+            out = self.project_outputs(duration, changes)
+            wall = time.perf_counter() - start
+            rows.append((label, wall) + self.check(out[:, :3], out[:, 3], upto=n))
+        return rows
+
+    # -- peers ------------------------------------------------------------------------
+    def solve_ivp_run(self, method, tol):
+        g = self.rhs()
+
+        def go():
+            return solve_ivp(g, (0.0, self.duration), self.x0, method=method, rtol=tol,
+                             atol=tol, t_eval=self.times)
+        start = time.perf_counter()
+        sol = go()
+        wall = time.perf_counter() - start
+        assert sol.success, sol.message
+        torque = self.shaft_torque(sol.y)
+        run = Run(method, f'rtol=atol={tol:.0e}', wall, self.duration,
+                  *self.check(sol.y[[0, 2, 4]].T, torque), note=f'{sol.nfev} f-evals')
+        run.peak = float(np.max(np.abs(torque)))
+        return run, go
+
+    def rk4_run(self, n):
+        """Classical RK4 at h = 1 ms / n on the same ODE (7 states), scalar floats."""
+        g = self.rhs()
+        h = SAMPLE / n
+        steps = round(self.duration / h)
+        x0 = self.x0
+
+        def go():
+            out = np.empty((steps // n, 4))
+            x = list(x0)
+            h2, h6 = h / 2.0, h / 6.0
+            for k in range(steps):
+                t = k * h
+                k1 = g(t, x)
+                k2 = g(t + h2, [a + h2 * b for a, b in zip(x, k1)])
+                k3 = g(t + h2, [a + h2 * b for a, b in zip(x, k2)])
+                k4 = g(t + h, [a + h * b for a, b in zip(x, k3)])
+                x = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                     for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+                if (k + 1) % n == 0:
+                    out[(k + 1) // n - 1] = x[0], x[2], x[4], self.shaft_torque(x)
+            return out
+        start = time.perf_counter()
+        out = go()
+        wall = time.perf_counter() - start
+        run = Run('RK4', f'h=1 ms/{n}', wall, self.duration,
+                  *self.check(out[:, :3], out[:, 3]), note=f'{steps} steps')
+        run.peak = float(np.max(np.abs(out[:, 3])))
+        return run, go
+
+
+# --------------------------------------------------------------------------------------
+# Output
+# --------------------------------------------------------------------------------------
+
+def _e(value):
+    return '     n/a' if value is None else f'{value:8.1e}'
+
+
+HEADER = (f'{"method":<12} {"setting":<24} {"wall s":>8} {"sim s/s":>9} {"angle err":>9} '
+          f'{"torque err":>10} {"as acc.":>7} {"proj. x":>8}  note')
+
+
+def row(run):
+    reached = '' if run.reached is None else ('yes' if run.reached else 'NO')
+    if run.ratio is None:
+        ratio = ''
+    else:
+        ratio = f'{run.ratio:7.1f}' if run.reached else f'>={run.ratio:.1f}'
+    return (f'{run.method:<12} {run.setting:<24} {run.wall:8.4f} {run.rate:9.1f} '
+            f'{_e(run.angle_error):>9} {_e(run.torque_error):>10} {reached:>7} {ratio:>8}  '
+            f'{run.note}')
+
+
+def verdict(ok):
+    return 'MET' if ok else 'MISSED'
+
+
+def machine():
+    try:
+        with open('/proc/cpuinfo', encoding='utf-8') as stream:
+            model = next((line.split(':', 1)[1].strip() for line in stream
+                          if line.startswith('model name')), platform.processor())
+    except OSError:
+        model = platform.processor()
+    from threadpoolctl import threadpool_info
+    blas = ', '.join(f"{i.get('internal_api')} {i.get('version')} "
+                     f"{i.get('num_threads')} thread(s)" for i in threadpool_info()
+                     if i.get('user_api') == 'blas')
+    try:
+        from importlib.metadata import version
+        ot_version = version('opentorsion')
+    except Exception:  # noqa: B902 -- only a label
+        ot_version = '?'
+    now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
+    return [f'date      {now}',
+            f'machine   {platform.platform()}; {model}; {os.cpu_count()} CPUs '
+            f'({len(os.sched_getaffinity(0))} usable)',
+            f'python    {platform.python_version()}; numpy {np.__version__}; '
+            f'scipy {scipy.__version__}; opentorsion {ot_version}',
+            f'BLAS      {blas} (drivetrain_sim.single_threaded_blas())']
+
+
+def pick_ratios(project, chosen):
+    """Speed ratio project/peer = peer wall / project wall, same simulated time."""
+    for run in chosen:
+        run.ratio = run.wall / project.wall
+    ranked = [r for r in chosen if r.ratio is not None]
+    return min(ranked, key=lambda r: r.ratio) if ranked else None
+
+
+def profile_cycles(cycles):
+    """Profile Runtime.cycle (cProfile) over `cycles` cycles of the run-up: where time goes."""
+    runtime = Runtime()
+
+    def go(count, first):
+        for k in range(first, first + count):
+            t = k * runtime.period
+            runtime.offer('engine/throttle', throttle(t), t)
+            runtime.cycle(t)
+    go(200, 0)                       # warm the excitation table's first points
+    start = time.perf_counter()
+    go(cycles, 200)
+    plain = (time.perf_counter() - start) / cycles
+    profiler = cProfile.Profile()
+    profiler.enable()
+    go(cycles, 200 + cycles)
+    profiler.disable()
+    stats = pstats.Stats(profiler)
+    total = stats.total_tt
+    entries = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)
+    top, by_file, calls_total = [], {}, 0
+    for (path, line, name), (_cc, calls, tottime, _cum, _callers) in entries:
+        calls_total += calls
+        key = os.path.basename(path) if line else 'builtins (numpy, math, ...)'
+        by_file[key] = by_file.get(key, 0.0) + tottime / total
+    for (path, line, name), (_cc, calls, tottime, _cum, _callers) in entries[:10]:
+        where = f'{os.path.basename(path)}:{line}({name})' if line else name
+        top.append((where, calls / cycles, tottime / total))
+    files = sorted(by_file.items(), key=lambda kv: kv[1], reverse=True)
+    return plain, top, files, calls_total / cycles
+
+
+# --------------------------------------------------------------------------------------
+
+def case_a(duration, quick):
+    log(f'case A: the paper case, {duration:g} s')
+    case = PaperCase(duration)
+    project = case.project(STEP)
+    coarse = case.project(SAMPLE)
+    log(f'  project    h=0.1 ms {project.wall:.4f} s  angle {_e(project.angle_error)}'
+        f'  torque {_e(project.torque_error)}')
+    budget = 4.0 if quick else 15.0
+    tight = tolerance_ladder(1e-6, 3e-14)
+    chosen, ladders = [], {}
+    for method in ('RK45', 'DOP853'):
+        rungs, pick = ladder(method, [f'{t:.0e}' for t in tight],
+                             lambda s, m=method: case.solve_ivp_run(m, float(s)),
+                             project, budget)
+        ladders[method] = rungs
+        chosen.append(pick)
+    rungs, pick = ladder('RK4', [2 ** k for k in range(0, 10)], case.rk4_run, project, budget)
+    ladders['RK4'] = rungs
+    chosen.append(pick)
+    for name, midpoint in (('OpenTorsion', False), ('OpenTorsion*', True)):
+        rungs, pick = ladder(name, [1e-3, 1e-4, 1e-5],
+                             lambda h, m=midpoint: case.opentorsion_run(h, m), project, budget)
+        ladders[name] = rungs
+        chosen.append(pick)
+    best = pick_ratios(project, chosen)
+    return case, project, coarse, chosen, ladders, best
+
+
+def case_b(duration, quick, diagnostic_duration):
+    log(f'case B: throttle run-up, {duration:g} s')
+    case = RunUpCase(duration)
+    ref_angles, ref_torque, ref_wall, ref_nfev, ref_y = case.reference(1e-12)
+    case.set_reference(ref_angles, ref_torque)
+    log(f'  reference  DOP853 1e-12 {ref_wall:.2f} s, {ref_nfev} f-evals')
+    check_angles, check_torque, check_wall, _, _ = case.reference(1e-10)
+    self_check = errors(check_angles, check_torque, ref_angles, ref_torque)
+    project = case.project()
+    log(f'  project    {project.wall:.3f} s  angle {_e(project.angle_error)}'
+        f'  torque {_e(project.torque_error)}')
+    budget = 6.0 if quick else 40.0
+    chosen, ladders = [], {}
+    for method in ('RK45', 'DOP853'):
+        rungs, pick = ladder(method, [f'{t:.0e}' for t in tolerance_ladder(1e-2, 1e-12)],
+                             lambda s, m=method: case.solve_ivp_run(m, float(s)),
+                             project, budget)
+        ladders[method] = rungs
+        chosen.append(pick)
+    rungs, pick = ladder('RK4', [1, 2, 4, 8, 16, 32], case.rk4_run, project, budget)
+    ladders['RK4'] = rungs
+    chosen.append(pick)
+    best = pick_ratios(project, chosen)
+    log('  diagnostics')
+    diag = case.diagnostics(diagnostic_duration)
+    peak = float(np.max(np.abs(ref_torque)))
+    peak_time = float(case.times[int(np.argmax(np.abs(ref_torque)))])
+    speeds = (float(ref_y[1].min()), float(ref_y[1].max()))
+    return dict(case=case, project=project, chosen=chosen, ladders=ladders, best=best,
+                ref_wall=ref_wall, ref_nfev=ref_nfev, peak_time=peak_time, self_check=self_check,
+                check_wall=check_wall, diag=diag, peak=peak, speeds=speeds,
+                final_speed=float(ref_y[3][-1]))
+
+
+def print_ladders(ladders):
+    print('  ladders (each rung one run, in the order tried; the chosen rung is re-timed):')
+    for method, rungs in ladders.items():
+        for run in rungs:
+            print(f'    {method:<11} {run.setting:<24} {run.wall:8.3f} s  '
+                  f'angle {_e(run.angle_error)}  torque {_e(run.torque_error)}  {run.note}')
+
+
+def main(argv=None):
+    """Run both cases and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--quick', action='store_true',
+                        help='case A over 1 s, case B over its first 2 s (under 30 s)')
+    args = parser.parse_args(argv)
+    drivetrain_sim.single_threaded_blas()
+    warnings.simplefilter('ignore', RuntimeWarning)
+    duration_a, duration_b, diag_b = (1.0, 2.0, 1.0) if args.quick else (10.0, 60.0, 18.0)
+    started = time.perf_counter()
+
+    a_case, a_project, a_coarse, a_chosen, a_ladders, a_best = case_a(duration_a, args.quick)
+    b = case_b(duration_b, args.quick, diag_b)
+    per_cycle, top, files, calls = profile_cycles(300 if args.quick else 2000)
+
+    print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
+          + (' --quick)' if args.quick else ')'))
+    for line in machine():
+        print(line)
+    print()
+    print(f'A. Paper case (config/gaz_paper.yaml), {duration_a:g} s simulated, outputs at 1 kHz.')
+    print('   Reference: closed form (steady state + undamped modal solution). Errors: max over')
+    print('   the samples of |phi1|,|phi2|,|phin| error (rad) and of the shaft torque (N·m).')
+    print('   "as acc.": every error <= the project\'s (h=0.1 ms); "proj. x": peer wall time /')
+    print('   project wall time (">=": the peer never got as accurate; its best rung shown).')
+    print('   OpenTorsion: Assembly.dsim as documented (input sampled at t, held over ts);')
+    print('   OpenTorsion*: the same with the input sampled at t+ts/2 (the best dsim allows).')
+    print('   dsim returns shaft torques and speeds, no angles: it is judged on the torque.')
+    print(HEADER)
+    print(row(a_project))
+    print(row(a_coarse))
+    for run in a_chosen:
+        print(row(run))
+    print_ladders(a_ladders)
+    angle_only = []
+    for method in ('RK45', 'DOP853', 'RK4'):
+        hit = next((r for r in a_ladders[method]
+                    if r.angle_error is not None and r.angle_error <= a_project.angle_error),
+                   None)
+        if hit is not None:
+            angle_only.append(f'{method} {hit.setting} {hit.wall / a_project.wall:.0f}x')
+    if angle_only:
+        print('  matching on the angle error alone (first rung of each ladder that does, one '
+              'run): ' + '; '.join(angle_only))
+    print()
+    bp = b['project']
+    print(f'B. Throttle run-up {RAMP[0]:g} -> {RAMP[1]:g} over {RAMP[2]:g} s, Runtime() '
+          f'defaults, {duration_b:g} s simulated, outputs at 1 kHz.')
+    print(f'   Reference: DOP853 rtol=atol=1e-12 of the ODE with the phase as a state: '
+          f'{b["ref_wall"]:.2f} s, {b["ref_nfev"]} f-evals;')
+    print(f'   its distance from DOP853 at 1e-10 ({b["check_wall"]:.2f} s): angle '
+          f'{b["self_check"][0]:.1e} rad, torque {b["self_check"][1]:.1e} N·m.')
+    print(f'   Engine speed {b["speeds"][0]:.0f}..{b["speeds"][1]:.0f} rad/s, vehicle shaft at '
+          f'the end {b["final_speed"]:.0f} rad/s; |shaft torque| up to {b["peak"]:.0f} N·m.')
+    print('   The project holds Mg = throttle·T_full(phi1\') over each 1-ms cycle and the load')
+    print('   and omega_e over each 0.1-ms step: its error below includes those holds.')
+    print('   OpenTorsion: n/a (dsim is linear with a precomputed input; the engine map, road')
+    print('   load and order-locked phase feed the state back).')
+    print(HEADER)
+    print(row(bp))
+    for run in b['chosen']:
+        print(row(run))
+    print_ladders(b['ladders'])
+    print(f'  peak |shaft torque| over the run (the run-up\'s answer): reference '
+          f'{b["peak"]:.1f} N·m at {b["peak_time"]:.2f} s; ' + '; '.join(
+              f'{r.method} {r.peak:.1f}' for r in [bp] + b['chosen'] if r.peak is not None))
+    print(f'  where the project\'s error comes from (first {diag_b:g} s, one run each):')
+    for label, wall, angle, torque in b['diag']:
+        print(f'    {label:<42} {wall:7.2f} s  angle {angle:8.1e}  torque {torque:8.1e}')
+    print()
+    print(f'Runtime.cycle (case B, 10 steps of 0.1 ms): {per_cycle * 1e6:.0f} us a cycle '
+          f'without the profiler, {calls:.0f} Python-level calls a cycle.')
+    print('  cProfile, share of the profiled time by file: ' + ', '.join(
+        f'{name} {share * 100:.0f} %' for name, share in files[:6]))
+    print('  by function (own time):')
+    for where, count, share in top:
+        print(f'    {share * 100:5.1f} %  {count:5.1f} calls/cycle  {where}')
+    print()
+    print('Goals (issue 7, part 1)' + (' -- --quick: short runs, fixed costs weigh more; '
+                                       'the full run decides:' if args.quick else ':'))
+    for name, best in (('A', a_best), ('B', b['best'])):
+        if best is None:
+            print(f'  {name}: >= {GOAL_RATIO:g}x the best peer at equal accuracy: no peer ran')
+            continue
+        kind = 'at equal accuracy' if best.reached else 'at its best accuracy (lower bound)'
+        print(f'  {name}: >= {GOAL_RATIO:g}x faster than the best peer at equal accuracy: '
+              f'{best.ratio:.1f}x vs {best.method} {best.setting} ({kind}) -> '
+              f'{verdict(best.ratio >= GOAL_RATIO)}')
+    print(f'  A: >= {GOAL_RATE:g} simulated s per wall s at a 0.1-ms step (vectorised run()): '
+          f'{a_project.rate:.0f} -> {verdict(a_project.rate >= GOAL_RATE)}')
+    print(f'  B: >= {GOAL_RATE:g} simulated s per wall s at a 0.1-ms step (Runtime.cycle loop): '
+          f'{bp.rate:.1f} -> {verdict(bp.rate >= GOAL_RATE)}')
+    print(f'(whole benchmark: {time.perf_counter() - started:.0f} s)')
+
+
+if __name__ == '__main__':
+    main()
