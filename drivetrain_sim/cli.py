@@ -76,6 +76,33 @@ def _demo(args):
     return 0 if len(summaries) == 2 else 1
 
 
+def _simulate(args):
+    from .jsonout import dumps
+    from .simulate import simulate, text
+    try:
+        result = simulate(args.source, out=args.out, assignments=args.set,
+                          namespace=args.namespace, progress=args.progress)
+    except (OSError, ValueError) as error:
+        print(f'drivetrain-sim simulate: {error}', file=sys.stderr)
+        return 2
+    print(dumps(result) if args.json else text(result))
+    return 0 if result['recorder']['state'] == 'closed' else 1
+
+
+def _recover(args):
+    from .jsonout import dumps
+    from .recover import recover
+    try:
+        result = recover(args.file, args.out, overwrite=args.force)
+    except (OSError, ValueError) as error:
+        print(f'drivetrain-sim recover: {error}', file=sys.stderr)
+        return 2
+    print(dumps(result) if args.json else
+          f"recovered {result['messages']} messages on {len(result['topics'])} topics "
+          f"into {result['dst']}")
+    return 0
+
+
 def build_parser():
     """Build the argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -123,6 +150,26 @@ def build_parser():
     tune.add_argument('--plot', metavar='DIR',
                       help='write tuning_response.png (and runup.png with --runup)')
     tune.set_defaults(func=_tune)
+    sim = sub.add_parser('simulate', help='run the model offline from a scenario (.yaml) or '
+                                          'the inputs of a recording (.mcap); write an MCAP')
+    sim.add_argument('source', help='scenario YAML (config/scenario_runup.yaml) or node MCAP')
+    sim.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
+                     help='override a parameter, e.g. absorber.inertia=0.006 (repeatable)')
+    sim.add_argument('--out', metavar='FILE.mcap',
+                     help='output recording (default: SOURCE-simulated.mcap here)')
+    sim.add_argument('--namespace', help="the recording's namespace to read, or the "
+                                         "output's for a scenario")
+    sim.add_argument('--json', action='store_true', help='print one JSON object')
+    sim.add_argument('--progress', action=argparse.BooleanOptionalAction, default=None,
+                     help='progress bar on stderr (default: when stderr is a terminal)')
+    sim.set_defaults(func=_simulate)
+    rec = sub.add_parser('recover', help='write a complete MCAP from what a killed recorder '
+                                         'flushed (NAME.mcap.part)')
+    rec.add_argument('file', help='the .mcap.part (or any truncated .mcap)')
+    rec.add_argument('--out', metavar='FILE.mcap', help='default: the name without .part')
+    rec.add_argument('--force', action='store_true', help='overwrite --out if it exists')
+    rec.add_argument('--json', action='store_true', help='print one JSON object')
+    rec.set_defaults(func=_recover)
     demo = sub.add_parser('demo', help='what `make run` runs: two drivetrain_node processes '
                                        '(with and without the absorber) on a throttle run-up')
     demo.add_argument('--duration', type=float, default=20.0, metavar='S',

@@ -28,6 +28,7 @@ No ROS graph is needed: only ``ament_index_python`` and the installed files.
 import functools
 import json
 import os
+import sys
 import re
 
 from ament_index_python.packages import get_package_share_directory
@@ -78,10 +79,14 @@ def _interface_file(type_name, extension):
     package, kind, name = split_type_name(type_name)
     try:
         share = get_package_share_directory(package)
-    except (PackageNotFoundError, ValueError, LookupError) as error:
-        raise DefinitionNotFoundError(
-            f'{type_name}: package {package!r} not found in the ament index '
-            f'(AMENT_PREFIX_PATH): {error}') from None
+    except (PackageNotFoundError, ValueError, LookupError, OSError) as error:
+        # Without a sourced ROS (AMENT_PREFIX_PATH unset), the ROS wheels of this
+        # Python's environment keep their interfaces in sys.prefix/share/<pkg>.
+        share = os.path.join(sys.prefix, 'share', package)
+        if not os.path.isdir(share):
+            raise DefinitionNotFoundError(
+                f'{type_name}: package {package!r} not found in the ament index '
+                f'(AMENT_PREFIX_PATH) nor in {share}: {error}') from None
     return os.path.join(share, kind, name + extension)
 
 

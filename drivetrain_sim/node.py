@@ -11,6 +11,10 @@ messages into inputs and outputs into messages, and paces the cycles:
 - external (use_sim_time or timing.mode external): each /clock message
   advances the physics to its time (whole steps) and the outputs carry it.
 
+With recording.enabled every input received and every output published is
+written to MCAP (recording.Recorder, on its own thread) with the message's
+stamp as its log time, and the parameters and their changes with them.
+
 The SingleThreadedExecutor spins in its own thread (design.md section 5:
 the EventsExecutor does not shut down cleanly); a lock keeps the executor's
 callbacks and the loop thread from touching the Runtime at once.
@@ -39,6 +43,7 @@ from . import parameters as P, single_threaded_blas
 from . import ros_messages as M
 from .inputs import STALE, THROTTLE, TORQUE
 from .model import ParameterError
+from .recording import Recorder
 from .runtime import Runtime
 from .timing import Pacer
 
@@ -104,13 +109,15 @@ class DrivetrainNode(Node):
                           if self.mode == 'fast' else None)
         # Inputs before /clock: when both are waiting, the executor takes them in
         # creation order, so an input sent before a tick applies to that tick.
-        self.create_subscription(Float64, 'engine/torque',
-                                 lambda m: self._on_input(TORQUE, m.data), M.INPUT_QOS)
-        self.create_subscription(Float64, 'engine/throttle',
-                                 lambda m: self._on_input(THROTTLE, m.data), M.INPUT_QOS)
-        if self.mode == 'external':
-            self.create_subscription(Clock, '/clock', self._on_clock, M.CLOCK_IN_QOS)
+        self.sub_torque = self.create_subscription(
+            Float64, 'engine/torque', lambda m: self._on_input(TORQUE, m), M.INPUT_QOS)
+        self.sub_throttle = self.create_subscription(
+            Float64, 'engine/throttle', lambda m: self._on_input(THROTTLE, m), M.INPUT_QOS)
+        self.sub_clock = (self.create_subscription(Clock, '/clock', self._on_clock,
+                                                   M.CLOCK_IN_QOS)
+                          if self.mode == 'external' else None)
         self.create_service(Trigger, 'drivetrain/reset', self._on_reset)
+        self.recorder = self._start_recorder(values) if values['recording.enabled'] else None
         # On the steady clock: diagnostics go on when /clock stops or runs fast.
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -118,6 +125,44 @@ class DrivetrainNode(Node):
         self.get_logger().info(
             f'{self.mode} mode, step {self.runtime.step:g} s, '
             f'{1.0 / self.runtime.period:g} Hz publishing, load {values["load.model"]}')
+
+    # -- recording -----------------------------------------------------------
+    def _start_recorder(self, values):
+        """Record every input and output, and the parameters (recording.py)."""
+        run = dict(values, **{'use_sim_time': self.mode == 'external',
+                              'run.mode': self.mode, 'run.epoch_ns': self._epoch_ns,
+                              'run.node': self.get_fully_qualified_name()})
+        recorder = Recorder(values['recording.path'] or None, parameters=run,
+                            node_name=self.get_fully_qualified_name())
+        for endpoint, type_name, qos in (
+                (self.pub_joints, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
+                (self.pub_shaft, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
+                (self.pub_absorber, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
+                (self.pub_absorber_state, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
+                (self.pub_speed, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
+                (self.sub_torque, 'std_msgs/msg/Float64', M.INPUT_QOS),
+                (self.sub_throttle, 'std_msgs/msg/Float64', M.INPUT_QOS),
+                (self.pub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_OUT_QOS),
+                (self.sub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_IN_QOS)):
+            if endpoint is not None:
+                recorder.add_topic(endpoint.topic_name, type_name, qos)
+        status = recorder.status()
+        if status['error']:
+            self.get_logger().error(f'recording failed: {status["error"]}; '
+                                    'the simulation goes on without it')
+        else:
+            self.get_logger().info(f'recording to {status["path"]}')
+        return recorder
+
+    def _record(self, endpoint, msg, stamp_ns):
+        if self.recorder is not None:
+            self.recorder.write(endpoint.topic_name, msg, stamp_ns)
+
+    def _stamp_ns(self):
+        """Return the present simulation time in the stamp domain (see the module docstring)."""
+        if self.mode == 'external':
+            return round((self._clock_now or 0.0) * 1e9)
+        return self._epoch_ns + round(self.runtime.sim.time * 1e9)
 
     # -- loop ----------------------------------------------------------------
     def start(self):
@@ -128,10 +173,15 @@ class DrivetrainNode(Node):
             self._thread.start()
 
     def stop(self):
-        """Stop the loop thread and wait for it."""
+        """Stop the loop thread and wait for it, then finish the recording."""
         self.stop_event.set()
         if self._thread is not None:
             self._thread.join()
+        if self.recorder is not None:
+            status = self.recorder.close()
+            self.get_logger().info(
+                f'recording {status["state"]}: {status["path"]}, {status["written"]} '
+                f'messages, {status["dropped"]} dropped')
 
     def _loop(self):
         try:
@@ -161,6 +211,7 @@ class DrivetrainNode(Node):
     def _on_clock(self, msg):
         t_ns = M.nanoseconds(msg.clock)
         t = t_ns / 1e9
+        self._record(self.sub_clock, msg, t_ns)
         with self.lock:
             sim = self.runtime.sim
             if self._clock_now is None or t < sim.time - 0.5 * self.runtime.step:
@@ -191,29 +242,37 @@ class DrivetrainNode(Node):
             self.get_logger().error('the state became non-finite: reset to the initial '
                                     'state; the simulation goes on')
             return
-        self._publish(cycle.outputs, M.stamp(stamp_ns))
+        self._publish(cycle.outputs, stamp_ns)
 
-    def _publish(self, out, stamp_msg):
+    def _publish(self, out, stamp_ns):
+        stamp_msg = M.stamp(stamp_ns)
+        messages = [
+            (self.pub_joints, M.joint_states(out, stamp_msg)),
+            (self.pub_shaft, M.float64(out.shaft_torque)),
+            (self.pub_absorber, M.float64(out.absorber_torque)),
+            (self.pub_absorber_state, M.absorber_state(out, stamp_msg)),
+            (self.pub_speed, M.float64(self.runtime.vehicle_speed(out.vehicle_speed)))]
         if self.pub_clock is not None:
-            self.pub_clock.publish(M.clock(stamp_msg))
-        self.pub_joints.publish(M.joint_states(out, stamp_msg))
-        self.pub_shaft.publish(M.float64(out.shaft_torque))
-        self.pub_absorber.publish(M.float64(out.absorber_torque))
-        self.pub_absorber_state.publish(M.absorber_state(out, stamp_msg))
-        self.pub_speed.publish(M.float64(self.runtime.vehicle_speed(out.vehicle_speed)))
+            messages.insert(0, (self.pub_clock, M.clock(stamp_msg)))
+        for publisher, msg in messages:
+            publisher.publish(msg)
+            self._record(publisher, msg, stamp_ns)
         self._published += 1
 
     # -- inputs, parameters, services ---------------------------------------
     def _input_time(self):
         return self._clock_now if self.mode == 'external' else time.monotonic()
 
-    def _on_input(self, topic, value):
+    def _on_input(self, topic, msg):
         with self.lock:
+            stamp_ns = self._stamp_ns()
             try:
-                self.runtime.offer(topic, value, self._input_time() or 0.0)
+                self.runtime.offer(topic, msg.data, self._input_time() or 0.0)
             except ParameterError as error:
                 self.get_logger().warning(f'refused {topic}: {error}',
                                           throttle_duration_sec=1.0)
+        # Refused inputs are recorded too: the file says what arrived.
+        self._record(self.sub_torque if topic == TORQUE else self.sub_throttle, msg, stamp_ns)
 
     def _on_set_parameters(self, params):
         changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
@@ -229,6 +288,9 @@ class DrivetrainNode(Node):
         if changes:
             with self.lock:
                 self.runtime.apply(changes)
+                stamp_ns = self._stamp_ns()
+            if self.recorder is not None:
+                self.recorder.parameter_change(changes, stamp_ns)
             self.get_logger().info('parameters changed: ' + ', '.join(
                 f'{k}={v}' for k, v in changes.items()))
 
@@ -243,6 +305,15 @@ class DrivetrainNode(Node):
         return response
 
     # -- diagnostics ---------------------------------------------------------
+    def _recorder_status(self):
+        if self.recorder is None:
+            return M.status('drivetrain_sim: recorder', M.OK, 'disabled', {})
+        status = self.recorder.status()
+        level, message = _recorder_level(status)
+        return M.status('drivetrain_sim: recorder', level, message,
+                        {k: status[k] for k in ('state', 'path', 'written', 'flushed',
+                                                'dropped', 'queue', 'error')})
+
     def _publish_diagnostics(self):
         with self.lock:
             rt = self.runtime
@@ -278,9 +349,17 @@ class DrivetrainNode(Node):
                      'stale: zero torque' if source == STALE else f'from {source}', inputs),
             M.status('drivetrain_sim: simulation', M.ERROR if faulted else M.OK,
                      'state became non-finite: reset' if faulted else 'finite', sim),
-            M.status('drivetrain_sim: recorder', M.OK, 'disabled', {}),
+            self._recorder_status(),
         ]
         self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
+
+
+def _recorder_level(status):
+    if status['state'] == 'error':
+        return M.ERROR, f'recording failed: {status["error"]}'
+    if status['dropped']:
+        return M.WARN, f'{status["dropped"]} messages dropped (the disk did not keep up)'
+    return M.OK, f'recording to {status["path"]}'
 
 
 def main(args=None):

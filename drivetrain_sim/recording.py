@@ -369,12 +369,15 @@ class Recorder:
     drops; ``compression``: 'zstd', 'lz4' or 'none'; ``chunk_size``: bytes per
     chunk at most; ``node_name``: the ``node`` of the ParameterEvents;
     ``fsync``: fsync at each flush too; ``overwrite``: replace an existing
-    NAME.mcap. See the module docstring for the whole API and the file.
+    NAME.mcap; ``blocking``: write() waits for room instead of dropping (for
+    offline writers, which can outrun the disk; never in a real-time loop).
+    See the module docstring for the whole API and the file.
     """
 
     def __init__(self, path=None, parameters=None, flush_period=1.0, queue_size=20000,
                  compression='zstd', chunk_size=1024 * 1024, node_name='', fsync=False,
-                 overwrite=False):
+                 overwrite=False, blocking=False):
+        self._blocking = bool(blocking)
         self._flush_period = float(flush_period)
         self._queue_size = int(queue_size)
         self._node_name = node_name
@@ -446,6 +449,9 @@ class Recorder:
     def write(self, topic, msg, log_time_ns=None, publish_time_ns=None):
         """Queue one message; O(1), never blocks, never raises; False if dropped."""
         try:
+            while self._blocking and self._accepting and len(self._queue) >= self._queue_size:
+                self._wake.set()
+                time.sleep(0.0005)
             if (not self._accepting or topic not in self._topics
                     or len(self._queue) >= self._queue_size):
                 self._count_drop()

@@ -24,6 +24,7 @@ import numpy as np
 from .frequency_response import antiresonance, damped_mode_table, damping_for_curves, \
     DEFAULT_DAMPING_RATIO, frequency_grid, modes, read_config, refined_peaks, response, \
     shaft_damping_for_ratio, speed_scale
+from .jsonout import finite_json
 from .model import Drivetrain
 from .progress import Progress
 from .runup import DEFAULT_RATE_RPM_S, DEFAULT_STEP, run_up, RunupSpec
@@ -61,21 +62,6 @@ def _parameters(p):
 def _json_list(values):
     """Return floats for JSON: an infinite or undefined value becomes None."""
     return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=float)]
-
-
-def finite_json(value):
-    """Return value with every infinite or undefined float replaced by None (strict JSON)."""
-    if isinstance(value, dict):
-        return {k: finite_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_json(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
 
 
 def _speeds(scale, w):

@@ -1,0 +1,216 @@
+"""
+`drivetrain-sim simulate`: the node's simulation offline, from a scenario or a recording.
+
+No ROS graph: the Runtime the node wraps is driven by offline.drive(), and
+the outputs are written to MCAP with the node's topics and message types
+(ros_messages builds them, recording.Recorder writes them).
+
+- From a scenario (YAML, see scenario.py): the inputs are offered one a
+  publish period, before the tick they drive.
+- From a recording (MCAP of the node): its parameters (metadata), its
+  inputs and its parameter changes at their times, and its ticks (the
+  joint_states stamps). The node's rule is replayed exactly: an event
+  stamped t applies from the first tick after t. A lockstep (external
+  clock) recording is reproduced bit for bit; a realtime one to within
+  what its wall-clock input timeouts did differently (none, unless an input
+  went stale). Overrides (--set) replace the parameters of the file, and
+  the recording's own later changes of an overridden parameter are skipped,
+  so the answer is: what this drive would have done with that setting.
+"""
+
+from dataclasses import asdict
+import os
+
+import numpy as np
+
+from . import parameters as P
+from .drive_metrics import summarize
+from .inputs import THROTTLE, TORQUE
+from .model import ParameterError
+from .offline import drive, Event, INPUT, PARAMETERS, scenario_events, Sink, ticks_of
+from .progress import Progress
+from .runtime import Runtime
+
+#: Topics written, relative to the namespace, with their types.
+OUTPUT_TOPICS = (('drivetrain/joint_states', 'sensor_msgs/msg/JointState'),
+                 ('drivetrain/shaft_torque', 'std_msgs/msg/Float64'),
+                 ('drivetrain/absorber_torque', 'std_msgs/msg/Float64'),
+                 ('drivetrain/absorber_state', 'sensor_msgs/msg/JointState'),
+                 ('drivetrain/vehicle_speed', 'std_msgs/msg/Float64'))
+INPUT_TOPICS = ((TORQUE, 'std_msgs/msg/Float64'), (THROTTLE, 'std_msgs/msg/Float64'))
+
+
+class McapSink(Sink):
+    """Write what the node would have published (and received) to MCAP; keep a summary."""
+
+    def __init__(self, path, values, namespace='', epoch_ns=0):
+        """Open the recording at path; topics under namespace."""
+        from .recording import Recorder
+        from . import ros_messages
+        self.m = ros_messages
+        self.ns = namespace.rstrip('/')
+        self.epoch_ns = epoch_ns
+        self.runtime = None
+        self.recorder = Recorder(path, parameters=dict(values, **{'run.mode': 'offline'}),
+                                 node_name=f'{self.ns}/drivetrain_sim', overwrite=True,
+                                 blocking=True)
+        for topic, type_name in OUTPUT_TOPICS + INPUT_TOPICS:
+            self.recorder.add_topic(self._name(topic), type_name,
+                                    ros_messages.OUTPUT_QOS if topic.startswith('drive')
+                                    else ros_messages.INPUT_QOS)
+        self.time, self.shaft, self.speed, self.joint_rows = [], [], [], []
+        self.refusals = []
+
+    def _name(self, topic):
+        return f'{self.ns}/{topic}'
+
+    def _ns(self, seconds):
+        return self.epoch_ns + round(seconds * 1e9)
+
+    def on_event(self, event, accepted, reason):
+        """Record the input as the node would have received it (refused ones too)."""
+        if not accepted:
+            self.refusals.append(reason)
+        if event.kind == INPUT:
+            self.recorder.write(self._name(event.topic), self.m.float64(event.value),
+                                self._ns(event.time))
+        elif accepted:
+            self.recorder.parameter_change(event.value, self._ns(event.time))
+
+    def on_output(self, time, cycle):
+        """Write one tick's outputs."""
+        if cycle.outputs is None:
+            return
+        out = cycle.outputs
+        stamp_ns = self._ns(time)
+        stamp = self.m.stamp(stamp_ns)
+        vehicle_speed = self.runtime.vehicle_speed(out.vehicle_speed)
+        joints = self.m.joint_states(out, stamp)
+        for topic, msg in ((OUTPUT_TOPICS[0][0], joints),
+                           (OUTPUT_TOPICS[1][0], self.m.float64(out.shaft_torque)),
+                           (OUTPUT_TOPICS[2][0], self.m.float64(out.absorber_torque)),
+                           (OUTPUT_TOPICS[3][0], self.m.absorber_state(out, stamp)),
+                           (OUTPUT_TOPICS[4][0], self.m.float64(vehicle_speed))):
+            self.recorder.write(self._name(topic), msg, stamp_ns)
+        self.time.append(time)
+        self.shaft.append(float(out.shaft_torque))
+        self.speed.append(vehicle_speed)
+        self.joint_rows.append(tuple(joints.position) + tuple(joints.velocity)
+                               + tuple(joints.effort))
+
+    def close(self):
+        """Finish the file; return the recorder's status."""
+        return self.recorder.close()
+
+
+def _overrides(assignments):
+    values = dict(P.parse_assignment(a) for a in assignments)
+    return P.check_values(values)
+
+
+def from_scenario(scenario_path, assignments=()):
+    """Runtime values, ticks and events of a scenario file (with --set overrides)."""
+    from .scenario import load
+    scenario = load(scenario_path)
+    values = P.check_values(scenario.parameters)
+    values.update(_overrides(assignments))
+    runtime = Runtime(values)
+    return (runtime, ticks_of(scenario.duration, runtime.period),
+            scenario_events(scenario, runtime.period), 0, None)
+
+
+def from_recording(mcap_path, assignments=(), namespace=None):
+    """Runtime, ticks and events of a node recording; and the recorded joint rows."""
+    from .mcap_input import read_run
+    from .recording import read_parameters
+    initial, changes = read_parameters(mcap_path)
+    run = read_run(mcap_path, namespace)
+    overrides = _overrides(assignments)
+    values = {k: v for k, v in initial.items() if k in P.SPECS}
+    values.update(overrides)
+    epoch = int(initial.get('run.epoch_ns', 0) or 0)
+    base = (run.start_ns - epoch) / 1e9
+    ticks = [base + t for t in run.engine_angle.time]
+    events = [Event(base + t, INPUT, TORQUE, float(v))
+              for t, v in zip(run.torque_input.time, run.torque_input.value)]
+    events += [Event(base + t, INPUT, THROTTLE, float(v))
+               for t, v in zip(run.throttle.time, run.throttle.value)]
+    for time_ns, change in changes:
+        kept = {k: v for k, v in change.items() if k in P.SPECS and k not in overrides}
+        if kept:
+            events.append(Event((time_ns - epoch) / 1e9, PARAMETERS, '', kept))
+    runtime = Runtime(values)
+    if initial.get('run.mode') == 'external':
+        # The node starts its clock at the first tick it receives.
+        runtime.sim.set_state(runtime.sim.y, time=ticks[0])
+    joints = ('engine', 'vehicle', 'absorber')
+    recorded = np.column_stack(
+        [getattr(run, f'{j}_{q}').value for q in ('angle', 'speed') for j in joints]
+        + [run.engine_torque.value, run.shaft_torque.value, run.absorber_torque.value])
+    return runtime, ticks, events, epoch, (run.namespace, recorded)
+
+
+def simulate(source, out=None, assignments=(), namespace=None, progress=None):
+    """Run `source` (a scenario .yaml or a recording .mcap); return the summary dict."""
+    is_recording = str(source).endswith('.mcap')
+    if is_recording:
+        runtime, ticks, events, epoch, recorded = from_recording(source, assignments,
+                                                                 namespace)
+        ns = recorded[0]
+    else:
+        runtime, ticks, events, epoch, recorded = from_scenario(source, assignments)
+        ns = namespace or ''
+    if out is None:
+        stem = os.path.splitext(os.path.basename(str(source)))[0]
+        out = f'{stem}-simulated.mcap'
+    sink = McapSink(out, runtime.values, ns, epoch)
+    sink.runtime = runtime
+    bar = Progress(len(ticks), 'simulate', enabled=progress)
+    try:
+        applied, refused = drive(runtime, ticks, events, sink,
+                                 progress=lambda done, total: bar.update(done))
+    finally:
+        bar.close()
+        status = sink.close()
+    if len(sink.time) < 2:
+        raise ParameterError(f'{source}: fewer than two ticks to simulate')
+    summary = summarize(sink.time, sink.shaft, sink.speed)
+    result = {'source': str(source), 'output': status['path'], 'recorder': status,
+              'ticks': len(sink.time), 'inputs_applied': applied, 'inputs_refused': refused,
+              'parameters': {k: runtime.values[k] for k in (
+                  'absorber.enabled', 'absorber.stiffness', 'absorber.inertia',
+                  'absorber.damping')},
+              'summary': asdict(summary)}
+    if is_recording:
+        simulated = np.array([(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8])
+                              for r in sink.joint_rows])
+        rec = recorded[1][:len(simulated)]
+        names = ('engine_angle', 'vehicle_angle', 'absorber_angle', 'engine_speed',
+                 'vehicle_speed', 'absorber_speed', 'engine_torque', 'shaft_torque',
+                 'absorber_torque')
+        diff = np.abs(simulated - rec[:, :9]) if rec.shape[0] == simulated.shape[0] else None
+        result['difference_to_recording'] = (
+            None if diff is None else {n: float(diff[:, i].max()) for i, n in enumerate(names)})
+    return result
+
+
+def text(result):
+    """Format the summary for a person."""
+    s = result['summary']
+    lines = [f"simulated {s['duration']:.3f} s ({result['ticks']} ticks) from "
+             f"{result['source']}",
+             f"  absorber: {result['parameters']}",
+             f"  peak shaft torque {s['shaft_torque_max']:.1f} N*m, min "
+             f"{s['shaft_torque_min']:.1f} N*m, dynamic factor K = {s['dynamic_factor']:.3f}",
+             f"  largest fluctuation {s['fluctuation_max']:.1f} N*m at "
+             f"{s['speed_at_fluctuation_max']:.1f} km/h "
+             f"(t = {s['time_at_fluctuation_max']:.2f} s)",
+             f"  inputs applied {result['inputs_applied']}, refused {result['inputs_refused']}",
+             f"  wrote {result['output']} ({result['recorder']['written']} messages, "
+             f"{result['recorder']['dropped']} dropped)"]
+    diff = result.get('difference_to_recording')
+    if diff is not None:
+        lines.append('  largest difference to the recording: shaft torque '
+                     f"{diff['shaft_torque']:.3g} N*m, engine angle "
+                     f"{diff['engine_angle']:.3g} rad")
+    return '\n'.join(lines)
