@@ -55,7 +55,7 @@ from drivetrain_sim import parameters as P  # noqa: E402
 from drivetrain_sim.loads import EngineMap, RoadLoad  # noqa: E402
 from drivetrain_sim.model import matrices  # noqa: E402
 from drivetrain_sim.runtime import Runtime  # noqa: E402
-from drivetrain_sim.simulator import ConstantLoad, Simulator  # noqa: E402
+from drivetrain_sim.simulator import ConstantTorque, Simulator  # noqa: E402
 
 REPO = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 PAPER_FILE = os.path.join(REPO, 'config', 'gaz_paper.yaml')
@@ -225,7 +225,7 @@ class PaperCase:
         every = round(SAMPLE / step)
 
         def go():
-            sim = Simulator(self.params, step=step, load=ConstantLoad(self.load))
+            sim = Simulator(self.params, step=step, load=ConstantTorque(self.load))
             sim.steady_start(self.speed)
             return sim.run(round(self.duration / step), every=every)
         out, wall = timed(go)

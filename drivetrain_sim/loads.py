@@ -110,6 +110,21 @@ class EngineMap:
         return throttle * self.full_load_torque(shaft_speed)
 
 
+class ThrottleTorque:
+    """Mg = throttle · T_full(φ1') at a held pedal position: the engine's torque source."""
+
+    depends_on_speed = True
+
+    def __init__(self, throttle, engine_map):
+        """Hold the pedal position 0..1 and the engine's map."""
+        self.throttle = check_throttle(throttle)
+        self.engine_map = engine_map
+
+    def torque(self, shaft_speed):
+        """Return Mg, N·m, at the engine (shaft) speed φ1', rad/s."""
+        return self.engine_map.mean_torque(self.throttle, shaft_speed)
+
+
 def check_throttle(value):
     """Refuse a throttle that is not a finite number in [0, 1]."""
     if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value <= 1.0):

@@ -3,9 +3,10 @@ The node's simulation without ROS: parameters, inputs, one cycle at a time.
 
 The node (a thin rclpy shell) and the offline tools drive the same Runtime,
 so the same parameters and inputs give the same numbers everywhere. A cycle
-is one publish period: the mean torque is chosen from the inputs (see
-inputs.py), held over the period, and the Simulator advances the period's
-whole number of physics steps.
+is one publish period: the mean torque's source is chosen from the inputs
+(see inputs.py) and held over the period (a throttle's torque is read from
+the engine map at every physics step), and the Simulator advances the
+period's whole number of physics steps.
 """
 
 from dataclasses import dataclass
@@ -13,9 +14,10 @@ import math
 
 from . import parameters as P
 from .analysis import undamped_modes
-from .inputs import InputArbiter
+from .inputs import InputArbiter, THROTTLE
+from .loads import ThrottleTorque
 from .model import ParameterError
-from .simulator import ConstantLoad, Simulator
+from .simulator import ConstantTorque, Simulator
 
 #: Highest natural frequency × step the node accepts: at 1 the fastest mode
 #: still gets 6 steps a period, so its motion is resolved in what is published
@@ -39,7 +41,7 @@ def build(values):
     values = P.check_values(values)
     drivetrain = P.drivetrain(values)
     road = P.road_load(values)
-    load = ConstantLoad(values['load.torque']) if values['load.model'] == 'constant' else road
+    load = ConstantTorque(values['load.torque']) if values['load.model'] == 'constant' else road
     engine_map = P.engine_map(values)
     step = values['timing.step']
     fastest = float(undamped_modes(drivetrain).frequencies.max())
@@ -138,14 +140,18 @@ class Runtime:
         """Advance `steps` physics steps with the torque chosen at `now`."""
         torque, source, changed = self.inputs.mean_torque(
             now, self.sim.z[1], self.components.engine_map, self.values['engine.mean_torque'])
-        self.sim.set_mean_torque(torque)
-        if steps > 0:
-            self.sim.advance(steps)
+        if source == THROTTLE:
+            # The map is read at every physics step, as the engine speed moves.
+            self.sim.set_engine(ThrottleTorque(self.inputs.throttle,
+                                               self.components.engine_map))
+        else:
+            self.sim.set_mean_torque(torque)
+        out = self.sim.advance(steps)
         if not self.sim.is_finite():
             self.faults += 1
             self.reset()
             return Cycle(None, source, changed, True)
-        return Cycle(self.sim.outputs(), source, changed, False)
+        return Cycle(out, source, changed, False)
 
     def steps_until(self, time):
         """Whole physics steps from the present simulation time to `time` (>= 0)."""

@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from .frequency_response import response
-from .simulator import ConstantLoad, Simulator
+from .simulator import ConstantTorque, Simulator
 
 #: Physics step of the run-up, s: exact for the linear part; at 400 rad/s the
 #: excitation turns 0.2 rad a step (peaks are interpolated between samples).
@@ -133,7 +133,7 @@ def run_up(params, spec, name='', progress=None, chunks=50):
     chain = params.with_changes(excitation_order=spec.order, mean_torque=spec.mean_torque,
                                 excitation_amplitude=spec.amplitude)
     y, load = initial_state(chain, spec)
-    sim = Simulator(chain, step=spec.step, load=ConstantLoad(load))
+    sim = Simulator(chain, step=spec.step, load=ConstantTorque(load))
     sim.set_state(y)
     steps = spec.steps
     sizes = np.diff(np.linspace(0, steps, chunks + 1).round().astype(int))

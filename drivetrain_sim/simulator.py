@@ -13,7 +13,8 @@ step::
 For a fixed excitation frequency and inputs held between steps this is the
 exact solution of eq. (1) at the step times: the step size changes nothing
 but rounding. Two things are held over a step (zero-order hold), where the
-paper has nothing to hold: a load that depends on the vehicle's speed, and,
+paper has nothing to hold: a load that depends on the vehicle's speed, an
+engine torque that depends on the engine's (a throttle through its map), and,
 with an engine-order excitation (ωe = order·φ1'), the frequency ωe, whose
 excitation columns then come from excitation.ExcitationTable. With an engine
 order the phase is also locked to the crank after every step, φe = order·φ1
@@ -42,14 +43,14 @@ _RENORMALIZE_EVERY = 4096
 _BLOCK = 1024
 
 
-class ConstantLoad:
-    """A load torque on J2 that does not depend on speed, N·m (the paper's Mc)."""
+class ConstantTorque:
+    """A torque that does not depend on speed, N·m: the paper's Mg, or its load Mc."""
 
     depends_on_speed = False
 
     def __init__(self, torque=0.0):
-        """Hold the resisting torque Mc, N·m, reduced to the propeller shaft."""
-        check_finite('load torque', torque)
+        """Hold the torque, N·m, reduced to the propeller shaft."""
+        check_finite('torque', torque)
         self.value = float(torque)
 
     def torque(self, shaft_speed):
@@ -121,15 +122,18 @@ class Simulator:
     """
     State and exact stepping of the drivetrain; see the module docstring.
 
-    step: the physics step h, s. load: an object with torque(φ2') and
-    depends_on_speed (ConstantLoad by default, zero torque).
+    step: the physics step h, s. load: the torque resisting J2, an object
+    with torque(φ2') and depends_on_speed (ConstantTorque by default, zero).
+    The mean engine torque Mg is such an object too, of φ1' (set_engine;
+    set_mean_torque makes it constant). Both are evaluated at every step.
     """
 
     def __init__(self, params, step=1e-4, load=None):
         """Start at rest with zero twist; see steady_start() for the paper's start."""
         check_positive('step', step)
         self.h = float(step)
-        self.load = load if load is not None else ConstantLoad(0.0)
+        self.load = load if load is not None else ConstantTorque(0.0)
+        self.engine = ConstantTorque(params.mean_torque)
         self._params = params
         self._cache = {}
         self._generator = None
@@ -140,7 +144,6 @@ class Simulator:
         self._steps = 0
         self.z = np.zeros(STATE_SIZE)
         self.z[_COS] = 1.0
-        self.z[_MEAN] = params.mean_torque
         self._refresh_load()
 
     # -- parameters and inputs -------------------------------------------
@@ -165,12 +168,16 @@ class Simulator:
         self._cache.clear()
         self._generator = None
         self._table = None
-        self.z[_MEAN] = params.mean_torque
+        self.set_mean_torque(params.mean_torque)
 
     def set_mean_torque(self, torque):
-        """Set Mg, N·m, from the next step on (no re-discretization)."""
-        check_finite('mean torque', torque)
-        self.z[_MEAN] = float(torque)
+        """Set a constant Mg, N·m, from the next step on (no re-discretization)."""
+        self.set_engine(ConstantTorque(torque))
+
+    def set_engine(self, engine):
+        """Take Mg from engine.torque(φ1') from the next step on (see the class docstring)."""
+        self.engine = engine
+        self.z[_MEAN] = engine.torque(self.z[1])
 
     @property
     def mean_torque(self):
@@ -322,7 +329,8 @@ class Simulator:
 
     # -- internals -------------------------------------------------------
     def _is_time_invariant(self):
-        return self._params.excitation_order == 0.0 and not self.load.depends_on_speed
+        return (self._params.excitation_order == 0.0 and not self.load.depends_on_speed
+                and not self.engine.depends_on_speed)
 
     def _after_steps(self, n):
         self._steps += n
@@ -330,7 +338,7 @@ class Simulator:
         self.time = self._time_origin + self._steps * self.h
         if not self._params.absorber_enabled:
             self._align_absorber()
-        if self.load.depends_on_speed:
+        if self.load.depends_on_speed or self.engine.depends_on_speed:
             self._refresh_load()
         order = self._params.excitation_order
         if order > 0.0:
@@ -354,6 +362,7 @@ class Simulator:
         self.z[4], self.z[5] = self.z[0], self.z[1]
 
     def _refresh_load(self):
+        self.z[_MEAN] = self.engine.torque(self.z[1])
         self.z[_LOAD] = self.load.torque(self.z[3])
 
 

@@ -221,7 +221,7 @@ def test_input_timeout_falls_back_to_zero_torque_and_recovers(harness):
 
 
 def test_most_recent_fresh_input_wins_and_throttle_goes_through_the_map(harness):
-    """Torque, then throttle: the throttle's Mg = 0.5·T_full(n); then torque again wins."""
+    """Torque, then throttle: the throttle's Mg = 0.5·T_full(φ1'); then torque again wins."""
     h = harness(lockstep(Parameter('excitation.amplitude', value=0.0)))
     h.wait_connected()
     h.tick(0)
@@ -230,9 +230,9 @@ def test_most_recent_fresh_input_wins_and_throttle_goes_through_the_map(harness)
     assert h.tick(1 * MS).effort[0] == 30.0
     h.publish(THROTTLE, 0.5)
     h.wait_for(lambda: h.node.runtime.inputs.received == 2, 5.0, 'throttle input')
-    previous = h.joints[-1]
     m = h.tick(2 * MS)
-    full = P.engine_map({}).full_load_torque(previous.velocity[0])
+    # The map is read at every physics step: Te is the map at the published speed.
+    full = P.engine_map({}).full_load_torque(m.velocity[0])
     assert m.effort[0] == pytest.approx(0.5 * full, rel=1e-12)
     h.publish(TORQUE, 40.0)
     h.wait_for(lambda: h.node.runtime.inputs.received == 3, 5.0, 'second torque input')

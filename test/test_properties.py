@@ -5,7 +5,7 @@ import numpy as np
 from scipy.integrate import simpson, solve_ivp
 
 from drivetrain_sim.model import Drivetrain, matrices
-from drivetrain_sim.simulator import ConstantLoad, Simulator
+from drivetrain_sim.simulator import ConstantTorque, Simulator
 
 STEP = 1e-4
 
@@ -35,7 +35,7 @@ def starts():
 
 def simulate(params, y0, load, seconds):
     """Run the exact stepper; return the Outputs at every step, the start prepended."""
-    sim = Simulator(params, step=STEP, load=ConstantLoad(load))
+    sim = Simulator(params, step=STEP, load=ConstantTorque(load))
     y0 = np.array(y0)
     if not params.absorber_enabled:
         y0[4:6] = y0[0:2]

@@ -6,7 +6,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import eigh
 
 from drivetrain_sim.model import Drivetrain, matrices
-from drivetrain_sim.simulator import ConstantLoad, Simulator
+from drivetrain_sim.simulator import ConstantTorque, Simulator
 
 PAPER = Drivetrain(mean_torque=0.0)
 
@@ -90,7 +90,7 @@ def test_free_running_start_is_the_deviation_solution_plus_the_mean_torque():
     """Mg = Mc = 200 at 196 rad/s: shaft torque is p plus the paper's deviation solution."""
     dev = Simulator(PAPER, step=1e-4).run(10_000)
     loaded = Simulator(PAPER.with_changes(mean_torque=200.0), step=1e-4,
-                       load=ConstantLoad(200.0))
+                       load=ConstantTorque(200.0))
     loaded.steady_start(196.0)
     out = loaded.run(10_000)
     amplitude = np.max(np.abs(dev.shaft_torque))
