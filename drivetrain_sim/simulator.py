@@ -12,11 +12,12 @@ step::
 
 For a fixed excitation frequency and inputs held between steps this is the
 exact solution of eq. (1) at the step times: the step size changes nothing
-but rounding. Two things are held over a step (zero-order hold), where the
-paper has nothing to hold: a load that depends on the vehicle's speed, an
-engine torque that depends on the engine's (a throttle through its map), and,
-with an engine-order excitation (ωe = order·φ1'), the frequency ωe, whose
-excitation columns then come from excitation.ExcitationTable. With an engine
+but rounding. What the paper does not have is held over a step, at its value
+at the step's predicted midpoint (second-order accurate): a load that depends
+on the vehicle's speed, an engine torque that depends on the engine's (a
+throttle through its map), and, with an engine-order excitation
+(ωe = order·φ1'), the frequency ωe, whose excitation columns then come from
+excitation.ExcitationTable. With an engine
 order the phase is also locked to the crank after every step, φe = order·φ1
 + its start value, which is what φe' = order·φ1' integrates to: a phase
 integrated on its own from the held ωe would lag by order·φ1''·h/2 per
@@ -144,7 +145,9 @@ class Simulator:
         self._steps = 0
         self.z = np.zeros(STATE_SIZE)
         self.z[_COS] = 1.0
-        self._refresh_load()
+        self._held_speeds = (0.0, 0.0)
+        self.z[_MEAN] = self.engine.torque(0.0)
+        self.z[_LOAD] = self.load.torque(0.0)
 
     # -- parameters and inputs -------------------------------------------
     @property
@@ -177,7 +180,7 @@ class Simulator:
     def set_engine(self, engine):
         """Take Mg from engine.torque(φ1') from the next step on (see the class docstring)."""
         self.engine = engine
-        self.z[_MEAN] = engine.torque(self.z[1])
+        self.z[_MEAN] = engine.torque(self._held_speeds[0])
 
     @property
     def mean_torque(self):
@@ -187,7 +190,7 @@ class Simulator:
     def set_load(self, load):
         """Replace the load model from the next step on."""
         self.load = load
-        self._refresh_load()
+        self.z[_LOAD] = load.torque(self._held_speeds[1])
 
     # -- state -----------------------------------------------------------
     def steady_start(self, speed=0.0):
@@ -238,10 +241,10 @@ class Simulator:
 
     # -- stepping --------------------------------------------------------
     def excitation_frequency(self):
-        """ωe for the next step: fixed, or order·φ1' (engine-order excitation), rad/s."""
+        """ωe for the next step: fixed, or order·φ1' at the step's midpoint, rad/s."""
         p = self._params
         if p.excitation_order > 0.0:
-            return p.excitation_order * self.z[1]
+            return p.excitation_order * self._held_speeds[0]
         return p.excitation_frequency
 
     def step_matrix(self):
@@ -268,11 +271,12 @@ class Simulator:
 
     def step(self):
         """Advance one physics step h."""
+        previous = (self.z[1], self.z[3])
         if self._params.excitation_order > 0.0:
             self.z = self._order_table().step(self.z, self.excitation_frequency())
         else:
             self.z = self.step_matrix() @ self.z
-        self._after_steps(1)
+        self._after_steps(1, previous)
 
     def _order_table(self):
         if self._table is None:
@@ -332,14 +336,13 @@ class Simulator:
         return (self._params.excitation_order == 0.0 and not self.load.depends_on_speed
                 and not self.engine.depends_on_speed)
 
-    def _after_steps(self, n):
+    def _after_steps(self, n, previous=None):
         self._steps += n
         # Time from a step count, so an hour-long run accumulates no rounding.
         self.time = self._time_origin + self._steps * self.h
         if not self._params.absorber_enabled:
             self._align_absorber()
-        if self.load.depends_on_speed or self.engine.depends_on_speed:
-            self._refresh_load()
+        self._refresh_load(previous)
         order = self._params.excitation_order
         if order > 0.0:
             phase = order * self.z[0] + self._phase_offset
@@ -361,9 +364,22 @@ class Simulator:
     def _align_absorber(self):
         self.z[4], self.z[5] = self.z[0], self.z[1]
 
-    def _refresh_load(self):
-        self.z[_MEAN] = self.engine.torque(self.z[1])
-        self.z[_LOAD] = self.load.torque(self.z[3])
+    def _refresh_load(self, previous=None):
+        """
+        Evaluate what is held over the next step: Mg, the load and the speed ωe follows.
+
+        They are taken at the step's predicted midpoint, φ' + (φ' − φ'_previous)/2
+        (speeds one step apart), which makes the hold second-order accurate;
+        without a previous step (a start or a reset), at the present speeds.
+        """
+        v1, v2 = self.z[1], self.z[3]
+        if previous is not None:
+            v1, v2 = 1.5 * v1 - 0.5 * previous[0], 1.5 * v2 - 0.5 * previous[1]
+        self._held_speeds = (v1, v2)
+        if self.engine.depends_on_speed:
+            self.z[_MEAN] = self.engine.torque(v1)
+        if self.load.depends_on_speed:
+            self.z[_LOAD] = self.load.torque(v2)
 
 
 def _powers(matrix, count):

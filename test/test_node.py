@@ -231,9 +231,10 @@ def test_most_recent_fresh_input_wins_and_throttle_goes_through_the_map(harness)
     h.publish(THROTTLE, 0.5)
     h.wait_for(lambda: h.node.runtime.inputs.received == 2, 5.0, 'throttle input')
     m = h.tick(2 * MS)
-    # The map is read at every physics step: Te is the map at the published speed.
+    # The map is read at every physics step, at the step's predicted midpoint speed: Te is
+    # the map within half a step's speed change (here ~0.1 rad/s, 2e-4) of the published one.
     full = P.engine_map({}).full_load_torque(m.velocity[0])
-    assert m.effort[0] == pytest.approx(0.5 * full, rel=1e-12)
+    assert m.effort[0] == pytest.approx(0.5 * full, rel=1e-3)
     h.publish(TORQUE, 40.0)
     h.wait_for(lambda: h.node.runtime.inputs.received == 3, 5.0, 'second torque input')
     assert h.tick(3 * MS).effort[0] == 40.0

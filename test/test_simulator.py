@@ -170,7 +170,7 @@ def test_engine_order_excitation_converges_to_the_nonlinear_solution():
 
 
 def test_speed_dependent_load_converges_to_the_ode_solution():
-    """A viscous load on J2 (held over each step) converges at first order to DOP853."""
+    """A viscous load on J2, held at each step's predicted midpoint: second order to DOP853."""
     class ViscousLoad:
         depends_on_speed = True
 
@@ -188,8 +188,8 @@ def test_speed_dependent_load_converges_to_the_ode_solution():
         sim.set_state(y0)
         sim.run(round(0.5 / step))
         errors.append(abs(sim.y[3] - ref[4]))
-    assert errors[-1] < 1e-4 * abs(ref[4])
-    assert 1.6 < errors[0] / errors[1] < 2.5
+    assert errors[-1] < 1e-9 * abs(ref[4])
+    assert 3.2 < errors[0] / errors[1] < 5.0
 
 
 def test_order_excitation_table_equals_the_matrix_exponential():
