@@ -148,8 +148,8 @@ class DrivetrainNode(Node):
                 recorder.add_topic(endpoint.topic_name, type_name, qos)
         status = recorder.status()
         if status['error']:
-            self.get_logger().error(f'recording failed: {status["error"]}; '
-                                    'the simulation goes on without it')
+            self.get_logger().error(f'recording to {status["path"]} failed: '
+                                    f'{status["error"]}; the simulation goes on without it')
         else:
             self.get_logger().info(f'recording to {status["path"]}')
         return recorder
@@ -356,7 +356,7 @@ class DrivetrainNode(Node):
 
 def _recorder_level(status):
     if status['state'] == 'error':
-        return M.ERROR, f'recording failed: {status["error"]}'
+        return M.ERROR, f'recording to {status["path"]} failed: {status["error"]}'
     if status['dropped']:
         return M.WARN, f'{status["dropped"]} messages dropped (the disk did not keep up)'
     return M.OK, f'recording to {status["path"]}'

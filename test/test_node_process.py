@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import rclpy
 from sensor_msgs.msg import JointState
@@ -91,3 +92,56 @@ def test_refused_start_parameter_exits_with_a_clear_message():
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 2
     assert 'absorber.inertia' in err and 'Traceback' not in err
+
+
+def joint_states_in(path):
+    """Count drivetrain/joint_states in an MCAP with rosbags (an independent reader)."""
+    from rosbags.highlevel import AnyReader
+    with AnyReader([Path(path)]) as reader:
+        connections = [c for c in reader.connections if c.topic.endswith('joint_states')]
+        stamps = [reader.deserialize(raw, c.msgtype).header.stamp
+                  for c, _, raw in reader.messages(connections=connections)]
+    return [s.sec * 1_000_000_000 + s.nanosec for s in stamps]
+
+
+def test_sigint_finishes_the_recording(tmp_path):
+    """SIGINT mid-recording: exit 0, NAME.mcap complete, holding every sample the probe saw."""
+    path = tmp_path / 'run.mcap'
+    proc = start('-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
+    probe = rclpy.create_node('recording_probe')
+    joints = []
+    try:
+        probe.create_subscription(JointState, 'drivetrain/joint_states', joints.append,
+                                  DEEP_BEST_EFFORT)
+        spin_until(probe, lambda: len(joints) > 1500, 30.0, 'joint_states')
+    finally:
+        probe.destroy_node()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    assert path.exists() and not Path(str(path) + '.part').exists()
+    recorded = set(joint_states_in(path))
+    seen = {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in joints}
+    assert seen <= recorded and len(recorded) >= len(seen)
+
+
+def test_sigkill_leaves_what_was_flushed_and_recover_completes_it(tmp_path):
+    """SIGKILL after ~2.5 s: the .part holds >= 1 s of samples; `drivetrain-sim recover` mends it."""
+    path = tmp_path / 'killed.mcap'
+    proc = start('-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
+    part = Path(str(path) + '.part')
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and (not part.exists() or part.stat().st_size < 50_000):
+        time.sleep(0.1)
+    time.sleep(1.5)
+    proc.kill()
+    proc.communicate(timeout=20)
+    assert part.exists() and not path.exists()
+    cli = Path(sys.executable).parent / 'drivetrain-sim'
+    fixed = subprocess.run([str(cli), 'recover', str(part), '--json'], capture_output=True,
+                           text=True, timeout=60)
+    assert fixed.returncode == 0, fixed.stderr
+    stamps = joint_states_in(path)
+    # Flushed once a second: at least a second of 1-kHz samples, consecutive.
+    assert len(stamps) >= 1000
+    assert np.all(np.diff(stamps) == 1_000_000)
