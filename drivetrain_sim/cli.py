@@ -103,6 +103,18 @@ def _recover(args):
     return 0
 
 
+def _replay(args):
+    from .replay import replay
+    try:
+        counts = replay(args.file, namespace=args.namespace, source_namespace=args.source,
+                        clock=args.clock, rate=args.rate)
+    except (OSError, ValueError) as error:
+        print(f'drivetrain-sim replay: {error}', file=sys.stderr)
+        return 2
+    print('published ' + ', '.join(f'{n} {k}' for k, n in counts.items()))
+    return 0
+
+
 def build_parser():
     """Build the argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -170,6 +182,17 @@ def build_parser():
     rec.add_argument('--force', action='store_true', help='overwrite --out if it exists')
     rec.add_argument('--json', action='store_true', help='print one JSON object')
     rec.set_defaults(func=_recover)
+    rep = sub.add_parser('replay', help="publish a recording's inputs (and /clock) with their "
+                                        'original timing to a running node')
+    rep.add_argument('file', help='a recording (.mcap) with engine/torque or engine/throttle')
+    rep.add_argument('--namespace', default='', help='namespace of the target node')
+    rep.add_argument('--source', metavar='NS', help="the recording's namespace to read "
+                                                    '(default: the only one)')
+    rep.add_argument('--clock', action='store_true',
+                     help='also publish the recorded ticks as /clock (for use_sim_time)')
+    rep.add_argument('--rate', type=float, default=1.0,
+                     help='speed factor of the replay (default 1: the original timing)')
+    rep.set_defaults(func=_replay)
     demo = sub.add_parser('demo', help='what `make run` runs: two drivetrain_node processes '
                                        '(with and without the absorber) on a throttle run-up')
     demo.add_argument('--duration', type=float, default=20.0, metavar='S',

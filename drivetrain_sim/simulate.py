@@ -18,7 +18,7 @@ the outputs are written to MCAP with the node's topics and message types
   so the answer is: what this drive would have done with that setting.
 """
 
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 import os
 
 import numpy as np
@@ -119,35 +119,55 @@ def from_scenario(scenario_path, assignments=()):
             scenario_events(scenario, runtime.period), 0, None)
 
 
-def from_recording(mcap_path, assignments=(), namespace=None):
-    """Runtime, ticks and events of a node recording; and the recorded joint rows."""
+@dataclass(frozen=True)
+class Recording:
+    """What a node recording holds for a re-run: parameters, ticks and inputs, in sim time."""
+
+    initial: dict          # the parameters (and run.*) the node started with
+    changes: list          # [(time_ns, {name: value})] as recorded (stamp domain)
+    run: object            # mcap_input.Run
+    epoch_ns: int          # stamp = epoch + simulation time
+    ticks: list            # simulation times of the outputs, s
+    inputs: list           # offline.Event of each recorded input, in simulation time
+
+
+def read_recording(mcap_path, namespace=None):
+    """Read a node recording into a Recording."""
     from .mcap_input import read_run
     from .recording import read_parameters
     initial, changes = read_parameters(mcap_path)
     run = read_run(mcap_path, namespace)
-    overrides = _overrides(assignments)
-    values = {k: v for k, v in initial.items() if k in P.SPECS}
-    values.update(overrides)
     epoch = int(initial.get('run.epoch_ns', 0) or 0)
     base = (run.start_ns - epoch) / 1e9
-    ticks = [base + t for t in run.engine_angle.time]
-    events = [Event(base + t, INPUT, TORQUE, float(v))
+    inputs = [Event(base + t, INPUT, TORQUE, float(v))
               for t, v in zip(run.torque_input.time, run.torque_input.value)]
-    events += [Event(base + t, INPUT, THROTTLE, float(v))
+    inputs += [Event(base + t, INPUT, THROTTLE, float(v))
                for t, v in zip(run.throttle.time, run.throttle.value)]
-    for time_ns, change in changes:
+    return Recording(initial=initial, changes=changes, run=run, epoch_ns=epoch,
+                     ticks=[base + t for t in run.engine_angle.time], inputs=inputs)
+
+
+def from_recording(mcap_path, assignments=(), namespace=None):
+    """Runtime, ticks and events of a node recording; and the recorded joint rows."""
+    rec = read_recording(mcap_path, namespace)
+    overrides = _overrides(assignments)
+    values = {k: v for k, v in rec.initial.items() if k in P.SPECS}
+    values.update(overrides)
+    events = list(rec.inputs)
+    for time_ns, change in rec.changes:
         kept = {k: v for k, v in change.items() if k in P.SPECS and k not in overrides}
         if kept:
-            events.append(Event((time_ns - epoch) / 1e9, PARAMETERS, '', kept))
+            events.append(Event((time_ns - rec.epoch_ns) / 1e9, PARAMETERS, '', kept))
     runtime = Runtime(values)
-    if initial.get('run.mode') == 'external':
+    if rec.initial.get('run.mode') == 'external':
         # The node starts its clock at the first tick it receives.
-        runtime.sim.set_state(runtime.sim.y, time=ticks[0])
+        runtime.sim.set_state(runtime.sim.y, time=rec.ticks[0])
+    run = rec.run
     joints = ('engine', 'vehicle', 'absorber')
     recorded = np.column_stack(
         [getattr(run, f'{j}_{q}').value for q in ('angle', 'speed') for j in joints]
         + [run.engine_torque.value, run.shaft_torque.value, run.absorber_torque.value])
-    return runtime, ticks, events, epoch, (run.namespace, recorded)
+    return runtime, rec.ticks, events, rec.epoch_ns, (run.namespace, recorded)
 
 
 def simulate(source, out=None, assignments=(), namespace=None, progress=None):

@@ -128,3 +128,32 @@ def test_unwritable_path_is_reported_and_the_simulation_goes_on(path, words):
         assert np.all(np.diff(stamps) == MS)
     finally:
         h.close()
+
+
+def test_replay_drives_a_fresh_node_like_the_recorded_one(tmp_path):
+    """Replaying a lockstep recording's inputs and /clock into a new node gives its outputs."""
+    first = tmp_path / 'first.mcap'
+    h = recording_node(first)
+    try:
+        lockstep_drive(h, ticks=150)
+    finally:
+        h.close()
+    second = tmp_path / 'second.mcap'
+    h2 = recording_node(second)
+    try:
+        h2.wait_connected()
+        env = dict(os.environ)
+        cli = Path(sys.executable).parent / 'drivetrain-sim'
+        done = subprocess.run([str(cli), 'replay', str(first), '--clock', '--namespace',
+                               h2.ns], capture_output=True, text=True, timeout=120, env=env)
+        assert done.returncode == 0, done.stderr
+        assert '2 torque, 1 throttle, 151 clock' in done.stdout
+        h2.wait_for(lambda: len(h2.joints) >= 151, 10.0, 'the replayed outputs')
+    finally:
+        h2.close()
+    a = [m.data for _, m in read_back(first)[f'{h.ns}/drivetrain/shaft_torque']]
+    b = [m.data for _, m in read_back(second)[f'{h2.ns}/drivetrain/shaft_torque']]
+    # The parameter change is a service call, not an input: replay does not repeat it,
+    # so the runs agree exactly up to it (tick 100) and differ after.
+    assert b[:100] == a[:100]
+    assert a[120] != b[120]
