@@ -26,10 +26,12 @@ All time-varying ones are logged with send_columns on sim_time.
 """
 
 import math
+import time
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 import rerun as rr
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
 
 SCHEMATIC_ROOT = 'schematic'
 SIM_TIME = 'sim_time'
@@ -85,8 +87,7 @@ def steady_rotation(times, angle, window=WINDOW):
     if angle.size < 3:
         return angle.copy()
     dt = float(np.median(np.diff(times))) if times.size > 1 else 0.0
-    samples = int(round(window / dt)) if dt > 0 else angle.size
-    samples = max(5, samples | 1)
+    samples = _window_samples(dt, window) if dt > 0 else angle.size + 1
     if samples > angle.size:
         shifted = times - times[0]
         return np.polyval(np.polyfit(shifted, angle, 2), shifted)
@@ -238,11 +239,13 @@ class Schematic:
             m, s = frame_geometry(deviations[:, k], self.scale)
             marks.extend(m)
             springs.extend(s)
+            time.sleep(0)
         index = [time_column(times)]
         root = SCHEMATIC_ROOT
         recording.send_columns(f'{root}/marks', indexes=index,
                                columns=rr.LineStrips2D.columns(strips=marks).partition(
                                    [3] * n))
+        time.sleep(0)  # a live sender yields the GIL between sends (see visualization.py)
         recording.send_columns(f'{root}/springs', indexes=index,
                                columns=rr.LineStrips2D.columns(strips=springs).partition(
                                    [len(springs) // n] * n))
@@ -296,34 +299,79 @@ class Schematic:
     def stream(self, recording, times, engine_angle, vehicle_angle, absorber_angle,
                shaft_torque=None, absorber_torque=None):
         """
-        Log the frames of one live batch; keeps a few windows of history for the fits.
+        Log the frames of one live batch, half a window behind its newest sample.
 
-        Returns the number of frames logged (none until the scale is chosen).
+        A frame needs the window centred on it, so frames trail the newest
+        data by window/2; they are logged at their own sim_time, in step with
+        the plots, with log_run's fit (the same Savitzky–Golay weights, one
+        dot product per disc and frame). Returns the number of frames logged
+        (none until the scale is chosen).
         """
-        new = np.array([times, engine_angle, vehicle_angle, absorber_angle], dtype=float)
-        if new.shape[1] == 0:
+        n = len(times)
+        if n == 0:
             return 0
+        nan = np.full(n, np.nan)
+        new = np.array([times, engine_angle, vehicle_angle, absorber_angle,
+                        nan if shaft_torque is None else shaft_torque,
+                        nan if absorber_torque is None else absorber_torque], dtype=float)
         if self._history is not None and new[0, 0] <= self._history[0, -1]:
             self._history = None  # time went back (a reset or a new run): start over
             self._next_frame = None
         history = new if self._history is None else np.concatenate([self._history, new], 1)
-        keep = history[0] >= min(new[0, 0], history[0, -1] - 4.0 * self.window)
-        self._history = history = history[:, keep]
-        span = history[0, -1] - history[0, 0]
-        deviations = np.array([vibration(history[0], a, self.window) for a in history[1:]])
-        if self.scale is None:
-            if span < 2.0 * self.window:
-                return 0
-            self.scale = choose_scale(float(np.max(np.abs(deviations))))
-        batch = deviations[:, -new.shape[1]:]
-        peak = float(np.max(np.abs(batch))) * self.scale
-        if not self._fixed and peak > 1.5 * TARGET_ANGLE and self.scale > 1:
-            self.scale = choose_scale(peak / self.scale)
-        indices = self.frame_indices(new[0])
-        if indices.size == 0:
+        self._history = history
+        if history.shape[1] < 5:
             return 0
-        self._next_frame = new[0, indices[-1]] + 1.0 / self.rate
-        return self.send_frames(
-            recording, new[0, indices], batch[:, indices],
-            None if shaft_torque is None else np.asarray(shaft_torque, float)[indices],
-            None if absorber_torque is None else np.asarray(absorber_torque, float)[indices])
+        t = history[0]
+        length = _window_samples(float(np.median(np.diff(t[-min(t.size, 64):]))), self.window)
+        half = length // 2
+        if t.size < length:
+            return 0
+        weights = _weights(length)
+        centres = np.arange(half, t.size - half)
+        if self.scale is None:
+            if t[-1] - t[0] < 2.0 * self.window:
+                return 0
+            windows = [sliding_window_view(a, length) for a in history[1:4]]
+            peak = max(float(np.max(np.abs(a[half:t.size - half] - w @ weights)))
+                       for a, w in zip(history[1:4], windows))
+            self.scale = choose_scale(peak)
+        if self._next_frame is not None:
+            centres = centres[t[centres] >= self._next_frame - 1e-9]
+        frames = centres[self.frame_indices(t[centres])] if centres.size else centres
+        if frames.size:
+            deviations = np.empty((3, frames.size))
+            for row in range(3):
+                angle = history[1 + row]
+                for j, k in enumerate(frames):
+                    window = angle[k - half:k + half + 1] - angle[k]
+                    deviations[row, j] = -float(window @ weights)
+            peak = float(np.max(np.abs(deviations))) * self.scale
+            if not self._fixed and peak > 1.5 * TARGET_ANGLE and self.scale > 1:
+                self.scale = choose_scale(peak / self.scale)
+            self._next_frame = t[frames[-1]] + 1.0 / self.rate
+            torques = history[4:6, frames]
+            self.send_frames(recording, t[frames], deviations,
+                             None if np.all(np.isnan(torques[0])) else torques[0],
+                             None if np.all(np.isnan(torques[1])) else torques[1])
+        first_needed = t.size - 2 * length
+        if self._next_frame is not None:
+            first_needed = min(first_needed, int(np.searchsorted(t, self._next_frame)) - half)
+        self._history = history[:, max(0, first_needed):]
+        return int(frames.size)
+
+
+def _window_samples(dt, window):
+    """Return the odd number of samples (>= 5) of a fit window at sample interval dt."""
+    samples = int(round(window / dt)) if dt > 0 else 5
+    return max(5, samples | 1)
+
+
+_WEIGHTS = {}
+
+
+def _weights(length):
+    """Return the centred quadratic Savitzky–Golay weights of `length` samples (cached)."""
+    weights = _WEIGHTS.get(length)
+    if weights is None:
+        weights = _WEIGHTS[length] = savgol_coeffs(length, 2, use='dot')
+    return weights

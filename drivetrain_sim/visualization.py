@@ -125,6 +125,16 @@ def log_series(recording, path, times, values, scale=1.0):
     return values.size
 
 
+def _as_dict(sample):
+    """Return a sample as a mapping (an Outputs or another object: its attributes)."""
+    if isinstance(sample, Mapping):
+        return sample
+    try:
+        return vars(sample)
+    except TypeError:  # __slots__: read the keys one by one
+        return {key: getattr(sample, key, None) for key in SERIES_BY_KEY}
+
+
 def _getter(data):
     if isinstance(data, Mapping):
         return data.get
@@ -336,6 +346,7 @@ class LiveLogger:
         self._last_error = ''
         self._state = 'off' if self.mode == 'off' else 'starting'
         self._send_seconds = 0.0
+        self._send_cpu_seconds = 0.0
         self._closed = False
         self._stop = threading.Event()
         self._thread = None
@@ -375,7 +386,8 @@ class LiveLogger:
             'samples_dropped_no_viewer': self._discarded, 'samples_failed': self._failed,
             'queued': len(self._queue),
             'batches': self._batches, 'errors': self._errors, 'last_error': self._last_error,
-            'send_seconds': self._send_seconds, 'twist_scale': self.schematic.scale,
+            'send_seconds': self._send_seconds, 'send_cpu_seconds': self._send_cpu_seconds,
+            'twist_scale': self.schematic.scale,
         }
 
     def close(self, timeout=10.0):
@@ -439,30 +451,36 @@ class LiveLogger:
         return [self._queue.popleft() for _ in range(count)]
 
     def _send(self, items):
-        started = _time.perf_counter()
+        started, cpu = _time.perf_counter(), _time.thread_time()
         count = len(items)
         times = np.fromiter((item[0] for item in items), dtype=float, count=count)
+        dicts = []
+        for _, sample, extra in items:
+            values = _as_dict(sample)
+            dicts.append({**values, **extra} if extra else values)
         columns = {}
-        for index, (_, sample, extra) in enumerate(items):
-            for source in (sample, extra):
-                if not source:
-                    continue
-                get = _getter(source)
-                for spec in SERIES:
-                    value = get(spec.key)
-                    if value is not None:
-                        entry = columns.get(spec.key)
-                        if entry is None:
-                            entry = columns[spec.key] = ([], [])
-                        entry[0].append(index)
-                        entry[1].append(float(value))
+        for spec in SERIES:
+            key = spec.key
+            values = [d.get(key) for d in dicts]
+            missing = values.count(None)
+            if missing == count:
+                continue
+            if missing:
+                indices = [i for i, v in enumerate(values) if v is not None]
+                values = [values[i] for i in indices]
+            else:
+                indices = range(count)
+            columns[key] = (indices, np.array(values, dtype=float))
+            _time.sleep(0)
         full = {key: np.asarray(v) for key, (i, v) in columns.items() if len(i) == count}
         if 'absorber_twist' not in columns and {'absorber_angle', 'engine_angle'} <= full.keys():
             twist = full['absorber_angle'] - full['engine_angle']
             columns['absorber_twist'] = (range(count), twist)
         for key, (indices, values) in columns.items():
             spec = SERIES_BY_KEY[key]
-            log_series(self.recording, spec.path, times[list(indices)], values, spec.scale)
+            at = times if isinstance(indices, range) else times[indices]
+            log_series(self.recording, spec.path, at, values, spec.scale)
+            _time.sleep(0)  # let a waiting real-time thread have the GIL between sends
         if {'engine_angle', 'vehicle_angle', 'absorber_angle'} <= full.keys():
             self.schematic.stream(self.recording, times, full['engine_angle'],
                                   full['vehicle_angle'], full['absorber_angle'],
@@ -471,6 +489,7 @@ class LiveLogger:
         self._sent += count
         self._batches += 1
         self._send_seconds += _time.perf_counter() - started
+        self._send_cpu_seconds += _time.thread_time() - cpu
 
     def _healthy(self):
         """For a viewer sink: flush within flush_timeout; an error means it went away."""

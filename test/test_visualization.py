@@ -279,3 +279,24 @@ def test_marks_and_bars_turn_with_the_angles():
     # Twisted by 0.1 rad: the line at phase 0 slants by r·sin(0.1) along C.
     half_width = schematic.BARS[0][3]
     assert springs[1, 0, 1] - springs[1, -1, 1] == pytest.approx(half_width * np.sin(0.1))
+
+
+def test_live_frames_match_the_offline_fit(out):
+    frames = []
+
+    class Recorder(schematic.Schematic):
+        def send_frames(self, recording, times, deviations, *torques):
+            frames.append((np.array(times), np.array(deviations)))
+    live = Recorder(scale=10)
+    for start in range(0, out.time.size, 97):
+        part = slice(start, start + 97)
+        live.stream(None, out.time[part], out.engine_angle[part], out.vehicle_angle[part],
+                    out.absorber_angle[part], shaft_torque=out.shaft_torque[part])
+    times = np.concatenate([f[0] for f in frames])
+    deviations = np.concatenate([f[1] for f in frames], axis=1)
+    assert np.all(np.diff(times) > 1 / 30 - 1.5e-3)
+    assert times[-1] > out.time[-1] - schematic.WINDOW / 2 - 1 / 30 - 1e-3
+    index = np.searchsorted(out.time, times)
+    offline = np.array([schematic.vibration(out.time, a)[index]
+                        for a in (out.engine_angle, out.vehicle_angle, out.absorber_angle)])
+    np.testing.assert_allclose(deviations, offline, atol=1e-9)
