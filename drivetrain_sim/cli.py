@@ -72,7 +72,7 @@ def _add_sizing_options(command):
 
 def _demo(args):
     from .demo import run
-    summaries = run(args.duration)
+    summaries = run(args.duration, args.directory)
     return 0 if len(summaries) == 2 else 1
 
 
@@ -197,6 +197,8 @@ def build_parser():
                                        '(with and without the absorber) on a throttle run-up')
     demo.add_argument('--duration', type=float, default=20.0, metavar='S',
                       help='simulated (and real) seconds of the run-up (default 20)')
+    demo.add_argument('--directory', default='runs',
+                      help='where the recordings go (default: runs/ here)')
     demo.set_defaults(func=_demo)
     return parser
 

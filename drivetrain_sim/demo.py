@@ -4,17 +4,18 @@
 Two drivetrain_node processes on their built-in default (the paper's car,
 engine order 2, road load), one with the absorber and one without, in the
 namespaces /with_absorber and /without_absorber, run in real time for the
-chosen simulated duration and stop by themselves. A driver node in this
-process feeds both the same throttle ramp and a monitor records their
-joint_states; at the end it prints the peak shaft torque and dynamic factor
-of each, and the vehicle speed at the resonance, measured and predicted.
+chosen simulated duration, record themselves to MCAP (runs/ by default) and
+stop by themselves. A driver node in this
+process feeds both the same throttle ramp (by its own clock, from when it
+starts); at the end it reads both recordings and prints the peak shaft
+torque and dynamic factor of each, and the vehicle speed at the resonance,
+measured and predicted.
 """
 
 import os
 import shutil
 import subprocess
 import sys
-import threading
 import time
 
 from . import parameters as P
@@ -47,35 +48,32 @@ def predicted_resonances(order):
     return out
 
 
-def run(duration=20.0, extra_args=()):
-    """Run the demo; return {case: DriveSummary} and print the report."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64
-    from .ros_messages import OUTPUT_QOS
+def recording_paths(directory):
+    """Return {case: directory/runup-CASE-YYYYmmdd-HHMMSS.mcap}, the directory created."""
+    os.makedirs(directory, exist_ok=True)
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    return {name: os.path.abspath(os.path.join(directory, f'runup-{name}-{stamp}.mcap'))
+            for name, _ in CASES}
 
+
+def run(duration=20.0, directory='runs', extra_args=()):
+    """Run the demo, recording each node into `directory`; print and return the summaries."""
+    import rclpy
+    from std_msgs.msg import Float64
+
+    paths = recording_paths(directory)
     procs = {}
     for name, enabled in CASES:
         procs[name] = subprocess.Popen(
             node_command() + ['--ros-args', '-r', f'__ns:=/{name}',
                               '-p', f'absorber.enabled:={str(enabled).lower()}',
-                              '-p', f'timing.duration:={float(duration)}', *extra_args])
+                              '-p', f'timing.duration:={float(duration)}',
+                              '-p', 'recording.enabled:=true',
+                              '-p', f'recording.path:={paths[name]}', *extra_args])
     rclpy.init()
     node = rclpy.create_node('demo_driver')
-    samples = {name: [] for name, _ in CASES}
-    pubs = {}
-    for name, _ in CASES:
-        pubs[name] = node.create_publisher(Float64, f'/{name}/engine/throttle', 10)
-        node.create_subscription(
-            JointState, f'/{name}/drivetrain/joint_states',
-            lambda m, store=samples[name]: store.append(
-                (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.effort[1],
-                 m.velocity[1])), OUTPUT_QOS)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    pubs = {name: node.create_publisher(Float64, f'/{name}/engine/throttle', 10)
+            for name, _ in CASES}
     start = time.monotonic()
     print(f'run-up: throttle {throttle_at(0, 1):.1f} -> {throttle_at(1, 1):.1f} over '
           f'{duration:g} s of real time, with and without the absorber ...', flush=True)
@@ -90,15 +88,21 @@ def run(duration=20.0, extra_args=()):
             if p.poll() is None:
                 p.terminate()
             p.wait(timeout=20)
-        executor.shutdown()
-        spinner.join()
         node.destroy_node()
         rclpy.try_shutdown()
-    return report(samples, procs, duration)
+    summaries = report(paths, procs, duration)
+    print('\nrecordings (MCAP, as rosbag2 writes them):')
+    for name, path in paths.items():
+        state = 'written' if os.path.exists(path) else 'MISSING'
+        print(f'  {name:18s} {path} ({state})')
+    print('  replay one offline with another absorber: drivetrain-sim simulate FILE.mcap '
+          '--set absorber.inertia=0.006')
+    return summaries
 
 
-def report(samples, procs, duration):
-    """Summarize and print each case; return {case: DriveSummary}."""
+def report(paths, procs, duration):
+    """Summarize each case from its recording and print it; return {case: DriveSummary}."""
+    from .mcap_input import read_run
     road = P.road_load(P.defaults())
     order = P.defaults()['excitation.order']
     predicted = predicted_resonances(order)
@@ -107,15 +111,17 @@ def report(samples, procs, duration):
     print(f'{"":18s} {"samples":>8s} {"peak M N*m":>11s} {"K (M/mean)":>11s} '
           f'{"max |M-mean|":>13s} {"at km/h":>8s}  predicted resonances, km/h')
     for name, _ in CASES:
-        rows = samples[name]
-        if len(rows) < 2:
-            print(f'{name:18s} no samples received (exit code {procs[name].returncode})')
+        try:
+            run = read_run(paths[name])
+        except (OSError, ValueError) as error:
+            print(f'{name:18s} no recording ({error}; exit code {procs[name].returncode})')
             continue
-        t, torque, shaft_speed = (list(c) for c in zip(*rows))
-        s = summarize(t, torque, [road.vehicle_speed(w) for w in shaft_speed])
+        s = summarize(run.shaft_torque.time, run.shaft_torque.value,
+                      road.vehicle_speed(run.vehicle_speed.value))
         summaries[name] = s
-        print(f'{name:18s} {len(rows):8d} {s.shaft_torque_max:11.1f} {s.dynamic_factor:11.3f} '
-              f'{s.fluctuation_max:13.1f} {s.speed_at_fluctuation_max:8.1f}  '
+        print(f'{name:18s} {len(run.shaft_torque):8d} {s.shaft_torque_max:11.1f} '
+              f'{s.dynamic_factor:11.3f} {s.fluctuation_max:13.1f} '
+              f'{s.speed_at_fluctuation_max:8.1f}  '
               + ', '.join(f'{v:.1f}' for v in predicted[name]))
     print(f'\n(order {order:g} excitation; K is the peak over the moving mean of M; '
           f'{duration:g} s each, node exit codes '
