@@ -50,8 +50,10 @@ class OrderMap:
     speeds: engine-speed bin centres (rad/s); orders: order bin centres;
     amplitude: (orders, speeds) largest |FFT| amplitude in the bin, N·m
     (NaN where no frame fell); frequencies (rad/s) and campbell (frequencies,
-    speeds) the same over frequency; frame_times (s) and frame_speeds (rad/s)
-    of the frames; dominant_order and tracked (its amplitude per frame, N·m).
+    speeds) the same over frequency (speed bins: as many as leave none
+    empty, up to 160, unless speed_bins); frame_times (s) and frame_speeds (rad/s)
+    of the frames; dominant_order (largest median amplitude over the frames)
+    and tracked (its amplitude per frame, N·m).
     """
 
     speeds: np.ndarray
@@ -109,10 +111,10 @@ def order_map(time, torque, engine_speed, frame=0.5, hop=None, max_order=6.0,
     top = float(max_order * frame_speeds.max())
     frequencies = np.linspace(0.0, min(top, omega[-1]), int(frequency_bins))
     by_frequency = np.array([np.interp(frequencies, omega, spectrum) for spectrum in spectra])
-    bins = int(speed_bins or min(160, max(10, starts.size // 2)))
     low, high = float(frame_speeds.min()), float(frame_speeds.max())
     if high - low < 1e-9:
         low, high = low - 0.5, high + 0.5
+    bins = int(speed_bins or _speed_bins(frame_speeds, low, high))
     edges = np.linspace(low, high, bins + 1)
     column = np.clip(np.searchsorted(edges, frame_speeds, side='right') - 1, 0, bins - 1)
     amplitude = np.full((orders.size, bins), np.nan)
@@ -120,13 +122,24 @@ def order_map(time, torque, engine_speed, frame=0.5, hop=None, max_order=6.0,
     for i, c in enumerate(column):
         amplitude[:, c] = np.fmax(amplitude[:, c], by_order[i])
         campbell[:, c] = np.fmax(campbell[:, c], by_frequency[i])
+    # The excitation order is in every frame, a resonance only where the order
+    # line crosses it: the median over the frames picks the former.
     usable = orders >= 0.5
-    energy = np.nansum(by_order[:, usable], axis=0)
-    dominant = int(np.flatnonzero(usable)[int(np.argmax(energy))])
+    typical = np.nanmedian(np.where(np.isnan(by_order), 0.0, by_order)[:, usable], axis=0)
+    dominant = int(np.flatnonzero(usable)[int(np.argmax(typical))])
     return OrderMap(speeds=(edges[:-1] + edges[1:]) / 2.0, orders=orders,
                     amplitude=amplitude, frequencies=frequencies, campbell=campbell,
                     frame_times=frame_times, frame_speeds=frame_speeds,
                     dominant_order=float(orders[dominant]), tracked=by_order[:, dominant])
+
+
+def _speed_bins(speeds, low, high, most=160):
+    """Return the most engine-speed bins (10..most) that leave none without a frame."""
+    for bins in range(min(most, max(10, speeds.size // 2)), 9, -1):
+        counts, _ = np.histogram(speeds, bins=bins, range=(low, high))
+        if np.all(counts):
+            return bins
+    return 10
 
 
 def colorize(amplitude, dynamic_range_db=50.0):
@@ -155,13 +168,13 @@ def _ticks(values, count=6):
 
 
 def log_map(recording, path, values, rows, columns, row_label, column_label, row_format,
-            width=480, height=360):
+            width=480, height=360, dynamic_range_db=50.0):
     """
     Log an (rows × columns) amplitude map as an image at path/image with axes at path/axes.
 
     Row 0 of `values` is the lowest row value; it is drawn at the bottom.
     """
-    image = colorize(values)[::-1]
+    image = colorize(values, dynamic_range_db)[::-1]
     ry = max(1, int(round(height / image.shape[0])))
     rx = max(1, int(round(width / image.shape[1])))
     image = np.repeat(np.repeat(image, ry, axis=0), rx, axis=1)
@@ -184,6 +197,9 @@ def log_map(recording, path, values, rows, columns, row_label, column_label, row
     labels.append(row_label)
     positions.append((w / 2, h + 0.17 * h))
     labels.append(column_label)
+    peak = float(np.nanmax(values)) if np.any(np.isfinite(values)) else 0.0
+    positions.append((0.72 * w, -0.07 * h))
+    labels.append(f'colour: |FFT M|, 0 dB = {peak:.3g} N·m, {dynamic_range_db:g} dB range')
     recording.log(f'{path}/axes', rr.Points2D(positions, labels=labels, radii=0.5,
                                               colors=[(200, 200, 200)], show_labels=True),
                   static=True)
@@ -252,9 +268,9 @@ def log_run(recording, run, schematic_rate=30.0, twist_scale=None):
             log_map(recording, viz.CAMPBELL, orders.campbell, orders.frequencies,
                     orders.speeds, 'frequency, rad/s', speed_label, lambda v: f'{v:g}')
             viz.log_series(recording, 'order/tracked', orders.frame_times, orders.tracked)
-            recording.log('order/tracked', rr.SeriesLines(
-                names=f'order {orders.dominant_order:g} amplitude, N·m',
-                colors=[viz.DERIVED_SERIES['order/tracked'][1]]), static=True)
+            recording.log('order/tracked', viz.series_lines(
+                f'order {orders.dominant_order:g} amplitude, N·m',
+                viz.DERIVED_SERIES['order/tracked'][1]), static=True)
         recording.log(viz.SUMMARY, rr.TextDocument(_summary_text(run, drive, orders),
                                                    media_type='text/markdown'), static=True)
     return {'drive': drive, 'orders': orders, 'twist_scale': schematic.scale,

@@ -177,14 +177,24 @@ def log_batch(recording, times, data):
     return sent
 
 
+def series_lines(name, color):
+    """
+    Return the SeriesLines of a series: its name, colour, and min-max aggregation.
+
+    A vibration has many samples a pixel when a plot is zoomed out: rerun's
+    default aggregation (the average) would flatten its peaks, MinMax keeps
+    the envelope the eye needs.
+    """
+    return rr.SeriesLines(names=name, colors=[color], aggregation_policy='MinMax')
+
+
 def log_styles(recording, derived=False):
     """Log the static legend names (with units) and colours of every series (once per sink)."""
     for spec in SERIES:
-        recording.log(spec.path, rr.SeriesLines(names=spec.name, colors=[spec.color]),
-                      static=True)
+        recording.log(spec.path, series_lines(spec.name, spec.color), static=True)
     if derived:
         for path, (name, color) in DERIVED_SERIES.items():
-            recording.log(path, rr.SeriesLines(names=name, colors=[color]), static=True)
+            recording.log(path, series_lines(name, color), static=True)
 
 
 def _series_view(name, paths, window=None, legend=True):
@@ -198,13 +208,18 @@ def _series_view(name, paths, window=None, legend=True):
         plot_legend=rrb.PlotLegend(visible=legend), **kwargs)
 
 
-def blueprint(derived=False, window=None, collapse_panels=False, schematic_name=None):
+def blueprint(derived=False, window=None, collapse_panels=False, schematic_name=None,
+              play_state=None):
     """
     Return the rerun blueprint: one time-series view per group of quantities, the schematic.
 
     derived: add the offline views (torque envelope, dynamic factor, order
-    map, Campbell diagram, summary). window: seconds of sim_time the
-    time-series views show behind the time cursor (a live run; None: all).
+    map, Campbell diagram, summary). collapse_panels: hide the side panels
+    and fold the time panel to its controls (more room for the views).
+    window: seconds of sim_time the time-series views show behind the time
+    cursor (a live run; None: all).
+    play_state: the time panel's 'paused', 'playing' or 'following' (the
+    latest data: what a live run wants); None: the viewer's default.
     """
     w = window
     machine = rrb.Spatial2DView(origin='/' + SCHEMATIC_ROOT,
@@ -238,7 +253,8 @@ def blueprint(derived=False, window=None, collapse_panels=False, schematic_name=
                 rrb.TextDocumentView(origin='/' + SUMMARY, name='summary')),
             row_shares=[1.0, 1.0, 1.6]))
     return rrb.Blueprint(rrb.Horizontal(*columns),
-                         rrb.TimePanel(timeline=SIM_TIME),
+                         rrb.TimePanel(timeline=SIM_TIME, play_state=play_state,
+                                       state='collapsed' if collapse_panels else None),
                          collapse_panels=collapse_panels)
 
 
@@ -418,7 +434,7 @@ class LiveLogger:
 
     def _open(self):
         """Attach the sink; return True when data can flow."""
-        rec, bp = self.recording, blueprint(window=self.window)
+        rec, bp = self.recording, blueprint(window=self.window, play_state='following')
         try:
             if self.mode == 'save':
                 rec.save(self.path, default_blueprint=bp)
