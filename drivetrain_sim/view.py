@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import math
 import os
 import threading
+import time
 
 import numpy as np
 import rerun as rr
@@ -36,7 +37,11 @@ from .mcap_input import read_run
 from .schematic import Schematic
 
 #: Seconds a spawned viewer may take to start before the view falls back to a file.
-SPAWN_TIMEOUT = 20.0
+SPAWN_TIMEOUT = 10.0
+#: Seconds a spawned viewer may take to receive the run before the view saves it instead.
+VIEWER_FLUSH = 20.0
+#: The port of the viewer view() spawns (rerun's default: an open one is reused).
+VIEWER_PORT = 9876
 MIN_MEAN = 10.0
 #: Zero padding of each frame (interpolates the spectrum between its bins).
 PADDING = 8
@@ -323,21 +328,37 @@ def default_output(mcap_path):
     return root + '.rrd'
 
 
-def _spawn(recording, blueprint, timeout):
-    """Spawn a viewer on a thread; return True if it came up within `timeout` s."""
+def _spawn(recording, blueprint, timeout, port=None):
+    """
+    Spawn a viewer on a thread; return (True, None) once it listens, else (False, why).
+
+    rr.spawn returns even when the viewer dies at once (a display that is
+    set but not there), so success is the viewer's port accepting within
+    `timeout` s.
+    """
+    port = VIEWER_PORT if port is None else port
     outcome = {}
 
     def target():
         try:
-            rr.spawn(connect=True, default_blueprint=blueprint,
+            rr.spawn(port=port, connect=True, default_blueprint=blueprint,
                      executable_path=viz.viewer_executable(), recording=recording)
             outcome['ok'] = True
-        except Exception as error:  # no viewer, a port in use by something else...
+        except Exception as error:  # no viewer executable, a port in use by something else
             outcome['error'] = error
+    started = time.monotonic()
     thread = threading.Thread(target=target, daemon=True)
     thread.start()
     thread.join(timeout)
-    return bool(outcome.get('ok')), outcome.get('error')
+    if 'error' in outcome:
+        return False, outcome['error']
+    if not outcome.get('ok'):
+        return False, f'the viewer did not start within {timeout:g} s'
+    listening = viz.wait_until(lambda: viz.listening('127.0.0.1', port),
+                               max(1.0, timeout - (time.monotonic() - started)))
+    if not listening:
+        return False, f'the viewer exited or does not listen on port {port}'
+    return True, None
 
 
 def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0,
@@ -345,30 +366,36 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
     """
     Convert a recording to rerun: spawn a viewer where a display exists, else save an .rrd.
 
-    save: write this .rrd (and spawn nothing). Returns a ViewResult.
+    save: write this .rrd (and spawn nothing). A viewer that does not come
+    up, or does not take the data within VIEWER_FLUSH s, is given up and
+    the run saved instead. Returns a ViewResult.
     """
     run = read_run(mcap_path, namespace=namespace)
     bp = viz.blueprint(derived=True, collapse_panels=collapse_panels)
-    rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
-    spawned, message = False, ''
     path = os.path.abspath(save) if save else ''
+    message = ''
     if not save and viz.has_display(environ):
+        rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
         spawned, error = _spawn(rec, bp, SPAWN_TIMEOUT)
         if spawned:
-            message = 'opened in a rerun viewer'
-        else:
-            message = f'could not open a viewer ({error or "timed out"}); '
-    if not spawned:
-        if not path:
-            path = os.path.abspath(default_output(mcap_path))
-            if not message:
-                message = 'no display ($DISPLAY/$WAYLAND_DISPLAY unset); '
-        rec.save(path, default_blueprint=bp)
-        message += f'saved {path}; open it with: rerun {path}'
+            computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
+            try:
+                rec.flush(timeout_sec=VIEWER_FLUSH)
+                rec.disconnect()
+                return ViewResult(path='', spawned=True, message='opened in a rerun viewer',
+                                  run=run, computed=computed)
+            except Exception as flush_error:  # the viewer went away
+                error = flush_error
+        message = f'could not show it in a viewer ({error}); '
+        # That stream may still be connecting: the file gets a stream of its own.
+    if not path:
+        path = os.path.abspath(default_output(mcap_path))
+        if not message:
+            message = 'no display ($DISPLAY/$WAYLAND_DISPLAY unset); '
+    rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
+    rec.save(path, default_blueprint=bp)
     computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
-    try:
-        rec.flush(timeout_sec=30.0)
-    except Exception as error:  # a viewer gone away: the file case cannot get here
-        message += f' (flush: {error})'
+    rec.flush(timeout_sec=60.0)
     rec.disconnect()
-    return ViewResult(path=path, spawned=spawned, message=message, run=run, computed=computed)
+    message += f'saved {path}; open it with: rerun {path}'
+    return ViewResult(path=path, spawned=False, message=message, run=run, computed=computed)

@@ -292,7 +292,8 @@ def default_save_path():
     return os.path.abspath(_time.strftime('drivetrain_sim-%Y%m%d-%H%M%S.rrd'))
 
 
-def _listening(host, port, timeout=0.2):
+def listening(host, port, timeout=0.2):
+    """Tell whether something accepts TCP connections at host:port."""
     try:
         with socket.create_connection((host, port), timeout=timeout):
             return True
@@ -440,7 +441,7 @@ class LiveLogger:
                 rec.save(self.path, default_blueprint=bp)
                 self._state = 'saving'
             elif self.mode == 'connect':
-                if not _listening(self.host, self.port):
+                if not listening(self.host, self.port):
                     self._state = f'waiting for a viewer at {self.url}'
                     return False
                 rec.connect_grpc(self.url, default_blueprint=bp)
@@ -449,7 +450,7 @@ class LiveLogger:
                 if self._state == 'starting':
                     rr.spawn(port=self.port, connect=True, default_blueprint=bp,
                              executable_path=viewer_executable(), recording=rec)
-                elif not _listening(self.host, self.port):
+                elif not listening(self.host, self.port):
                     return False
                 else:
                     rec.connect_grpc(self.url, default_blueprint=bp)

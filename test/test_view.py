@@ -291,3 +291,20 @@ def test_headless_view_without_save_writes_beside_the_mcap(tmp_path):
     assert result.path == str(tmp_path / 'short.rrd')
     assert 'no display' in result.message
     assert verify(result.path).returncode == 0
+
+
+def test_a_viewer_that_never_listens_is_given_up_for_a_file(tmp_path, monkeypatch):
+    # A display is set but the spawned viewer dies at once (rr.spawn still returns):
+    # simulated by a spawn that does nothing, on a port where nothing listens.
+    from test_visualization import free_port
+    calls = []
+    monkeypatch.setattr(view.rr, 'spawn', lambda **kwargs: calls.append(kwargs))
+    monkeypatch.setattr(view, 'VIEWER_PORT', free_port())
+    monkeypatch.setattr(view, 'SPAWN_TIMEOUT', 1.0)
+    path = tmp_path / 'dead.mcap'
+    write_mcap(path, runup(seconds=0.2))
+    result = view.view(path, environ={'DISPLAY': ':999'})
+    assert len(calls) == 1 and calls[0]['port'] == view.VIEWER_PORT
+    assert not result.spawned and 'does not listen' in result.message
+    assert result.path == str(tmp_path / 'dead.rrd')
+    assert verify(result.path).returncode == 0
