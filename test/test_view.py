@@ -308,3 +308,32 @@ def test_a_viewer_that_never_listens_is_given_up_for_a_file(tmp_path, monkeypatc
     assert not result.spawned and 'does not listen' in result.message
     assert result.path == str(tmp_path / 'dead.rrd')
     assert verify(result.path).returncode == 0
+
+
+def test_a_recording_of_this_package_is_read_and_viewed(tmp_path):
+    # `drivetrain-sim simulate` writes what the node publishes, through the node's
+    # Recorder: read it back by suffix under its namespace, and view it.
+    from drivetrain_sim.simulate import simulate
+    scenario = tmp_path / 'short.yaml'
+    scenario.write_text('duration: 0.6\ninterpolation: linear\npoints:\n'
+                        '  - {time: 0.0, throttle: 0.3}\n  - {time: 0.6, throttle: 0.5}\n')
+    mcap_path = tmp_path / 'short.mcap'
+    summary = simulate(str(scenario), out=str(mcap_path), namespace='/car')
+    assert mcap_input.namespaces(mcap_path) == ['/car/']
+    run = mcap_input.read_run(mcap_path)
+    ticks = summary['ticks']
+    assert run.namespace == '/car' and len(run.engine_angle) == ticks
+    assert run.topics['/car/drivetrain/joint_states'] == ticks
+    assert len(run.shaft_torque) == ticks and len(run.throttle) > 0
+    assert run.engine_angle.time[0] == 0.0
+    assert np.allclose(np.diff(run.engine_angle.time), 1e-3, atol=1e-9)
+    # The Float64 topics' log times land on the joint_states stamps; the twist
+    # of drivetrain/absorber_state is φn − φ1 of drivetrain/joint_states.
+    np.testing.assert_array_equal(run.shaft_torque.time, run.engine_angle.time)
+    np.testing.assert_allclose(run.absorber_twist.value,
+                               run.absorber_angle.value - run.engine_angle.value, atol=1e-12)
+    assert np.all(run.throttle.value >= 0.3 - 1e-12) and np.all(run.throttle.value <= 0.5)
+    result = view.view(mcap_path, save=tmp_path / 'short.rrd', environ=HEADLESS)
+    assert verify(result.path).returncode == 0
+    temporal, _ = read_rrd(result.path)
+    np.testing.assert_array_equal(temporal['/torque/shaft'][1], run.shaft_torque.value)
