@@ -200,6 +200,10 @@ class Schematic:
         self._next_frame = None
         self._history = None
 
+    def forget_sent_scale(self):
+        """Send the 'twist ×N' label again with the next frame (a new sink)."""
+        self._logged_scale = None
+
     def log_static(self, recording):
         """Log the discs, rest marks, bar outlines and names (static)."""
         root = SCHEMATIC_ROOT

@@ -320,11 +320,19 @@ class LiveLogger:
     goes away (killed, closed) counts the error, drops samples (counted)
     instead of piling them up, and reconnects when a viewer listens again.
     status() reports all of it; close() flushes and finalizes the file.
+
+    Call add() from one thread (the loop); `capacity` samples (20 s at 1 kHz)
+    bound the buffer should the sender stall. The other keyword arguments:
+    period (s between sends), schematic_rate (frames per simulated second),
+    window (s of sim_time the live plots show), twist_scale (the schematic's
+    factor; None: automatic), probe_interval (s between looks for a viewer),
+    flush_timeout (s a viewer may take to acknowledge a batch before it
+    counts as gone), recording_id, environ (for the display check).
     """
 
     def __init__(self, mode='off', url=None, path=None, *, period=0.1, schematic_rate=30.0,
-                 window=10.0, capacity=200_000, twist_scale=None, probe_interval=1.0,
-                 flush_timeout=0.5, recording_id=None, environ=None):
+                 window=10.0, capacity=20_000, twist_scale=None, probe_interval=1.0,
+                 flush_timeout=2.0, recording_id=None, environ=None):
         """Check the arguments (ValueError) and start the background thread (not for off)."""
         if mode not in MODES:
             raise ValueError(f'rerun.mode must be one of {", ".join(MODES)}, got {mode!r}')
@@ -461,6 +469,7 @@ class LiveLogger:
             return False
         log_styles(rec)
         self.schematic.log_static(rec)
+        self.schematic.forget_sent_scale()  # a new viewer needs the 'twist ×N' label too
         return True
 
     def _drain(self):
@@ -545,13 +554,16 @@ class LiveLogger:
 
     def _finish(self, connected):
         rec = self.recording
-        try:
-            if connected:
+        if connected:
+            try:
                 rec.flush(timeout_sec=max(self.flush_timeout, 2.0))
-            if self.mode == 'save' or connected:
-                rec.disconnect()
-        except Exception as error:
-            self._note_error(f'close: {type(error).__name__}: {error}')
+            except Exception as error:
+                self._note_error(f'close: flush: {type(error).__name__}: {error}')
+        if self.mode == 'save' or connected:
+            try:
+                rec.disconnect()  # a file gets its footer here
+            except Exception as error:
+                self._note_error(f'close: {type(error).__name__}: {error}')
         self._state = 'closed'
 
 
@@ -566,6 +578,7 @@ def wait_until(predicate, timeout, interval=0.02):
 
 
 __all__ = ['APPLICATION_ID', 'CAMPBELL', 'DEFAULT_URL', 'DERIVED_SERIES', 'LiveLogger',
-           'MODES', 'ORDER_MAP', 'SERIES', 'SERIES_BY_KEY', 'SIM_TIME', 'SUMMARY', 'blueprint',
-           'has_display', 'log_batch', 'log_series', 'log_styles', 'series_of',
-           'time_column']
+           'MODES', 'ORDER_MAP', 'SERIES', 'SERIES_BY_KEY', 'SERIES_BY_PATH', 'SIM_TIME',
+           'SUMMARY', 'SeriesSpec', 'blueprint', 'default_save_path', 'has_display',
+           'listening', 'log_batch', 'log_series', 'log_styles', 'parse_url', 'series_lines',
+           'series_of', 'time_column', 'viewer_executable', 'wait_until']
