@@ -101,7 +101,8 @@ def test_blueprints_build():
 def test_live_logger_save_holds_every_value(tmp_path, out):
     path = tmp_path / 'live.rrd'
     logger = viz.LiveLogger('save', path=str(path), period=0.05)
-    costs = feed(logger, out, pace=0.002)
+    assert viz.wait_until(lambda: logger.status()['state'] == 'saving', 5.0)
+    costs = feed(logger, out, pace=0.005)   # 1500 samples over > 0.15 s: several batches
     status = logger.close()
     assert status['state'] == 'closed' and status['errors'] == 0, status
     assert status['samples_added'] == status['samples_sent'] == out.time.size, status
