@@ -26,6 +26,7 @@ setup(
         'rerun-sdk',
         'matplotlib',
         'threadpoolctl',
+        'rosbags',
     ],
     zip_safe=True,
     maintainer='drivetrain_sim maintainers',

@@ -115,6 +115,17 @@ def _replay(args):
     return 0
 
 
+def _view(args):
+    from .view import view
+    try:
+        result = view(args.file, save=args.save, namespace=args.namespace)
+    except (OSError, ValueError) as error:
+        print(f'drivetrain-sim view: {error}', file=sys.stderr)
+        return 2
+    print(result.message)
+    return 0
+
+
 def build_parser():
     """Build the argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -193,6 +204,13 @@ def build_parser():
     rep.add_argument('--rate', type=float, default=1.0,
                      help='speed factor of the replay (default 1: the original timing)')
     rep.set_defaults(func=_replay)
+    view = sub.add_parser('view', help='show a recording in rerun with the live blueprint, '
+                                       'its envelope, dynamic factor and order view; saves '
+                                       'an .rrd where there is no display')
+    view.add_argument('file', help='a recording (.mcap) with our topics, any namespace')
+    view.add_argument('--save', metavar='OUT.rrd', help='write this .rrd and open no viewer')
+    view.add_argument('--namespace', help='which run, if the file holds several')
+    view.set_defaults(func=_view)
     demo = sub.add_parser('demo', help='what `make run` runs: two drivetrain_node processes '
                                        '(with and without the absorber) on a throttle run-up')
     demo.add_argument('--duration', type=float, default=20.0, metavar='S',

@@ -21,6 +21,7 @@ import time
 from . import parameters as P
 from .analysis import undamped_modes
 from .drive_metrics import summarize
+from .view import view
 
 CASES = (('with_absorber', True), ('without_absorber', False))
 
@@ -91,12 +92,20 @@ def run(duration=20.0, directory='runs', extra_args=()):
         node.destroy_node()
         rclpy.try_shutdown()
     summaries = report(paths, procs, duration)
-    print('\nrecordings (MCAP, as rosbag2 writes them):')
+    print('\nrecordings (MCAP, as rosbag2 writes them) and their rerun views (.rrd):')
     for name, path in paths.items():
-        state = 'written' if os.path.exists(path) else 'MISSING'
-        print(f'  {name:18s} {path} ({state})')
-    print('  replay one offline with another absorber: drivetrain-sim simulate FILE.mcap '
-          '--set absorber.inertia=0.006')
+        if not os.path.exists(path):
+            print(f'  {name:18s} {path} MISSING')
+            continue
+        rrd = os.path.splitext(path)[0] + '.rrd'
+        try:
+            view(path, save=rrd)
+        except (OSError, ValueError) as error:
+            rrd = f'(no .rrd: {error})'
+        print(f'  {name:18s} {path}\n  {"":18s} {rrd}')
+    print('open: `rerun FILE.rrd` (or `rerun FILE.mcap`), Foxglove or `ros2 bag info FILE.mcap`'
+          ';\nwith a display `drivetrain-sim view FILE.mcap` opens the viewer; another absorber '
+          'on the same drive:\n  drivetrain-sim simulate FILE.mcap --set absorber.inertia=0.006')
     return summaries
 
 

@@ -13,7 +13,9 @@ messages into inputs and outputs into messages, and paces the cycles:
 
 With recording.enabled every input received and every output published is
 written to MCAP (recording.Recorder, on its own thread) with the message's
-stamp as its log time, and the parameters and their changes with them.
+stamp as its log time, and the parameters and their changes with them. With
+rerun.mode the outputs also stream to rerun (visualization.LiveLogger,
+batched on its own thread); neither can stop the loop when it fails.
 
 The SingleThreadedExecutor spins in its own thread (design.md section 5:
 the EventsExecutor does not shut down cleanly); a lock keeps the executor's
@@ -21,6 +23,7 @@ callbacks and the loop thread from touching the Runtime at once.
 """
 
 import array
+import os
 import signal
 import sys
 import threading
@@ -43,9 +46,10 @@ from . import parameters as P, single_threaded_blas
 from . import ros_messages as M
 from .inputs import STALE, THROTTLE, TORQUE
 from .model import ParameterError
-from .recording import Recorder
+from .recording import default_path, Recorder
 from .runtime import Runtime
 from .timing import Pacer
+from .visualization import LiveLogger
 
 DIAGNOSTICS_PERIOD = 1.0
 #: How long the simulation status stays ERROR after a non-finite reset, s.
@@ -118,6 +122,7 @@ class DrivetrainNode(Node):
                           if self.mode == 'external' else None)
         self.create_service(Trigger, 'drivetrain/reset', self._on_reset)
         self.recorder = self._start_recorder(values) if values['recording.enabled'] else None
+        self.viewer = self._start_viewer(values) if values['rerun.mode'] != 'off' else None
         # On the steady clock: diagnostics go on when /clock stops or runs fast.
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -154,6 +159,23 @@ class DrivetrainNode(Node):
             self.get_logger().info(f'recording to {status["path"]}')
         return recorder
 
+    def _start_viewer(self, values):
+        """Stream to rerun (visualization.LiveLogger: batched on its own thread)."""
+        path = values['rerun.path'] or None
+        if path is None and values['rerun.mode'] == 'save':
+            base = self.recorder.status()['path'] if self.recorder is not None else None
+            path = os.path.splitext(base)[0] + '.rrd' if base else \
+                os.path.splitext(default_path())[0] + '.rrd'
+        try:
+            viewer = LiveLogger(values['rerun.mode'], url=values['rerun.url'] or None,
+                                path=path)
+        except ValueError as error:
+            raise ParameterError(f'rerun: {error}') from None
+        status = viewer.status()
+        self.get_logger().info(f'rerun: {status["mode"]} {status["url"] or status["path"]}'
+                               + (f' ({status["warning"]})' if status['warning'] else ''))
+        return viewer
+
     def _record(self, endpoint, msg, stamp_ns):
         if self.recorder is not None:
             self.recorder.write(endpoint.topic_name, msg, stamp_ns)
@@ -177,6 +199,8 @@ class DrivetrainNode(Node):
         self.stop_event.set()
         if self._thread is not None:
             self._thread.join()
+        if self.viewer is not None:
+            self.viewer.close()
         if self.recorder is not None:
             status = self.recorder.close()
             self.get_logger().info(
@@ -258,6 +282,11 @@ class DrivetrainNode(Node):
             publisher.publish(msg)
             self._record(publisher, msg, stamp_ns)
         self._published += 1
+        if self.viewer is not None:
+            inputs = self.runtime.inputs
+            self.viewer.add(out.time, out, vehicle_speed_mps=messages[-1][1].data,
+                            throttle=inputs.throttle if inputs.throttle is not None else 0.0,
+                            torque_input=self.runtime.sim.mean_torque)
 
     # -- inputs, parameters, services ---------------------------------------
     def _input_time(self):
@@ -305,6 +334,16 @@ class DrivetrainNode(Node):
         return response
 
     # -- diagnostics ---------------------------------------------------------
+    def _viewer_status(self):
+        if self.viewer is None:
+            return M.status('drivetrain_sim: rerun', M.OK, 'off', {})
+        status = self.viewer.status()
+        trouble = status['last_error'] or status['warning']
+        level = M.WARN if trouble or status['samples_dropped_buffer_full'] else M.OK
+        return M.status('drivetrain_sim: rerun', level,
+                        f'{status["state"]}' + (f': {trouble}' if trouble else ''),
+                        {k: v for k, v in status.items() if not isinstance(v, dict)})
+
     def _recorder_status(self):
         if self.recorder is None:
             return M.status('drivetrain_sim: recorder', M.OK, 'disabled', {})
@@ -350,6 +389,7 @@ class DrivetrainNode(Node):
             M.status('drivetrain_sim: simulation', M.ERROR if faulted else M.OK,
                      'state became non-finite: reset' if faulted else 'finite', sim),
             self._recorder_status(),
+            self._viewer_status(),
         ]
         self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
 

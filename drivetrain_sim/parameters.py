@@ -166,12 +166,23 @@ NODE = (
     ParameterSpec('recording.path', None, '', '',
                   'MCAP file of the run; empty: a timestamped file in ~/.ros/drivetrain_sim',
                   live=False),
+    ParameterSpec('rerun.mode', None, 'off', '',
+                  "stream the run to rerun: 'off', 'spawn' (a viewer; saves without a "
+                  "display), 'connect' (to rerun.url) or 'save' (to rerun.path)", live=False),
+    ParameterSpec('rerun.url', None, '', '',
+                  "viewer to connect to; empty: rerun's default on this machine, "
+                  'rerun+http://127.0.0.1:9876/proxy',
+                  live=False),
+    ParameterSpec('rerun.path', None, '', '',
+                  '.rrd file for save mode; empty: beside the recording, or a timestamped file',
+                  live=False),
 )
 
 SPECS = {s.name: s for s in DRIVETRAIN + LOAD_AND_START + NODE}
 #: Allowed words of the string parameters.
 CHOICES = {'load.model': ('constant', 'road'),
-           'timing.mode': ('realtime', 'fast', 'external')}
+           'timing.mode': ('realtime', 'fast', 'external'),
+           'rerun.mode': ('off', 'spawn', 'connect', 'save')}
 
 
 def defaults():

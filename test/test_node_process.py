@@ -126,7 +126,7 @@ def test_sigint_finishes_the_recording(tmp_path):
 
 
 def test_sigkill_leaves_what_was_flushed_and_recover_completes_it(tmp_path):
-    """SIGKILL after ~2.5 s: the .part holds >= 1 s of samples; `drivetrain-sim recover` mends it."""
+    """SIGKILL after ~2.5 s: the .part holds >= 1 s of samples; `recover` mends it."""
     path = tmp_path / 'killed.mcap'
     proc = start('-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
     part = Path(str(path) + '.part')

@@ -33,7 +33,7 @@ def ros():
 
 
 def recording_node(path, *extra, paper=True, lockstep=True):
-    """A Harness whose node records to path."""
+    """Return a Harness whose node records to path."""
     params = (params_from_file(CONFIG) if paper else []) + [
         Parameter('recording.enabled', value=True),
         Parameter('recording.path', value=str(path))] + list(extra)
