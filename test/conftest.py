@@ -20,5 +20,15 @@ os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
 # Tests run the same single-threaded BLAS the node and the CLI run.
 from drivetrain_sim import single_threaded_blas  # noqa: E402
+import pytest  # noqa: E402
 
 single_threaded_blas()
+
+
+@pytest.fixture(scope='module')
+def ros():
+    """Initialise rclpy for a module of tests that talk over DDS (usefixtures('ros'))."""
+    import rclpy
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()

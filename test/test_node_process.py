@@ -20,12 +20,7 @@ CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'gaz_paper.yaml'
 NODE = Path(sys.executable).parent / 'drivetrain_node'
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    """Initialise rclpy once for the module."""
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = pytest.mark.usefixtures('ros')
 
 
 def start(*ros_args):

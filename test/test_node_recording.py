@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 
@@ -24,12 +23,7 @@ MS = 1_000_000
 _names = itertools.count()
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    """Initialise rclpy once for the module."""
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = pytest.mark.usefixtures('ros')
 
 
 def recording_node(path, *extra, paper=True, lockstep=True):

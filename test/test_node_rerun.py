@@ -6,7 +6,6 @@ import socket
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 
 from drivetrain_sim import visualization as viz
@@ -18,12 +17,7 @@ MS = 1_000_000
 _names = itertools.count()
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    """Initialise rclpy once for the module."""
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = pytest.mark.usefixtures('ros')
 
 
 def viewer_node(*extra, lockstep=True):
