@@ -26,7 +26,7 @@ export PATH := $(VENV)/bin:$(PATH)
 export AMENT_PREFIX_PATH := $(VENV)
 unexport PYTHONPATH
 
-.PHONY: venv test run lint clean distclean
+.PHONY: venv test run lint bench soak clean distclean
 
 venv: $(PKG_STAMP)
 
@@ -60,6 +60,17 @@ run: venv
 
 lint: venv
 	$(VENV_PY) -m pytest test/test_flake8.py test/test_pep257.py -q
+
+# Benchmarks (not tests): each compares against a peer measured in the same run and
+# prints its table (about 10 minutes in all; benchmarks/README.md has quick passes).
+BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning
+bench: venv
+	@set -e; for b in $(BENCHMARKS); do \
+		echo "== benchmarks/$$b.py"; $(VENV_PY) benchmarks/$$b.py; echo; done
+
+# An hour of simulated drive in fast mode and 10 minutes in real time, with recording.
+soak: venv
+	$(VENV_PY) tools/soak.py $(SOAK_ARGS)
 
 clean:
 	rm -rf build install log .pytest_cache .hypothesis *.egg-info
