@@ -18,7 +18,7 @@ import textwrap
 import threading
 import time
 
-from drivetrain_sim import recording
+from drivetrain_sim import cdr, recording
 from drivetrain_sim.msg_definitions import DELIMITER, dependencies, message_definition
 from drivetrain_sim.msg_definitions import split_definition, topic_type_hash
 from drivetrain_sim.recording import default_path, qos_yaml, read_parameters, Recorder
@@ -238,7 +238,7 @@ def test_exact_cdr_lengths(tmp_path):
     padded = 0
     for type_name, msg in cases:
         data = serialize_message(msg)
-        end = recording.cdr_length(type_name)(data)
+        end = cdr.cdr_length(type_name)(data)
         padded += end < len(data)
         assert end <= len(data)
         assert deserialize_message(data[:end], type(msg)) == msg
