@@ -42,7 +42,7 @@ from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 from diagnostic_msgs.msg import DiagnosticArray
 
-from . import parameters as P, single_threaded_blas
+from . import diagnostics as D, parameters as P, single_threaded_blas
 from . import ros_messages as M
 from .inputs import STALE, THROTTLE, TORQUE
 from .model import ParameterError
@@ -52,8 +52,6 @@ from .timing import Pacer
 from .visualization import LiveLogger
 
 DIAGNOSTICS_PERIOD = 1.0
-#: How long the simulation status stays ERROR after a non-finite reset, s.
-FAULT_HOLD = 5.0
 
 
 def descriptor(spec):
@@ -94,7 +92,7 @@ class DrivetrainNode(Node):
         self._clock_now = None       # the latest /clock time in external mode, s
         self._fault_time = None
         self._published = 0
-        self._last_diag = (time.monotonic(), 0)
+        self._last_diag = (time.monotonic(), 0, 0)    # wall time, published, late
         self.pacer = None
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -334,72 +332,22 @@ class DrivetrainNode(Node):
         return response
 
     # -- diagnostics ---------------------------------------------------------
-    def _viewer_status(self):
-        if self.viewer is None:
-            return M.status('drivetrain_sim: rerun', M.OK, 'off', {})
-        status = self.viewer.status()
-        trouble = status['last_error'] or status['warning']
-        level = M.WARN if trouble or status['samples_dropped_buffer_full'] else M.OK
-        return M.status('drivetrain_sim: rerun', level,
-                        f'{status["state"]}' + (f': {trouble}' if trouble else ''),
-                        {k: v for k, v in status.items() if not isinstance(v, dict)})
-
-    def _recorder_status(self):
-        if self.recorder is None:
-            return M.status('drivetrain_sim: recorder', M.OK, 'disabled', {})
-        status = self.recorder.status()
-        level, message = _recorder_level(status)
-        return M.status('drivetrain_sim: recorder', level, message,
-                        {k: status[k] for k in ('state', 'path', 'written', 'flushed',
-                                                'dropped', 'queue', 'error')})
-
     def _publish_diagnostics(self):
         with self.lock:
             rt = self.runtime
-            now = self._input_time() or 0.0
-            source = rt.inputs.source(now)
-            age = rt.inputs.age(now)
-            inputs = {'source': source, 'age_s': 'none' if age is None else f'{age:.3f}',
-                      'received': rt.inputs.received, 'refused': rt.inputs.refused,
-                      'stale_events': rt.inputs.stale_events,
-                      'last_refusal': rt.inputs.last_refusal or '-',
-                      'mean_torque_Nm': f'{rt.sim.mean_torque:.3f}'}
-            sim = {'time_s': f'{rt.sim.time:.6f}', 'non_finite_resets': rt.faults}
+            inputs = D.inputs_status(rt.inputs, self._input_time() or 0.0, rt.sim.mean_torque)
+            simulation = D.simulation_status(
+                rt.sim.time, rt.faults,
+                None if self._fault_time is None else time.monotonic() - self._fault_time)
         wall, count = time.monotonic(), self._published
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
-        self._last_diag = (wall, count)
-        timing = {'mode': self.mode, 'publish_rate_hz': f'{rate:.1f}',
-                  'published': count}
-        level, message = M.OK, 'on time'
-        if self.pacer is not None:
-            stats = self.pacer.period_percentiles()
-            timing.update(late_cycles=self.pacer.late, resyncs=self.pacer.resyncs,
-                          max_lateness_ms=f'{self.pacer.max_lateness_ns / 1e6:.3f}')
-            if stats:
-                timing.update(period_p50_ms=f'{stats[0] * 1e3:.3f}',
-                              period_p99_ms=f'{stats[1] * 1e3:.3f}',
-                              period_max_ms=f'{stats[2] * 1e3:.3f}')
-            if self.pacer.late:
-                level, message = M.WARN, f'{self.pacer.late} late cycles'
-        faulted = self._fault_time is not None and wall - self._fault_time < FAULT_HOLD
-        statuses = [
-            M.status('drivetrain_sim: timing', level, message, timing),
-            M.status('drivetrain_sim: inputs', M.WARN if source == STALE else M.OK,
-                     'stale: zero torque' if source == STALE else f'from {source}', inputs),
-            M.status('drivetrain_sim: simulation', M.ERROR if faulted else M.OK,
-                     'state became non-finite: reset' if faulted else 'finite', sim),
-            self._recorder_status(),
-            self._viewer_status(),
-        ]
+        late = self.pacer.late if self.pacer is not None else 0
+        timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2])
+        self._last_diag = (wall, count, late)
+        statuses = [timing, inputs, simulation,
+                    D.recorder_status(self.recorder.status() if self.recorder else None),
+                    D.viewer_status(self.viewer.status() if self.viewer else None)]
         self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
-
-
-def _recorder_level(status):
-    if status['state'] == 'error':
-        return M.ERROR, f'recording to {status["path"]} failed: {status["error"]}'
-    if status['dropped']:
-        return M.WARN, f'{status["dropped"]} messages dropped (the disk did not keep up)'
-    return M.OK, f'recording to {status["path"]}'
 
 
 def main(args=None):

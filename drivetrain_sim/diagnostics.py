@@ -1,0 +1,81 @@
+"""
+The node's /diagnostics statuses, built from plain snapshots of its parts.
+
+One DiagnosticStatus each for timing, inputs, simulation, recorder and rerun,
+all with hardware_id 'drivetrain_sim'; values are strings, as the message has
+them. Levels: timing WARN when cycles were late since the last report, inputs
+WARN while stale, simulation ERROR for FAULT_HOLD s after a non-finite reset,
+recorder ERROR when it failed (WARN when it dropped), rerun WARN on trouble.
+"""
+
+from . import ros_messages as M
+from .inputs import STALE
+
+#: How long the simulation status stays ERROR after a non-finite reset, s.
+FAULT_HOLD = 5.0
+
+
+def timing_status(mode, rate, published, pacer=None, late_before=0):
+    """Return the timing status; pacer: the realtime loop's timing.Pacer, or None."""
+    values = {'mode': mode, 'publish_rate_hz': f'{rate:.1f}', 'published': published}
+    level, message = M.OK, 'on time'
+    if pacer is not None:
+        values.update(late_cycles=pacer.late, resyncs=pacer.resyncs,
+                      max_lateness_ms=f'{pacer.max_lateness_ns / 1e6:.3f}')
+        stats = pacer.period_percentiles()
+        if stats:
+            values.update(period_p50_ms=f'{stats[0] * 1e3:.3f}',
+                          period_p99_ms=f'{stats[1] * 1e3:.3f}',
+                          period_max_ms=f'{stats[2] * 1e3:.3f}')
+        if pacer.late > late_before:
+            level = M.WARN
+            message = f'{pacer.late - late_before} late cycles since the last report'
+    return M.status('drivetrain_sim: timing', level, message, values)
+
+
+def inputs_status(inputs, now, mean_torque):
+    """Return the inputs status of an inputs.InputArbiter at time `now`."""
+    source, age = inputs.source(now), inputs.age(now)
+    values = {'source': source, 'age_s': 'none' if age is None else f'{age:.3f}',
+              'received': inputs.received, 'refused': inputs.refused,
+              'stale_events': inputs.stale_events,
+              'last_refusal': inputs.last_refusal or '-',
+              'mean_torque_Nm': f'{mean_torque:.3f}'}
+    stale = source == STALE
+    return M.status('drivetrain_sim: inputs', M.WARN if stale else M.OK,
+                    'stale: zero torque' if stale else f'from {source}', values)
+
+
+def simulation_status(sim_time, faults, since_fault):
+    """Return the simulation status; since_fault: s since the last non-finite reset, or None."""
+    faulted = since_fault is not None and since_fault < FAULT_HOLD
+    return M.status('drivetrain_sim: simulation', M.ERROR if faulted else M.OK,
+                    'state became non-finite: reset' if faulted else 'finite',
+                    {'time_s': f'{sim_time:.6f}', 'non_finite_resets': faults})
+
+
+def recorder_status(status):
+    """Return the recorder status from Recorder.status() (None: recording disabled)."""
+    if status is None:
+        return M.status('drivetrain_sim: recorder', M.OK, 'disabled', {})
+    if status['state'] == 'error':
+        level, message = M.ERROR, f'recording to {status["path"]} failed: {status["error"]}'
+    elif status['dropped']:
+        level = M.WARN
+        message = f'{status["dropped"]} messages dropped (the disk did not keep up)'
+    else:
+        level, message = M.OK, f'recording to {status["path"]}'
+    return M.status('drivetrain_sim: recorder', level, message,
+                    {k: status[k] for k in ('state', 'path', 'written', 'flushed',
+                                            'dropped', 'queue', 'error')})
+
+
+def viewer_status(status):
+    """Return the rerun status from LiveLogger.status() (None: rerun.mode off)."""
+    if status is None:
+        return M.status('drivetrain_sim: rerun', M.OK, 'off', {})
+    trouble = status['last_error'] or status['warning']
+    level = M.WARN if trouble or status['samples_dropped_buffer_full'] else M.OK
+    return M.status('drivetrain_sim: rerun', level,
+                    f'{status["state"]}' + (f': {trouble}' if trouble else ''),
+                    {k: v for k, v in status.items() if not isinstance(v, dict)})
