@@ -49,7 +49,6 @@ from .model import ParameterError
 from .recording import default_path, Recorder
 from .runtime import Runtime
 from .timing import Pacer
-from .visualization import LiveLogger
 
 DIAGNOSTICS_PERIOD = 1.0
 
@@ -135,8 +134,11 @@ class DrivetrainNode(Node):
         run = dict(values, **{'use_sim_time': self.mode == 'external',
                               'run.mode': self.mode, 'run.epoch_ns': self._epoch_ns,
                               'run.node': self.get_fully_qualified_name()})
+        # Where the node owns time (fast) or follows a clock, the recorder may hold the
+        # loop back rather than drop; in real time it never blocks, and counts drops.
         recorder = Recorder(values['recording.path'] or None, parameters=run,
-                            node_name=self.get_fully_qualified_name())
+                            node_name=self.get_fully_qualified_name(),
+                            blocking=self.mode != 'realtime')
         for endpoint, type_name, qos in (
                 (self.pub_joints, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
                 (self.pub_shaft, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
@@ -164,6 +166,8 @@ class DrivetrainNode(Node):
             base = self.recorder.status()['path'] if self.recorder is not None else None
             path = os.path.splitext(base)[0] + '.rrd' if base else \
                 os.path.splitext(default_path())[0] + '.rrd'
+        # Imported here: rerun costs ~150 MiB and 1.4 s, which a node without it need not pay.
+        from .visualization import LiveLogger
         try:
             viewer = LiveLogger(values['rerun.mode'], url=values['rerun.url'] or None,
                                 path=path)

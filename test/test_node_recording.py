@@ -151,3 +151,20 @@ def test_replay_drives_a_fresh_node_like_the_recorded_one(tmp_path):
     # so the runs agree exactly up to it (tick 100) and differ after.
     assert b[:100] == a[:100]
     assert a[120] != b[120]
+
+
+def test_fast_mode_recording_drops_nothing(tmp_path):
+    """Fast mode outruns the disk: the recorder holds the loop back, every sample is kept."""
+    path = tmp_path / 'fast.mcap'
+    h = recording_node(path, Parameter('timing.mode', value='fast'),
+                       Parameter('timing.duration', value=3.0), lockstep=False)
+    try:
+        h.wait_for(h.stop_event.is_set, 120.0, 'the fast run to end')
+    finally:
+        h.close()
+    data = read_back(path)
+    stamps = [to_ns(m.header.stamp) for _, m in data[f'{h.ns}/drivetrain/joint_states']]
+    assert len(stamps) == 3000 == h.node._published
+    assert np.all(np.diff(stamps) == MS)
+    assert len(data['/clock']) == 3000
+    assert h.node.recorder.status()['dropped'] == 0
