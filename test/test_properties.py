@@ -8,6 +8,7 @@ from drivetrain_sim.model import Drivetrain, matrices
 from drivetrain_sim.simulator import ConstantTorque, Simulator
 
 STEP = 1e-4
+QUADRATURE_STEP = 1e-5
 
 
 def drivetrains():
@@ -33,15 +34,15 @@ def starts():
     return st.tuples(angle, speed, angle, speed, angle, speed)
 
 
-def simulate(params, y0, load, seconds):
+def simulate(params, y0, load, seconds, step=STEP):
     """Run the exact stepper; return the Outputs at every step, the start prepended."""
-    sim = Simulator(params, step=STEP, load=ConstantTorque(load))
+    sim = Simulator(params, step=step, load=ConstantTorque(load))
     y0 = np.array(y0)
     if not params.absorber_enabled:
         y0[4:6] = y0[0:2]
     sim.set_state(y0)
     start = sim.outputs()
-    out = sim.run(round(seconds / STEP))
+    out = sim.run(round(seconds / step))
     join = {k: np.concatenate([np.atleast_1d(getattr(start, k)), getattr(out, k)])
             for k in out.__dataclass_fields__}
     return type(out)(**join), sim
@@ -61,8 +62,10 @@ def energy(p, o):
 @settings(max_examples=30, deadline=None)
 @given(drivetrains(), starts(), st.floats(-300.0, 300.0))
 def test_state_stays_finite_and_energy_balances(params, y0, load):
-    """Work in = ΔE + dissipated over 0.2 s, to 2e-6 of the energy that flowed."""
-    o, sim = simulate(params, y0, load, 0.2)
+    """Work in = ΔE + dissipated over 0.2 s, to 1e-8 of the energy that flowed."""
+    # Sampled every 10 µs: the quadrature below must resolve the fastest decay too
+    # (an absorber with dn/Jn = 1000 1/s decays in a millisecond).
+    o, sim = simulate(params, y0, load, 0.2, step=QUADRATURE_STEP)
     assert sim.is_finite()
     power_in = o.engine_torque * o.engine_speed - o.load_torque * o.vehicle_speed
     dissipation = params.shaft_damping * (o.engine_speed - o.vehicle_speed) ** 2
@@ -72,10 +75,11 @@ def test_state_stays_finite_and_energy_balances(params, y0, load):
     work = simpson(power_in, x=o.time)
     dissipated = simpson(dissipation, x=o.time)
     e = energy(params, o)
-    flowed = np.sum(np.abs(power_in)) * STEP + dissipated + np.max(e)
-    # The states are exact; the error is Simpson's rule on 0.1-ms samples, ~(ωh)⁴/180 of
-    # each oscillating term. Over 300 random cases the worst was 2.0e-7 of what flowed.
-    assert abs(e[-1] - e[0] - (work - dissipated)) <= 2e-6 * flowed + 1e-12
+    flowed = np.sum(np.abs(power_in)) * QUADRATURE_STEP + dissipated + np.max(e)
+    # The states are exact; the error is Simpson's rule, ~(λh)⁴/180 of each term. At
+    # h = 10 µs the worst of 300 random cases (and of the case that broke 0.1-ms
+    # samples: dn/Jn = 1000 1/s) was 2e-10 of what flowed.
+    assert abs(e[-1] - e[0] - (work - dissipated)) <= 1e-8 * flowed + 1e-12
 
 
 def reference(params, y0, load, seconds):
