@@ -2,7 +2,10 @@
 The node's /diagnostics statuses, built from plain snapshots of its parts.
 
 One DiagnosticStatus each for timing, inputs, simulation, recorder and rerun,
-all with hardware_id 'drivetrain_sim'; values are strings, as the message has
+named 'NODE: part' with NODE the node's full name less its leading slash
+('drivetrain_sim: timing' in the root namespace, 'rig1/drivetrain_sim: timing'
+under /rig1) and hardware_id the full name, so a monitor tells two nodes
+apart on the global /diagnostics; values are strings, as the message has
 them. Levels: timing WARN when cycles were late since the last report, inputs
 WARN while stale, simulation ERROR for FAULT_HOLD s after a non-finite reset,
 recorder ERROR when it failed (WARN when it dropped), rerun WARN on trouble.
@@ -16,7 +19,7 @@ FAULT_HOLD = 5.0
 
 
 def timing_status(mode, rate, published, pacer=None, late_before=0):
-    """Return the timing status; pacer: the realtime loop's timing.Pacer, or None."""
+    """Return the timing part; pacer: the realtime loop's timing.Pacer, or None."""
     values = {'mode': mode, 'publish_rate_hz': f'{rate:.1f}', 'published': published}
     level, message = M.OK, 'on time'
     if pacer is not None:
@@ -30,11 +33,11 @@ def timing_status(mode, rate, published, pacer=None, late_before=0):
         if pacer.late > late_before:
             level = M.WARN
             message = f'{pacer.late - late_before} late cycles since the last report'
-    return M.status('drivetrain_sim: timing', level, message, values)
+    return 'timing', level, message, values
 
 
 def inputs_status(inputs, now, mean_torque):
-    """Return the inputs status of an inputs.InputArbiter at time `now`."""
+    """Return the inputs part of an inputs.InputArbiter at time `now`."""
     source, age = inputs.source(now), inputs.age(now)
     values = {'source': source, 'age_s': 'none' if age is None else f'{age:.3f}',
               'received': inputs.received, 'refused': inputs.refused,
@@ -42,22 +45,22 @@ def inputs_status(inputs, now, mean_torque):
               'last_refusal': inputs.last_refusal or '-',
               'mean_torque_Nm': f'{mean_torque:.3f}'}
     stale = source == STALE
-    return M.status('drivetrain_sim: inputs', M.WARN if stale else M.OK,
-                    'stale: zero torque' if stale else f'from {source}', values)
+    return ('inputs', M.WARN if stale else M.OK,
+            'stale: zero torque' if stale else f'from {source}', values)
 
 
 def simulation_status(sim_time, faults, since_fault):
-    """Return the simulation status; since_fault: s since the last non-finite reset, or None."""
+    """Return the simulation part; since_fault: s since the last non-finite reset, or None."""
     faulted = since_fault is not None and since_fault < FAULT_HOLD
-    return M.status('drivetrain_sim: simulation', M.ERROR if faulted else M.OK,
-                    'state became non-finite: reset' if faulted else 'finite',
-                    {'time_s': f'{sim_time:.6f}', 'non_finite_resets': faults})
+    return ('simulation', M.ERROR if faulted else M.OK,
+            'state became non-finite: reset' if faulted else 'finite',
+            {'time_s': f'{sim_time:.6f}', 'non_finite_resets': faults})
 
 
 def recorder_status(status):
-    """Return the recorder status from Recorder.status() (None: recording disabled)."""
+    """Return the recorder part from Recorder.status() (None: recording disabled)."""
     if status is None:
-        return M.status('drivetrain_sim: recorder', M.OK, 'disabled', {})
+        return 'recorder', M.OK, 'disabled', {}
     if status['state'] == 'error':
         level, message = M.ERROR, f'recording to {status["path"]} failed: {status["error"]}'
     elif status['dropped']:
@@ -65,17 +68,30 @@ def recorder_status(status):
         message = f'{status["dropped"]} messages dropped (the disk did not keep up)'
     else:
         level, message = M.OK, f'recording to {status["path"]}'
-    return M.status('drivetrain_sim: recorder', level, message,
-                    {k: status[k] for k in ('state', 'path', 'written', 'flushed',
-                                            'dropped', 'queue', 'error')})
+    return ('recorder', level, message,
+            {k: status[k] for k in ('state', 'path', 'written', 'flushed', 'dropped', 'queue',
+                                    'error')})
 
 
 def viewer_status(status):
-    """Return the rerun status from LiveLogger.status() (None: rerun.mode off)."""
+    """Return the rerun part from LiveLogger.status() (None: rerun.mode off)."""
     if status is None:
-        return M.status('drivetrain_sim: rerun', M.OK, 'off', {})
+        return 'rerun', M.OK, 'off', {}
     trouble = status['last_error'] or status['warning']
     level = M.WARN if trouble or status['samples_dropped_buffer_full'] else M.OK
-    return M.status('drivetrain_sim: rerun', level,
-                    f'{status["state"]}' + (f': {trouble}' if trouble else ''),
-                    {k: v for k, v in status.items() if not isinstance(v, dict)})
+    return ('rerun', level, f'{status["state"]}' + (f': {trouble}' if trouble else ''),
+            {k: v for k, v in status.items() if not isinstance(v, dict)})
+
+
+def named(node_name, part):
+    """Return (status name, hardware_id) of a part of the node called node_name."""
+    return f'{node_name.lstrip("/")}: {part}', node_name
+
+
+def array_of(node_name, parts):
+    """Return DiagnosticStatus messages of (part, level, message, values) tuples."""
+    out = []
+    for part, level, message, values in parts:
+        name, hardware_id = named(node_name, part)
+        out.append(M.status(name, level, message, values, hardware_id))
+    return out

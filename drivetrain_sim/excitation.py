@@ -50,6 +50,9 @@ class ExcitationTable:
     def columns(self, frequency):
         """Return Ψ(ω), the 6×2 excitation columns at ω rad/s, by linear interpolation."""
         x = frequency / SPACING
+        if not math.isfinite(x):
+            # A non-finite state: let it show as NaN, for the caller's check to reset.
+            return np.full((6, 2), math.nan)
         k = math.floor(x)
         low = self._column_pair(k)
         return low + (x - k) * (self._column_pair(k + 1) - low)

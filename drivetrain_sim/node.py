@@ -118,12 +118,14 @@ class DrivetrainNode(Node):
                                                    M.CLOCK_IN_QOS)
                           if self.mode == 'external' else None)
         self.create_service(Trigger, 'drivetrain/reset', self._on_reset)
+        self._recording_open = True
         self.recorder = self._start_recorder(values) if values['recording.enabled'] else None
         self.viewer = self._start_viewer(values) if values['rerun.mode'] != 'off' else None
         # On the steady clock: diagnostics go on when /clock stops or runs fast.
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._thread = None
+        self.failed = None          # the exception that ended the loop, if one did
         self.get_logger().info(
             f'{self.mode} mode, step {self.runtime.step:g} s, '
             f'{1.0 / self.runtime.period:g} Hz publishing, load {values["load.model"]}')
@@ -179,7 +181,7 @@ class DrivetrainNode(Node):
         return viewer
 
     def _record(self, endpoint, msg, stamp_ns):
-        if self.recorder is not None:
+        if self.recorder is not None and self._recording_open:
             self.recorder.write(endpoint.topic_name, msg, stamp_ns)
 
     def _stamp_ns(self):
@@ -201,6 +203,9 @@ class DrivetrainNode(Node):
         self.stop_event.set()
         if self._thread is not None:
             self._thread.join()
+        with self.lock:
+            # What arrives from now on comes after the run: it is not recorded (nor dropped).
+            self._recording_open = False
         if self.viewer is not None:
             self.viewer.close()
         if self.recorder is not None:
@@ -221,6 +226,7 @@ class DrivetrainNode(Node):
                     self._run_cycle(time.monotonic())
         except Exception as error:          # the loop must never die silently
             self.get_logger().fatal(f'simulation loop failed: {error!r}')
+            self.failed = error
             self.stop_event.set()
             raise
 
@@ -302,8 +308,9 @@ class DrivetrainNode(Node):
             except ParameterError as error:
                 self.get_logger().warning(f'refused {topic}: {error}',
                                           throttle_duration_sec=1.0)
-        # Refused inputs are recorded too: the file says what arrived.
-        self._record(self.sub_torque if topic == TORQUE else self.sub_throttle, msg, stamp_ns)
+            # Refused inputs are recorded too: the file says what arrived.
+            self._record(self.sub_torque if topic == TORQUE else self.sub_throttle, msg,
+                         stamp_ns)
 
     def _on_set_parameters(self, params):
         changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
@@ -348,14 +355,15 @@ class DrivetrainNode(Node):
         late = self.pacer.late if self.pacer is not None else 0
         timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2])
         self._last_diag = (wall, count, late)
-        statuses = [timing, inputs, simulation,
-                    D.recorder_status(self.recorder.status() if self.recorder else None),
-                    D.viewer_status(self.viewer.status() if self.viewer else None)]
+        parts = [timing, inputs, simulation,
+                 D.recorder_status(self.recorder.status() if self.recorder else None),
+                 D.viewer_status(self.viewer.status() if self.viewer else None)]
+        statuses = D.array_of(self.get_fully_qualified_name(), parts)
         self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
 
 
 def main(args=None):
-    """Run the node until SIGINT, SIGTERM or timing.duration; exit code 0 on a clean stop."""
+    """Run the node until SIGINT, SIGTERM or timing.duration: 0 on a clean stop, 1 on a fault."""
     single_threaded_blas()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -378,9 +386,10 @@ def main(args=None):
     node.stop()
     executor.shutdown()
     spinner.join()
+    failed = node.failed
     node.destroy_node()
     rclpy.try_shutdown()
-    return 0
+    return 1 if failed is not None else 0
 
 
 if __name__ == '__main__':

@@ -81,10 +81,10 @@ def clock(stamp_msg):
     return Clock(clock=stamp_msg)
 
 
-def status(name, level, message, values):
+def status(name, level, message, values, hardware_id='drivetrain_sim'):
     """Return a DiagnosticStatus with key/values (values formatted as strings)."""
     return DiagnosticStatus(
-        level=level, name=name, message=message, hardware_id='drivetrain_sim',
+        level=level, name=name, message=message, hardware_id=hardware_id,
         values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
 

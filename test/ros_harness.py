@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from drivetrain_sim.diagnostics import named
 from drivetrain_sim.node import DrivetrainNode
 from drivetrain_sim.parameters import load_parameter_file
 
@@ -157,10 +158,12 @@ class Harness:
         return self._call(Trigger, f'{self.ns}/drivetrain/reset', Trigger.Request())
 
     def diagnostic(self, name, after=0.0):
-        """Return the newest diagnostic status called name as (level, message, values)."""
+        """Return this node's newest status 'drivetrain_sim: PART' as (level, message, values)."""
+        part = name.split(': ', 1)[1]
+        full, hardware_id = named(self.node.get_fully_qualified_name(), part)
         for array in reversed(self.diagnostics):
             for status in array.status:
-                if status.name == name and status.hardware_id == 'drivetrain_sim':
+                if status.name == full and status.hardware_id == hardware_id:
                     return (status.level[0] if isinstance(status.level, bytes) else status.level,
                             status.message, {kv.key: kv.value for kv in status.values})
         return None
