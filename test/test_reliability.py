@@ -3,10 +3,14 @@ Faults a running node must survive, through its real interface (issue 8).
 
 A flood of inputs at 10x the expected rate, an input publisher killed
 mid-run, a second node of the same name, the rerun viewer killed while the
-node streams to it, and the disk filling up under a recording. Publishers,
-second nodes and the viewer are separate processes, started and killed by
-pid here; DDS stays on loopback (conftest.py). Assertions are on counts and
-values; time only bounds the waiting.
+node streams to it, the disk filling up under a recording (a 256-KiB tmpfs,
+and a file-size limit placed inside a chunk's index), a state that becomes
+non-finite, a simulation loop that fails, inputs still arriving when a run
+ends, and two nodes on the global /diagnostics. Publishers, second nodes
+and the viewer are separate processes, started and killed by pid here; DDS
+stays on loopback (conftest.py). Assertions are on counts and values; time
+only bounds the waiting, except a generous floor on the loop rate (MIN_RATE).
+docs/reliability.md has what each found.
 """
 
 import itertools

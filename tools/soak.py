@@ -11,7 +11,7 @@ Two phases, each a `drivetrain_node` process on the built-in car (the
 paper's drivetrain, engine-order-2 excitation, road load) recording to MCAP:
 
 - fast: --fast-seconds of simulated time (default 3600) as fast as the
-  machine goes (timing.mode fast, ~2-3x real time here);
+  machine goes (timing.mode fast, 2x real time on this 2-core VM);
 - realtime: --realtime-seconds (default 600) in realtime mode, its late
   cycles, resyncs and period statistics read from /diagnostics.
 
