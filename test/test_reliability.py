@@ -243,8 +243,9 @@ def next_diagnostics(probe, count=1, timeout=10.0):
 #: seconds fails it, a busy 2-core VM does not. The pacer runs missed cycles
 #: back to back; only a stall > 100 periods (a resync, counted) gives time up.
 #: Measured here: 977-1010 with no inputs, 834-1005 under the 10 kHz flood
-#: (docs/reliability.md); the figures of each run are printed.
-MIN_RATE = 750.0
+#: (docs/reliability.md); the figures of each run are printed. Half the rate:
+#: this is a check that the loop goes on, not a measure of speed (benchmarks/).
+MIN_RATE = 500.0
 
 
 # -- 1. a flood of inputs ------------------------------------------------------------
