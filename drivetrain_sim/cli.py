@@ -23,12 +23,8 @@ def _paper(args):
 
 def _analyze(args):
     from .tuning_report import analyze, analyze_text, plot_analysis
-    try:
-        result = analyze(args.config, args.set, order=args.order,
-                         damping_ratio=args.damping_ratio, rpm_range=args.rpm_range)
-    except (OSError, ValueError) as error:
-        print(f'drivetrain-sim analyze: {error}', file=sys.stderr)
-        return 2
+    result = analyze(args.config, args.set, order=args.order,
+                     damping_ratio=args.damping_ratio, rpm_range=args.rpm_range)
     print(json.dumps(result, indent=2) if args.json else analyze_text(result))
     if args.plot:
         for path in plot_analysis(result, args.plot):
@@ -38,16 +34,12 @@ def _analyze(args):
 
 def _tune(args):
     from .tuning_report import plot_tuning, tune, tune_text
-    try:
-        result = tune(args.config, args.set, frequency=args.frequency,
-                      speed_band=args.speed_band, order=args.order,
-                      max_inertia=args.max_inertia, max_twist=args.max_twist,
-                      damping_ratio=args.damping_ratio, runup=args.runup,
-                      runup_rate=args.runup_rate, runup_step=args.runup_step,
-                      progress=args.progress)
-    except (OSError, ValueError) as error:
-        print(f'drivetrain-sim tune: {error}', file=sys.stderr)
-        return 2
+    result = tune(args.config, args.set, frequency=args.frequency,
+                  speed_band=args.speed_band, order=args.order,
+                  max_inertia=args.max_inertia, max_twist=args.max_twist,
+                  damping_ratio=args.damping_ratio, runup=args.runup,
+                  runup_rate=args.runup_rate, runup_step=args.runup_step,
+                  progress=args.progress)
     print(json.dumps(result, indent=2) if args.json else tune_text(result))
     if args.plot:
         for path in plot_tuning(result, args.plot):
@@ -79,12 +71,8 @@ def _demo(args):
 def _simulate(args):
     from .jsonout import dumps
     from .simulate import simulate, text
-    try:
-        result = simulate(args.source, out=args.out, assignments=args.set,
-                          namespace=args.namespace, progress=args.progress)
-    except (OSError, ValueError) as error:
-        print(f'drivetrain-sim simulate: {error}', file=sys.stderr)
-        return 2
+    result = simulate(args.source, out=args.out, assignments=args.set,
+                      namespace=args.namespace, progress=args.progress)
     print(dumps(result) if args.json else text(result))
     return 0 if result['recorder']['state'] == 'closed' else 1
 
@@ -92,11 +80,7 @@ def _simulate(args):
 def _recover(args):
     from .jsonout import dumps
     from .recover import recover
-    try:
-        result = recover(args.file, args.out, overwrite=args.force)
-    except (OSError, ValueError) as error:
-        print(f'drivetrain-sim recover: {error}', file=sys.stderr)
-        return 2
+    result = recover(args.file, args.out, overwrite=args.force)
     print(dumps(result) if args.json else
           f"recovered {result['messages']} messages on {len(result['topics'])} topics "
           f"into {result['dst']}")
@@ -105,23 +89,15 @@ def _recover(args):
 
 def _replay(args):
     from .replay import replay
-    try:
-        counts = replay(args.file, namespace=args.namespace, source_namespace=args.source,
-                        clock=args.clock, rate=args.rate)
-    except (OSError, ValueError) as error:
-        print(f'drivetrain-sim replay: {error}', file=sys.stderr)
-        return 2
+    counts = replay(args.file, namespace=args.namespace, source_namespace=args.source,
+                    clock=args.clock, rate=args.rate)
     print('published ' + ', '.join(f'{n} {k}' for k, n in counts.items()))
     return 0
 
 
 def _view(args):
     from .view import view
-    try:
-        result = view(args.file, save=args.save, namespace=args.namespace)
-    except (OSError, ValueError) as error:
-        print(f'drivetrain-sim view: {error}', file=sys.stderr)
-        return 2
+    result = view(args.file, save=args.save, namespace=args.namespace)
     print(result.message)
     return 0
 
@@ -229,6 +205,11 @@ def main(argv=None):
         return args.func(args)
     except BrokenPipeError:
         return 0
+    except (OSError, ValueError) as error:
+        # A missing or bad file, a refused parameter (ParameterError is a ValueError):
+        # one line saying what, exit code 2, for every subcommand alike.
+        print(f'drivetrain-sim {args.command}: {error}', file=sys.stderr)
+        return 2
 
 
 if __name__ == '__main__':
