@@ -202,13 +202,13 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
                   'absorber.damping')},
               'summary': asdict(summary)}
     if is_recording:
-        simulated = np.array([(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8])
-                              for r in sink.joint_rows])
+        # Both are (positions, speeds, efforts) of the three joints, 9 columns.
+        simulated = np.array(sink.joint_rows)
         rec = recorded[1][:len(simulated)]
         names = ('engine_angle', 'vehicle_angle', 'absorber_angle', 'engine_speed',
                  'vehicle_speed', 'absorber_speed', 'engine_torque', 'shaft_torque',
                  'absorber_torque')
-        diff = np.abs(simulated - rec[:, :9]) if rec.shape[0] == simulated.shape[0] else None
+        diff = np.abs(simulated - rec) if rec.shape == simulated.shape else None
         result['difference_to_recording'] = (
             None if diff is None else {n: float(diff[:, i].max()) for i, n in enumerate(names)})
     return result
