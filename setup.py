@@ -2,6 +2,7 @@
 
 from glob import glob
 
+from setuptools import Extension
 from setuptools import find_packages
 from setuptools import setup
 
@@ -11,6 +12,10 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    # The compiled step kernel (docs/kernel.md). optional: without a C compiler the
+    # package still installs, and the Python path runs (slower, and says so).
+    ext_modules=[Extension('drivetrain_sim._kernel', ['drivetrain_sim/_kernel.c'],
+                           extra_compile_args=['-O3', '-std=c99'], optional=True)],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -28,7 +33,7 @@ setup(
         'threadpoolctl',
         'rosbags',
     ],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='drivetrain_sim maintainers',
     maintainer_email='maintainers@example.com',
     description='Real-time three-mass drivetrain simulation with a tuned torsional '

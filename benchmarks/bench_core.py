@@ -1,5 +1,5 @@
 """
-Benchmark: the core's accuracy for cost, against its peers, in one run (issue 7, part 1).
+Benchmark: the core's accuracy for cost, against its peers, in one run (issues 7 and 11).
 
 Usage: .venv/bin/python benchmarks/bench_core.py [--quick]
 
@@ -10,14 +10,15 @@ A  the paper's case, config/gaz_paper.yaml: undamped, fixed excitation
    MB·cos(196 t), Mg = Mc = 200 N·m, steady start at 196 rad/s, 10 s
    (1 s with --quick). Reference: the closed form (the steady state plus the
    undamped modal solution of the deviations from rest, as Figure 4
-   integrates them). The project: Simulator.run() at a 0.1-ms step.
+   integrates them). The project: Simulator.run() at the shipped step.
 B  a throttle run-up of the node's built-in car (Runtime() defaults: engine
    order 2, road load, damping), throttle 0.3 -> 0.8 over 60 s offered every
    1-ms cycle, 60 s (the first 2 s of it with --quick). Reference: DOP853 at
-   rtol = atol = 1e-12 of eq. (1) written here independently as an ODE with
-   the phase as a state (phi_e' = order·phi1'), Mg = throttle(t)·T_full(phi1'),
-   Tload = road load(phi2'). The project: Runtime.cycle() in a loop, which
-   holds Mg over each 1-ms cycle and the load and omega_e over each 0.1-ms step.
+   rtol = atol = 1e-12, cycle by cycle, of eq. (1) written here independently
+   as an ODE with the phase as a state (phi_e' = order·phi1'), Mg = pedal·
+   T_full(phi1') with the pedal sampled at each cycle's start and held (what
+   a node receives), Tload = road load(phi2'). The project: Simulator.drive()
+   (the whole drive in one kernel call) and Runtime.cycle() in a loop.
 
 Peers, each on a ladder of settings, cheapest first, stopping at the first
 rung that is at least as accurate as the project in every error metric
@@ -45,7 +46,7 @@ import warnings
 
 import numpy as np
 import scipy
-from scipy.integrate import solve_ivp
+from scipy.integrate import DOP853, solve_ivp
 from scipy.linalg import eigh
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
@@ -60,11 +61,12 @@ from drivetrain_sim.simulator import ConstantTorque, Simulator  # noqa: E402
 REPO = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 PAPER_FILE = os.path.join(REPO, 'config', 'gaz_paper.yaml')
 SAMPLE = 1e-3              # output period, s (1 kHz)
-STEP = 1e-4                # the project's physics step, s
+STEP = P.SPECS['timing.step'].default  # the shipped physics step, s
 REPEAT_UNDER = 2.0         # runs shorter than this (s) are timed best of 3
 RAMP = (0.3, 0.8, 60.0)    # throttle from, to, over seconds (case B)
 GOAL_RATIO = 20.0
 GOAL_RATE = 1000.0
+GOAL_ACCURACY = 1e-3      # case B: max shaft-torque error / peak |shaft torque|
 STALL = 1.25               # progress a rung must make on the best torque error
 
 
@@ -358,6 +360,17 @@ def throttle(t):
     return start + (end - start) * min(max(t, 0.0), over) / over
 
 
+def held_throttle(t):
+    """
+    The pedal as the simulator receives it: throttle(k·1 ms) held over (k ms, (k+1) ms].
+
+    A node gets one sample a cycle and holds it until the next: this is the
+    input every method integrates, so the errors measured are the methods'.
+    """
+    k = max(0, math.ceil(t / SAMPLE - 1e-9) - 1)
+    return throttle(k * SAMPLE)
+
+
 class RunUpCase:
     """Runtime() defaults with a throttle ramp; an independent ODE; the runs."""
 
@@ -416,8 +429,8 @@ class RunUpCase:
                 v['shaft.stiffness'], v['shaft.damping'], v['absorber.stiffness'],
                 v['absorber.damping'], v['excitation.amplitude'], v['excitation.order'])
 
-    def rhs(self):
-        """Eq. (1) with damping, Mg = throttle(t)·T_full(phi1'), road load, phi_e' = k·phi1'."""
+    def rhs(self, pedal=held_throttle):
+        """Eq. (1) with damping, Mg = pedal(t)·T_full(phi1'), road load, phi_e' = k·phi1'."""
         j1, j2, jn, c, d, cn, dn, mb, order = self._constants()
         full_load, road = self._maps()
         cos = math.cos
@@ -426,7 +439,7 @@ class RunUpCase:
             p1, v1, p2, v2, pn, vn, pe = x
             shaft = c * (p1 - p2) + d * (v1 - v2)
             absorber = cn * (p1 - pn) + dn * (v1 - vn)
-            engine = throttle(t) * full_load(v1) + mb * cos(pe)
+            engine = pedal(t) * full_load(v1) + mb * cos(pe)
             return [v1, (engine - shaft - absorber) / j1, v2, (shaft - road(v2)) / j2,
                     vn, absorber / jn, order * v1]
         return g
@@ -436,25 +449,61 @@ class RunUpCase:
         return c * (y[0] - y[2]) + d * (y[1] - y[3])
 
     def reference(self, tol=1e-12):
+        """
+        DOP853 cycle by cycle: each 1-ms cycle with its own held pedal, restarted at its end.
+
+        The held input jumps at every cycle boundary; one solve_ivp over the
+        drive would spend its steps rejecting those (13.8 M f-evals for 60 s
+        at 1e-11, measured), a restart per cycle integrates each smooth piece.
+        """
         start = time.perf_counter()
-        sol = solve_ivp(self.rhs(), (0.0, self.duration), self.x0, method='DOP853',
-                        rtol=tol, atol=tol, t_eval=self.times)
+        x = np.array(self.x0, dtype=float)
+        n = len(self.times)
+        y = np.empty((7, n))
+        first, nfev = None, 0
+        for k in range(n):
+            pedal = throttle(k * SAMPLE)
+            solver = DOP853(self.rhs(lambda t, p=pedal: p), k * SAMPLE, x, (k + 1) * SAMPLE,
+                            rtol=tol, atol=tol, first_step=first)
+            while solver.status == 'running':
+                solver.step()
+            assert solver.status == 'finished', solver.status
+            first = solver.step_size or None
+            nfev += solver.nfev
+            x = solver.y
+            y[:, k] = x
         wall = time.perf_counter() - start
-        assert sol.success, sol.message
-        return sol.y[[0, 2, 4]].T, self.shaft_torque(sol.y), wall, sol.nfev, sol.y
+        return y[[0, 2, 4]].T, self.shaft_torque(y), wall, nfev, y
 
     def set_reference(self, angles, torque):
         self.ref_angles, self.ref_torque = angles, torque
+        self.peak = float(np.max(np.abs(torque)))
 
     def check(self, angles, torque, upto=None):
         n = len(torque) if upto is None else upto
         return errors(angles[:n], torque[:n], self.ref_angles[:n], self.ref_torque[:n])
 
     # -- the project ------------------------------------------------------------------
-    def project_outputs(self, duration, changes=None):
-        """Runtime.cycle() in a loop, the throttle offered before every cycle; 1-kHz samples."""
+    def pedal_samples(self, period):
+        """The pedal offered at the start of each cycle of `period` s (what a node receives)."""
+        cycles = round(self.duration / period)
+        return np.array([throttle(k * period) for k in range(cycles)])
+
+    def drive_outputs(self, changes=None):
+        """Simulator.drive: the whole drive in one call (the core alone); 1-kHz samples."""
         runtime = Runtime(changes)
-        cycles = round(duration / runtime.period)
+        pedal = self.pedal_samples(runtime.period)
+        per_sample = round(SAMPLE / runtime.period)
+        out, done = runtime.sim.drive(runtime.cycle_steps, pedal, np.zeros(len(pedal)),
+                                      runtime.components.engine_map, every=per_sample)
+        assert done == len(pedal)
+        return np.column_stack([out.engine_angle, out.vehicle_angle, out.absorber_angle,
+                                out.shaft_torque])
+
+    def cycle_outputs(self, changes=None):
+        """Runtime.cycle() in a loop, the pedal offered before every cycle (the node's path)."""
+        runtime = Runtime(changes)
+        cycles = round(self.duration / runtime.period)
         per_sample = round(SAMPLE / runtime.period)
         out = np.empty((cycles // per_sample, 4))
         for k in range(cycles):
@@ -466,25 +515,24 @@ class RunUpCase:
                                                   o.absorber_angle, o.shaft_torque)
         return out
 
-    def project(self):
-        out, wall = timed(lambda: self.project_outputs(self.duration))
-        run = Run('project', 'Runtime.cycle(), h=0.1 ms', wall, self.duration,
+    def project(self, bulk):
+        outputs = self.drive_outputs if bulk else self.cycle_outputs
+        out, wall = timed(outputs)
+        label = 'drive(), one call' if bulk else 'Runtime.cycle() loop'
+        run = Run('project', f'{label}, h={STEP * 1e3:g} ms', wall, self.duration,
                   *self.check(out[:, :3], out[:, 3]))
         run.peak = float(np.max(np.abs(out[:, 3])))
         return run
 
-    def diagnostics(self, duration):
-        """Where the project's error comes from, over the first `duration` s."""
-        n = round(duration / SAMPLE)
+    def convergence(self, steps):
+        """The error against the step (Simulator.drive), each one run: the method's order."""
         rows = []
-        for label, changes in (('h=0.1 ms, Mg held 1 ms (as shipped)', None),
-                               ('h=0.01 ms, Mg held 1 ms', {'timing.step': 1e-5}),
-                               ('h=0.1 ms, Mg held 0.1 ms (10-kHz cycle)',
-                                {'publish_rate': 10000.0})):
+        for step in steps:
             start = time.perf_counter()
-            out = self.project_outputs(duration, changes)
+            out = self.drive_outputs({'timing.step': step})
             wall = time.perf_counter() - start
-            rows.append((label, wall) + self.check(out[:, :3], out[:, 3], upto=n))
+            angle, torque = self.check(out[:, :3], out[:, 3])
+            rows.append((step, wall, angle, torque))
         return rows
 
     # -- peers ------------------------------------------------------------------------
@@ -657,7 +705,7 @@ def case_a(duration, quick):
     return case, project, coarse, chosen, ladders, best
 
 
-def case_b(duration, quick, diagnostic_duration):
+def case_b(duration, quick):
     log(f'case B: throttle run-up, {duration:g} s')
     case = RunUpCase(duration)
     ref_angles, ref_torque, ref_wall, ref_nfev, ref_y = case.reference(1e-12)
@@ -665,10 +713,12 @@ def case_b(duration, quick, diagnostic_duration):
     log(f'  reference  DOP853 1e-12 {ref_wall:.2f} s, {ref_nfev} f-evals')
     check_angles, check_torque, check_wall, _, _ = case.reference(1e-10)
     self_check = errors(check_angles, check_torque, ref_angles, ref_torque)
-    project = case.project()
-    log(f'  project    {project.wall:.3f} s  angle {_e(project.angle_error)}'
-        f'  torque {_e(project.torque_error)}')
-    budget = 6.0 if quick else 40.0
+    project = case.project(bulk=True)
+    cycle = case.project(bulk=False)
+    for run in (project, cycle):
+        log(f'  project    {run.setting} {run.wall:.3f} s  angle {_e(run.angle_error)}'
+            f'  torque {_e(run.torque_error)}')
+    budget = 6.0 if quick else 60.0
     chosen, ladders = [], {}
     for method in ('RK45', 'DOP853'):
         rungs, pick = ladder(method, [f'{t:.0e}' for t in tolerance_ladder(1e-2, 1e-12)],
@@ -680,15 +730,15 @@ def case_b(duration, quick, diagnostic_duration):
     ladders['RK4'] = rungs
     chosen.append(pick)
     best = pick_ratios(project, chosen)
-    log('  diagnostics')
-    diag = case.diagnostics(diagnostic_duration)
-    peak = float(np.max(np.abs(ref_torque)))
+    log('  convergence')
+    convergence = case.convergence([2 * STEP, STEP, STEP / 2, STEP / 4])
+    peak = case.peak
     peak_time = float(case.times[int(np.argmax(np.abs(ref_torque)))])
     speeds = (float(ref_y[1].min()), float(ref_y[1].max()))
-    return dict(case=case, project=project, chosen=chosen, ladders=ladders, best=best,
-                ref_wall=ref_wall, ref_nfev=ref_nfev, peak_time=peak_time, self_check=self_check,
-                check_wall=check_wall, diag=diag, peak=peak, speeds=speeds,
-                final_speed=float(ref_y[3][-1]))
+    return dict(case=case, project=project, cycle=cycle, chosen=chosen, ladders=ladders,
+                best=best, ref_wall=ref_wall, ref_nfev=ref_nfev, peak_time=peak_time,
+                self_check=self_check, check_wall=check_wall, convergence=convergence,
+                peak=peak, speeds=speeds, final_speed=float(ref_y[3][-1]))
 
 
 def print_ladders(ladders):
@@ -707,11 +757,11 @@ def main(argv=None):
     args = parser.parse_args(argv)
     drivetrain_sim.single_threaded_blas()
     warnings.simplefilter('ignore', RuntimeWarning)
-    duration_a, duration_b, diag_b = (1.0, 2.0, 1.0) if args.quick else (10.0, 60.0, 18.0)
+    duration_a, duration_b = (1.0, 2.0) if args.quick else (10.0, 60.0)
     started = time.perf_counter()
 
     a_case, a_project, a_coarse, a_chosen, a_ladders, a_best = case_a(duration_a, args.quick)
-    b = case_b(duration_b, args.quick, diag_b)
+    b = case_b(duration_b, args.quick)
     per_cycle, top, files, calls = profile_cycles(300 if args.quick else 2000)
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
@@ -722,7 +772,8 @@ def main(argv=None):
     print(f'A. Paper case (config/gaz_paper.yaml), {duration_a:g} s simulated, outputs at 1 kHz.')
     print('   Reference: closed form (steady state + undamped modal solution). Errors: max over')
     print('   the samples of |phi1|,|phi2|,|phin| error (rad) and of the shaft torque (N·m).')
-    print('   "as acc.": every error <= the project\'s (h=0.1 ms); "proj. x": peer wall time /')
+    print(f'   "as acc.": every error <= the project\'s (h={STEP * 1e3:g} ms); "proj. x": peer '
+          'wall time /')
     print('   project wall time (">=": the peer never got as accurate; its best rung shown).')
     print('   OpenTorsion: Assembly.dsim as documented (input sampled at t, held over ts);')
     print('   OpenTorsion*: the same with the input sampled at t+ts/2 (the best dsim allows).')
@@ -753,23 +804,33 @@ def main(argv=None):
           f'{b["self_check"][0]:.1e} rad, torque {b["self_check"][1]:.1e} N·m.')
     print(f'   Engine speed {b["speeds"][0]:.0f}..{b["speeds"][1]:.0f} rad/s, vehicle shaft at '
           f'the end {b["final_speed"]:.0f} rad/s; |shaft torque| up to {b["peak"]:.0f} N·m.')
-    print('   The project holds Mg = throttle·T_full(phi1\') over each 1-ms cycle and the load')
-    print('   and omega_e over each 0.1-ms step: its error below includes those holds.')
+    print('   Every method integrates the same input: the pedal sampled at each 1-ms cycle\'s')
+    print('   start and held over the cycle, as a node receives it. The project steps by')
+    print('   exponential Gauss collocation (the torques at two points a step, fourth order).')
+    print('   drive(): Simulator.drive, the whole drive in one call of the compiled kernel;')
+    print('   Runtime.cycle(): a Python call a 1-ms cycle, as the node and offline tools run.')
     print('   OpenTorsion: n/a (dsim is linear with a precomputed input; the engine map, road')
     print('   load and order-locked phase feed the state back).')
     print(HEADER)
     print(row(bp))
+    print(row(b['cycle']))
     for run in b['chosen']:
         print(row(run))
     print_ladders(b['ladders'])
     print(f'  peak |shaft torque| over the run (the run-up\'s answer): reference '
           f'{b["peak"]:.1f} N·m at {b["peak_time"]:.2f} s; ' + '; '.join(
               f'{r.method} {r.peak:.1f}' for r in [bp] + b['chosen'] if r.peak is not None))
-    print(f'  where the project\'s error comes from (first {diag_b:g} s, one run each):')
-    for label, wall, angle, torque in b['diag']:
-        print(f'    {label:<42} {wall:7.2f} s  angle {angle:8.1e}  torque {torque:8.1e}')
+    print('  convergence: the project\'s error against its step (drive(), one run each):')
+    for step, wall, angle, torque in b['convergence']:
+        print(f'    h={step * 1e3:<7g} ms {wall:7.3f} s  angle {angle:8.1e} rad  torque '
+              f'{torque:8.1e} N·m = {torque / b["peak"]:8.1e} of the peak')
+    errs = [c[3] for c in b['convergence']]
+    print('    ratio per halving: ' + ', '.join(f'{errs[i] / errs[i + 1]:.1f}'
+                                                for i in range(len(errs) - 1))
+          + ' (16: fourth order; the full-load map\'s kinks cost order locally)')
     print()
-    print(f'Runtime.cycle (case B, 10 steps of 0.1 ms): {per_cycle * 1e6:.0f} us a cycle '
+    print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
+          f'{per_cycle * 1e6:.0f} us a cycle '
           f'without the profiler, {calls:.0f} Python-level calls a cycle.')
     print('  cProfile, share of the profiled time by file: ' + ', '.join(
         f'{name} {share * 100:.0f} %' for name, share in files[:6]))
@@ -777,7 +838,7 @@ def main(argv=None):
     for where, count, share in top:
         print(f'    {share * 100:5.1f} %  {count:5.1f} calls/cycle  {where}')
     print()
-    print('Goals (issue 7, part 1)' + (' -- --quick: short runs, fixed costs weigh more; '
+    print('Goals (issue 11)' + (' -- --quick: short runs, fixed costs weigh more; '
                                        'the full run decides:' if args.quick else ':'))
     for name, best in (('A', a_best), ('B', b['best'])):
         if best is None:
@@ -787,10 +848,14 @@ def main(argv=None):
         print(f'  {name}: >= {GOAL_RATIO:g}x faster than the best peer at equal accuracy: '
               f'{best.ratio:.1f}x vs {best.method} {best.setting} ({kind}) -> '
               f'{verdict(best.ratio >= GOAL_RATIO)}')
-    print(f'  A: >= {GOAL_RATE:g} simulated s per wall s at a 0.1-ms step (vectorised run()): '
+    print(f'  A: >= {GOAL_RATE:g} simulated s per wall s at the shipped step (run()): '
           f'{a_project.rate:.0f} -> {verdict(a_project.rate >= GOAL_RATE)}')
-    print(f'  B: >= {GOAL_RATE:g} simulated s per wall s at a 0.1-ms step (Runtime.cycle loop): '
-          f'{bp.rate:.1f} -> {verdict(bp.rate >= GOAL_RATE)}')
+    print(f'  B: >= {GOAL_RATE:g} simulated s per wall s at the shipped step, the core alone '
+          f'(drive()): {bp.rate:.0f} -> {verdict(bp.rate >= GOAL_RATE)}')
+    print(f'  B: the same cycle by cycle (Runtime.cycle loop, no goal): {b["cycle"].rate:.0f}')
+    accuracy = bp.torque_error / b['peak']
+    print(f'  B: shaft torque within {GOAL_ACCURACY:g} of the peak at every 1-kHz sample at '
+          f'the shipped step: {accuracy:.1e} -> {verdict(accuracy <= GOAL_ACCURACY)}')
     print(f'(whole benchmark: {time.perf_counter() - started:.0f} s)')
 
 

@@ -83,7 +83,12 @@ class InputArbiter:
         return STALE
 
     def mean_torque(self, now, shaft_speed, engine_map, parameter_torque):
-        """Return (Mg in N·m, source, changed) where changed flags a stale transition."""
+        """
+        Return (Mg in N·m, source, changed) where changed flags a stale transition.
+
+        With engine_map None, a throttle's Mg is not looked up (None): the
+        caller reads the map itself, at every physics step.
+        """
         source = self.source(now)
         was_stale, self.stale = self.stale, source == STALE
         if self.stale and not was_stale:
@@ -91,7 +96,8 @@ class InputArbiter:
         if source == TORQUE:
             torque = self._torque.value
         elif source == THROTTLE:
-            torque = engine_map.mean_torque(self._throttle.value, shaft_speed)
+            torque = (None if engine_map is None
+                      else engine_map.mean_torque(self._throttle.value, shaft_speed))
         elif source == PARAMETER:
             torque = parameter_torque
         else:

@@ -7,6 +7,7 @@ whose torque follows the pedal; both are reduced to the propeller shaft, as
 the paper reduces everything. Units SI; speeds of the shaft in rad/s.
 """
 
+import bisect
 from dataclasses import dataclass
 import math
 
@@ -18,6 +19,21 @@ from .model import ParameterError, STANDARD_GRAVITY, check_finite, check_non_neg
 #: Speed (m/s) over which rolling resistance builds up from zero, so the
 #: load is smooth through standstill instead of a step of ±f·m·g.
 _ROLLING_RAMP = 0.5
+
+
+class ConstantTorque:
+    """A torque that does not depend on speed, N·m: the paper's Mg, or its load Mc."""
+
+    depends_on_speed = False
+
+    def __init__(self, torque=0.0):
+        """Hold the torque, N·m, reduced to the propeller shaft."""
+        check_finite('torque', torque)
+        self.value = float(torque)
+
+    def torque(self, shaft_speed):
+        """Return the resisting torque, whatever the speed."""
+        return self.value
 
 
 @dataclass(frozen=True)
@@ -101,9 +117,23 @@ class EngineMap:
                                  'finite and >= 0 (N·m)')
 
     def full_load_torque(self, shaft_speed):
-        """T_full at a shaft speed in rad/s, N·m."""
+        """
+        T_full at a shaft speed in rad/s, N·m.
+
+        np.interp's rule and formula (held beyond the ends, slope·(x − x_j) + y_j),
+        in plain floats: a call a cycle, where numpy's overhead would be 5 µs.
+        """
         rpm = abs(shaft_speed) * 60.0 / (2.0 * math.pi)
-        return float(np.interp(rpm, self.speeds_rpm, self.torques))
+        speeds, torques = self.speeds_rpm, self.torques
+        if rpm != rpm:
+            return rpm
+        if rpm <= speeds[0]:
+            return float(torques[0])
+        if rpm >= speeds[-1]:
+            return float(torques[-1])
+        j = bisect.bisect_right(speeds, rpm) - 1
+        slope = (torques[j + 1] - torques[j]) / (speeds[j + 1] - speeds[j])
+        return float(slope * (rpm - speeds[j]) + torques[j])
 
     def mean_torque(self, throttle, shaft_speed):
         """Mg for a pedal position 0..1 at a shaft speed, N·m."""

@@ -151,7 +151,7 @@ NODE = (
                   "'realtime' (steady clock), 'fast' (as fast as possible, publishes "
                   "/clock) or 'external' (lockstep with /clock; implied by use_sim_time)",
                   live=False),
-    ParameterSpec('timing.step', None, 1e-4, 's', 'physics step h', 1e-6, 1e-2, live=False),
+    ParameterSpec('timing.step', None, 5e-4, 's', 'physics step h', 1e-6, 1e-2, live=False),
     ParameterSpec('timing.duration', None, 0.0, 's',
                   'simulated time after which the node stops by itself; 0: never',
                   0.0, 1e7, live=False),

@@ -139,11 +139,14 @@ class Runtime:
     def advance(self, steps, now):
         """Advance `steps` physics steps with the torque chosen at `now`."""
         torque, source, changed = self.inputs.mean_torque(
-            now, self.sim.z[1], self.components.engine_map, self.values['engine.mean_torque'])
+            now, None, None, self.values['engine.mean_torque'])
+        engine = self.sim.engine
         if source == THROTTLE:
             # The map is read at every physics step, as the engine speed moves.
-            self.sim.set_engine(ThrottleTorque(self.inputs.throttle,
-                                               self.components.engine_map))
+            if not (type(engine) is ThrottleTorque and engine.throttle == self.inputs.throttle
+                    and engine.engine_map is self.components.engine_map):
+                engine = ThrottleTorque(self.inputs.throttle, self.components.engine_map)
+            self.sim.set_engine(engine)
         else:
             self.sim.set_mean_torque(torque)
         out = self.sim.advance(steps)

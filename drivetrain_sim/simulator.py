@@ -1,29 +1,27 @@
 """
-Exact stepping of the three-mass drivetrain (the paper's eq. (1), errata applied).
+Stepping of the three-mass drivetrain (the paper's eq. (1), errata applied).
 
-The linear part is discretized exactly with a matrix exponential. The
-periodic engine torque MB·cos(φe) is part of the state, as a unit
-oscillator (cos φe, sin φe), and the mean torque Mg and the load torque on
-J2 are two constant states, so one 10×10 matrix advances everything by a
-step::
+The state is augmented with the excitation, as a unit oscillator
+(cos φe, sin φe), and with the mean torque Mg and the load torque on J2::
 
     z = (φ1, φ1', φ2, φ2', φn, φn', cos φe, sin φe, Mg, Tload)
-    z[k+1] = expm(F·h) · z[k]
 
-For a fixed excitation frequency and inputs held between steps this is the
-exact solution of eq. (1) at the step times: the step size changes nothing
-but rounding. What the paper does not have is held over a step, at its value
-at the step's predicted midpoint (second-order accurate): a load that depends
-on the vehicle's speed, an engine torque that depends on the engine's (a
-throttle through its map), and, with an engine-order excitation
-(ωe = order·φ1'), the frequency ωe, whose excitation columns then come from
-excitation.ExcitationTable. With an engine
-order the phase is also locked to the crank after every step, φe = order·φ1
-+ its start value, which is what φe' = order·φ1' integrates to: a phase
-integrated on its own from the held ωe would lag by order·φ1''·h/2 per
-second of a run-up.
+The paper's case (fixed ωe, torques that do not depend on the motion) is
+linear and time-invariant: one 10×10 matrix exponential, z[k+1] =
+expm(F·h)·z[k], is its exact solution at the step times, so the step size
+changes nothing but rounding.
 
-One Simulator serves the node, the CLI and the tests.
+What the paper does not have makes the torques depend on the state: an
+engine order (ωe = order·φ1', the phase locked to the crank, φe = order·φ1 +
+its start value), a road load of the vehicle's speed, a throttle through
+the engine's full-load map. Those drives step by exponential collocation
+(collocation.py): the linear part still exact, the torques integrated at
+fourth order. Mg and Tload in z are then the torques at the present state.
+
+The state-dependent path runs in the compiled kernel (kernel.py) where it is
+built and knows the torque models, many steps a call; the Python step here
+is the reference it is tested against. One Simulator serves the node, the
+CLI and the tests.
 """
 
 from dataclasses import dataclass
@@ -32,8 +30,12 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from .excitation import ExcitationTable
+from . import collocation, kernel as _compiled
+from .loads import ConstantTorque, ThrottleTorque
 from .model import check_finite, check_positive, state_matrix
+
+__all__ = ['ConstantTorque', 'Outputs', 'Simulator', 'discretize', 'generator', 'outputs',
+           'STATE_SIZE']
 
 STATE_SIZE = 10
 _COS, _SIN, _MEAN, _LOAD = 6, 7, 8, 9
@@ -42,21 +44,6 @@ _COS, _SIN, _MEAN, _LOAD = 6, 7, 8, 9
 _RENORMALIZE_EVERY = 4096
 # Largest block of steps the vectorized path expands at once (memory bound).
 _BLOCK = 1024
-
-
-class ConstantTorque:
-    """A torque that does not depend on speed, N·m: the paper's Mg, or its load Mc."""
-
-    depends_on_speed = False
-
-    def __init__(self, torque=0.0):
-        """Hold the torque, N·m, reduced to the propeller shaft."""
-        check_finite('torque', torque)
-        self.value = float(torque)
-
-    def torque(self, shaft_speed):
-        """Return the resisting torque, whatever the speed."""
-        return self.value
 
 
 @dataclass(frozen=True)
@@ -129,23 +116,32 @@ class Simulator:
     set_mean_torque makes it constant). Both are evaluated at every step.
     """
 
-    def __init__(self, params, step=1e-4, load=None):
-        """Start at rest with zero twist; see steady_start() for the paper's start."""
+    def __init__(self, params, step=5e-4, load=None, compiled=None):
+        """
+        Start at rest with zero twist; see steady_start() for the paper's start.
+
+        compiled: None runs the compiled kernel where kernel.available(),
+        False always steps in Python (the reference), True requires the kernel.
+        """
         check_positive('step', step)
+        if compiled is None:
+            compiled = _compiled.available()
+        elif compiled and not _compiled.available():
+            raise RuntimeError(_compiled.status())
+        self._kernel = _compiled.Kernel() if compiled else None
         self.h = float(step)
         self.load = load if load is not None else ConstantTorque(0.0)
         self.engine = ConstantTorque(params.mean_torque)
         self._params = params
         self._cache = {}
         self._generator = None
-        self._table = None
+        self._matrices = None
         self._phase_offset = 0.0
         self._time_origin = 0.0
         self.time = 0.0
         self._steps = 0
         self.z = np.zeros(STATE_SIZE)
         self.z[_COS] = 1.0
-        self._held_speeds = (0.0, 0.0)
         self.z[_MEAN] = self.engine.torque(0.0)
         self.z[_LOAD] = self.load.torque(0.0)
 
@@ -170,7 +166,7 @@ class Simulator:
         self._lock_phase_here(phase)
         self._cache.clear()
         self._generator = None
-        self._table = None
+        self._matrices = None
         self.set_mean_torque(params.mean_torque)
 
     def set_mean_torque(self, torque):
@@ -180,7 +176,7 @@ class Simulator:
     def set_engine(self, engine):
         """Take Mg from engine.torque(φ1') from the next step on (see the class docstring)."""
         self.engine = engine
-        self.z[_MEAN] = engine.torque(self._held_speeds[0])
+        self.z[_MEAN] = engine.torque(self.z[1])
 
     @property
     def mean_torque(self):
@@ -190,7 +186,7 @@ class Simulator:
     def set_load(self, load):
         """Replace the load model from the next step on."""
         self.load = load
-        self.z[_LOAD] = load.torque(self._held_speeds[1])
+        self.z[_LOAD] = load.torque(self.z[3])
 
     # -- state -----------------------------------------------------------
     def steady_start(self, speed=0.0):
@@ -233,59 +229,66 @@ class Simulator:
 
     def is_finite(self):
         """Tell whether every state is a finite number."""
-        return bool(np.all(np.isfinite(self.z)))
+        return all(map(math.isfinite, self.z.tolist()))
 
     def outputs(self):
-        """Return the Outputs of the present state."""
-        return outputs(self._params, self.z, self.time)
+        """Return the Outputs of the present state (plain floats: one a cycle, kept cheap)."""
+        z1, v1, z2, v2, zn, vn, cos, _, mean, load = self.z.tolist()
+        p = self._params
+        c, d = p.shaft_stiffness, p.shaft_damping
+        cn, dn = ((p.absorber_stiffness, p.absorber_damping) if p.absorber_enabled
+                  else (0.0, 0.0))
+        return Outputs(
+            time=self.time, engine_angle=z1, engine_speed=v1, vehicle_angle=z2,
+            vehicle_speed=v2, absorber_angle=zn, absorber_speed=vn,
+            shaft_torque=c * (z1 - z2) + d * (v1 - v2),
+            absorber_torque=cn * (z1 - zn) + dn * (v1 - vn),
+            engine_torque=mean + p.excitation_amplitude * cos, load_torque=load)
 
     # -- stepping --------------------------------------------------------
-    def excitation_frequency(self):
-        """ωe for the next step: fixed, or order·φ1' at the step's midpoint, rad/s."""
-        p = self._params
-        if p.excitation_order > 0.0:
-            return p.excitation_order * self._held_speeds[0]
-        return p.excitation_frequency
-
     def step_matrix(self):
-        """Return the one-step map in force for the next step (cached per ωe)."""
-        frequency = self.excitation_frequency()
-        phi = self._cache.get(frequency)
+        """Return the exact one-step map of the time-invariant case (fixed ωe)."""
+        phi = self._cache.get('step')
         if phi is None:
-            if len(self._cache) > 8:
-                self._cache.clear()
             if self._generator is None:
                 self._generator = generator(self._params)
-            phi = discretize(self._params, self.h, frequency, self._generator)
-            self._cache[frequency] = phi
+            phi = discretize(self._params, self.h, self._params.excitation_frequency,
+                             self._generator)
+            self._cache['step'] = phi
         return phi
 
     def _power(self, n):
         """Return the map of n steps at a fixed ωe (cached: the node asks for the same n)."""
-        key = ('power', self.excitation_frequency(), n)
+        key = ('power', n)
         phi_n = self._cache.get(key)
         if phi_n is None:
             phi_n = np.linalg.matrix_power(self.step_matrix(), n)
             self._cache[key] = phi_n
         return phi_n
 
-    def step(self):
-        """Advance one physics step h."""
-        previous = (self.z[1], self.z[3])
-        if self._params.excitation_order > 0.0:
-            self.z = self._order_table().step(self.z, self.excitation_frequency())
-        else:
-            self.z = self.step_matrix() @ self.z
-        self._after_steps(1, previous)
+    def step_matrices(self):
+        """Return the collocation.StepMatrices of the state-dependent path (cached)."""
+        if self._matrices is None:
+            p = self._params
+            frequency = 0.0 if p.excitation_order > 0.0 else p.excitation_frequency
+            self._matrices = collocation.step_matrices(p, self.h, frequency)
+        return self._matrices
 
-    def _order_table(self):
-        if self._table is None:
-            if self._generator is None:
-                self._generator = generator(self._params)
-            f = self._generator
-            self._table = ExcitationTable(
-                self._params, self.h, lambda w: discretize(self._params, self.h, w, f))
-        return self._table
+    def step(self):
+        """Advance one physics step h (the Python reference of every path)."""
+        if self._is_time_invariant():
+            self.z = self.step_matrix() @ self.z
+        else:
+            p = self._params
+            torques = collocation.Torques(self.engine, self.load, p.excitation_amplitude,
+                                          p.excitation_order, self._phase_offset)
+            self.z = collocation.step(self.z, self.step_matrices(), torques)
+        self._after_steps(1)
+
+    @property
+    def compiled(self):
+        """Tell whether the speed-dependent path steps in the compiled kernel now."""
+        return self._kernel is not None and self._kernel.supports(self.engine, self.load)
 
     def advance(self, n):
         """Advance n steps; return the final state's Outputs."""
@@ -293,10 +296,80 @@ class Simulator:
         if self._is_time_invariant() and n > 0:
             self.z = self._power(n) @ self.z
             self._after_steps(n)
+        elif self.compiled:
+            self._run_compiled(n)
         else:
             for _ in range(int(n)):
                 self.step()
         return self.outputs()
+
+    def drive(self, steps_per_cycle, throttle, torque, engine_map, every=1):
+        """
+        Advance len(throttle) cycles of held inputs; return (Outputs, cycles done).
+
+        The Outputs are those at the end of every `every`-th cycle. Cycle c
+        holds Mg = throttle[c]·T_full(φ1') through engine_map where throttle[c]
+        is a number, else the constant torque[c] (NaN throttle): what
+        Runtime.advance does with one input a cycle, in one call. It stops
+        after the first cycle that ends with a non-finite state.
+        """
+        throttle = np.asarray(throttle, dtype=float)
+        torque = np.asarray(torque, dtype=float)
+        per, every = int(steps_per_cycle), int(every)
+        cycles = len(throttle)
+        if torque.shape != throttle.shape or per < 1 or every < 1 or cycles % every:
+            raise ValueError('drive: throttle and torque must be equally long, '
+                             f'and {cycles} cycles a multiple of every = {every}')
+        is_throttle = ~np.isnan(throttle)
+        zs = np.full((cycles // every, STATE_SIZE), np.nan)
+        if self._kernel is not None and self._kernel.supports(ThrottleTorque(0.0, engine_map),
+                                                              self.load):
+            modes = is_throttle.astype(np.int8)
+            values = np.where(is_throttle, throttle, torque)
+            self._kernel.set_map(engine_map)
+            done = self._run_compiled(cycles * per, zs, every * per, modes, values, per)
+            cycles_done = -(-done // per)
+            last = cycles_done - 1
+        else:
+            cycles_done = 0
+            for c in range(cycles):
+                if is_throttle[c]:
+                    self.set_engine(ThrottleTorque(float(throttle[c]), engine_map))
+                else:
+                    self.set_mean_torque(float(torque[c]))
+                self.advance(per)
+                cycles_done += 1
+                if (c + 1) % every == 0:
+                    zs[(c + 1) // every - 1] = self.z
+                if not self.is_finite():
+                    break
+            last = None
+        if last is not None and last >= 0:
+            self.engine = (ThrottleTorque(float(throttle[last]), engine_map) if is_throttle[last]
+                           else ConstantTorque(float(torque[last])))
+        rows = cycles_done // every
+        start = self._steps - cycles_done * per
+        times = self._time_origin + self.h * (start + per * every * np.arange(1, rows + 1))
+        return outputs(self._params, zs[:rows], times), cycles_done
+
+    def _run_compiled(self, n, out=None, every=1, modes=None, values=None, per=0):
+        """Take n steps in the kernel (see kernel.Kernel.advance); return the steps done."""
+        k = self._kernel
+        if per == 0:
+            # A one-cycle schedule: the kernel sets Mg at the start as a bulk drive
+            # does, so a drive cycle by cycle and one in bulk are the same bits.
+            k.set_engine(self.engine)
+            modes, values, per = k.mode, k.value, max(n, 1)
+        k.set_load(self.load)
+        if not (self.z.flags.c_contiguous and self.z.flags.writeable):
+            self.z = np.array(self.z)
+        p = self._params
+        done, _ = k.advance(self.z, self.step_matrices(), p.excitation_order,
+                            p.excitation_amplitude, self._phase_offset, p.absorber_enabled,
+                            self._steps, n, out, every, modes, values, per)
+        self._steps += done
+        self.time = self._time_origin + self._steps * self.h
+        return done
 
     def run(self, n, every=1):
         """
@@ -323,6 +396,10 @@ class Simulator:
                 times[done:done + m] = self.time + self.h * every * np.arange(1, m + 1)
                 self._after_steps(m * every)
                 done += m
+        elif self.compiled and count:
+            start = self._steps
+            self._run_compiled(n, zs, every)
+            times[:] = self._time_origin + self.h * (start + every * np.arange(1, count + 1))
         else:
             for k in range(count):
                 for _ in range(every):
@@ -336,13 +413,12 @@ class Simulator:
         return (self._params.excitation_order == 0.0 and not self.load.depends_on_speed
                 and not self.engine.depends_on_speed)
 
-    def _after_steps(self, n, previous=None):
+    def _after_steps(self, n):
         self._steps += n
         # Time from a step count, so an hour-long run accumulates no rounding.
         self.time = self._time_origin + self._steps * self.h
         if not self._params.absorber_enabled:
             self._align_absorber()
-        self._refresh_load(previous)
         order = self._params.excitation_order
         if order > 0.0:
             phase = order * self.z[0] + self._phase_offset
@@ -364,22 +440,12 @@ class Simulator:
     def _align_absorber(self):
         self.z[4], self.z[5] = self.z[0], self.z[1]
 
-    def _refresh_load(self, previous=None):
-        """
-        Evaluate what is held over the next step: Mg, the load and the speed ωe follows.
-
-        They are taken at the step's predicted midpoint, φ' + (φ' − φ'_previous)/2
-        (speeds one step apart), which makes the hold second-order accurate;
-        without a previous step (a start or a reset), at the present speeds.
-        """
-        v1, v2 = self.z[1], self.z[3]
-        if previous is not None:
-            v1, v2 = 1.5 * v1 - 0.5 * previous[0], 1.5 * v2 - 0.5 * previous[1]
-        self._held_speeds = (v1, v2)
+    def _refresh_load(self):
+        """Evaluate Mg and the load at the present speeds (those that depend on them)."""
         if self.engine.depends_on_speed:
-            self.z[_MEAN] = self.engine.torque(v1)
+            self.z[_MEAN] = self.engine.torque(self.z[1])
         if self.load.depends_on_speed:
-            self.z[_LOAD] = self.load.torque(v2)
+            self.z[_LOAD] = self.load.torque(self.z[3])
 
 
 def _powers(matrix, count):

@@ -642,13 +642,13 @@ def test_non_finite_state_is_reset_never_published_and_reported():
 FAILING_NODE = r'''
 import sys
 import drivetrain_sim.simulator as simulator
-real, calls = simulator.Simulator.step, [0]
-def step(self):
+real, calls = simulator.Simulator.advance, [0]
+def advance(self, n):
     calls[0] += 1
-    if calls[0] > 5000:
+    if calls[0] > 500:
         raise RuntimeError('injected fault in the physics step')
-    return real(self)
-simulator.Simulator.step = step
+    return real(self, n)
+simulator.Simulator.advance = advance
 from drivetrain_sim.node import main
 sys.exit(main())
 '''

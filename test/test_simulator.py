@@ -155,59 +155,38 @@ def nonlinear_reference(params, y0, duration, load_slope=0.0):
 
 
 def test_engine_order_excitation_converges_to_the_nonlinear_solution():
-    """ωe = 2·φ1', phase locked to 2·φ1 after each step: the error falls as h² (ωe held)."""
+    """ωe = 2·φ1', phase locked to 2·φ1: exponential Gauss collocation, error falls as h⁴."""
     params = PAPER.with_changes(excitation_order=2.0, shaft_damping=0.5, mean_torque=3.0)
     y0 = [0.0, 98.0, 0.0, 98.0, 0.0, 98.0]
     ref = nonlinear_reference(params, y0, 0.5)
     errors = []
-    for step in (4e-4, 2e-4, 1e-4):
+    for step in (1e-3, 5e-4, 2.5e-4):
         sim = Simulator(params, step=step)
         sim.set_state(y0)
         sim.run(round(0.5 / step))
         errors.append(abs(sim.y[0] - sim.y[2] - (ref[0] - ref[1])))
-    assert errors[-1] < 1e-5 * 0.05    # twist amplitude is ~0.05 rad
-    assert 3.2 < errors[0] / errors[1] < 5.0 and 3.2 < errors[1] / errors[2] < 5.0
+    assert errors[-1] < 1e-7 * 0.05    # twist amplitude is ~0.05 rad
+    # Fourth order: 16x a halving (12..20 allows for the next term).
+    assert 12.0 < errors[0] / errors[1] < 20.0 and 12.0 < errors[1] / errors[2] < 20.0
 
 
 def test_speed_dependent_load_converges_to_the_ode_solution():
-    """A viscous load on J2, held at each step's predicted midpoint: second order to DOP853."""
+    """A viscous load on J2, taken at the Gauss points: fourth order to DOP853."""
     class ViscousLoad:
         depends_on_speed = True
 
         def torque(self, speed):
-            return 2.0 * speed
+            return 40.0 * speed
 
-    params = PAPER.with_changes(mean_torque=150.0)
+    params = PAPER.with_changes(mean_torque=150.0, excitation_amplitude=0.0)
     y0 = [0.0, 50.0, 0.0, 50.0, 0.0, 50.0]
-    still = params.with_changes(excitation_order=1e-12, excitation_amplitude=0.0)
-    ref = nonlinear_reference(still, y0, 0.5, load_slope=2.0)
+    still = params.with_changes(excitation_order=1e-12)
+    ref = nonlinear_reference(still, y0, 0.5, load_slope=40.0)
     errors = []
-    for step in (4e-4, 2e-4):
-        sim = Simulator(params.with_changes(excitation_amplitude=0.0), step=step,
-                        load=ViscousLoad())
+    for step in (5e-3, 2.5e-3):
+        sim = Simulator(params, step=step, load=ViscousLoad())
         sim.set_state(y0)
         sim.run(round(0.5 / step))
         errors.append(abs(sim.y[3] - ref[4]))
     assert errors[-1] < 1e-9 * abs(ref[4])
-    assert 3.2 < errors[0] / errors[1] < 5.0
-
-
-def test_order_excitation_table_equals_the_matrix_exponential():
-    """Interpolated excitation columns within (Δ·h)²/24 of expm's, and the whole step too."""
-    from drivetrain_sim.excitation import ExcitationTable, SPACING
-    from drivetrain_sim.simulator import discretize
-    params = PAPER.with_changes(excitation_order=2.0, shaft_damping=0.35)
-    h = 1e-4
-    table = ExcitationTable(params, h, lambda w: discretize(params, h, w))
-    bound = (SPACING * h) ** 2 / 24          # 2.6e-11 of |Ψ|
-    rng = np.random.default_rng(7)
-    for w in np.concatenate([rng.uniform(1.0, 900.0, 60), [0.0, 161.76, 243.39, 0.3]]):
-        exact = discretize(params, h, w)
-        psi = exact[:6, 6:8]
-        assert np.max(np.abs(table.columns(w) - psi)) <= 1.05 * bound * np.max(np.abs(psi))
-        z = np.concatenate([rng.normal(size=6) * [0.1, 100, 0.1, 100, 0.3, 100],
-                            [np.cos(1.0), np.sin(1.0), 150.0, 20.0]])
-        # The step adds Ψ·(cos, sin): its error is the columns' (|cos|, |sin| <= 1, two terms).
-        np.testing.assert_allclose(table.step(z, w), exact @ z, rtol=0,
-                                   atol=2.1 * bound * np.max(np.abs(psi))
-                                   + 1e-14 * np.abs(z).max())
+    assert 12.0 < errors[0] / errors[1] < 20.0
