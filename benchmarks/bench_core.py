@@ -839,7 +839,7 @@ def main(argv=None):
         print(f'    {share * 100:5.1f} %  {count:5.1f} calls/cycle  {where}')
     print()
     print('Goals (issue 11)' + (' -- --quick: short runs, fixed costs weigh more; '
-                                       'the full run decides:' if args.quick else ':'))
+                                'the full run decides:' if args.quick else ':'))
     for name, best in (('A', a_best), ('B', b['best'])):
         if best is None:
             print(f'  {name}: >= {GOAL_RATIO:g}x the best peer at equal accuracy: no peer ran')

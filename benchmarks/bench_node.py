@@ -491,7 +491,7 @@ class Listener:
         now = time.monotonic_ns()
         values = {'stamp_ns': msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec}
         for status in msg.status:
-            prefix = status.name.replace('drivetrain_sim: ', '')
+            prefix = status.name.rsplit(': ', 1)[-1]   # 'NODE: timing' -> 'timing'
             values[prefix + '.level'] = int.from_bytes(status.level, 'little') \
                 if isinstance(status.level, bytes) else int(status.level)
             for kv in status.values:

@@ -224,42 +224,39 @@ static int all_finite(const double *z)
 }
 
 /*
- * Steps start..total-1 of a call; returns the steps done. Cycle c (steps
- * c*per .. (c+1)*per - 1) first sets the engine from modes[c] and values[c]
- * (Simulator.set_engine) and ends with a finiteness check that stops the
- * call (S_FAULT = 1). A row of the state is written after every `every`-th step.
+ * Cycles 0..cycles-1 of a call; returns the cycles done. Cycle c ends after
+ * step ends[c] (cumulative; a cycle may have no step). It first sets the
+ * engine from modes[c] and values[c] (Simulator.set_engine) and ends with a
+ * finiteness check that stops the call (S_FAULT = 1). A row of the state is
+ * written after every `every`-th step, or with every = 0 at each cycle's end.
  */
-static Py_ssize_t run(Kernel *k, Py_ssize_t start, Py_ssize_t total, Py_ssize_t per,
-                      Py_ssize_t every)
+static Py_ssize_t run(Kernel *k, const long long *ends, Py_ssize_t cycles, Py_ssize_t every)
 {
     double *s = k->s;
-    /* Counters instead of a modulo a step: steps into the cycle and to the next row. */
-    Py_ssize_t in_cycle = start % per;
-    Py_ssize_t to_row = every - start % every;
-    Py_ssize_t row_index = start / every;
-    for (Py_ssize_t i = start; i < total; i++) {
-        if (in_cycle == 0) {
-            Py_ssize_t c = i / per;
-            s[S_ENGINE_KIND] = k->modes[c];
-            s[S_ENGINE_VALUE] = k->values[c];
-            k->z[8] = engine_torque(k, k->z[1]);
-        }
-        step(k);
-        if (--to_row == 0) {
-            to_row = every;
-            if (k->out != NULL && row_index < k->rows)
-                memcpy(k->out + N * row_index, k->z, N * sizeof(double));
-            row_index++;
-        }
-        if (++in_cycle == per) {
-            in_cycle = 0;
-            if (!all_finite(k->z)) {
-                s[S_FAULT] = 1.0;
-                return i + 1;
+    long long i = 0;
+    Py_ssize_t to_row = every, row_index = 0;
+    for (Py_ssize_t c = 0; c < cycles; c++) {
+        s[S_ENGINE_KIND] = k->modes[c];
+        s[S_ENGINE_VALUE] = k->values[c];
+        k->z[8] = engine_torque(k, k->z[1]);
+        for (; i < ends[c]; i++) {
+            step(k);
+            /* A counter, not a modulo a step. */
+            if (every > 0 && --to_row == 0) {
+                to_row = every;
+                if (k->out != NULL && row_index < k->rows)
+                    memcpy(k->out + N * row_index, k->z, N * sizeof(double));
+                row_index++;
             }
         }
+        if (every == 0 && k->out != NULL && c < k->rows)
+            memcpy(k->out + N * c, k->z, N * sizeof(double));
+        if (!all_finite(k->z)) {
+            s[S_FAULT] = 1.0;
+            return c + 1;
+        }
     }
-    return total;
+    return cycles;
 }
 
 typedef struct {
@@ -275,8 +272,11 @@ static int get(PyObject *object, Buffer *b, Py_ssize_t least, int writable, cons
     if (PyObject_GetBuffer(object, &b->view, flags) < 0)
         return 0;
     b->held = 1;
-    if (strcmp(b->view.format ? b->view.format : "B", format) != 0
-        || b->view.len < least * b->view.itemsize) {
+    const char *got = b->view.format ? b->view.format : "B";
+    /* numpy's int64 is 'l' where a long has 64 bits, 'q' elsewhere. */
+    int same = strcmp(got, format) == 0
+        || (format[0] == 'q' && strcmp(got, "l") == 0 && b->view.itemsize == 8);
+    if (!same || b->view.len < least * b->view.itemsize) {
         PyErr_Format(PyExc_ValueError, "%s: need at least %zd items of format '%s'",
                      name, least, format);
         return 0;
@@ -292,20 +292,20 @@ static void release(Buffer *buffers, int count)
 }
 
 PyDoc_STRVAR(advance_doc,
-"advance(z, matrices, scalars, engine_map, modes, values, start, total, per, out,\n"
-"        every) -> steps done\n\n"
-"Advance steps start..total-1 of z in place (see _kernel.c and kernel.py);\n"
-"cycle c of `per` steps runs the engine modes[c]/values[c]. Returns early\n"
-"when a cycle ends non-finite (scalars[S_FAULT] = 1). The GIL is released.");
+"advance(z, matrices, scalars, engine_map, modes, values, ends, out, every) -> cycles done\n\n"
+"Advance z in place through len(ends) cycles (see _kernel.c and kernel.py):\n"
+"cycle c runs the engine modes[c]/values[c] up to cumulative step ends[c].\n"
+"Returns early after a cycle that ends non-finite (scalars[S_FAULT] = 1).\n"
+"The GIL is released while it runs.");
 
 static PyObject *advance(PyObject *self, PyObject *args)
 {
-    PyObject *oz, *omats, *oscalars, *omap, *omodes, *ovalues, *oout;
-    Py_ssize_t start, total, per, every;
-    if (!PyArg_ParseTuple(args, "OOOOOOnnnOn", &oz, &omats, &oscalars, &omap, &omodes,
-                          &ovalues, &start, &total, &per, &oout, &every))
+    PyObject *oz, *omats, *oscalars, *omap, *omodes, *ovalues, *oends, *oout;
+    Py_ssize_t every;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOn", &oz, &omats, &oscalars, &omap, &omodes,
+                          &ovalues, &oends, &oout, &every))
         return NULL;
-    Buffer b[7];
+    Buffer b[8];
     memset(b, 0, sizeof(b));
     Kernel k;
     memset(&k, 0, sizeof(k));
@@ -314,7 +314,8 @@ static PyObject *advance(PyObject *self, PyObject *args)
         || !get(oscalars, &b[2], S_SIZE, 1, "scalars", "d")
         || !get(omap, &b[3], 2, 0, "engine_map", "d")
         || !get(omodes, &b[4], 0, 0, "modes", "b")
-        || !get(ovalues, &b[5], 0, 0, "values", "d"))
+        || !get(ovalues, &b[5], 0, 0, "values", "d")
+        || !get(oends, &b[6], 0, 0, "ends", "q"))
         goto done;
     k.z = b[0].view.buf;
     k.m = b[1].view.buf;
@@ -323,30 +324,35 @@ static PyObject *advance(PyObject *self, PyObject *args)
     k.map_points = b[3].view.len / (Py_ssize_t)sizeof(double) / 2;
     k.modes = b[4].view.buf;
     k.values = b[5].view.buf;
-    k.cycles = b[4].view.len;
-    if (start < 0 || total < start || per < 1 || every < 1) {
-        PyErr_SetString(PyExc_ValueError, "need 0 <= start <= total, per >= 1, every >= 1");
+    Py_ssize_t cycles = b[6].view.len / (Py_ssize_t)sizeof(long long);
+    const long long *ends = b[6].view.buf;
+    if (every < 0) {
+        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
         goto done;
     }
-    if (k.cycles < (total + per - 1) / per
-        || b[5].view.len / (Py_ssize_t)sizeof(double) < k.cycles) {
-        PyErr_SetString(PyExc_ValueError, "modes/values: fewer cycles than the steps need");
+    if (b[4].view.len < cycles || b[5].view.len / (Py_ssize_t)sizeof(double) < cycles) {
+        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
         goto done;
     }
-    if (oout != Py_None) {
-        if (!get(oout, &b[6], 0, 1, "out", "d"))
+    for (Py_ssize_t c = 0; c < cycles; c++)
+        if (ends[c] < (c ? ends[c - 1] : 0)) {
+            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
             goto done;
-        k.out = b[6].view.buf;
-        k.rows = b[6].view.len / (Py_ssize_t)sizeof(double) / N;
+        }
+    if (oout != Py_None) {
+        if (!get(oout, &b[7], 0, 1, "out", "d"))
+            goto done;
+        k.out = b[7].view.buf;
+        k.rows = b[7].view.len / (Py_ssize_t)sizeof(double) / N;
     }
     k.s[S_FAULT] = 0.0;
-    Py_ssize_t steps_done;
+    Py_ssize_t cycles_done;
     Py_BEGIN_ALLOW_THREADS
-    steps_done = run(&k, start, total, per, every);
+    cycles_done = run(&k, ends, cycles, every);
     Py_END_ALLOW_THREADS
-    result = PyLong_FromSsize_t(steps_done);
+    result = PyLong_FromSsize_t(cycles_done);
 done:
-    release(b, 7);
+    release(b, 8);
     return result;
 }
 

@@ -82,6 +82,7 @@ class Kernel:
         #: A one-cycle schedule of the engine set by set_engine (a call a cycle).
         self.mode = np.zeros(1, dtype=np.int8)
         self.value = np.zeros(1)
+        self.end = np.zeros(1, dtype=np.int64)
         self._map_of = None
         self._load_of = None
         self._matrices_of = None
@@ -128,17 +129,18 @@ class Kernel:
         s[S_RATIO] = load.wheel_radius / load.final_drive_ratio
         s[S_RAMP] = _ROLLING_RAMP
 
-    def advance(self, z, matrices, order, amplitude, phase_offset, absorber, steps, total,
-                out, every, modes, values, per):
+    def advance(self, z, matrices, order, amplitude, phase_offset, absorber, steps, ends, out,
+                every, modes, values):
         """
-        Run `total` steps on z in place; return (steps done, fault).
+        Run cycles on z in place; return (cycles done, fault).
 
         matrices: the collocation.StepMatrices; steps: the Simulator's step
-        count so far (for the renormalization). Cycle c of `per` steps runs
-        the engine modes[c]/values[c] (a throttle through the map set_map
-        gave, or a constant torque); a non-finite state at a cycle's end
-        stops the call (fault True). out: rows of z after every `every`-th
-        step, or None.
+        count so far (for the renormalization); ends: int64 cumulative steps
+        at each cycle's end. Cycle c runs the engine modes[c]/values[c] (a
+        throttle through the map set_map gave, or a constant torque); a
+        non-finite state at a cycle's end stops the call (fault True). out:
+        rows of z after every `every`-th step (every 0: at each cycle's end),
+        or None.
         """
         if matrices is not self._matrices_of:
             self._packed, self._matrices_of = pack(matrices), matrices
@@ -149,6 +151,6 @@ class Kernel:
         s[S_ORDER], s[S_AMPLITUDE], s[S_PHASE_OFFSET] = order, amplitude, phase_offset
         s[S_ABSORBER] = 1.0 if absorber else 0.0
         s[S_STEPS] = steps
-        done = _kernel.advance(z, self._packed, s, self.engine_map, modes, values, 0, total,
-                               per, out, every)
+        done = _kernel.advance(z, self._packed, s, self.engine_map, modes, values, ends, out,
+                               every)
         return done, bool(s[S_FAULT])

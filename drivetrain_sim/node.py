@@ -23,12 +23,14 @@ callbacks and the loop thread from touching the Runtime at once.
 """
 
 import array
+import contextlib
 import os
 import signal
 import sys
 import threading
 import time
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
@@ -42,8 +44,8 @@ from std_srvs.srv import Trigger
 from sensor_msgs.msg import JointState
 from diagnostic_msgs.msg import DiagnosticArray
 
-from . import diagnostics as D, parameters as P, single_threaded_blas
-from . import ros_messages as M
+from . import diagnostics as D, kernel, parameters as P, single_threaded_blas
+from . import output_encoding as E, ros_messages as M
 from .inputs import STALE, THROTTLE, TORQUE
 from .model import ParameterError
 from .recording import default_path, Recorder
@@ -51,6 +53,10 @@ from .runtime import Runtime
 from .timing import Pacer
 
 DIAGNOSTICS_PERIOD = 1.0
+#: The Outputs fields a rerun sample takes.
+OUTPUT_FIELDS = ('time', 'engine_angle', 'engine_speed', 'vehicle_angle', 'vehicle_speed',
+                 'absorber_angle', 'absorber_speed', 'shaft_torque', 'absorber_torque',
+                 'engine_torque', 'load_torque')
 
 
 def descriptor(spec):
@@ -126,9 +132,20 @@ class DrivetrainNode(Node):
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._thread = None
         self.failed = None          # the exception that ended the loop, if one did
+        self._outputs = (self.pub_joints, self.pub_shaft, self.pub_absorber,
+                         self.pub_absorber_state, self.pub_speed)
+        # A fast-mode batch's messages, a row a cycle (output_encoding.Rows).
+        self._rows = E.Rows(with_clock=self.pub_clock is not None)
+        self._row_publishers = ((self.pub_clock,) if self.pub_clock is not None else ()) \
+            + self._outputs
+        self._row_topics = [p.topic_name for p in self._row_publishers]
         self.get_logger().info(
             f'{self.mode} mode, step {self.runtime.step:g} s, '
             f'{1.0 / self.runtime.period:g} Hz publishing, load {values["load.model"]}')
+        if kernel.available():
+            self.get_logger().info(kernel.status())
+        else:
+            self.get_logger().warning(kernel.status())
 
     # -- recording -----------------------------------------------------------
     def _start_recorder(self, values):
@@ -223,7 +240,7 @@ class DrivetrainNode(Node):
                     self._run_cycle(time.monotonic())
             else:
                 while not self.stop_event.is_set():
-                    self._run_cycle(time.monotonic())
+                    self._run_batch(time.monotonic())
         except Exception as error:          # the loop must never die silently
             self.get_logger().fatal(f'simulation loop failed: {error!r}')
             self.failed = error
@@ -239,6 +256,60 @@ class DrivetrainNode(Node):
         if self.duration and sim_time >= self.duration - 0.5 * self.runtime.step:
             self.get_logger().info(f'timing.duration {self.duration:g} s reached: stopping')
             self.stop_event.set()
+
+    def _run_batch(self, now):
+        """
+        Fast mode: timing.fast_batch periods in one kernel call, then their outputs.
+
+        The inputs are taken once a batch (at `now`): a batch of 10 periods
+        is 10 ms of simulated time, well under a millisecond of wall time here.
+        """
+        runtime = self.runtime
+        count = runtime.fast_batch
+        if self.duration:
+            left = round((self.duration - runtime.sim.time) / runtime.period)
+            count = max(1, min(count, left))
+        with self.lock:
+            out, cycle = runtime.cycles(count, now)
+            sim_time = runtime.sim.time
+        self._report(cycle)
+        if len(out.time):
+            stamps = self._epoch_ns + np.round(out.time * 1e9).astype(np.int64)
+            self._publish_rows(out, stamps)
+        if self.duration and sim_time >= self.duration - 0.5 * runtime.step:
+            self.get_logger().info(f'timing.duration {self.duration:g} s reached: stopping')
+            self.stop_event.set()
+
+    def _publish_rows(self, out, stamps):
+        """
+        Publish and record the outputs of a batch: one numpy pass encodes them all.
+
+        The publishers' handles are held for the batch and given the bytes
+        directly (what Publisher.publish does with bytes, less its per-call
+        checks: 2.5 µs a message here).
+        """
+        speeds = self.runtime.vehicle_speed(out.vehicle_speed)
+        rows = self._rows.encode(out, stamps, speeds)
+        blob, width = rows.tobytes(), rows.shape[1]
+        with contextlib.ExitStack() as held:
+            handles = [p.handle for p in self._row_publishers]
+            for handle in handles:
+                held.enter_context(handle)
+            calls = [handle.publish_raw for handle in handles]
+            for base in range(0, len(blob), width):
+                for publish, (start, end) in zip(calls, self._rows.parts):
+                    publish(blob[base + start:base + end])
+        if self.recorder is not None and self._recording_open:
+            self.recorder.write_block(self._row_topics, stamps,
+                                      [rows[:, a:b] for a, b in self._rows.parts])
+        self._published += len(stamps)
+        if self.viewer is not None:
+            inputs = self.runtime.inputs
+            for r in range(len(stamps)):
+                row = {name: float(getattr(out, name)[r]) for name in OUTPUT_FIELDS}
+                self.viewer.add(float(out.time[r]), row, vehicle_speed_mps=float(speeds[r]),
+                                throttle=inputs.throttle if inputs.throttle is not None
+                                else 0.0, torque_input=self.runtime.sim.mean_torque)
 
     def _on_clock(self, msg):
         t_ns = M.nanoseconds(msg.clock)
@@ -261,6 +332,11 @@ class DrivetrainNode(Node):
         self._after_cycle(cycle, t_ns)
 
     def _after_cycle(self, cycle, stamp_ns):
+        if self._report(cycle):
+            self._publish(cycle.outputs, stamp_ns)
+
+    def _report(self, cycle):
+        """Log what a cycle changed (stale inputs, a reset); True if it has outputs."""
         if cycle.stale_changed:
             if cycle.source == STALE:
                 self.get_logger().warning(
@@ -273,26 +349,24 @@ class DrivetrainNode(Node):
             self._fault_time = time.monotonic()
             self.get_logger().error('the state became non-finite: reset to the initial '
                                     'state; the simulation goes on')
-            return
-        self._publish(cycle.outputs, stamp_ns)
+            return False
+        return True
 
     def _publish(self, out, stamp_ns):
-        stamp_msg = M.stamp(stamp_ns)
-        messages = [
-            (self.pub_joints, M.joint_states(out, stamp_msg)),
-            (self.pub_shaft, M.float64(out.shaft_torque)),
-            (self.pub_absorber, M.float64(out.absorber_torque)),
-            (self.pub_absorber_state, M.absorber_state(out, stamp_msg)),
-            (self.pub_speed, M.float64(self.runtime.vehicle_speed(out.vehicle_speed)))]
+        # The messages as CDR bytes (output_encoding): rclpy publishes them as they
+        # are, and the recorder writes them, with no message objects in between.
+        speed = self.runtime.vehicle_speed(out.vehicle_speed)
         if self.pub_clock is not None:
-            messages.insert(0, (self.pub_clock, M.clock(stamp_msg)))
-        for publisher, msg in messages:
-            publisher.publish(msg)
-            self._record(publisher, msg, stamp_ns)
+            clock = E.clock(stamp_ns)
+            self.pub_clock.publish(clock)
+            self._record(self.pub_clock, clock, stamp_ns)
+        for publisher, data in zip(self._outputs, E.cycle(out, stamp_ns, speed)):
+            publisher.publish(data)
+            self._record(publisher, data, stamp_ns)
         self._published += 1
         if self.viewer is not None:
             inputs = self.runtime.inputs
-            self.viewer.add(out.time, out, vehicle_speed_mps=messages[-1][1].data,
+            self.viewer.add(out.time, out, vehicle_speed_mps=speed,
                             throttle=inputs.throttle if inputs.throttle is not None else 0.0,
                             torque_input=self.runtime.sim.mean_torque)
 

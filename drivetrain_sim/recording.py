@@ -112,13 +112,15 @@ import stat
 import threading
 import time
 
-from mcap.writer import CompressionType, LIBRARY_IDENTIFIER, Writer
+import numpy as np
+from mcap.writer import CompressionType, LIBRARY_IDENTIFIER
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_parameter_events, QoSProfile
 from rclpy.serialization import serialize_message
 
 from .cdr import cdr_length
+from .fast_mcap import FastWriter
 from .msg_definitions import DefinitionNotFoundError, message_definition, topic_type_hash
 
 #: Topic of the timestamped parameter changes (rcl_interfaces/msg/ParameterEvent).
@@ -141,6 +143,8 @@ _INFINITE_DURATION = (9223372036, 854775807)
 _POLL = 0.02
 #: Items the writer handles before it lets other threads have the GIL.
 _BATCH = 32
+#: Rows of a block gathered before they go to the file (see Recorder._hold_block).
+_BLOCK_ROWS = 1024
 
 
 def ros_home():
@@ -294,6 +298,7 @@ class Recorder:
         self._writer = None
         self._thread = None
         self._in_place = False
+        self._held = None              # (topics, [log times], [datas]): writer thread only
         self.path = None if path is None else os.fspath(path)
         self.part_path = None
         self._file = None              # the file the bytes go to, once it is open
@@ -301,8 +306,8 @@ class Recorder:
             raise ValueError(f'compression {compression!r}: use one of zstd, lz4, none')
         try:
             self._open(path, overwrite)
-            self._writer = Writer(self._stream, chunk_size=int(chunk_size),
-                                  compression=COMPRESSION[compression])
+            self._writer = FastWriter(self._stream, chunk_size=int(chunk_size),
+                                      compression=COMPRESSION[compression])
             self._writer.start(profile='ros2', library=f'drivetrain_sim; {LIBRARY_IDENTIFIER}')
             self._writer.add_metadata(PARAMETERS_METADATA, {
                 str(name): parameter_json(value) for name, value in (parameters or {}).items()})
@@ -370,6 +375,33 @@ class Recorder:
             return True
         except Exception:  # noqa: B902
             self._count_drop()
+            return False
+
+    def write_block(self, topics, log_times_ns, datas):
+        """
+        Queue rows of messages: row r has datas[i][r] on topics[i] at log_times_ns[r].
+
+        datas: (rows, size) uint8 arrays of CDR messages (cdr_encode.Layout.
+        encode_many), a drive's outputs at once: written with one numpy pass
+        (FastWriter.add_block). Counts and drops are per message, as write()'s.
+        False if dropped (all of it).
+        """
+        rows = len(log_times_ns)
+        try:
+            while self._blocking and self._accepting and len(self._queue) >= self._queue_size:
+                self._wake.set()
+                time.sleep(0.0005)
+            if (not self._accepting or any(t not in self._topics for t in topics)
+                    or len(self._queue) >= self._queue_size):
+                with self._drop_lock:
+                    self._dropped_caller += rows * len(topics)
+                return False
+            self._queue.append((None, 'block', (list(topics), log_times_ns, list(datas))))
+            self._wake.set()
+            return True
+        except Exception:  # noqa: B902 - the caller's loop must go on, whatever came in
+            with self._drop_lock:
+                self._dropped_caller += rows * len(topics)
             return False
 
     def status(self):
@@ -492,13 +524,16 @@ class Recorder:
                 item = queue.popleft()
                 handled += 1
                 try:
-                    if item[0] is None:
-                        self._control(item[1], item[2])
+                    if item[0] is None and item[1] == 'block':
+                        self._hold_block(*item[2])
                     else:
-                        self._message(*item)
+                        self._write_held()        # what came first goes first
+                        if item[0] is None:
+                            self._control(item[1], item[2])
+                        else:
+                            self._message(*item)
                 except OSError:
-                    if item[0] is not None or item[1] == 'parameters':
-                        self._dropped_writer += 1   # the one in hand is lost too
+                    self._dropped_writer += _messages_in(item)   # the ones in hand are lost too
                     raise
                 pending = True
                 if self._state != RECORDING:
@@ -563,7 +598,52 @@ class Recorder:
                 return
             self._message(PARAMETER_TOPIC, event, time_ns, time_ns)
 
+    def _hold_block(self, topics, log_times, datas):
+        """
+        Keep a block to write with the next ones of the same topics.
+
+        A fast-mode node hands over 10 rows at a time, where numpy's fixed
+        cost a call would be 23 µs a row (measured), so rows are gathered up
+        to _BLOCK_ROWS (or until anything else comes, or a flush) and go to
+        the file in one add_block.
+        """
+        held = self._held
+        if held is not None and held[0] != topics:
+            self._write_held()
+            held = None
+        if held is None:
+            self._held = held = (topics, [], [])
+        held[1].append(np.asarray(log_times))
+        held[2].append(datas)
+        if sum(len(t) for t in held[1]) >= _BLOCK_ROWS:
+            self._write_held()
+
+    def _write_held(self):
+        held, self._held = self._held, None
+        if held is None:
+            return
+        topics, times, datas = held
+        log_times = np.concatenate(times)
+        columns = [np.concatenate([d[i] for d in datas]) for i in range(len(topics))]
+        rows = len(log_times)
+        channels = [self._channels.get(t) for t in topics]
+        if any(c is None for c in channels):
+            self._dropped_writer += rows * len(topics)
+            return
+        sequences = np.empty((rows, len(channels)), dtype=np.uint32)
+        for i, channel in enumerate(channels):
+            sequences[:, i] = channel[1] + 1 + np.arange(rows)
+            channel[1] += rows
+        try:
+            self._writer.add_block([c[0] for c in channels], log_times, log_times, columns,
+                                   sequences)
+        except OSError:
+            self._dropped_writer += rows * len(topics)
+            raise
+        self._written += rows * len(topics)
+
     def _flush(self):
+        self._write_held()
         self._writer.flush()
         if self._fsync:
             self._sync()
@@ -577,6 +657,7 @@ class Recorder:
                 raise
 
     def _finish(self):
+        self._write_held()
         self._writer.add_metadata(RECORDING_METADATA, {
             'written': json.dumps(self._written),
             'dropped': json.dumps(self._dropped_caller + self._dropped_writer)})
@@ -590,10 +671,21 @@ class Recorder:
         self._state = CLOSED
 
     def _discard_queue(self):
+        held, self._held = self._held, None
+        if held is not None:
+            self._dropped_writer += sum(len(t) for t in held[1]) * len(held[0])
         while self._queue:
             item = self._queue.popleft()
-            if item[0] is not None or item[1] == 'parameters':
-                self._dropped_writer += 1
+            self._dropped_writer += _messages_in(item)
+
+
+def _messages_in(item):
+    """Messages a queue item stands for: 1, a block's rows × topics, 0 for a new topic."""
+    if item[0] is not None or item[1] == 'parameters':
+        return 1
+    if item[1] == 'block':
+        return len(item[2][1]) * len(item[2][0])
+    return 0
 
 
 def is_complete(path):

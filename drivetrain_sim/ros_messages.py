@@ -17,7 +17,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-JOINTS = ['engine', 'vehicle', 'absorber']
+from .output_encoding import ABSORBER_JOINT, JOINTS as _JOINTS
+
+JOINTS = list(_JOINTS)
 
 #: Outputs: reliable, so default (reliable) subscribers connect, and a deep
 #: keep-last history, so a best-effort subscriber with a deep queue gets every
@@ -69,7 +71,7 @@ def absorber_state(out, stamp_msg):
     """Return drivetrain/absorber_state: the absorber's twist against the flywheel."""
     msg = JointState()
     msg.header.stamp = stamp_msg
-    msg.name = ['absorber_twist']
+    msg.name = [ABSORBER_JOINT]
     msg.position = [float(out.absorber_angle - out.engine_angle)]
     msg.velocity = [float(out.absorber_speed - out.engine_speed)]
     msg.effort = [float(out.absorber_torque)]

@@ -9,15 +9,17 @@ the engine map at every physics step), and the Simulator advances the
 period's whole number of physics steps.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import math
+
+import numpy as np
 
 from . import parameters as P
 from .analysis import undamped_modes
 from .inputs import InputArbiter, THROTTLE
 from .loads import ThrottleTorque
 from .model import ParameterError
-from .simulator import ConstantTorque, Simulator
+from .simulator import ConstantTorque, Outputs, Simulator
 
 #: Highest natural frequency × step the node accepts: at 1 the fastest mode
 #: still gets 6 steps a period, so its motion is resolved in what is published
@@ -58,6 +60,15 @@ def build(values):
     return Components(drivetrain, load, engine_map, road)
 
 
+def fast_batch(values):
+    """Publish periods a fast-mode node runs per take of its inputs (a whole number)."""
+    batch = values['timing.fast_batch']
+    if batch != int(batch):
+        raise ParameterError(f'timing.fast_batch = {batch:g} is not allowed: it must be a '
+                             'whole number in [1, 1000]')
+    return int(batch)
+
+
 def steps_per_cycle(values):
     """Physics steps in one publish period; refuse a rate that is not a whole number of steps."""
     ratio = 1.0 / (values['publish_rate'] * values['timing.step'])
@@ -67,6 +78,11 @@ def steps_per_cycle(values):
             f"publish_rate = {values['publish_rate']:g} Hz is not allowed with timing.step = "
             f"{values['timing.step']:g} s: the period must be a whole number of steps")
     return n
+
+
+def _rows(out, count):
+    """Return the first `count` rows of an Outputs of arrays."""
+    return Outputs(**{f.name: getattr(out, f.name)[:count] for f in fields(Outputs)})
 
 
 @dataclass(frozen=True)
@@ -89,6 +105,7 @@ class Runtime:
         self.values = P.check_values(merged)
         self.components = build(self.values)
         self.cycle_steps = steps_per_cycle(self.values)
+        self.fast_batch = fast_batch(self.values)
         self.step = self.values['timing.step']
         self.period = self.cycle_steps * self.step
         self.sim = Simulator(self.components.drivetrain, step=self.step,
@@ -155,6 +172,29 @@ class Runtime:
             self.reset()
             return Cycle(None, source, changed, True)
         return Cycle(out, source, changed, False)
+
+    def cycles(self, count, now):
+        """
+        Advance `count` publish periods with the torque chosen at `now`, in one kernel call.
+
+        Returns (Outputs of each good cycle's end, as arrays; the Cycle): a
+        fast-mode node's batch. After a non-finite state the run is reset, as
+        advance() does, and the Cycle says fault; the cycles before it are kept.
+        """
+        torque, source, changed = self.inputs.mean_torque(
+            now, None, None, self.values['engine.mean_torque'])
+        if source == THROTTLE:
+            throttle, torques = np.full(count, self.inputs.throttle), np.zeros(count)
+        else:
+            throttle, torques = np.full(count, np.nan), np.full(count, torque)
+        out, done = self.sim.drive(self.cycle_steps, throttle, torques,
+                                   self.components.engine_map)
+        if not self.sim.is_finite():
+            self.faults += 1
+            self.reset()
+            good = max(0, done - 1)
+            return _rows(out, good), Cycle(None, source, changed, True)
+        return out, Cycle(out, source, changed, False)
 
     def steps_until(self, time):
         """Whole physics steps from the present simulation time to `time` (>= 0)."""

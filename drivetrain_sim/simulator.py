@@ -307,29 +307,34 @@ class Simulator:
         """
         Advance len(throttle) cycles of held inputs; return (Outputs, cycles done).
 
-        The Outputs are those at the end of every `every`-th cycle. Cycle c
-        holds Mg = throttle[c]·T_full(φ1') through engine_map where throttle[c]
-        is a number, else the constant torque[c] (NaN throttle): what
-        Runtime.advance does with one input a cycle, in one call. It stops
-        after the first cycle that ends with a non-finite state.
+        steps_per_cycle: physics steps of each cycle (a number, or one a
+        cycle; a cycle may have none). Cycle c holds Mg = throttle[c]·
+        T_full(φ1') through engine_map where throttle[c] is a number, else
+        the constant torque[c] (NaN throttle): what Runtime.advance does with
+        one input a cycle, in one call. The Outputs are those at the end of
+        every `every`-th cycle. It stops after the first cycle that ends with
+        a non-finite state.
         """
         throttle = np.asarray(throttle, dtype=float)
         torque = np.asarray(torque, dtype=float)
-        per, every = int(steps_per_cycle), int(every)
-        cycles = len(throttle)
-        if torque.shape != throttle.shape or per < 1 or every < 1 or cycles % every:
-            raise ValueError('drive: throttle and torque must be equally long, '
-                             f'and {cycles} cycles a multiple of every = {every}')
+        cycles, every = len(throttle), int(every)
+        steps = np.broadcast_to(np.asarray(steps_per_cycle, dtype=np.int64), (cycles,))
+        if torque.shape != throttle.shape or every < 1 or np.any(steps < 0):
+            raise ValueError('drive: throttle and torque must be equally long, steps >= 0 '
+                             f'and every >= 1 (got {every})')
+        ends = np.cumsum(steps)
+        start_steps = self._steps
         is_throttle = ~np.isnan(throttle)
-        zs = np.full((cycles // every, STATE_SIZE), np.nan)
+        zs = np.full((cycles, STATE_SIZE), np.nan)
         if self._kernel is not None and self._kernel.supports(ThrottleTorque(0.0, engine_map),
                                                               self.load):
-            modes = is_throttle.astype(np.int8)
-            values = np.where(is_throttle, throttle, torque)
             self._kernel.set_map(engine_map)
-            done = self._run_compiled(cycles * per, zs, every * per, modes, values, per)
-            cycles_done = -(-done // per)
+            cycles_done = self._run_compiled(ends, zs, 0, is_throttle.astype(np.int8),
+                                             np.where(is_throttle, throttle, torque))
             last = cycles_done - 1
+            if last >= 0:
+                self.engine = (ThrottleTorque(float(throttle[last]), engine_map)
+                               if is_throttle[last] else ConstantTorque(float(torque[last])))
         else:
             cycles_done = 0
             for c in range(cycles):
@@ -337,37 +342,36 @@ class Simulator:
                     self.set_engine(ThrottleTorque(float(throttle[c]), engine_map))
                 else:
                     self.set_mean_torque(float(torque[c]))
-                self.advance(per)
+                self.advance(int(steps[c]))
+                zs[c] = self.z
                 cycles_done += 1
-                if (c + 1) % every == 0:
-                    zs[(c + 1) // every - 1] = self.z
                 if not self.is_finite():
                     break
-            last = None
-        if last is not None and last >= 0:
-            self.engine = (ThrottleTorque(float(throttle[last]), engine_map) if is_throttle[last]
-                           else ConstantTorque(float(torque[last])))
-        rows = cycles_done // every
-        start = self._steps - cycles_done * per
-        times = self._time_origin + self.h * (start + per * every * np.arange(1, rows + 1))
-        return outputs(self._params, zs[:rows], times), cycles_done
+        rows = np.arange(every - 1, cycles_done, every)
+        times = self._time_origin + self.h * (start_steps + ends[rows])
+        return outputs(self._params, zs[rows], times), cycles_done
 
-    def _run_compiled(self, n, out=None, every=1, modes=None, values=None, per=0):
-        """Take n steps in the kernel (see kernel.Kernel.advance); return the steps done."""
+    def _run_compiled(self, ends, out=None, every=1, modes=None, values=None):
+        """
+        Run cycles ending at steps `ends` in the kernel; return the cycles done.
+
+        Without modes, one cycle of the engine in force (ends: a step count).
+        """
         k = self._kernel
-        if per == 0:
+        if modes is None:
             # A one-cycle schedule: the kernel sets Mg at the start as a bulk drive
             # does, so a drive cycle by cycle and one in bulk are the same bits.
             k.set_engine(self.engine)
-            modes, values, per = k.mode, k.value, max(n, 1)
+            k.end[0] = ends
+            modes, values, ends = k.mode, k.value, k.end
         k.set_load(self.load)
         if not (self.z.flags.c_contiguous and self.z.flags.writeable):
             self.z = np.array(self.z)
         p = self._params
         done, _ = k.advance(self.z, self.step_matrices(), p.excitation_order,
                             p.excitation_amplitude, self._phase_offset, p.absorber_enabled,
-                            self._steps, n, out, every, modes, values, per)
-        self._steps += done
+                            self._steps, ends, out, every, modes, values)
+        self._steps += int(ends[done - 1]) if done else 0
         self.time = self._time_origin + self._steps * self.h
         return done
 
