@@ -19,11 +19,12 @@ the outputs are written to MCAP with the node's topics and message types
 """
 
 from dataclasses import asdict, dataclass
+import math
 import os
 
 import numpy as np
 
-from . import parameters as P
+from . import output_encoding as E, parameters as P
 from .drive_metrics import summarize
 from .inputs import THROTTLE, TORQUE
 from .model import ParameterError
@@ -32,22 +33,23 @@ from .progress import Progress
 from .runtime import Runtime
 
 #: Topics written, relative to the namespace, with their types.
-OUTPUT_TOPICS = (('drivetrain/joint_states', 'sensor_msgs/msg/JointState'),
-                 ('drivetrain/shaft_torque', 'std_msgs/msg/Float64'),
-                 ('drivetrain/absorber_torque', 'std_msgs/msg/Float64'),
-                 ('drivetrain/absorber_state', 'sensor_msgs/msg/JointState'),
-                 ('drivetrain/vehicle_speed', 'std_msgs/msg/Float64'))
+OUTPUT_TOPICS = E.OUTPUT_TOPICS
 INPUT_TOPICS = ((TORQUE, 'std_msgs/msg/Float64'), (THROTTLE, 'std_msgs/msg/Float64'))
 
 
 class McapSink(Sink):
-    """Write what the node would have published (and received) to MCAP; keep a summary."""
+    """
+    Write what the node would have published (and received) to MCAP; keep a summary.
+
+    The outputs come in bulk (Sink.on_outputs): they are encoded in one numpy
+    pass (output_encoding.Rows) and written as row blocks (Recorder.write_block),
+    the inputs likewise, a block a topic.
+    """
 
     def __init__(self, path, values, namespace='', epoch_ns=0):
         """Open the recording at path; topics under namespace."""
         from .recording import Recorder
         from . import ros_messages
-        self.m = ros_messages
         self.ns = namespace.rstrip('/')
         self.epoch_ns = epoch_ns
         self.runtime = None
@@ -58,45 +60,61 @@ class McapSink(Sink):
             self.recorder.add_topic(self._name(topic), type_name,
                                     ros_messages.OUTPUT_QOS if topic.startswith('drive')
                                     else ros_messages.INPUT_QOS)
-        self.time, self.shaft, self.speed, self.joint_rows = [], [], [], []
+        self._rows = E.Rows(with_clock=False)
+        self._topics = [self._name(topic) for topic, _ in OUTPUT_TOPICS]
+        self._times, self._shaft, self._speed, self._joints = [], [], [], []
         self.refusals = []
 
     def _name(self, topic):
         return f'{self.ns}/{topic}'
 
     def _ns(self, seconds):
-        return self.epoch_ns + round(seconds * 1e9)
+        return self.epoch_ns + np.round(np.asarray(seconds) * 1e9).astype(np.int64)
 
-    def on_event(self, event, accepted, reason):
-        """Record the input as the node would have received it (refused ones too)."""
-        if not accepted:
-            self.refusals.append(reason)
-        if event.kind == INPUT:
-            self.recorder.write(self._name(event.topic), self.m.float64(event.value),
-                                self._ns(event.time))
-        elif accepted:
-            self.recorder.parameter_change(event.value, self._ns(event.time))
+    def on_events(self, events):
+        """Record the inputs as the node would have received them (refused ones too)."""
+        inputs = {}
+        for event, accepted, reason in events:
+            if not accepted:
+                self.refusals.append(reason)
+            if event.kind == INPUT:
+                inputs.setdefault(event.topic, []).append(event)
+            elif accepted:
+                self._write_inputs(inputs)
+                inputs = {}
+                self.recorder.parameter_change(event.value, int(self._ns(event.time)))
+        self._write_inputs(inputs)
 
-    def on_output(self, time, cycle):
-        """Write one tick's outputs."""
-        if cycle.outputs is None:
-            return
-        out = cycle.outputs
-        stamp_ns = self._ns(time)
-        stamp = self.m.stamp(stamp_ns)
-        vehicle_speed = self.runtime.vehicle_speed(out.vehicle_speed)
-        joints = self.m.joint_states(out, stamp)
-        for topic, msg in ((OUTPUT_TOPICS[0][0], joints),
-                           (OUTPUT_TOPICS[1][0], self.m.float64(out.shaft_torque)),
-                           (OUTPUT_TOPICS[2][0], self.m.float64(out.absorber_torque)),
-                           (OUTPUT_TOPICS[3][0], self.m.absorber_state(out, stamp)),
-                           (OUTPUT_TOPICS[4][0], self.m.float64(vehicle_speed))):
-            self.recorder.write(self._name(topic), msg, stamp_ns)
-        self.time.append(time)
-        self.shaft.append(float(out.shaft_torque))
-        self.speed.append(vehicle_speed)
-        self.joint_rows.append(tuple(joints.position) + tuple(joints.velocity)
-                               + tuple(joints.effort))
+    def _write_inputs(self, inputs):
+        for topic, events in inputs.items():
+            stamps = self._ns([e.time for e in events])
+            values = [float(e.value) if isinstance(e.value, (int, float)) else math.nan
+                      for e in events]
+            self.recorder.write_block([self._name(topic)], stamps, [E.float64_many(values)])
+
+    def on_outputs(self, times, outputs):
+        """Write many ticks' outputs."""
+        stamps = self._ns(times)
+        speeds = self.runtime.vehicle_speed(outputs.vehicle_speed)
+        rows = self._rows.encode(outputs, stamps, speeds)
+        self.recorder.write_block(self._topics, stamps,
+                                  [rows[:, a:b] for a, b in self._rows.parts])
+        self._times.append(np.asarray(times, dtype=float))
+        self._shaft.append(np.asarray(outputs.shaft_torque, dtype=float))
+        self._speed.append(np.asarray(speeds, dtype=float))
+        self._joints.append(np.column_stack([
+            outputs.engine_angle, outputs.vehicle_angle, outputs.absorber_angle,
+            outputs.engine_speed, outputs.vehicle_speed, outputs.absorber_speed,
+            outputs.engine_torque, outputs.shaft_torque, outputs.absorber_torque]))
+
+    def columns(self):
+        """Return (times, shaft torque, vehicle speed, joint rows (n, 9)) of what was written."""
+        def joined(parts, width=None):
+            if parts:
+                return np.concatenate(parts)
+            return np.empty((0, width)) if width else np.empty(0)
+        return (joined(self._times), joined(self._shaft), joined(self._speed),
+                joined(self._joints, 9))
 
     def close(self):
         """Finish the file; return the recorder's status."""
@@ -192,18 +210,19 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     finally:
         bar.close()
         status = sink.close()
-    if len(sink.time) < 2:
+    times, shaft, speed, joint_rows = sink.columns()
+    if len(times) < 2:
         raise ParameterError(f'{source}: fewer than two ticks to simulate')
-    summary = summarize(sink.time, sink.shaft, sink.speed)
+    summary = summarize(times, shaft, speed)
     result = {'source': str(source), 'output': status['path'], 'recorder': status,
-              'ticks': len(sink.time), 'inputs_applied': applied, 'inputs_refused': refused,
+              'ticks': len(times), 'inputs_applied': applied, 'inputs_refused': refused,
               'parameters': {k: runtime.values[k] for k in (
                   'absorber.enabled', 'absorber.stiffness', 'absorber.inertia',
                   'absorber.damping')},
               'summary': asdict(summary)}
     if is_recording:
         # Both are (positions, speeds, efforts) of the three joints, 9 columns.
-        simulated = np.array(sink.joint_rows)
+        simulated = joint_rows
         rec = recorded[1][:len(simulated)]
         names = ('engine_angle', 'vehicle_angle', 'absorber_angle', 'engine_speed',
                  'vehicle_speed', 'absorber_speed', 'engine_torque', 'shaft_torque',

@@ -326,8 +326,12 @@ class Simulator:
         start_steps = self._steps
         is_throttle = ~np.isnan(throttle)
         zs = np.full((cycles, STATE_SIZE), np.nan)
-        if self._kernel is not None and self._kernel.supports(ThrottleTorque(0.0, engine_map),
-                                                              self.load):
+        # A constant-torque cycle of the paper's case (fixed ωe, a load that does not
+        # depend on speed) steps exactly, by matrix powers, as advance() does it.
+        exact_cycles = (self._params.excitation_order == 0.0 and not self.load.depends_on_speed
+                        and not np.all(is_throttle))
+        if (self._kernel is not None and not exact_cycles
+                and self._kernel.supports(ThrottleTorque(0.0, engine_map), self.load)):
             self._kernel.set_map(engine_map)
             cycles_done = self._run_compiled(ends, zs, 0, is_throttle.astype(np.int8),
                                              np.where(is_throttle, throttle, torque))

@@ -228,3 +228,28 @@ def test_cycle_by_cycle_and_bulk_kernel_runs_are_the_same_bits():
     np.testing.assert_array_equal(np.array(per_cycle)[:, 0], out.engine_angle)
     np.testing.assert_array_equal(runtime.sim.z, bulk.sim.z)
     assert runtime.sim.time == bulk.sim.time
+
+
+@pytest.mark.parametrize('changes', [
+    {'excitation.order': 0.0, 'load.model': 'constant', 'load.torque': 150.0},
+    {'excitation.order': 0.0},
+    {}])
+def test_a_drive_in_bulk_is_the_drive_cycle_by_cycle(changes):
+    """Runtime.cycles and Simulator.drive: the bits of Runtime.cycle, the paper's case included.
+
+    With a fixed ωe and a constant load, constant-torque cycles step exactly
+    (matrix powers), throttle cycles by collocation, in bulk as one by one.
+    """
+    bulk, loop = Runtime(changes), Runtime(changes)
+    torque = np.full(60, 180.0)
+    throttle = np.where(np.arange(60) % 20 < 10, np.nan, 0.6)
+    out, done = bulk.sim.drive(bulk.cycle_steps, throttle, torque, bulk.components.engine_map)
+    assert done == 60
+    for c in range(60):
+        if np.isnan(throttle[c]):
+            loop.sim.set_mean_torque(180.0)
+        else:
+            loop.sim.set_engine(ThrottleTorque(0.6, loop.components.engine_map))
+        one = loop.sim.advance(loop.cycle_steps)
+        assert one.shaft_torque == out.shaft_torque[c] and one.time == out.time[c]
+    np.testing.assert_array_equal(bulk.sim.z, loop.sim.z)
