@@ -67,6 +67,7 @@ RAMP = (0.3, 0.8, 60.0)    # throttle from, to, over seconds (case B)
 GOAL_RATIO = 20.0
 GOAL_RATE = 1000.0
 GOAL_ACCURACY = 1e-3      # case B: max shaft-torque error / peak |shaft torque|
+GOAL_SIMULATE = 200.0     # case C: simulated s per wall s of a longer drive
 STALL = 1.25               # progress a rung must make on the best torque error
 
 
@@ -741,6 +742,100 @@ def case_b(duration, quick):
                 peak=peak, speeds=speeds, final_speed=float(ref_y[3][-1]))
 
 
+# --------------------------------------------------------------------------------------
+# Case C: drivetrain-sim simulate, end to end
+# --------------------------------------------------------------------------------------
+
+def scenario_file(directory, duration):
+    """A throttle run-up scenario of `duration` s (RAMP's pedal, stretched), as YAML."""
+    path = os.path.join(directory, f'runup_{duration:g}.yaml')
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write(f'duration: {duration}\ninterpolation: linear\npoints:\n'
+                     f'  - {{time: 0.0, throttle: {RAMP[0]}}}\n'
+                     f'  - {{time: {duration}, throttle: {RAMP[1]}}}\n')
+    return path
+
+
+def simulate_run(directory, duration):
+    """Run drivetrain_sim.simulate.simulate on a scenario; (wall s, result, topic counts)."""
+    from drivetrain_sim.simulate import simulate
+    source = scenario_file(directory, duration)
+    out = os.path.join(directory, f'runup_{duration:g}.mcap')
+    start = time.perf_counter()
+    result = simulate(source, out=out, progress=False)
+    wall = time.perf_counter() - start
+    from mcap.reader import make_reader
+    with open(out, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    counts = {summary.channels[c].topic: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    os.remove(out)
+    return wall, result, counts
+
+
+def message_by_message(directory, duration):
+    """
+    The peer: the same drive's outputs written as before this issue, one message at a time.
+
+    Simulator.drive gives the outputs (the physics is not what is measured
+    here); each tick's five messages are built with ros_messages, serialized
+    with rclpy's serialize_message and added with mcap's Writer.add_message,
+    and each input the same way: what a rosbag2-style writer does.
+    """
+    from mcap.writer import Writer
+    from rclpy.serialization import serialize_message
+    from drivetrain_sim import ros_messages as M
+    from drivetrain_sim.output_encoding import OUTPUT_TOPICS
+    runtime = Runtime()
+    period = runtime.period
+    n = round(duration / period)
+    pedal = np.array([throttle(k * period) for k in range(n)])
+    start = time.perf_counter()
+    out, _ = runtime.sim.drive(runtime.cycle_steps, pedal, np.zeros(n),
+                               runtime.components.engine_map)
+    path = os.path.join(directory, 'peer.mcap')
+    with open(path, 'wb') as stream:
+        writer = Writer(stream)
+        writer.start(profile='ros2', library='bench')
+        ids = [writer.register_channel(t, 'cdr', 0) for t, _ in OUTPUT_TOPICS] + \
+            [writer.register_channel('engine/throttle', 'cdr', 0)]
+        names = [f.name for f in out.__dataclass_fields__.values()]
+        for k in range(n):
+            row = type(out)(**{name: float(getattr(out, name)[k]) for name in names})
+            stamp_ns = round(row.time * 1e9)
+            stamp = M.stamp(stamp_ns)
+            messages = (M.joint_states(row, stamp), M.float64(row.shaft_torque),
+                        M.float64(row.absorber_torque), M.absorber_state(row, stamp),
+                        M.float64(runtime.vehicle_speed(row.vehicle_speed)),
+                        M.float64(pedal[k]))
+            for channel, msg in zip(ids, messages):
+                writer.add_message(channel, stamp_ns, serialize_message(msg), stamp_ns)
+        writer.finish()
+    wall = time.perf_counter() - start
+    os.remove(path)
+    return wall
+
+
+def case_c(quick):
+    """`simulate` of a short and a long run-up: the marginal cost of a longer drive."""
+    import tempfile
+    short, long = (5.0, 20.0) if quick else (20.0, 120.0)
+    log(f'case C: simulate end to end, {short:g} s and {long:g} s run-ups')
+    with tempfile.TemporaryDirectory() as directory:
+        simulate_run(directory, 1.0)                     # imports, first table, warm caches
+        w_short, _, _ = simulate_run(directory, short)
+        w_long, result, counts = simulate_run(directory, long)
+        peer = message_by_message(directory, short)
+    ticks = result['ticks']
+    every_topic = all(counts.get(f'/{t}', 0) == ticks for t in (
+        'drivetrain/joint_states', 'drivetrain/shaft_torque', 'drivetrain/absorber_torque',
+        'drivetrain/absorber_state', 'drivetrain/vehicle_speed'))
+    marginal = (long - short) / (w_long - w_short)
+    return dict(short=short, long=long, w_short=w_short, w_long=w_long, marginal=marginal,
+                end_to_end=long / w_long, ticks=ticks, counts=counts, every_topic=every_topic,
+                peer_rate=short / peer, peer_wall=peer)
+
+
 def print_ladders(ladders):
     print('  ladders (each rung one run, in the order tried; the chosen rung is re-timed):')
     for method, rungs in ladders.items():
@@ -762,6 +857,7 @@ def main(argv=None):
 
     a_case, a_project, a_coarse, a_chosen, a_ladders, a_best = case_a(duration_a, args.quick)
     b = case_b(duration_b, args.quick)
+    c = case_c(args.quick)
     per_cycle, top, files, calls = profile_cycles(300 if args.quick else 2000)
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
@@ -829,6 +925,17 @@ def main(argv=None):
                                                 for i in range(len(errs) - 1))
           + ' (16: fourth order; the full-load map\'s kinks cost order locally)')
     print()
+    print(f'C. drivetrain-sim simulate of a throttle run-up (the scenario format, pedal '
+          f'{RAMP[0]:g} -> {RAMP[1]:g}), MCAP written, in-process:')
+    print(f'   {c["short"]:g} s in {c["w_short"]:.3f} s, {c["long"]:g} s in {c["w_long"]:.3f} s: '
+          f'{c["marginal"]:.0f} simulated s per wall s for a longer drive '
+          f'({c["end_to_end"]:.0f} end to end over the {c["long"]:g} s)')
+    print(f'   the {c["long"]:g}-s file: {c["ticks"]} ticks; messages per topic: ' + ', '.join(
+        f'{t.rsplit("/", 1)[-1]} {n}' for t, n in sorted(c['counts'].items())))
+    print(f'   peer, the same drive written message by message (ros_messages, rclpy '
+          f'serialize_message, mcap Writer.add_message): {c["peer_rate"]:.1f} simulated s '
+          f'per wall s -> {c["marginal"] / c["peer_rate"]:.0f}x')
+    print()
     print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
           f'{per_cycle * 1e6:.0f} us a cycle '
           f'without the profiler, {calls:.0f} Python-level calls a cycle.')
@@ -856,6 +963,10 @@ def main(argv=None):
     accuracy = bp.torque_error / b['peak']
     print(f'  B: shaft torque within {GOAL_ACCURACY:g} of the peak at every 1-kHz sample at '
           f'the shipped step: {accuracy:.1e} -> {verdict(accuracy <= GOAL_ACCURACY)}')
+    print(f'  C: >= {GOAL_SIMULATE:g} simulated s per wall s, simulate with every topic at '
+          f'1 kHz in the file: {c["marginal"]:.0f}, every topic '
+          f'{"complete" if c["every_topic"] else "INCOMPLETE"} -> '
+          f'{verdict(c["marginal"] >= GOAL_SIMULATE and c["every_topic"])}')
     print(f'(whole benchmark: {time.perf_counter() - started:.0f} s)')
 
 

@@ -40,7 +40,7 @@ a subprocess; this process listens and drives it.
    late and resync rules), for the same duration, alone before the node
    runs; the node's jitter is reported as a ratio to it. The same loop also
    runs beside each node run ("floor beside": the same moment's noise).
-3  Fast mode: simulated seconds per wall second over a 60-s drive (10 s with
+3  Fast mode: simulated seconds per wall second over a 300-s drive (60 s with
    --quick) at engine.mean_torque 80 N·m (no input needed; road load, engine
    order 2), publishing at 1 kHz of simulated time: recording on and off,
    with this process listening to joint_states and alone. "loop" is
@@ -48,8 +48,8 @@ a subprocess; this process listens and drives it.
    lines; "steady" comes from /diagnostics (simulation.time_s against the
    stamps); "end to end" is over the process's life. The recording-on run
    alone is part 4's run.
-4  Memory: fast mode, recording on, 5 simulated minutes (1 with --quick):
-   psutil memory_info().rss of the node every 2 s (1 s); start (loop
+4  Memory: fast mode, recording on, 30 simulated minutes (5 with --quick):
+   psutil memory_info().rss of the node every 1 s (0.25 s); start (loop
    running), warm (after 10 % of the drive), end and max, the slope over the
    second half, the hour extrapolated from it; what the imports alone cost
    (not with --quick). `make soak` runs the real hour.
@@ -109,7 +109,8 @@ STEP_EVERY = (0.090, 0.110)      # s between steps, uniformly random
 GOAL_RATE_TOLERANCE = 0.005      # within 0.5 % of 1 kHz
 GOAL_JITTER_RATIO = 1.5          # node p99 / floor p99
 GOAL_LATENCY_P99 = 2.0e-3        # s
-GOAL_FAST = 10.0                 # simulated s per wall s
+GOAL_FAST = 20.0                 # simulated s per wall s (issue 11)
+GOAL_STARTUP = 2.0               # s from the node's process start to its first output
 SWITCH_INTERVAL = 0.0005         # the profile's GIL experiment: sys.setswitchinterval, s
 MEMORY_ALLOWANCE = (5 * 2**20, 0.05)   # constant memory: the hour within 5 MiB or 5 %
 
@@ -702,8 +703,10 @@ def realtime_run(tag, seconds, recording, directory, warmup=WARMUP):
     params = list(REALTIME_PARAMS) + (['recording.enabled:=true', f'recording.path:={path}']
                                       if recording else [])
     listener = Listener(ns, steps=True)
+    started_ns = time.monotonic_ns()
     proc = start_node(ns, params, os.path.join(directory, f'{tag}.log'))
     wait_for(listener.first_joint, 30.0, proc, tag)
+    startup = (listener.joints[0][0] - started_ns) / 1e9
     time.sleep(warmup)
     ps = psutil.Process(proc.pid)
     floor = start_floor(seconds)
@@ -730,7 +733,8 @@ def realtime_run(tag, seconds, recording, directory, warmup=WARMUP):
     source = np.array([j[2] for j in joints], dtype=np.int64)
     span_wall = (arrival[-1] - arrival[0]) / 1e9
     cycles_published = round((stamps[-1] - stamps[0]) / PERIOD_NS)
-    r = {'tag': tag, 'recording': recording, 'wall': wall, 'code': code, 'exit_s': exit_s}
+    r = {'tag': tag, 'recording': recording, 'wall': wall, 'code': code, 'exit_s': exit_s,
+         'startup': startup}
     r['rate_count'] = cycles_published / span_wall
     # The long-run rate: how far the outputs fell behind the wall clock, from the lag
     # (arrival - stamp) of on-schedule outputs at both ends of the window. A stall the
@@ -1404,10 +1408,14 @@ def goal_lines(out, floor, runs, on_alone, fast, memory, quick):
         rec = r.get('recorder') or {}
         total = (rec.get('written') or 0) + (rec.get('dropped') or 0)
         return f'{100 * (rec.get("dropped") or 0) / total:.0f}' if total else '?'
-    goals.append((f'3: >= 10 simulated s per wall s with recording, alone: '
+    for r in runs:
+        goals.append((f'11: process start to the first joint_states under {GOAL_STARTUP:g} s '
+                      f'(recording {"on" if r["recording"] else "off"}): {r["startup"]:.2f} s',
+                      r['startup'] < GOAL_STARTUP))
+    goals.append((f'3: >= {GOAL_FAST:g} simulated s per wall s with recording, alone: '
                   f'{on_alone["loop"]:.2f} (the recorder dropping {dropped(on_alone)} % of the '
                   'messages)', on_alone['loop'] >= GOAL_FAST))
-    goals.append((f'3: >= 10 simulated s per wall s with recording, with a listener: '
+    goals.append((f'3: >= {GOAL_FAST:g} simulated s per wall s with recording, with a listener: '
                   f'{on_sub["loop"]:.2f} (dropping {dropped(on_sub)} %)',
                   on_sub['loop'] >= GOAL_FAST))
     allowance = max(MEMORY_ALLOWANCE[0], MEMORY_ALLOWANCE[1] * memory['warm'])
@@ -1416,7 +1424,7 @@ def goal_lines(out, floor, runs, on_alone, fast, memory, quick):
                   f'of warm): {growth / mib:+.1f} MiB, allowance {allowance / mib:.1f} MiB',
                   growth <= allowance))
     out += ['', 'Goals (issue 7, parts 2-4; the loop timing with recording on and off of '
-            'issue 4):']
+            'issue 4; fast mode and start-up of issue 11):']
     for text, ok in goals:
         out.append(f'  {text}' if ok is None else f'  {text} -> {"MET" if ok else "MISSED"}')
     if quick:
@@ -1444,9 +1452,10 @@ def main(argv=None):
     drivetrain_sim.single_threaded_blas()
     begin = time.monotonic()
     seconds = 8.0 if args.quick else 30.0
-    fast_duration = 10.0 if args.quick else 60.0
-    mem_duration = 60.0 if args.quick else 300.0
-    rss_every = 1.0 if args.quick else 2.0
+    # Sized in simulated time for a fast mode of 20-30x real time (issue 11).
+    fast_duration = 60.0 if args.quick else 300.0
+    mem_duration = 300.0 if args.quick else 1800.0
+    rss_every = 0.25 if args.quick else 1.0
     warmup = 0.5 if args.quick else WARMUP
     header = machine_lines()              # the load average before this benchmark's load
     rclpy = ros()[0]

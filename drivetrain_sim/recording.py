@@ -299,6 +299,8 @@ class Recorder:
         self._thread = None
         self._in_place = False
         self._held = None              # (topics, [log times], [datas]): writer thread only
+        self._blocks_in = self._block_messages_in = 0     # write_block's caller only
+        self._blocks_out = self._block_messages_out = 0   # the writer thread only
         self.path = None if path is None else os.fspath(path)
         self.part_path = None
         self._file = None              # the file the bytes go to, once it is open
@@ -348,11 +350,11 @@ class Recorder:
     def write(self, topic, msg, log_time_ns=None, publish_time_ns=None):
         """Queue one message; O(1), never blocks, never raises; False if dropped."""
         try:
-            while self._blocking and self._accepting and len(self._queue) >= self._queue_size:
+            while self._blocking and self._accepting and self._waiting() >= self._queue_size:
                 self._wake.set()
                 time.sleep(0.0005)
             if (not self._accepting or topic not in self._topics
-                    or len(self._queue) >= self._queue_size):
+                    or self._waiting() >= self._queue_size):
                 self._count_drop()
                 return False
             if log_time_ns is None:
@@ -388,15 +390,17 @@ class Recorder:
         """
         rows = len(log_times_ns)
         try:
-            while self._blocking and self._accepting and len(self._queue) >= self._queue_size:
+            while self._blocking and self._accepting and self._waiting() >= self._queue_size:
                 self._wake.set()
                 time.sleep(0.0005)
             if (not self._accepting or any(t not in self._topics for t in topics)
-                    or len(self._queue) >= self._queue_size):
+                    or self._waiting() >= self._queue_size):
                 with self._drop_lock:
                     self._dropped_caller += rows * len(topics)
                 return False
             self._queue.append((None, 'block', (list(topics), log_times_ns, list(datas))))
+            self._blocks_in += 1
+            self._block_messages_in += rows * len(topics)
             self._wake.set()
             return True
         except Exception:  # noqa: B902 - the caller's loop must go on, whatever came in
@@ -410,7 +414,7 @@ class Recorder:
                 'file': self.path if self._state == CLOSED else self._file,
                 'written': self._written, 'flushed': self._flushed,
                 'dropped': self._dropped_caller + self._dropped_writer,
-                'queue': len(self._queue), 'error': self._error}
+                'queue': self._waiting(), 'error': self._error}
 
     def close(self, timeout=None):
         """
@@ -442,6 +446,17 @@ class Recorder:
         self.close()
 
     # ------------------------------------------------------------------ internals
+
+    def _waiting(self):
+        """
+        Messages in the queue: a block counts its rows × topics, not one.
+
+        Each block counter is written by one side only (write_block's caller,
+        the writer thread), so no lock is needed for an exact difference.
+        """
+        blocks = self._blocks_in - self._blocks_out
+        messages = self._block_messages_in - self._block_messages_out
+        return len(self._queue) - blocks + messages
 
     def _count_drop(self):
         with self._drop_lock:
@@ -522,6 +537,7 @@ class Recorder:
             handled = 0
             while queue and handled < _BATCH:
                 item = queue.popleft()
+                self._count_out(item)
                 handled += 1
                 try:
                     if item[0] is None and item[1] == 'block':
@@ -670,12 +686,18 @@ class Recorder:
             os.replace(self.part_path, self.path)
         self._state = CLOSED
 
+    def _count_out(self, item):
+        if item[0] is None and item[1] == 'block':
+            self._blocks_out += 1
+            self._block_messages_out += _messages_in(item)
+
     def _discard_queue(self):
         held, self._held = self._held, None
         if held is not None:
             self._dropped_writer += sum(len(t) for t in held[1]) * len(held[0])
         while self._queue:
             item = self._queue.popleft()
+            self._count_out(item)
             self._dropped_writer += _messages_in(item)
 
 
