@@ -1,7 +1,10 @@
 """
 Benchmark: the core's accuracy for cost, against its peers, in one run (issues 7 and 11).
 
-Usage: .venv/bin/python benchmarks/bench_core.py [--quick]
+Usage: .venv/bin/python benchmarks/bench_core.py [--quick | --smoke]
+
+--smoke runs every part on tiny drives in seconds (the test suite's check
+that the benchmark runs); its figures mean nothing.
 
 Two cases, each simulated by the project and by its peers, every output
 sampled at 1 kHz and compared with an independent reference:
@@ -68,6 +71,13 @@ GOAL_RATIO = 20.0
 GOAL_RATE = 1000.0
 GOAL_ACCURACY = 1e-3      # case B: max shaft-torque error / peak |shaft torque|
 GOAL_SIMULATE = 200.0     # case C: simulated s per wall s of a longer drive
+#: Durations (s simulated), ladder budgets (s wall) and profiled cycles of each size.
+SIZES = {'full': dict(a=10.0, b=60.0, budget_a=15.0, budget_b=60.0, simulate=(20.0, 120.0),
+                      cycles=2000),
+         'quick': dict(a=1.0, b=2.0, budget_a=4.0, budget_b=6.0, simulate=(5.0, 20.0),
+                       cycles=300),
+         'smoke': dict(a=0.2, b=0.2, budget_a=0.3, budget_b=0.3, simulate=(1.0, 2.0),
+                       cycles=50)}
 STALL = 1.25               # progress a rung must make on the best torque error
 
 
@@ -678,14 +688,14 @@ def profile_cycles(cycles):
 
 # --------------------------------------------------------------------------------------
 
-def case_a(duration, quick):
+def case_a(duration, size):
     log(f'case A: the paper case, {duration:g} s')
     case = PaperCase(duration)
     project = case.project(STEP)
     coarse = case.project(SAMPLE)
     log(f'  project    h=0.1 ms {project.wall:.4f} s  angle {_e(project.angle_error)}'
         f'  torque {_e(project.torque_error)}')
-    budget = 4.0 if quick else 15.0
+    budget = SIZES[size]['budget_a']
     tight = tolerance_ladder(1e-6, 3e-14)
     chosen, ladders = [], {}
     for method in ('RK45', 'DOP853'):
@@ -706,7 +716,7 @@ def case_a(duration, quick):
     return case, project, coarse, chosen, ladders, best
 
 
-def case_b(duration, quick):
+def case_b(duration, size):
     log(f'case B: throttle run-up, {duration:g} s')
     case = RunUpCase(duration)
     ref_angles, ref_torque, ref_wall, ref_nfev, ref_y = case.reference(1e-12)
@@ -719,7 +729,7 @@ def case_b(duration, quick):
     for run in (project, cycle):
         log(f'  project    {run.setting} {run.wall:.3f} s  angle {_e(run.angle_error)}'
             f'  torque {_e(run.torque_error)}')
-    budget = 6.0 if quick else 60.0
+    budget = SIZES[size]['budget_b']
     chosen, ladders = [], {}
     for method in ('RK45', 'DOP853'):
         rungs, pick = ladder(method, [f'{t:.0e}' for t in tolerance_ladder(1e-2, 1e-12)],
@@ -816,10 +826,10 @@ def message_by_message(directory, duration):
     return wall
 
 
-def case_c(quick):
+def case_c(size):
     """`simulate` of a short and a long run-up: the marginal cost of a longer drive."""
     import tempfile
-    short, long = (5.0, 20.0) if quick else (20.0, 120.0)
+    short, long = SIZES[size]['simulate']
     log(f'case C: simulate end to end, {short:g} s and {long:g} s run-ups')
     with tempfile.TemporaryDirectory() as directory:
         simulate_run(directory, 1.0)                     # imports, first table, warm caches
@@ -847,18 +857,22 @@ def print_ladders(ladders):
 def main(argv=None):
     """Run both cases and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--smoke', action='store_true',
+                        help='every part on tiny drives, in seconds (a check that it runs)')
     parser.add_argument('--quick', action='store_true',
                         help='case A over 1 s, case B over its first 2 s (under 30 s)')
     args = parser.parse_args(argv)
     drivetrain_sim.single_threaded_blas()
     warnings.simplefilter('ignore', RuntimeWarning)
-    duration_a, duration_b = (1.0, 2.0) if args.quick else (10.0, 60.0)
+    size = 'smoke' if args.smoke else 'quick' if args.quick else 'full'
+    duration_a, duration_b = SIZES[size]['a'], SIZES[size]['b']
+    args.quick = args.quick or args.smoke
     started = time.perf_counter()
 
-    a_case, a_project, a_coarse, a_chosen, a_ladders, a_best = case_a(duration_a, args.quick)
-    b = case_b(duration_b, args.quick)
-    c = case_c(args.quick)
-    per_cycle, top, files, calls = profile_cycles(300 if args.quick else 2000)
+    a_case, a_project, a_coarse, a_chosen, a_ladders, a_best = case_a(duration_a, size)
+    b = case_b(duration_b, size)
+    c = case_c(size)
+    per_cycle, top, files, calls = profile_cycles(SIZES[size]['cycles'])
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
           + (' --quick)' if args.quick else ')'))

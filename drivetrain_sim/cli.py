@@ -4,7 +4,7 @@ import argparse
 import json
 import sys
 
-from . import single_threaded_blas
+from . import kernel, single_threaded_blas
 
 
 def _paper(args):
@@ -201,6 +201,9 @@ def main(argv=None):
     """Entry point of the `drivetrain-sim` console script."""
     args = build_parser().parse_args(argv)
     single_threaded_blas()
+    if not kernel.available() and args.command in ('simulate', 'tune', 'demo', 'view'):
+        # Slower, not wrong: say so once, on stderr, so that --json output stays clean.
+        print(f'drivetrain-sim {args.command}: note: {kernel.status()}', file=sys.stderr)
     try:
         return args.func(args)
     except BrokenPipeError:

@@ -16,6 +16,8 @@ real time, simulation time in lockstep), so lockstep stays deterministic.
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 from .loads import check_throttle
 from .model import ParameterError
 
@@ -103,6 +105,108 @@ class InputArbiter:
         else:
             torque = 0.0
         return torque, source, was_stale != self.stale
+
+    def schedule(self, ticks, cutoffs, times, topics, values, parameter_torque):
+        """
+        The source of Mg at many ticks at once: what offer() and mean_torque() do one by one.
+
+        ticks: tick times (n,); cutoffs: each tick takes the inputs stamped
+        before its cutoff (n,); times, topics, values: the inputs (arrays) in
+        time order, all before the last cutoff. Returns (throttle (n,), NaN where no
+        throttle applies; torque (n,), the constant Mg where one does;
+        accepted (len(inputs),) bool; the refusal reasons), and leaves the
+        arbiter as offering each input and calling mean_torque(t) at each tick
+        would have left it (latest values, counts, stale state). The offline
+        driver's bulk path; test_inputs.py holds it to the loop.
+        """
+        ticks = np.asarray(ticks, dtype=float)
+        cutoffs = np.asarray(cutoffs, dtype=float)
+        before = (_Latest(self._torque.value, self._torque.time),
+                  _Latest(self._throttle.value, self._throttle.time))
+        accepted, reasons, taken = self._offer_all(times, topics, values)
+        columns = {}
+        for name, prior in ((TORQUE, before[0]), (THROTTLE, before[1])):
+            times, values = taken[name]
+            count = np.searchsorted(times, cutoffs, side='left')
+            new = count > 0
+            last = np.maximum(count - 1, 0)
+            before_time = np.nan if prior.time is None else prior.time
+            before_value = np.nan if prior.value is None else prior.value
+            when = np.where(new, times[last] if times.size else np.nan, before_time)
+            value = np.where(new, values[last] if values.size else np.nan, before_value)
+            has = new | (prior.time is not None)
+            fresh = has & (ticks - when <= self.timeout)
+            columns[name] = (when, value, has, fresh)
+        t_when, t_value, t_has, t_fresh = columns[TORQUE]
+        h_when, h_value, h_has, h_fresh = columns[THROTTLE]
+        # max((time, name)): on equal times 'engine/torque' > 'engine/throttle'.
+        torque_wins = t_fresh & (~h_fresh | (t_when >= h_when))
+        throttle_wins = h_fresh & ~torque_wins
+        none = ~t_fresh & ~h_fresh
+        parameter = none & ~t_has & ~h_has
+        stale = none & ~parameter
+        throttle = np.where(throttle_wins, h_value, np.nan)
+        torque = np.where(torque_wins, t_value, np.where(parameter, parameter_torque, 0.0))
+        if len(stale):
+            previous = np.concatenate([[self.stale], stale[:-1]])
+            self.stale_events += int(np.count_nonzero(stale & ~previous))
+            self.stale = bool(stale[-1])
+        return throttle, torque, accepted, reasons
+
+    def _offer_all(self, times, topics, objects):
+        """
+        offer() each input in turn, checked at once where they are all numbers.
+
+        Returns (accepted flags, reasons, {topic: (times, values) accepted}).
+        """
+        times = np.asarray(times, dtype=float)
+        topics = np.asarray(topics, dtype=object)
+        unknown = set(topics.tolist()) - {TORQUE, THROTTLE}
+        if unknown:
+            raise ValueError(f'unknown input {sorted(unknown)[0]!r}')
+        is_torque = topics == TORQUE
+        objects = np.asarray(objects)
+        try:
+            values = np.asarray(objects).astype(float)
+            if objects.dtype == object and not all(
+                    isinstance(v, (int, float)) for v in objects.tolist()):
+                raise TypeError
+        except (TypeError, ValueError):
+            values = None
+        if values is None:
+            accepted = np.zeros(len(times), dtype=bool)
+            for k in range(len(times)):
+                try:
+                    self.offer(topics[k], objects[k], float(times[k]))
+                    accepted[k] = True
+                except ParameterError:
+                    pass
+            values = np.array([float(objects[k]) if accepted[k] else np.nan
+                               for k in range(len(times))])
+            self.received -= int(accepted.sum())      # counted again below
+            self.refused -= int((~accepted).sum())
+        else:
+            with np.errstate(invalid='ignore'):
+                finite = np.isfinite(values)
+                accepted = finite & np.where(is_torque, np.abs(values) <= TORQUE_LIMIT,
+                                             (values >= 0.0) & (values <= 1.0))
+        reasons = [''] * len(times)
+        for k in np.flatnonzero(~accepted):
+            value = objects[k].item() if hasattr(objects[k], 'item') else objects[k]
+            try:
+                (check_torque if is_torque[k] else check_throttle)(value)
+            except ParameterError as error:
+                reasons[k] = str(error)
+                self.last_refusal = reasons[k]
+        self.received += int(accepted.sum())
+        self.refused += int((~accepted).sum())
+        taken = {}
+        for name, mask in ((TORQUE, is_torque & accepted), (THROTTLE, ~is_torque & accepted)):
+            taken[name] = (times[mask], values[mask])
+            if mask.any():
+                latest = self._torque if name == TORQUE else self._throttle
+                latest.value, latest.time = float(values[mask][-1]), float(times[mask][-1])
+        return accepted, reasons, taken
 
     def age(self, now):
         """Seconds since the newest input, or None if none arrived."""

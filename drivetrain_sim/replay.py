@@ -27,7 +27,8 @@ TICK_TIMEOUT = 2.0
 def events(path, namespace=None, clock=False):
     """Return [(time s, kind, value)] of a recording: kind 'torque', 'throttle' or 'clock'."""
     rec = read_recording(path, namespace)
-    out = [(e.time, 'torque' if e.topic == TORQUE else 'throttle', e.value) for e in rec.inputs]
+    out = [(e.time, 'torque' if e.topic == TORQUE else 'throttle', e.value)
+           for block in rec.inputs for e in block.events()]
     if clock:
         out += [(t, 'clock', None) for t in rec.ticks]
     # An input stamped t arrived after the tick at t (the node stamps it with the last

@@ -38,11 +38,16 @@ class Scenario:
 
     def value_at(self, t):
         """Return the input at time t, s (held before the first and after the last point)."""
-        times, values = np.asarray(self.times), np.asarray(self.values)
+        return float(self.values_at(np.array([t], dtype=float))[0])
+
+    def values_at(self, t):
+        """Return the inputs at the times t (an array), as value_at() each."""
+        times, values = np.asarray(self.times, dtype=float), np.asarray(self.values, dtype=float)
+        t = np.asarray(t, dtype=float)
         if self.interpolation == 'step':
-            k = int(np.searchsorted(times, t, side='right')) - 1
-            return float(values[max(k, 0)])
-        return float(np.interp(t, times, values))
+            k = np.searchsorted(times, t, side='right') - 1
+            return values[np.maximum(k, 0)]
+        return np.interp(t, times, values)
 
 
 def parse(document, source='scenario'):

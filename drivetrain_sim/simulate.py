@@ -28,7 +28,7 @@ from . import output_encoding as E, parameters as P
 from .drive_metrics import summarize
 from .inputs import THROTTLE, TORQUE
 from .model import ParameterError
-from .offline import drive, Event, INPUT, PARAMETERS, scenario_events, Sink, ticks_of
+from .offline import drive, Event, INPUT, Inputs, PARAMETERS, scenario_inputs, Sink, ticks_of
 from .progress import Progress
 from .runtime import Runtime
 
@@ -70,6 +70,15 @@ class McapSink(Sink):
 
     def _ns(self, seconds):
         return self.epoch_ns + np.round(np.asarray(seconds) * 1e9).astype(np.int64)
+
+    def on_inputs(self, topic, times, values, accepted, reasons):
+        """Record many inputs of one topic as the node would have received them."""
+        self.refusals += [r for r, ok in zip(reasons, accepted.tolist()) if not ok]
+        numbers = np.asarray(values).astype(float) if np.asarray(values).dtype.kind in 'fi' \
+            else np.array([float(v) if isinstance(v, (int, float)) else math.nan
+                           for v in values])
+        self.recorder.write_block([self._name(topic)], self._ns(times),
+                                  [E.float64_many(numbers)])
 
     def on_events(self, events):
         """Record the inputs as the node would have received them (refused ones too)."""
@@ -134,7 +143,7 @@ def from_scenario(scenario_path, assignments=()):
     values.update(_overrides(assignments))
     runtime = Runtime(values)
     return (runtime, ticks_of(scenario.duration, runtime.period),
-            scenario_events(scenario, runtime.period), 0, None)
+            [scenario_inputs(scenario, runtime.period)], 0, None)
 
 
 @dataclass(frozen=True)
@@ -146,7 +155,7 @@ class Recording:
     run: object            # mcap_input.Run
     epoch_ns: int          # stamp = epoch + simulation time
     ticks: list            # simulation times of the outputs, s
-    inputs: list           # offline.Event of each recorded input, in simulation time
+    inputs: list           # offline.Inputs of each input topic, in simulation time
 
 
 def read_recording(mcap_path, namespace=None):
@@ -157,10 +166,10 @@ def read_recording(mcap_path, namespace=None):
     run = read_run(mcap_path, namespace)
     epoch = int(initial.get('run.epoch_ns', 0) or 0)
     base = (run.start_ns - epoch) / 1e9
-    inputs = [Event(base + t, INPUT, TORQUE, float(v))
-              for t, v in zip(run.torque_input.time, run.torque_input.value)]
-    inputs += [Event(base + t, INPUT, THROTTLE, float(v))
-               for t, v in zip(run.throttle.time, run.throttle.value)]
+    inputs = [Inputs(TORQUE, base + np.asarray(run.torque_input.time, dtype=float),
+                     np.asarray(run.torque_input.value, dtype=float)),
+              Inputs(THROTTLE, base + np.asarray(run.throttle.time, dtype=float),
+                     np.asarray(run.throttle.value, dtype=float))]
     return Recording(initial=initial, changes=changes, run=run, epoch_ns=epoch,
                      ticks=[base + t for t in run.engine_angle.time], inputs=inputs)
 

@@ -92,3 +92,51 @@ def test_scenario_events_precede_the_tick_they_drive():
     events = scenario_events(s, 1e-3)
     assert len(events) == 10 and events[0].time == 0.0
     assert events[5].value == pytest.approx(0.25, rel=1e-12)
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_bulk_drive_equals_the_tick_by_tick_loop_on_random_inputs(seed):
+    """
+    Torque and throttle inputs at random times (ties, gaps longer than the timeout,
+    refused values, parameter changes): offline.drive, which arbitrates a segment's
+    ticks at once, gives the loop's numbers bit for bit, and the same input state.
+    """
+    rng = np.random.default_rng(seed)
+    period = 1e-3
+    ticks = ticks_of(0.6, period)
+    events = []
+    t = 0.0
+    while t < 0.6:
+        t += float(rng.choice([0.0, rng.uniform(0.0, 0.004), rng.uniform(0.03, 0.08)]))
+        if rng.random() < 0.5:
+            value = float(rng.choice([rng.uniform(0.0, 1.0), 1.5, float('nan')],
+                                     p=[0.8, 0.1, 0.1]))
+            events.append(Event(t, INPUT, THROTTLE, value))
+        else:
+            events.append(Event(t, INPUT, 'engine/torque', float(rng.uniform(-50.0, 250.0))))
+    events.append(Event(0.2, PARAMETERS, '', {'input_timeout': 0.02}))
+    events.append(Event(0.41, PARAMETERS, '',
+                        {'engine.mean_torque': 90.0, 'absorber.inertia': 0.0062}))
+    sink = Keep()
+    bulk = Runtime({'input_timeout': 0.05})
+    applied, refused = drive(bulk, ticks, events, sink)
+    loop = Runtime({'input_timeout': 0.05})
+    manual, j, counts = [], 0, [0, 0]
+    ordered = sorted(events, key=lambda e: e.time)
+    for tick in ticks:
+        while j < len(ordered) and ordered[j].time < tick - 0.5 * loop.step:
+            e = ordered[j]
+            j += 1
+            try:
+                loop.offer(e.topic, e.value, e.time) if e.kind == INPUT else loop.apply(e.value)
+                counts[0] += 1
+            except ParameterError:
+                counts[1] += 1
+        manual.append(float(loop.advance(loop.steps_until(tick), tick).outputs.shaft_torque))
+    assert (applied, refused) == tuple(counts) and refused > 0
+    assert [v for _, v in sink.outputs] == manual
+    a, b = bulk.inputs, loop.inputs
+    assert (a.received, a.refused, a.stale_events, a.stale, a.last_refusal) == \
+        (b.received, b.refused, b.stale_events, b.stale, b.last_refusal)
+    assert b.stale_events > 0
+    assert (a.torque, a.throttle, a.age(0.6)) == (b.torque, b.throttle, b.age(0.6))
