@@ -49,8 +49,9 @@ typedef struct {
     Py_ssize_t map_points, cycles, rows;
 } Kernel;
 
-/* np.interp(x, xp, fp) for increasing xp: held beyond the ends. */
-static inline double interp(double x, const double *xp, const double *fp, Py_ssize_t n)
+/* np.interp(x, xp, fp) for increasing xp, held beyond the ends; slopes[j] precomputed. */
+static inline double interp(double x, const double *xp, const double *fp,
+                            const double *slopes, Py_ssize_t n)
 {
     if (isnan(x))
         return x;
@@ -66,8 +67,7 @@ static inline double interp(double x, const double *xp, const double *fp, Py_ssi
         else
             hi = mid;
     }
-    double slope = (fp[hi] - fp[lo]) / (xp[hi] - xp[lo]);
-    return slope * (x - xp[lo]) + fp[lo];
+    return slopes[lo] * (x - xp[lo]) + fp[lo];
 }
 
 /* Mg at an engine speed: a constant, or EngineMap.mean_torque(throttle, speed). */
@@ -77,7 +77,8 @@ static inline double engine_torque(const Kernel *k, double speed)
     if ((int)s[S_ENGINE_KIND] == ENGINE_CONSTANT)
         return s[S_ENGINE_VALUE];
     double rpm = fabs(speed) * (60.0 / (2.0 * M_PI));
-    return s[S_ENGINE_VALUE] * interp(rpm, k->map, k->map + k->map_points, k->map_points);
+    return s[S_ENGINE_VALUE] * interp(rpm, k->map, k->map + k->map_points,
+                                      k->map + 2 * k->map_points, k->map_points);
 }
 
 /* Tload at a shaft speed: a constant, or RoadLoad.torque(speed). */
@@ -93,27 +94,37 @@ static inline double load_torque(const double *s, double speed)
 
 /*
  * The excitation's phase at a stage: cos and sin of order*angle + offset.
- * A fixed-point iteration moves a stage's angle by a tiny delta, so the
- * pair is turned by order*delta with the series of cos and sin (exact to
- * rounding while |order*delta| < 1e-3: the first term left out is below
- * 1e-21) instead of two library calls; farther, or at the first visit, it
- * is computed afresh.
+ * A stage's angle is the step's start angle (whose phase the state holds)
+ * moved by less than a step's travel, and each fixed-point iteration moves
+ * it by a tiny delta, so the pair is turned by order*delta with the series
+ * of cos and sin to the 15th power (exact to rounding while |order*delta|
+ * <= 0.5: the first term left out is below 1e-18) instead of two library
+ * calls with their argument reduction; farther, it is computed afresh.
  */
 typedef struct {
     double angle, c, s;
 } Phase;
 
-static inline void phase_at(const double *s, Phase *p, double angle, int fresh)
+static inline void phase_at(const double *s, Phase *p, double angle)
 {
     double d = s[S_ORDER] * (angle - p->angle);
-    if (fresh || !(fabs(d) < 1e-3)) {
+    if (!(fabs(d) <= 0.5)) {
         double theta = s[S_ORDER] * angle + s[S_PHASE_OFFSET];
         p->c = cos(theta);
         p->s = sin(theta);
     } else {
-        double d2 = d * d;
-        double cd = 1.0 - d2 * (0.5 - d2 / 24.0);
-        double sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 / 120.0));
+        double q = d * d, cd, sd;
+        if (q < 1e-6) {         /* an iteration's turn: the 5th power is enough */
+            cd = 1.0 - q * (0.5 - q * (1.0 / 24.0));
+            sd = d * (1.0 - q * ((1.0 / 6.0) - q * (1.0 / 120.0)));
+        } else {                /* the prediction's: up to half a radian */
+            cd = 1.0 - q * (1.0 / 2.0) * (1.0 - q * (1.0 / 12.0) * (1.0 - q * (1.0 / 30.0) * (
+                1.0 - q * (1.0 / 56.0) * (1.0 - q * (1.0 / 90.0) * (1.0 - q * (1.0 / 132.0) * (
+                    1.0 - q * (1.0 / 182.0)))))));
+            sd = d * (1.0 - q * (1.0 / 6.0) * (1.0 - q * (1.0 / 20.0) * (1.0 - q * (1.0 / 42.0) * (
+                1.0 - q * (1.0 / 72.0) * (1.0 - q * (1.0 / 110.0) * (1.0 - q * (1.0 / 156.0) * (
+                    1.0 - q * (1.0 / 210.0))))))));
+        }
         double c = p->c * cd - p->s * sd;
         p->s = p->s * cd + p->c * sd;
         p->c = c;
@@ -122,12 +133,12 @@ static inline void phase_at(const double *s, Phase *p, double angle, int fresh)
 }
 
 /* collocation.Torques.at: u = (Te, -Tload) at a stage. */
-static inline void torques(const Kernel *k, Phase *p, int fresh, double angle, double engine_speed,
-                    double vehicle_speed, double cos_phase, double u[2])
+static inline void torques(const Kernel *k, Phase *p, double angle, double engine_speed,
+                           double vehicle_speed, double cos_phase, double u[2])
 {
     const double *s = k->s;
     if (s[S_ORDER] > 0.0) {
-        phase_at(s, p, angle, fresh);
+        phase_at(s, p, angle);
         cos_phase = p->c;
     }
     u[0] = engine_torque(k, engine_speed) + s[S_AMPLITUDE] * cos_phase;
@@ -172,10 +183,11 @@ static void step(Kernel *k)
     }
     acc1 += m[M_B + 2] * u0[0] + m[M_B + 3] * u0[1];
     acc3 += m[M_B + 6] * u0[0] + m[M_B + 7] * u0[1];
-    Phase phase[2];
+    /* Both stages start from the phase the state holds, that of the start angle. */
+    Phase phase[2] = {{x[0], c0, s0}, {x[0], c0, s0}};
     for (int i = 0; i < 2; i++) {
         double tau = m[M_TAU + i];
-        torques(k, &phase[i], 1, x[0] + x[1] * tau + 0.5 * acc1 * tau * tau,
+        torques(k, &phase[i], x[0] + x[1] * tau + 0.5 * acc1 * tau * tau,
                 x[1] + acc1 * tau, x[3] + acc3 * tau, cos_at[i], u[i]);
     }
     for (int it = 0; it < ITERATIONS; it++) {
@@ -189,7 +201,7 @@ static void step(Kernel *k)
             stage[i][2] = row(e, w0, w1, 3, x, u[0], u[1]);
         }
         for (int i = 0; i < 2; i++)
-            torques(k, &phase[i], 0, stage[i][0], stage[i][1], stage[i][2], cos_at[i], u[i]);
+            torques(k, &phase[i], stage[i][0], stage[i][1], stage[i][2], cos_at[i], u[i]);
     }
     for (int r = 0; r < 6; r++)
         z[r] = row(m + M_EXPM, m + M_WEIGHTS, m + M_WEIGHTS + 12, r, x, u[0], u[1]);
@@ -312,7 +324,7 @@ static PyObject *advance(PyObject *self, PyObject *args)
     PyObject *result = NULL;
     if (!get(oz, &b[0], N, 1, "z", "d") || !get(omats, &b[1], M_SIZE, 0, "matrices", "d")
         || !get(oscalars, &b[2], S_SIZE, 1, "scalars", "d")
-        || !get(omap, &b[3], 2, 0, "engine_map", "d")
+        || !get(omap, &b[3], 5, 0, "engine_map", "d")
         || !get(omodes, &b[4], 0, 0, "modes", "b")
         || !get(ovalues, &b[5], 0, 0, "values", "d")
         || !get(oends, &b[6], 0, 0, "ends", "q"))
@@ -321,7 +333,8 @@ static PyObject *advance(PyObject *self, PyObject *args)
     k.m = b[1].view.buf;
     k.s = b[2].view.buf;
     k.map = b[3].view.buf;
-    k.map_points = b[3].view.len / (Py_ssize_t)sizeof(double) / 2;
+    /* speeds, torques, then the n - 1 slopes between them (kernel.py). */
+    k.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
     k.modes = b[4].view.buf;
     k.values = b[5].view.buf;
     Py_ssize_t cycles = b[6].view.len / (Py_ssize_t)sizeof(long long);

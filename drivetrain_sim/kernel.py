@@ -37,7 +37,7 @@ except ImportError as error:      # not built (no compiler) or not importable he
  S_FAULT, S_SIZE) = range(16)
 MATRICES = 236
 ENGINE_CONSTANT, ENGINE_THROTTLE = 0, 1
-_NO_MAP = np.zeros(2)
+_NO_MAP = np.zeros(5)            # two points: speeds, torques, one slope
 
 if _kernel is not None and (_kernel.SCALARS, _kernel.MATRICES, _kernel.ITERATIONS) != (
         S_SIZE, MATRICES, ITERATIONS):
@@ -105,11 +105,13 @@ class Kernel:
             self.mode[0], self.value[0] = ENGINE_CONSTANT, engine.value
 
     def set_map(self, engine_map):
-        """Use this engine map's full-load table (speeds rpm, then torques N·m)."""
+        """Use this engine map's full-load table (speeds rpm, torques N·m, the slopes)."""
         if engine_map is not self._map_of:
-            self.engine_map = np.ascontiguousarray(
-                np.concatenate([np.asarray(engine_map.speeds_rpm, float),
-                                np.asarray(engine_map.torques, float)]))
+            speeds = np.asarray(engine_map.speeds_rpm, float)
+            torques = np.asarray(engine_map.torques, float)
+            # The slopes as np.interp computes them: (f[j+1] - f[j]) / (x[j+1] - x[j]).
+            slopes = (torques[1:] - torques[:-1]) / (speeds[1:] - speeds[:-1])
+            self.engine_map = np.ascontiguousarray(np.concatenate([speeds, torques, slopes]))
             self._map_of = engine_map
 
     def set_load(self, load):
