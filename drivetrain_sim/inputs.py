@@ -108,7 +108,7 @@ class InputArbiter:
 
     def schedule(self, ticks, cutoffs, times, topics, values, parameter_torque):
         """
-        The source of Mg at many ticks at once: what offer() and mean_torque() do one by one.
+        Choose the source of Mg at many ticks at once, as offer() and mean_torque() one by one.
 
         ticks: tick times (n,); cutoffs: each tick takes the inputs stamped
         before its cutoff (n,); times, topics, values: the inputs (arrays) in

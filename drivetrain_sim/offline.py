@@ -45,7 +45,7 @@ class Inputs:
     kind: str = 'inputs'
 
     def events(self):
-        """The same inputs as Events, one each."""
+        """Return the same inputs as Events, one each."""
         return [Event(t, INPUT, self.topic, v)
                 for t, v in zip(np.asarray(self.times).tolist(),
                                 np.asarray(self.values).tolist())]

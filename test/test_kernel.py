@@ -235,7 +235,8 @@ def test_cycle_by_cycle_and_bulk_kernel_runs_are_the_same_bits():
     {'excitation.order': 0.0},
     {}])
 def test_a_drive_in_bulk_is_the_drive_cycle_by_cycle(changes):
-    """Runtime.cycles and Simulator.drive: the bits of Runtime.cycle, the paper's case included.
+    """
+    Simulator.drive gives the bits of a cycle-by-cycle drive, the paper's case included.
 
     With a fixed ωe and a constant load, constant-torque cycles step exactly
     (matrix powers), throttle cycles by collocation, in bulk as one by one.

@@ -45,7 +45,7 @@ def masked_equal(ours, theirs, layout):
 
 
 def run_outputs(cycles=300):
-    """Outputs of a real drive (the built-in car, a throttle step), as arrays and per cycle."""
+    """Run a real drive (the built-in car, a throttle step); return its runtime and Outputs."""
     runtime = Runtime()
     runtime.offer('engine/throttle', 0.7, 0.0)
     out, cycle = runtime.cycles(cycles, 0.0)

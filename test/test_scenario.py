@@ -97,9 +97,12 @@ def test_scenario_events_precede_the_tick_they_drive():
 @pytest.mark.parametrize('seed', range(4))
 def test_bulk_drive_equals_the_tick_by_tick_loop_on_random_inputs(seed):
     """
-    Torque and throttle inputs at random times (ties, gaps longer than the timeout,
-    refused values, parameter changes): offline.drive, which arbitrates a segment's
-    ticks at once, gives the loop's numbers bit for bit, and the same input state.
+    Random inputs: the bulk driver gives the tick loop's numbers and input state.
+
+    Torque and throttle inputs at random times (ties, gaps longer than the
+    timeout, refused values, parameter changes): offline.drive, which
+    arbitrates a segment's ticks at once, gives the loop's numbers bit for
+    bit, and leaves the inputs as the loop does.
     """
     rng = np.random.default_rng(seed)
     period = 1e-3
