@@ -43,7 +43,9 @@ $(REQS_STAMP): requirements.txt | $(VENV_PY)
 # data_files, so the ament index entry and share/ are linked into the venv by hand
 # (as `colcon build --symlink-install` would): get_package_share_directory() then
 # finds the live config/ of this checkout. Keep in step with data_files in setup.py.
-$(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg
+# The editable install also builds the compiled kernel in place (docs/kernel.md):
+# a changed _kernel.c rebuilds it.
+$(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg drivetrain_sim/_kernel.c
 	$(VENV_PY) -m pip install --no-deps --no-build-isolation -e .
 	mkdir -p $(VENV)/share/ament_index/resource_index/packages $(VENV)/share/drivetrain_sim
 	ln -sfn $(CURDIR)/resource/drivetrain_sim \
