@@ -20,7 +20,7 @@ COLCON = Path(sys.executable).parent / 'colcon'
 # Generated or local trees that are no part of the package sources.
 NOT_SOURCES = shutil.ignore_patterns(
     '.git', '.venv', 'build', 'install', 'log', 'runs', '__pycache__', '*.egg-info',
-    '.pytest_cache', '.hypothesis')
+    '.pytest_cache', '.hypothesis', '*.so')
 TIMEOUT_S = 60
 
 
@@ -77,3 +77,17 @@ def test_share_directory_found_after_sourcing(colcon_workspace):
     expected = colcon_workspace / 'install' / PACKAGE / 'share' / PACKAGE
     assert Path(share).resolve() == expected.resolve()
     assert found == 'True', f'config/gaz_paper.yaml not under {share}'
+
+
+def test_the_compiled_kernel_is_built_and_used_from_the_install(colcon_workspace):
+    """colcon builds _kernel.c: the installed package imports it, and the node's path uses it."""
+    setup_bash = colcon_workspace / 'install' / 'setup.bash'
+    probe = ('import drivetrain_sim, drivetrain_sim.kernel as k; '
+             'from drivetrain_sim.runtime import Runtime; '
+             'print(drivetrain_sim.__file__); print(k.available(), Runtime().sim.compiled)')
+    script = f'source "{setup_bash}" && "{sys.executable}" -c "{probe}"'
+    result = _run(['bash', '-c', script], cwd=colcon_workspace, env=dict(os.environ))
+    assert result.returncode == 0, result.stdout
+    where, used = result.stdout.strip().splitlines()[-2:]
+    assert Path(where).resolve().is_relative_to((colcon_workspace / 'install').resolve()), where
+    assert used == 'True True', result.stdout
