@@ -41,6 +41,12 @@ enum { LOAD_CONSTANT = 0, LOAD_ROAD = 1 };
 #define N 10
 #define ITERATIONS 3            /* collocation.ITERATIONS */
 #define RENORMALIZE_EVERY 4096
+/*
+ * A call of fewer steps keeps the GIL: it lasts microseconds (a 1-kHz period
+ * is two steps, a fast-mode batch twenty), less than handing the GIL over
+ * and back. A long call (an offline drive) lets the other threads run.
+ */
+#define RELEASE_GIL_STEPS 4096
 
 typedef struct {
     double *z, *s, *out;
@@ -308,7 +314,7 @@ PyDoc_STRVAR(advance_doc,
 "Advance z in place through len(ends) cycles (see _kernel.c and kernel.py):\n"
 "cycle c runs the engine modes[c]/values[c] up to cumulative step ends[c].\n"
 "Returns early after a cycle that ends non-finite (scalars[S_FAULT] = 1).\n"
-"The GIL is released while it runs.");
+"The GIL is released while it runs, for 4096 steps or more.");
 
 static PyObject *advance(PyObject *self, PyObject *args)
 {
@@ -360,9 +366,13 @@ static PyObject *advance(PyObject *self, PyObject *args)
     }
     k.s[S_FAULT] = 0.0;
     Py_ssize_t cycles_done;
-    Py_BEGIN_ALLOW_THREADS
-    cycles_done = run(&k, ends, cycles, every);
-    Py_END_ALLOW_THREADS
+    if (cycles && ends[cycles - 1] >= RELEASE_GIL_STEPS) {
+        Py_BEGIN_ALLOW_THREADS
+        cycles_done = run(&k, ends, cycles, every);
+        Py_END_ALLOW_THREADS
+    } else {
+        cycles_done = run(&k, ends, cycles, every);
+    }
     result = PyLong_FromSsize_t(cycles_done);
 done:
     release(b, 8);

@@ -96,6 +96,11 @@ class Kernel:
         load_ok = type(load) in (ConstantTorque, RoadLoad)
         return engine_ok and load_ok
 
+    @staticmethod
+    def supports_map(engine_map, load):
+        """Tell whether the kernel knows a throttle through this map, with this load."""
+        return type(engine_map) is EngineMap and type(load) in (ConstantTorque, RoadLoad)
+
     def set_engine(self, engine):
         """Put the engine's torque model into the one-cycle schedule."""
         if engine.depends_on_speed:

@@ -261,8 +261,8 @@ class DrivetrainNode(Node):
         """
         Fast mode: timing.fast_batch periods in one kernel call, then their outputs.
 
-        The inputs are taken once a batch (at `now`): a batch of 10 periods
-        is 10 ms of simulated time, well under a millisecond of wall time here.
+        The inputs are taken once a batch (at `now`): a batch of 20 periods
+        is 20 ms of simulated time, under a millisecond of wall time here.
         """
         runtime = self.runtime
         count = runtime.fast_batch

@@ -155,7 +155,7 @@ NODE = (
     ParameterSpec('timing.duration', None, 0.0, 's',
                   'simulated time after which the node stops by itself; 0: never',
                   0.0, 1e7, live=False),
-    ParameterSpec('timing.fast_batch', None, 10.0, '',
+    ParameterSpec('timing.fast_batch', None, 20.0, '',
                   'fast mode: publish periods run between two takes of the inputs '
                   '(a whole number; 1: every period, as in real time)', 1.0, 1000.0,
                   live=False),

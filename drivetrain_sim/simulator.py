@@ -318,20 +318,26 @@ class Simulator:
         throttle = np.asarray(throttle, dtype=float)
         torque = np.asarray(torque, dtype=float)
         cycles, every = len(throttle), int(every)
-        steps = np.broadcast_to(np.asarray(steps_per_cycle, dtype=np.int64), (cycles,))
-        if torque.shape != throttle.shape or every < 1 or np.any(steps < 0):
-            raise ValueError('drive: throttle and torque must be equally long, steps >= 0 '
-                             f'and every >= 1 (got {every})')
-        ends = np.cumsum(steps)
+        if np.ndim(steps_per_cycle) == 0:
+            steps = None
+            ends = int(steps_per_cycle) * np.arange(1, cycles + 1, dtype=np.int64)
+            bad = int(steps_per_cycle) < 0
+        else:
+            steps = np.asarray(steps_per_cycle, dtype=np.int64)
+            ends = np.cumsum(steps)
+            bad = steps.shape != throttle.shape or bool(np.any(steps < 0))
+        if torque.shape != throttle.shape or every < 1 or bad:
+            raise ValueError('drive: throttle, torque (and steps) must be equally long, '
+                             f'steps >= 0 and every >= 1 (got {every})')
         start_steps = self._steps
         is_throttle = ~np.isnan(throttle)
-        zs = np.full((cycles, STATE_SIZE), np.nan)
+        zs = np.empty((cycles, STATE_SIZE))      # the rows past a fault are never read
         # A constant-torque cycle of the paper's case (fixed ωe, a load that does not
         # depend on speed) steps exactly, by matrix powers, as advance() does it.
         exact_cycles = (self._params.excitation_order == 0.0 and not self.load.depends_on_speed
                         and not np.all(is_throttle))
         if (self._kernel is not None and not exact_cycles
-                and self._kernel.supports(ThrottleTorque(0.0, engine_map), self.load)):
+                and self._kernel.supports_map(engine_map, self.load)):
             self._kernel.set_map(engine_map)
             cycles_done = self._run_compiled(ends, zs, 0, is_throttle.astype(np.int8),
                                              np.where(is_throttle, throttle, torque))
@@ -346,7 +352,7 @@ class Simulator:
                     self.set_engine(ThrottleTorque(float(throttle[c]), engine_map))
                 else:
                     self.set_mean_torque(float(torque[c]))
-                self.advance(int(steps[c]))
+                self.advance(int(steps[c]) if steps is not None else int(steps_per_cycle))
                 zs[c] = self.z
                 cycles_done += 1
                 if not self.is_finite():
