@@ -80,7 +80,7 @@ def test_share_directory_found_after_sourcing(colcon_workspace):
 
 
 def test_the_compiled_kernel_is_built_and_used_from_the_install(colcon_workspace):
-    """colcon builds _kernel.c: the installed package imports it, and the node's path uses it."""
+    """Colcon builds _kernel.c: the installed package imports it, and the node path uses it."""
     setup_bash = colcon_workspace / 'install' / 'setup.bash'
     probe = ('import drivetrain_sim, drivetrain_sim.kernel as k; '
              'from drivetrain_sim.runtime import Runtime; '
