@@ -1,12 +1,13 @@
 """
 The compiled per-step kernel (_kernel.c) and what it needs from the Simulator.
 
-The Simulator's speed-dependent path (an engine order, a road load, a
+The Simulator's state-dependent path (an engine order, a road load, a
 throttle through the engine map) steps in Python one physics step at a
-time; the kernel takes many steps in one call, with exactly the same
-arithmetic, and releases the GIL while it runs. It knows the torque models
-of loads.py (ConstantTorque, ThrottleTorque of an EngineMap, RoadLoad); any
-other speed-dependent object steps in Python.
+time (collocation.step); the kernel takes many steps in one call, the same
+step in the same order (docs/kernel.md), and releases the GIL for the long
+calls. It knows the torque models of loads.py (ConstantTorque,
+ThrottleTorque of an EngineMap, RoadLoad); any other speed-dependent object
+steps in Python.
 
 The extension is built by setup.py (optional: where no compiler is found,
 the package installs without it). Where it is missing, or with

@@ -17,9 +17,10 @@ the dynamic factor K = max shaft torque / Ts (the paper's K_y), the peak
 absorber twist, and the speeds where they occur.
 
 The Simulator locks the excitation's phase to the crank, φe = k·φ1 + φe(0),
-after every step, so the peaks fall where they should in a run-up, and
-takes ωe's excitation columns from its interpolation table
-(excitation.py), so a step costs a few small products, not an exponential.
+after every step, so the peaks fall where they should in a run-up, and steps
+this state-dependent drive by exponential collocation (collocation.py) in
+the compiled kernel (kernel.py): a step is a few small products, not an
+exponential.
 """
 
 from dataclasses import dataclass

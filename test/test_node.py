@@ -225,8 +225,8 @@ def test_most_recent_fresh_input_wins_and_throttle_goes_through_the_map(harness)
     h.publish(THROTTLE, 0.5)
     h.wait_for(lambda: h.node.runtime.inputs.received == 2, 5.0, 'throttle input')
     m = h.tick(2 * MS)
-    # The map is read at every physics step, at the step's predicted midpoint speed: Te is
-    # the map within half a step's speed change (here ~0.1 rad/s, 2e-4) of the published one.
+    # The map is read at every physics step (at its Gauss points); the published Te is the
+    # map at the published speed, plus the excitation (1e-3 holds it).
     full = P.engine_map({}).full_load_torque(m.velocity[0])
     assert m.effort[0] == pytest.approx(0.5 * full, rel=1e-3)
     h.publish(TORQUE, 40.0)
