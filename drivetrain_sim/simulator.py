@@ -108,7 +108,7 @@ def outputs(params, z, time):
 
 class Simulator:
     """
-    State and exact stepping of the drivetrain; see the module docstring.
+    State and stepping of the drivetrain; see the module docstring.
 
     step: the physics step h, s. load: the torque resisting J2, an object
     with torque(φ2') and depends_on_speed (ConstantTorque by default, zero).
