@@ -11,7 +11,7 @@ Two phases, each a `drivetrain_node` process on the built-in car (the
 paper's drivetrain, engine-order-2 excitation, road load) recording to MCAP:
 
 - fast: --fast-seconds of simulated time (default 3600) as fast as the
-  machine goes (timing.mode fast, 2x real time on this 2-core VM);
+  machine goes (timing.mode fast, about 30x real time on this 2-core VM);
 - realtime: --realtime-seconds (default 600) in realtime mode, its late
   cycles, resyncs and period statistics read from /diagnostics.
 
@@ -37,7 +37,8 @@ the end of a phase it checks:
   the messages in the file's statistics; the joint_states stamps are
   consecutive 1-ms steps; `rerun mcap check` passes;
 - the node's own count: /diagnostics 'published' at its last report (it
-  reports once a second, so up to a second short of the file's count).
+  reports once a wall second, so up to a wall second's cycles short of the
+  file's count: in fast mode, the speed times 1000, with a margin of 1.5).
 
 It prints a final table and exits 1 if any check failed (0 otherwise). DDS
 stays on loopback: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST is forced and
@@ -47,6 +48,7 @@ new directory under /tmp) and are removed after a passing run unless --keep.
 """
 
 import argparse
+import math
 import os
 import sys
 
@@ -349,9 +351,13 @@ def run_phase(name, mode, seconds, directory, args):
         found, problems = check_file(path, expected)
         result.update(found)
         failures += problems
-    if result['diag_published'] > expected or result['diag_published'] < expected - 3000:
+    # /diagnostics reports once a wall second: its last report may miss what the node
+    # published in the second before it stopped, which in fast mode is the speed x 1 s.
+    slack = math.ceil(1.5 * PUBLISH_RATE * seconds / max(wall, 1e-9)) + 1000
+    if result['diag_published'] > expected or result['diag_published'] < expected - slack:
         failures.append(f'/diagnostics last said {result["diag_published"]} published, '
-                        f'expected {expected} (a report is up to a second old)')
+                        f'expected {expected} - {slack} .. {expected} (a report is up to a '
+                        'second old)')
     result['failures'] = failures
     return result
 
