@@ -24,8 +24,9 @@ torque at h = 0.5 ms, against 6.3e-3 for the former midpoint hold at
 0.1 ms; docs/kernel.md).
 
 Each fixed-point iteration divides the error by about h²·order·MB/J1
-(8e-4 at h = 0.5 ms), so ITERATIONS = 3 after the prediction leaves the
-stage values converged to rounding.
+(8e-4 at h = 0.5 ms), so ITERATIONS = 3 after the prediction leave the
+stage values converged (measured on the 60-s run-up: 6e-8 N·m, 8e-11 of
+the peak, from 5 iterations).
 
 With a fixed frequency (order 0) the excitation at the Gauss points is
 MB·cos(φe + ω·c_i·h), from the oscillator state, which rotates exactly.
