@@ -1,4 +1,4 @@
-# The paper's GAZ passenger car, as in its Figure 4 program (design.md section 2).
+# The paper's GAZ passenger car, as in its Figure 4 program (docs/model.md).
 # Units are SI; every quantity is reduced to the propeller shaft.
 # Free-running: the mean engine torque Mg equals the resistance Mc, the
 # shaft turns steadily at w = 196 rad/s, and the engine torque's periodic

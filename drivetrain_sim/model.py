@@ -1,7 +1,7 @@
 """
 The paper's three-mass drivetrain: parameters, derived quantities and matrices.
 
-Model (design.md section 2; the paper's eq. (1) with the errata applied)::
+Model (docs/model.md; the paper's eq. (1) with the errata applied)::
 
     J1 φ1'' = Te(t) − C(φ1−φ2) − d(φ1'−φ2') − Cn(φ1−φn) − dn(φ1'−φn')
     J2 φ2'' = C(φ1−φ2) + d(φ1'−φ2') − Tload
@@ -124,7 +124,7 @@ def vehicle_inertia(wheel_inertia, wheel_count, vehicle_weight, wheel_diameter,
     Vehicle reduced to the propeller shaft, J2, kg·m².
 
     Corrected form of the paper's J2 = Jk·n + Q·D²/(4·g·i²) (erratum 4 in
-    design.md): the kinetic energy of the wheels and of the translating
+    docs/model.md): the kinetic energy of the wheels and of the translating
     vehicle both pass through the final drive, so both divide by i²::
 
         J2 = (n·Jk + Q·D²/(4g)) / i²

@@ -17,7 +17,7 @@ stamp as its log time, and the parameters and their changes with them. With
 rerun.mode the outputs also stream to rerun (visualization.LiveLogger,
 batched on its own thread); neither can stop the loop when it fails.
 
-The SingleThreadedExecutor spins in its own thread (design.md section 5:
+The SingleThreadedExecutor spins in its own thread (docs/environment.md:
 the EventsExecutor does not shut down cleanly); a lock keeps the executor's
 callbacks and the loop thread from touching the Runtime at once.
 """

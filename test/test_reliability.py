@@ -682,7 +682,7 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
     A fast-mode run to timing.duration while an input publisher goes on at 1 kHz.
 
     The run ends cleanly (exit 0, NAME.mcap complete, every output in it),
-    so the recording must say nothing was dropped: README, "Nothing is
+    so the recording must say nothing was dropped: docs/usage.md, "Nothing is
     dropped in the normal case". Inputs that arrive after the last cycle,
     while the node closes the file, have no effect on the run.
     """
