@@ -28,7 +28,7 @@ from . import output_encoding as E, parameters as P
 from .drive_metrics import summarize
 from .inputs import THROTTLE, TORQUE
 from .model import ParameterError
-from .offline import drive, Event, INPUT, Inputs, PARAMETERS, scenario_inputs, Sink, ticks_of
+from .offline import drive, Event, Inputs, PARAMETERS, scenario_inputs, Sink, ticks_of
 from .progress import Progress
 from .runtime import Runtime
 
@@ -81,25 +81,12 @@ class McapSink(Sink):
                                   [E.float64_many(numbers)])
 
     def on_events(self, events):
-        """Record the inputs as the node would have received them (refused ones too)."""
-        inputs = {}
+        """Record the parameter changes (offline.drive hands the inputs to on_inputs)."""
         for event, accepted, reason in events:
             if not accepted:
                 self.refusals.append(reason)
-            if event.kind == INPUT:
-                inputs.setdefault(event.topic, []).append(event)
-            elif accepted:
-                self._write_inputs(inputs)
-                inputs = {}
+            elif event.kind == PARAMETERS:
                 self.recorder.parameter_change(event.value, int(self._ns(event.time)))
-        self._write_inputs(inputs)
-
-    def _write_inputs(self, inputs):
-        for topic, events in inputs.items():
-            stamps = self._ns([e.time for e in events])
-            values = [float(e.value) if isinstance(e.value, (int, float)) else math.nan
-                      for e in events]
-            self.recorder.write_block([self._name(topic)], stamps, [E.float64_many(values)])
 
     def on_outputs(self, times, outputs):
         """Write many ticks' outputs."""
