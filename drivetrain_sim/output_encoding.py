@@ -103,35 +103,6 @@ class Rows:
         return self.layout.encode_many(len(sec), **columns)
 
 
-def drive(out, stamps_ns, vehicle_speed):
-    """
-    Return the output messages of many cycles: five (n, size) uint8 arrays.
-
-    out: Outputs of arrays (n,), stamps_ns: int64 nanoseconds (n,),
-    vehicle_speed: m/s (n,). In OUTPUT_TOPICS order.
-    """
-    stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
-    n = len(stamps_ns)
-    sec, nanosec = np.divmod(stamps_ns, _NS)
-    joints = _JOINTS.encode_many(
-        n, sec=sec, nanosec=nanosec,
-        position=np.column_stack([out.engine_angle, out.vehicle_angle, out.absorber_angle]),
-        velocity=np.column_stack([out.engine_speed, out.vehicle_speed, out.absorber_speed]),
-        effort=np.column_stack([out.engine_torque, out.shaft_torque, out.absorber_torque]))
-    absorber = _ABSORBER.encode_many(
-        n, sec=sec, nanosec=nanosec, position=out.absorber_angle - out.engine_angle,
-        velocity=out.absorber_speed - out.engine_speed, effort=out.absorber_torque)
-    return (joints, _FLOAT64.encode_many(n, data=out.shaft_torque),
-            _FLOAT64.encode_many(n, data=out.absorber_torque), absorber,
-            _FLOAT64.encode_many(n, data=vehicle_speed))
-
-
-def clock_many(stamps_ns):
-    """Return rosgraph_msgs/Clock messages at the stamps, an (n, 12) uint8 array."""
-    sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), _NS)
-    return _CLOCK.encode_many(len(sec), sec=sec, nanosec=nanosec)
-
-
 def float64_many(values):
     """Return std_msgs/Float64 messages of the values, an (n, 12) uint8 array."""
     values = np.asarray(values, dtype=float)

@@ -81,21 +81,18 @@ def test_a_cycle_encodes_as_rclpy_serializes(stamp_ns):
 
 
 def test_many_cycles_encode_as_one_at_a_time():
-    """Rows (a drive in one numpy pass) and clock_many: the same bytes as cycle() and clock()."""
+    """Rows (a drive in one numpy pass): every row the bytes of clock() and cycle()."""
     runtime, out = run_outputs()
     stamps = 5_000_000_000 + np.arange(len(out.time)) * 1_000_000
     speeds = runtime.vehicle_speed(out.vehicle_speed)
     rows = E.Rows(with_clock=True)
     encoded = rows.encode(out, stamps, speeds)
     names = list(out.__dataclass_fields__)
-    for r in (0, 17, len(stamps) - 1):
+    for r in range(len(stamps)):
         one = type(out)(**{name: float(getattr(out, name)[r]) for name in names})
         expected = (E.clock(stamps[r]),) + E.cycle(one, stamps[r], float(speeds[r]))
         for (start, end), data in zip(rows.parts, expected):
             assert bytes(encoded[r, start:end]) == data
-    drive = E.drive(out, stamps, speeds)
-    for (start, end), block in zip(rows.parts[1:], drive):
-        assert np.array_equal(encoded[:, start:end], block)
 
 
 def test_a_layout_with_other_names_matches_rclpy():
