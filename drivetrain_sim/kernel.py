@@ -90,17 +90,16 @@ class Kernel:
         self._packed = None
 
     @staticmethod
-    def supports(engine, load):
-        """Tell whether the kernel knows these torque models (else: step in Python)."""
-        engine_ok = (type(engine) is ConstantTorque
-                     or (type(engine) is ThrottleTorque and type(engine.engine_map) is EngineMap))
-        load_ok = type(load) in (ConstantTorque, RoadLoad)
-        return engine_ok and load_ok
-
-    @staticmethod
     def supports_map(engine_map, load):
         """Tell whether the kernel knows a throttle through this map, with this load."""
         return type(engine_map) is EngineMap and type(load) in (ConstantTorque, RoadLoad)
+
+    @classmethod
+    def supports(cls, engine, load):
+        """Tell whether the kernel knows these torque models (else: step in Python)."""
+        if type(engine) is ThrottleTorque:
+            return cls.supports_map(engine.engine_map, load)
+        return type(engine) is ConstantTorque and type(load) in (ConstantTorque, RoadLoad)
 
     def set_engine(self, engine):
         """Put the engine's torque model into the one-cycle schedule."""
