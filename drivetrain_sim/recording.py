@@ -347,14 +347,18 @@ class Recorder:
                                                 cdr_length(type_name))))
             self._wake.set()
 
+    def _room(self, topics):
+        """Wait for room if blocking; tell whether these topics may be queued now."""
+        while self._blocking and self._accepting and self._waiting() >= self._queue_size:
+            self._wake.set()
+            time.sleep(0.0005)
+        return (self._accepting and all(t in self._topics for t in topics)
+                and self._waiting() < self._queue_size)
+
     def write(self, topic, msg, log_time_ns=None, publish_time_ns=None):
         """Queue one message; O(1), never blocks, never raises; False if dropped."""
         try:
-            while self._blocking and self._accepting and self._waiting() >= self._queue_size:
-                self._wake.set()
-                time.sleep(0.0005)
-            if (not self._accepting or topic not in self._topics
-                    or self._waiting() >= self._queue_size):
+            if not self._room((topic,)):
                 self._count_drop()
                 return False
             if log_time_ns is None:
@@ -390,13 +394,8 @@ class Recorder:
         """
         rows = len(log_times_ns)
         try:
-            while self._blocking and self._accepting and self._waiting() >= self._queue_size:
-                self._wake.set()
-                time.sleep(0.0005)
-            if (not self._accepting or any(t not in self._topics for t in topics)
-                    or self._waiting() >= self._queue_size):
-                with self._drop_lock:
-                    self._dropped_caller += rows * len(topics)
+            if not self._room(topics):
+                self._count_drop(rows * len(topics))
                 return False
             self._queue.append((None, 'block', (list(topics), log_times_ns, list(datas))))
             self._blocks_in += 1
@@ -404,8 +403,7 @@ class Recorder:
             self._wake.set()
             return True
         except Exception:  # noqa: B902 - the caller's loop must go on, whatever came in
-            with self._drop_lock:
-                self._dropped_caller += rows * len(topics)
+            self._count_drop(rows * len(topics))
             return False
 
     def status(self):
@@ -458,9 +456,9 @@ class Recorder:
         messages = self._block_messages_in - self._block_messages_out
         return len(self._queue) - blocks + messages
 
-    def _count_drop(self):
+    def _count_drop(self, count=1):
         with self._drop_lock:
-            self._dropped_caller += 1
+            self._dropped_caller += count
 
     def _fail(self, error, path):
         self._accepting = False
