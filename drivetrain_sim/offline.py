@@ -105,25 +105,13 @@ def ticks_of(duration, period):
 
 
 def _run(runtime, times, steps, throttle, torque, sink):
-    """Run ticks through the kernel; reset after a non-finite tick, as the node does."""
-    sim = runtime.sim
+    """Run ticks through the kernel; a non-finite tick is reset (Runtime.drive) and skipped."""
     start = 0
     while start < len(times):
-        out, done = sim.drive(steps[start:], throttle[start:], torque[start:],
-                              runtime.components.engine_map)
-        good = done if sim.is_finite() else done - 1
-        if good:
-            sink.on_outputs(times[start:start + good], _rows(out, good))
-        if good < done:
-            runtime.faults += 1
-            runtime.reset()
+        out, done, _ = runtime.drive(steps[start:], throttle[start:], torque[start:])
+        if len(out.time):
+            sink.on_outputs(times[start:start + len(out.time)], out)
         start += done
-
-
-def _rows(out, count):
-    if len(out.time) == count:
-        return out
-    return Outputs(**{f.name: getattr(out, f.name)[:count] for f in fields(Outputs)})
 
 
 def _steps(runtime, ticks):

@@ -187,14 +187,23 @@ class Runtime:
             throttle, torques = np.full(count, self.inputs.throttle), np.zeros(count)
         else:
             throttle, torques = np.full(count, np.nan), np.full(count, torque)
-        out, done = self.sim.drive(self.cycle_steps, throttle, torques,
-                                   self.components.engine_map)
-        if not self.sim.is_finite():
-            self.faults += 1
-            self.reset()
-            good = max(0, done - 1)
-            return _rows(out, good), Cycle(None, source, changed, True)
-        return out, Cycle(out, source, changed, False)
+        out, _, fault = self.drive(self.cycle_steps, throttle, torques)
+        return out, Cycle(None if fault else out, source, changed, fault)
+
+    def drive(self, steps, throttle, torque):
+        """
+        Run cycles of held inputs (Simulator.drive) until the first non-finite one.
+
+        Returns (Outputs of the good cycles, cycles run, fault). After a
+        non-finite cycle the run is reset, as advance() does, and that
+        cycle's outputs are left out.
+        """
+        out, done = self.sim.drive(steps, throttle, torque, self.components.engine_map)
+        if self.sim.is_finite():
+            return out, done, False
+        self.faults += 1
+        self.reset()
+        return _rows(out, max(0, done - 1)), done, True
 
     def steps_until(self, time):
         """Whole physics steps from the present simulation time to `time` (>= 0)."""
