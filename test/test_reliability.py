@@ -679,16 +679,18 @@ def test_a_failed_simulation_loop_ends_the_process_with_an_error_code():
 
 def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path):
     """
-    A fast-mode run to timing.duration while an input publisher goes on at 1 kHz.
+    A fast-mode run to timing.duration while an input publisher goes on at 10 kHz.
 
-    The run ends cleanly (exit 0, NAME.mcap complete, every output in it),
+    Fast mode runs some 40x real time, so the run's last 100 ms of simulated
+    time last under 3 ms of wall time: at 1 kHz an input fell there only now
+    and then; at 10 kHz (10 a millisecond) about 25 do. The run ends cleanly (exit 0, NAME.mcap complete, every output in it),
     so the recording must say nothing was dropped: docs/usage.md, "Nothing is
     dropped in the normal case". Inputs that arrive after the last cycle,
     while the node closes the file, have no effect on the run.
     """
     from mcap.reader import make_reader
     ns, path = namespace(), tmp_path / 'fast.mcap'
-    driver = publisher(ns, 'engine/throttle', 1000, 1, 0, 0.5, wait=False)
+    driver = publisher(ns, 'engine/throttle', 1000, 10, 0, 0.5, wait=False)
     node = node_process(ns, 'timing.mode:=fast', 'timing.duration:=4.0',
                         'recording.enabled:=true', f'recording.path:={path}')
     try:
