@@ -683,7 +683,9 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
 
     Fast mode runs some 40x real time, so the run's last 100 ms of simulated
     time last under 3 ms of wall time: at 1 kHz an input fell there only now
-    and then; at 10 kHz (10 a millisecond) about 25 do. The run ends cleanly (exit 0, NAME.mcap complete, every output in it),
+    and then; at 10 kHz (10 a millisecond) about 25 do.
+
+    The run ends cleanly (exit 0, NAME.mcap complete, every output in it),
     so the recording must say nothing was dropped: docs/usage.md, "Nothing is
     dropped in the normal case". Inputs that arrive after the last cycle,
     while the node closes the file, have no effect on the run.
