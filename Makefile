@@ -63,12 +63,14 @@ run: venv
 lint: venv
 	$(VENV_PY) -m pytest test/test_flake8.py test/test_pep257.py -q
 
-# Benchmarks (not tests): each compares against a peer measured in the same run and
-# prints its table (about 10 minutes in all; benchmarks/README.md has quick passes).
+# Benchmarks (not tests): each compares against a peer measured in the same run,
+# prints its table and writes benchmarks/results/<name>.json; report.py then
+# regenerates the table of docs/performance.md from those files (about 15 minutes).
 BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning
 bench: venv
 	@set -e; for b in $(BENCHMARKS); do \
 		echo "== benchmarks/$$b.py"; $(VENV_PY) benchmarks/$$b.py; echo; done
+	$(VENV_PY) benchmarks/report.py
 
 # An hour of simulated drive in fast mode and 10 minutes in real time, with recording.
 soak: venv

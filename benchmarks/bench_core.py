@@ -54,6 +54,7 @@ from scipy.linalg import eigh
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
+import _results  # noqa: E402 (benchmarks/, the script's own folder)
 import drivetrain_sim  # noqa: E402
 from drivetrain_sim import parameters as P  # noqa: E402
 from drivetrain_sim.loads import EngineMap, RoadLoad  # noqa: E402
@@ -629,10 +630,6 @@ def row(run):
             f'{run.note}')
 
 
-def verdict(ok):
-    return 'MET' if ok else 'MISSED'
-
-
 def machine():
     try:
         with open('/proc/cpuinfo', encoding='utf-8') as stream:
@@ -869,14 +866,14 @@ def print_ladders(ladders):
 def main(argv=None):
     """Run both cases and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument('--smoke', action='store_true',
-                        help='every part on tiny drives, in seconds (a check that it runs)')
+    _results.add_arguments(parser)
     parser.add_argument('--quick', action='store_true',
                         help='case A over 1 s, case B over its first 2 s (under 30 s)')
     args = parser.parse_args(argv)
     drivetrain_sim.single_threaded_blas()
     warnings.simplefilter('ignore', RuntimeWarning)
     size = 'smoke' if args.smoke else 'quick' if args.quick else 'full'
+    results = _results.Results('bench_core', size)
     duration_a, duration_b = SIZES[size]['a'], SIZES[size]['b']
     args.quick = args.quick or args.smoke
     started = time.perf_counter()
@@ -974,25 +971,37 @@ def main(argv=None):
     print('Goals (issue 11)' + (' -- --quick: short runs, fixed costs weigh more; '
                                 'the full run decides:' if args.quick else ':'))
     for name, best in (('A', a_best), ('B', b['best'])):
+        what = (f'{name}: {"paper case" if name == "A" else "throttle run-up"}, faster than the '
+                'best peer at equal accuracy')
         if best is None:
-            print(f'  {name}: >= {GOAL_RATIO:g}x the best peer at equal accuracy: no peer ran')
+            print(f'  {what}: no peer ran')
             continue
         kind = 'at equal accuracy' if best.reached else 'at its best accuracy (lower bound)'
-        print(f'  {name}: >= {GOAL_RATIO:g}x faster than the best peer at equal accuracy: '
-              f'{best.ratio:.1f}x vs {best.method} {best.setting} ({kind}) -> '
-              f'{verdict(best.ratio >= GOAL_RATIO)}')
-    print(f'  A: >= {GOAL_RATE:g} simulated s per wall s at the shipped step (run()): '
-          f'{a_project.rate:.0f} -> {verdict(a_project.rate >= GOAL_RATE)}')
-    print(f'  B: >= {GOAL_RATE:g} simulated s per wall s at the shipped step, the core alone '
-          f'(drive()): {bp.rate:.0f} -> {verdict(bp.rate >= GOAL_RATE)}')
-    print(f'  B: the same cycle by cycle (Runtime.cycle loop, no goal): {b["cycle"].rate:.0f}')
-    accuracy = bp.torque_error / b['peak']
-    print(f'  B: shaft torque within {GOAL_ACCURACY:g} of the peak at every 1-kHz sample at '
-          f'the shipped step: {accuracy:.1e} -> {verdict(accuracy <= GOAL_ACCURACY)}')
-    print(f'  C: >= {GOAL_SIMULATE:g} simulated s per wall s, simulate with every topic at '
-          f'1 kHz in the file: {c["marginal"]:.0f}, every topic '
-          f'{"complete" if c["every_topic"] else "INCOMPLETE"} -> '
-          f'{verdict(c["marginal"] >= GOAL_SIMULATE and c["every_topic"])}')
+        measured = f'{best.ratio:.1f}x vs {best.method} {best.setting} ({kind})'
+        print(f'  {what}: {measured} -> '
+              + results.goal(what, best.ratio >= GOAL_RATIO, measured, f'>= {GOAL_RATIO:g}x'))
+    goals = (
+        ('A: simulated s per wall s at the shipped step (run())', f'{a_project.rate:.0f}',
+         f'>= {GOAL_RATE:g}', a_project.rate >= GOAL_RATE),
+        ('B: simulated s per wall s at the shipped step, the core alone (drive())',
+         f'{bp.rate:.0f}', f'>= {GOAL_RATE:g}', bp.rate >= GOAL_RATE),
+        ('B: max shaft-torque error at the 1-kHz samples / peak, at the shipped step',
+         f'{bp.torque_error / b["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         bp.torque_error / b['peak'] <= GOAL_ACCURACY),
+        ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
+         f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
+         f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic']))
+    for what, measured, target, ok in goals:
+        print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
+    figures = (('B: the same run-up cycle by cycle (Runtime.cycle loop), simulated s per wall s',
+                f'{b["cycle"].rate:.0f}'),
+               ('C: the same drive written message by message (peer), simulated s per wall s',
+                f'{c["peer_rate"]:.1f} ({c["marginal"] / c["peer_rate"]:.0f}x slower)'),
+               ('Runtime.cycle, one 1-ms cycle of the run-up', f'{per_cycle * 1e6:.0f} us'))
+    for what, value in figures:
+        results.figure(what, value)
+        print(f'  {what} (no goal): {value}')
+    _results.save(results, args, partial=args.quick)
     print(f'(whole benchmark: {time.perf_counter() - started:.0f} s)')
 
 

@@ -2,6 +2,7 @@
 Benchmark: the recorder's cost per message in the caller and end to end, vs inline writing.
 
 Usage: .venv/bin/python benchmarks/bench_recorder.py [--cycles N] [--paced-seconds S]
+[--smoke] [--results DIR]
 
 The message mix is the node's per output cycle: two sensor_msgs/JointState
 (joint_states, absorber_state) and four std_msgs/Float64. Messages are built
@@ -23,6 +24,11 @@ resynchronised, with nothing written as the baseline. The recorder thread
 competes for the GIL (it lets go every 32 messages), which is what the
 paced lateness shows; on this VM the p99 and max of even the baseline are
 scheduling noise (single gaps of tens of ms), so compare p50 and p95.
+
+Goals: Recorder.write() costs the caller at most a quarter of inline
+writing; end to end it is within 1.5x of inline (the hand-off loses
+nothing); in the paced loop its p95 lateness stays within 100 µs of the
+loop that writes nothing.
 """
 
 import argparse
@@ -37,12 +43,17 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 # Without a sourced ROS, the venv holding the ROS wheels is the ament prefix.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
+import _results  # noqa: E402 (benchmarks/, the script's own folder)
 from drivetrain_sim.msg_definitions import message_definition  # noqa: E402
 from drivetrain_sim.recording import Recorder  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+
+GOAL_CALLER = 0.25      # Recorder.write() / inline, caller µs a message
+GOAL_END_TO_END = 1.5   # Recorder / inline, end to end µs a message
+GOAL_P95_LATE = 100.0   # µs, paced p95 lateness beyond the loop writing nothing
 from std_msgs.msg import Float64  # noqa: E402
 
 TOPICS = [('/drivetrain/joint_states', 'sensor_msgs/msg/JointState'),
@@ -175,7 +186,12 @@ def main(argv=None):
                         help='output cycles of the burst runs (6 messages each)')
     parser.add_argument('--paced-seconds', type=float, default=3.0,
                         help='length of each paced 1 kHz run')
+    _results.add_arguments(parser)
     args = parser.parse_args(argv)
+    full = (args.cycles, args.paced_seconds) == (20000, 3.0)
+    if args.smoke:
+        args.cycles, args.paced_seconds = 1000, 0.3
+    report = _results.Results('bench_recorder', _results.mode(args, full))
     with tempfile.TemporaryDirectory() as directory:
         serialize = []
         sample = [msg for _, msg in cycle_messages(1)]
@@ -224,6 +240,21 @@ def main(argv=None):
         print(f'{label:28}{statistics.median(work):19.1f}{percentile(work, 0.99):9.1f}'
               f'{max(work):9.1f}{statistics.median(late):13.0f}{percentile(late, 0.95):8.0f}'
               f'{percentile(late, 0.99):8.0f}{max(late):9.0f}{missed:9d}')
+    p95 = {kind: percentile(pacing[kind][1], 0.95) for kind in pacing}
+    print()
+    print('Goals:')
+    for what, measured, target, ok in (
+            ('Recorder.write() in the caller against inline writing, µs a message',
+             f'{rec[0]:.2f} vs {inline[0]:.2f} ({rec[0] / inline[0]:.2f}x)',
+             f'<= {GOAL_CALLER:g}x', rec[0] / inline[0] <= GOAL_CALLER),
+            ('Recorder end to end against inline writing, µs a message',
+             f'{rec[1]:.2f} vs {inline[1]:.2f} ({rec[1] / inline[1]:.2f}x)',
+             f'<= {GOAL_END_TO_END:g}x', rec[1] / inline[1] <= GOAL_END_TO_END),
+            ('paced 1-kHz loop with the recorder, p95 lateness beyond writing nothing',
+             f'{p95["recorder"] - p95["none"]:+.0f} µs', f'<= {GOAL_P95_LATE:g} µs',
+             p95['recorder'] - p95['none'] <= GOAL_P95_LATE)):
+        print(f'  {what}: {measured} ({target}) -> ' + report.goal(what, ok, measured, target))
+    _results.save(report, args, partial=not full or args.smoke)
     return 0
 
 

@@ -2,7 +2,7 @@
 Benchmark: 10 000 candidate absorbers (Cn, Jn) over 500 frequencies, vectorised vs a loop.
 
 Usage: .venv/bin/python benchmarks/bench_tuning.py [--candidates N] [--frequencies F]
-[--repeat R]
+[--repeat R] [--smoke] [--results DIR]
 
 Three ways to get the worst shaft torque of every candidate over the band:
 
@@ -14,6 +14,7 @@ Three ways to get the worst shaft torque of every candidate over the band:
 
 All three run on the same candidates in the same process; the script checks
 that they agree (relative 1e-9) and prints the wall times and the ratios.
+Goals: the 10 000 x 500 band under 1 s, and at least 10x the loop.
 """
 
 import argparse
@@ -26,11 +27,15 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
+import _results  # noqa: E402 (benchmarks/, the script's own folder)
 from drivetrain_sim.analysis import forced_response  # noqa: E402
 from drivetrain_sim.frequency_response import shaft_damping_for_ratio, \
     shaft_torque_matrix, worst_over_band  # noqa: E402
 from drivetrain_sim.model import Drivetrain  # noqa: E402
 from drivetrain_sim.progress import Progress  # noqa: E402
+
+GOAL_SECONDS = 1.0      # worst_over_band, 10 000 candidates x 500 frequencies
+GOAL_RATIO = 10.0       # the loop's time / worst_over_band's
 
 
 def _timed(function, repeat):
@@ -49,7 +54,12 @@ def main(argv=None):
     parser.add_argument('--frequencies', type=int, default=500)
     parser.add_argument('--repeat', type=int, default=5,
                         help='repeats of each vectorised timing (the loop runs once)')
+    _results.add_arguments(parser)
     args = parser.parse_args(argv)
+    if args.smoke:
+        args.candidates, args.frequencies, args.repeat = 300, 50, 1
+    full = (args.candidates, args.frequencies) == (10_000, 500)
+    results = _results.Results('bench_tuning', _results.mode(args, full))
     base = Drivetrain()
     params = base.with_changes(shaft_damping=shaft_damping_for_ratio(base, 0.02))
     rng = np.random.default_rng(1)
@@ -86,6 +96,15 @@ def main(argv=None):
         print('%-44s %10.4f %10.4f %10.1f' % (name, best, statistics.median(times),
                                               t_loop / best))
     print('results agree to 1e-9 relative (worst |shaft torque| per candidate)')
+    best, ratio = min(t_worst), t_loop / min(t_worst)
+    print('Goals:')
+    for what, measured, target, ok in (
+            (f'worst_over_band, {n} candidates x {omega.size} frequencies', f'{best:.3f} s',
+             f'< {GOAL_SECONDS:g} s', best < GOAL_SECONDS),
+            ('worst_over_band against the loop over candidates', f'{ratio:.1f}x faster',
+             f'>= {GOAL_RATIO:g}x', ratio >= GOAL_RATIO)):
+        print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
+    _results.save(results, args, partial=not full)
     return 0
 
 

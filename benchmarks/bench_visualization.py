@@ -2,6 +2,7 @@
 Benchmark: what live rerun logging costs the real-time loop, batched vs per-sample.
 
 Usage: .venv/bin/python benchmarks/bench_visualization.py [--samples N] [--seconds S]
+[--smoke] [--results DIR]
 
 All in one run, on the same simulated order-2 run-up (13 series a sample,
 as the node logs them), every sink a file in a temporary directory:
@@ -13,6 +14,11 @@ as the node logs them), every sink a file in a temporary directory:
    rr.set_time plus one rr.log(rr.Scalars) per quantity per sample;
 3. a loop sleeping to absolute 1-ms deadlines for S seconds, bare and with
    a LiveLogger.add() a cycle: period p50/p99/max and late cycles (> 2 ms).
+
+Goals: add() costs the caller under 5 µs a sample on average; the batched
+send is at least 10x cheaper a sample than the per-sample peer; the paced
+loop with a logger is late (> 2 ms) no more often than 1 % of its cycles
+beyond the bare loop's.
 """
 
 import argparse
@@ -26,8 +32,13 @@ import rerun as rr
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
+import _results  # noqa: E402 (benchmarks/, the script's own folder)
 from drivetrain_sim import visualization as viz  # noqa: E402
 from drivetrain_sim.model import Drivetrain  # noqa: E402
+
+GOAL_ADD = 5e-6         # s, LiveLogger.add() in the caller, mean
+GOAL_BATCH = 10.0       # per-sample peer / batched, SDK cost a sample
+GOAL_LATE = 0.01        # share of late cycles a logger may add to the bare loop's
 from drivetrain_sim.simulator import ConstantTorque, Simulator  # noqa: E402
 
 KEYS = ('shaft_torque', 'absorber_torque', 'engine_torque', 'engine_angle', 'vehicle_angle',
@@ -133,7 +144,12 @@ def main(argv=None):
     parser.add_argument('--samples', type=int, default=20000)
     parser.add_argument('--seconds', type=float, default=8.0)
     parser.add_argument('--peer-samples', type=int, default=3000)
+    _results.add_arguments(parser)
     args = parser.parse_args(argv)
+    full = (args.samples, args.seconds, args.peer_samples) == (20000, 8.0, 3000)
+    if args.smoke:
+        args.samples, args.seconds, args.peer_samples = 1000, 0.5, 200
+    results = _results.Results('bench_visualization', _results.mode(args, full))
     out = simulate(args.samples)
     samples = rows(out)
     with tempfile.TemporaryDirectory() as folder:
@@ -185,6 +201,21 @@ def main(argv=None):
           f'in {status["batches"]} batches, errors {status["errors"]}; paced runs sent '
           + ', '.join(f'{p["samples_sent"]}/{p["samples_added"]} in {p["batches"]} batches '
                       f'(errors {p["errors"]})' for p in paced))
+    late = {name: float(np.mean(periods > 2e-3)) for name, periods, _ in loops}
+    bare = max(v for k, v in late.items() if k.startswith('bare'))
+    logged = max(v for k, v in late.items() if not k.startswith('bare'))
+    print('\nGoals:')
+    for what, measured, target, ok in (
+            ('LiveLogger.add() in the caller, mean a sample', f'{costs.mean() * 1e6:.2f} µs',
+             '< 5 µs', costs.mean() < GOAL_ADD),
+            ('batched send against the per-sample peer, SDK cost a sample',
+             f'{peer / batched:.0f}x cheaper', f'>= {GOAL_BATCH:g}x',
+             peer / batched >= GOAL_BATCH),
+            ('1-kHz loop with a logger, share of late cycles (> 2 ms) beyond the bare loop\'s',
+             f'{logged * 100:.2f} % vs {bare * 100:.2f} %', f'<= +{GOAL_LATE * 100:g} %',
+             logged - bare <= GOAL_LATE)):
+        print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
+    _results.save(results, args, partial=not full or args.smoke)
 
 
 if __name__ == '__main__':

@@ -8,12 +8,17 @@ own cross-checks held (each asserts its reference against an independent
 one before it measures anything).
 """
 
+import json
 from pathlib import Path
 import re
 import subprocess
 import sys
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / 'benchmarks'))
+import report  # noqa: E402 (benchmarks/report.py)
 
 
 def run(script, *args, timeout=240):
@@ -24,14 +29,48 @@ def run(script, *args, timeout=240):
     return done.stdout
 
 
-def test_bench_core_runs_every_part_and_judges_every_goal():
+def smoke(script, tmp_path):
+    """Run a benchmark's smoke mode; check its printed verdicts against its JSON; return both."""
+    out = run(script, '--smoke', '--results', str(tmp_path))
+    doc = json.loads((tmp_path / f'{Path(script).stem}.json').read_text(encoding='utf-8'))
+    assert doc['benchmark'] == Path(script).stem and doc['mode'] == 'smoke'
+    assert doc['machine']['cpus'] >= 1 and doc['commit']
+    printed = [line for line in out.splitlines() if re.search(r' -> (MET|MISSED)$', line)]
+    assert len(printed) == len(doc['goals']), out[-2000:]
+    for line, goal in zip(printed, doc['goals']):
+        assert line.startswith(f'  {goal["goal"]}: ') and line.endswith(goal['verdict']), line
+    assert not list((REPO / 'benchmarks' / 'results').glob('*.smoke*'))
+    return out, doc
+
+
+@pytest.mark.parametrize('script, goals', [('bench_tuning.py', 2), ('bench_recorder.py', 3),
+                                           ('bench_visualization.py', 3)])
+def test_bench_smoke_prints_and_records_every_goal(script, goals, tmp_path):
+    """Each benchmark's smoke run judges its goals and writes them, verdict for verdict."""
+    _, doc = smoke(script, tmp_path)
+    assert len(doc['goals']) == goals
+
+
+def test_performance_doc_table_is_generated_from_the_committed_results():
+    """docs/performance.md's table is what benchmarks/report.py makes of benchmarks/results/."""
+    docs = report.load()
+    assert {d['benchmark'] for d in docs} >= {'bench_core', 'bench_recorder',
+                                              'bench_visualization', 'bench_tuning'}
+    assert all(d['mode'] == 'full' for d in docs), [(d['benchmark'], d['mode']) for d in docs]
+    text = report.DOC.read_text(encoding='utf-8')
+    assert report.updated(text, report.render(docs)) == text, 'run benchmarks/report.py'
+    for d in docs:              # every goal's verdict is in the document's table
+        for g in d['goals']:
+            assert f'| {report.cell(g["goal"])} | {report.cell(g["measured"])} |' in text
+
+
+def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
     """Cases A, B and C, the convergence and the profile: a verdict for each goal of issue 11."""
-    out = run('bench_core.py', '--smoke')
+    out, doc = smoke('bench_core.py', tmp_path)
+    assert len(doc['goals']) == 6
     for heading in ('A. Paper case', 'B. Throttle run-up', 'C. drivetrain-sim simulate',
                     'convergence:', 'Goals (issue 11)'):
         assert heading in out, heading
-    verdicts = re.findall(r'-> (MET|MISSED)$', out, re.M)
-    assert len(verdicts) == 6, out[-2000:]
     # The simulated file of case C holds every output at every tick.
     line = next(line for line in out.splitlines() if 'messages per topic' in line)
     ticks = int(re.search(r'(\d+) ticks', line).group(1))
