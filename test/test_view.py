@@ -15,6 +15,7 @@ import sys
 
 from drivetrain_sim import mcap_input, view, visualization as viz
 from drivetrain_sim.model import Drivetrain
+from drivetrain_sim.order_map import order_map
 from drivetrain_sim.simulator import ConstantTorque, Simulator
 from mcap.writer import Writer
 import numpy as np
@@ -264,7 +265,7 @@ def test_order_map_of_a_run_up_peaks_in_the_order_2_bin():
     speed = 60.0 + 15.0 * t                      # rad/s, a steady run-up
     angle = 60.0 * t + 7.5 * t ** 2              # φ1
     torque = 150.0 + 40.0 * np.sin(2.0 * angle)  # order 2 on a mean
-    orders = view.order_map(t, torque, speed)
+    orders = order_map(t, torque, speed)
     row, column = np.unravel_index(np.nanargmax(orders.amplitude), orders.amplitude.shape)
     assert abs(orders.orders[row] - 2.0) < 1e-9
     best = orders.orders[np.nanargmax(orders.amplitude, axis=0)]
