@@ -8,9 +8,10 @@ model.matrices). The excitation MB·cos(ωt) acts on J1, as in the paper.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import eig, eigh
 
-from .model import matrices, state_matrix
+from .model import Drivetrain, matrices, state_matrix
 
 # Below this an undamped eigenvalue ω² is the free-free chain's rigid-body mode.
 _RIGID_TOLERANCE = 1e-9
@@ -29,12 +30,12 @@ class Modes:
     shapes: np.ndarray
 
     @property
-    def elastic_frequencies(self):
+    def elastic_frequencies(self) -> np.ndarray:
         """Return the non-zero natural frequencies, rad/s, ascending."""
         return self.frequencies[self.frequencies > 0.0]
 
 
-def undamped_modes(params):
+def undamped_modes(params: Drivetrain) -> Modes:
     """Solve K·v = ω²·M·v (eq. (1) with d = dn = 0); see Modes."""
     mass, _, stiff = matrices(params)
     omega2, vectors = eigh(stiff, mass)
@@ -56,7 +57,7 @@ class DampedMode:
     shape: np.ndarray            # complex (φ1, φ2[, φn]), largest |component| = 1
 
 
-def damped_modes(params):
+def damped_modes(params: Drivetrain) -> list[DampedMode]:
     """
     Eigenvalues of the state matrix, one per oscillating mode (Im λ > 0), ascending.
 
@@ -101,7 +102,8 @@ class ForcedResponse:
     absorber_torque: np.ndarray
 
 
-def forced_response(params, frequency, amplitude=None):
+def forced_response(params: Drivetrain, frequency: ArrayLike,
+                    amplitude: float | None = None) -> ForcedResponse:
     """
     Steady response to amplitude·cos(ωt) on J1: (K − ω²M + iωD)·X = F.
 

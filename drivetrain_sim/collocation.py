@@ -39,7 +39,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from .model import state_matrix
+from .model import Drivetrain, state_matrix
 
 #: The two Gauss–Legendre points of a step, as fractions of it.
 NODES = (0.5 - math.sqrt(3.0) / 6.0, 0.5 + math.sqrt(3.0) / 6.0)
@@ -75,7 +75,7 @@ def _lagrange():
     return ((-c2 / (c1 - c2), 1.0 / (c1 - c2)), (-c1 / (c2 - c1), 1.0 / (c2 - c1)))
 
 
-def step_matrices(params, h, frequency=0.0):
+def step_matrices(params: Drivetrain, h: float, frequency: float = 0.0) -> StepMatrices:
     """
     Build the StepMatrices of params at step h (frequency: ωe of a fixed excitation).
 
@@ -124,7 +124,7 @@ class Torques:
                 -self.load.torque(vehicle_speed))
 
 
-def step(z, m, torques):
+def step(z: np.ndarray, m: StepMatrices, torques: 'Torques') -> np.ndarray:
     """
     Return the augmented state z (10,) one step of m.h on (see the module docstring).
 

@@ -13,6 +13,7 @@ No ROS imports.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: Moving-average window, s: at 60 rad/s shaft speed and order 2 the
 #: excitation period is 52 ms, so 0.25 s spans about five of them.
@@ -32,7 +33,7 @@ class DriveSummary:
     time_at_fluctuation_max: float   # s
 
 
-def moving_average(values, samples):
+def moving_average(values: ArrayLike, samples: int) -> np.ndarray:
     """Centered moving average over `samples` points (shorter at the ends)."""
     values = np.asarray(values, dtype=float)
     samples = max(1, min(int(samples), values.size))
@@ -42,7 +43,8 @@ def moving_average(values, samples):
     return total / count
 
 
-def summarize(time, shaft_torque, vehicle_speed, window=WINDOW, min_mean=10.0):
+def summarize(time: ArrayLike, shaft_torque: ArrayLike, vehicle_speed: ArrayLike,
+              window: float = WINDOW, min_mean: float = 10.0) -> DriveSummary:
     """Summarize a drive sampled at times (s): shaft torque (N·m), vehicle speed (m/s)."""
     time = np.asarray(time, dtype=float)
     torque = np.asarray(shaft_torque, dtype=float)

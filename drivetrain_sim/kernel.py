@@ -45,17 +45,17 @@ if _kernel is not None and (_kernel.SCALARS, _kernel.MATRICES, _kernel.ITERATION
     _kernel, _MISSING = None, 'the compiled kernel is stale: rebuild the package'
 
 
-def wanted():
+def wanted() -> bool:
     """Tell whether the compiled kernel is asked for (DRIVETRAIN_SIM_KERNEL != 'python')."""
     return os.environ.get('DRIVETRAIN_SIM_KERNEL', 'compiled') != 'python'
 
 
-def available():
+def available() -> bool:
     """Tell whether the compiled kernel can run in this process."""
     return _kernel is not None and wanted()
 
 
-def status():
+def status() -> str:
     """One line: which stepping runs for the state-dependent path, and why."""
     if _kernel is None:
         return f'{_MISSING}: the state-dependent path steps in Python (slower)'

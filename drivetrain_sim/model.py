@@ -28,21 +28,21 @@ class ParameterError(ValueError):
     """A physical parameter outside its allowed range."""
 
 
-def check_positive(name, value):
+def check_positive(name: str, value: float) -> None:
     """Refuse a value that is not a finite number > 0."""
     if not _is_finite_number(value) or value <= 0.0:
         raise ParameterError(
             f'{name} = {value!r} is not allowed: it must be a finite number > 0')
 
 
-def check_non_negative(name, value):
+def check_non_negative(name: str, value: float) -> None:
     """Refuse a value that is not a finite number >= 0."""
     if not _is_finite_number(value) or value < 0.0:
         raise ParameterError(
             f'{name} = {value!r} is not allowed: it must be a finite number >= 0')
 
 
-def check_finite(name, value):
+def check_finite(name: str, value: float) -> None:
     """Refuse a value that is not a finite number."""
     if not _is_finite_number(value):
         raise ParameterError(
@@ -100,7 +100,7 @@ class Drivetrain:
                 f'absorber_enabled = {self.absorber_enabled!r} is not allowed: '
                 'it must be true or false')
 
-    def with_changes(self, **changes):
+    def with_changes(self, **changes: float | bool) -> 'Drivetrain':
         """Return a validated copy with some fields changed."""
         unknown = set(changes) - {f.name for f in fields(self)}
         if unknown:
@@ -108,18 +108,18 @@ class Drivetrain:
         return replace(self, **changes)
 
     @property
-    def absorber_frequency(self):
+    def absorber_frequency(self) -> float:
         """Tuning frequency of the absorber alone, √(Cn/Jn), rad/s (paper section 2)."""
         return math.sqrt(self.absorber_stiffness / self.absorber_inertia)
 
     @property
-    def degrees_of_freedom(self):
+    def degrees_of_freedom(self) -> int:
         """Coordinates of the linear model: (φ1, φ2, φn), or (φ1, φ2) without absorber."""
         return 3 if self.absorber_enabled else 2
 
 
-def vehicle_inertia(wheel_inertia, wheel_count, vehicle_weight, wheel_diameter,
-                    final_drive_ratio):
+def vehicle_inertia(wheel_inertia: float, wheel_count: float, vehicle_weight: float,
+                    wheel_diameter: float, final_drive_ratio: float) -> float:
     """
     Vehicle reduced to the propeller shaft, J2, kg·m².
 
@@ -142,7 +142,8 @@ def vehicle_inertia(wheel_inertia, wheel_count, vehicle_weight, wheel_diameter,
             / final_drive_ratio ** 2)
 
 
-def shaft_stiffness(propeller_stiffness, half_axle_stiffness, final_drive_ratio):
+def shaft_stiffness(propeller_stiffness: float, half_axle_stiffness: float,
+                    final_drive_ratio: float) -> float:
     """
     Return the unit stiffness of the link J1–J2 at the propeller shaft, C, N·m/rad.
 
@@ -159,7 +160,7 @@ def shaft_stiffness(propeller_stiffness, half_axle_stiffness, final_drive_ratio)
     return 2.0 * c1 * c2 / (2.0 * c2 + i * i * c1)
 
 
-def matrices(p):
+def matrices(p: Drivetrain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Return the mass, damping and stiffness matrices M, D, K of eq. (1), coordinates (φ1, φ2, φn).
 
@@ -179,7 +180,7 @@ def matrices(p):
     return mass, damp, stiff
 
 
-def state_matrix(p):
+def state_matrix(p: Drivetrain) -> tuple[np.ndarray, np.ndarray]:
     """
     First-order form x' = A·x + B·u of eq. (1).
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: Zero padding of each frame (interpolates the spectrum between its bins).
 PADDING = 8
@@ -41,7 +42,7 @@ class OrderMap:
     tracked: np.ndarray
 
 
-def uniform(time, *signals):
+def uniform(time: ArrayLike, *signals: ArrayLike) -> tuple[np.ndarray, ...]:
     """Resample signals onto a uniform grid at the median sample interval; return (t, ...)."""
     time = np.asarray(time, dtype=float)
     dt = float(np.median(np.diff(time)))
@@ -49,8 +50,9 @@ def uniform(time, *signals):
     return (grid,) + tuple(np.interp(grid, time, np.asarray(s, dtype=float)) for s in signals)
 
 
-def order_map(time, torque, engine_speed, frame=0.5, hop=None, max_order=6.0,
-              order_step=0.05, speed_bins=None, frequency_bins=200):
+def order_map(time: ArrayLike, torque: ArrayLike, engine_speed: ArrayLike, frame: float = 0.5,
+              hop: float | None = None, max_order: float = 6.0, order_step: float = 0.05,
+              speed_bins: int | None = None, frequency_bins: int = 200) -> OrderMap:
     """
     Return the OrderMap of a torque (N·m) against engine speed (rad/s) sampled at `time` (s).
 

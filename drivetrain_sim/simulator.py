@@ -28,11 +28,12 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import expm
 
 from . import collocation, kernel as _compiled
 from .loads import ConstantTorque, ThrottleTorque
-from .model import check_finite, check_positive, state_matrix
+from .model import check_finite, check_positive, Drivetrain, state_matrix
 
 __all__ = ['ConstantTorque', 'Outputs', 'Simulator', 'discretize', 'generator', 'outputs',
            'STATE_SIZE']
@@ -63,7 +64,7 @@ class Outputs:
     load_torque: np.ndarray
 
 
-def generator(params):
+def generator(params: Drivetrain) -> np.ndarray:
     """Return F, the continuous-time matrix of z' = F·z, at ωe = 0."""
     a, b = state_matrix(params)
     f = np.zeros((STATE_SIZE, STATE_SIZE))
@@ -74,7 +75,8 @@ def generator(params):
     return f
 
 
-def discretize(params, step, frequency, f=None):
+def discretize(params: Drivetrain, step: float, frequency: float,
+               f: np.ndarray | None = None) -> np.ndarray:
     """Return expm(F·step), the exact one-step map of the augmented state z."""
     f = generator(params) if f is None else f.copy()
     f[_COS, _SIN] = -frequency
@@ -82,7 +84,7 @@ def discretize(params, step, frequency, f=None):
     return expm(f * step)
 
 
-def outputs(params, z, time):
+def outputs(params: Drivetrain, z: ArrayLike, time: ArrayLike) -> Outputs:
     """
     Shaft torque C(φ1−φ2)+d(φ1'−φ2'), absorber torque Cn(φ1−φn)+dn(φ1'−φn') etc.
 
@@ -147,11 +149,11 @@ class Simulator:
 
     # -- parameters and inputs -------------------------------------------
     @property
-    def params(self):
+    def params(self) -> Drivetrain:
         """Return the Drivetrain parameters in force."""
         return self._params
 
-    def set_params(self, params):
+    def set_params(self, params: Drivetrain) -> None:
         """
         Change parameters from the next step on; angles and speeds stay as they are.
 
@@ -169,7 +171,7 @@ class Simulator:
         self._matrices = None
         self.set_mean_torque(params.mean_torque)
 
-    def set_mean_torque(self, torque):
+    def set_mean_torque(self, torque: float) -> None:
         """Set a constant Mg, N·m, from the next step on (no re-discretization)."""
         self.set_engine(ConstantTorque(torque))
 
@@ -179,7 +181,7 @@ class Simulator:
         self.z[_MEAN] = engine.torque(self.z[1])
 
     @property
-    def mean_torque(self):
+    def mean_torque(self) -> float:
         """Mg in force, N·m."""
         return float(self.z[_MEAN])
 
@@ -189,7 +191,7 @@ class Simulator:
         self.z[_LOAD] = load.torque(self.z[3])
 
     # -- state -----------------------------------------------------------
-    def steady_start(self, speed=0.0):
+    def steady_start(self, speed: float = 0.0) -> None:
         """
         Put the chain in its steady state at a constant speed, t = 0, φe = 0.
 
@@ -206,7 +208,7 @@ class Simulator:
         self._set_time(0.0)
         self._refresh_load()
 
-    def set_state(self, y, phase=0.0, time=0.0):
+    def set_state(self, y: ArrayLike, phase: float = 0.0, time: float = 0.0) -> None:
         """Set (φ1, φ1', φ2, φ2', φn, φn') in rad, rad/s, the excitation phase and time."""
         y = np.asarray(y, dtype=float)
         if y.shape != (6,) or not np.all(np.isfinite(y)):
@@ -227,11 +229,11 @@ class Simulator:
         """Excitation phase φe, rad, in (−π, π]."""
         return math.atan2(self.z[_SIN], self.z[_COS])
 
-    def is_finite(self):
+    def is_finite(self) -> bool:
         """Tell whether every state is a finite number."""
         return all(map(math.isfinite, self.z.tolist()))
 
-    def outputs(self):
+    def outputs(self) -> Outputs:
         """Return the Outputs of the present state (plain floats: one a cycle, kept cheap)."""
         z1, v1, z2, v2, zn, vn, cos, _, mean, load = self.z.tolist()
         p = self._params
@@ -286,11 +288,11 @@ class Simulator:
         self._after_steps(1)
 
     @property
-    def compiled(self):
+    def compiled(self) -> bool:
         """Tell whether the speed-dependent path steps in the compiled kernel now."""
         return self._kernel is not None and self._kernel.supports(self.engine, self.load)
 
-    def advance(self, n):
+    def advance(self, n: int) -> Outputs:
         """Advance n steps; return the final state's Outputs."""
         n = int(n)
         if self._is_time_invariant() and n > 0:
@@ -303,7 +305,8 @@ class Simulator:
                 self.step()
         return self.outputs()
 
-    def drive(self, steps_per_cycle, throttle, torque, engine_map, every=1):
+    def drive(self, steps_per_cycle: int | ArrayLike, throttle: ArrayLike, torque: ArrayLike,
+              engine_map, every: int = 1) -> tuple[Outputs, int]:
         """
         Advance len(throttle) cycles of held inputs; return (Outputs, cycles done).
 
@@ -385,7 +388,7 @@ class Simulator:
         self.time = self._time_origin + self._steps * self.h
         return done
 
-    def run(self, n, every=1):
+    def run(self, n: int, every: int = 1) -> Outputs:
         """
         Advance n steps; return Outputs at every `every`-th step (excluding the start).
 
