@@ -32,6 +32,8 @@ setup(
         'matplotlib',
         'threadpoolctl',
         'rosbags',
+        'distributed',
+        'pyarrow',
     ],
     zip_safe=False,
     maintainer='drivetrain_sim maintainers',

@@ -194,6 +194,12 @@ def build_parser():
     demo.add_argument('--directory', default='runs',
                       help='where the recordings go (default: runs/ here)')
     demo.set_defaults(func=_demo)
+    from . import sweep_cli
+    sweep = sub.add_parser('sweep', help='many designs over many drives (scenarios, '
+                                         'recordings) to a Parquet table, locally or on '
+                                         'a Dask cluster')
+    sweep_cli.add_arguments(sweep)
+    sweep.set_defaults(func=sweep_cli.main)
     return parser
 
 
@@ -201,7 +207,7 @@ def main(argv=None):
     """Entry point of the `drivetrain-sim` console script."""
     args = build_parser().parse_args(argv)
     single_threaded_blas()
-    if not kernel.available() and args.command in ('simulate', 'tune', 'demo', 'view'):
+    if not kernel.available() and args.command in ('simulate', 'tune', 'demo', 'view', 'sweep'):
         # Slower, not wrong: say so once, on stderr, so that --json output stays clean.
         print(f'drivetrain-sim {args.command}: note: {kernel.status()}', file=sys.stderr)
     try:

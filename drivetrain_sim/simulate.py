@@ -122,12 +122,13 @@ def _overrides(assignments):
     return P.check_values(values)
 
 
-def from_scenario(scenario_path, assignments=()):
-    """Runtime values, ticks and events of a scenario file (with --set overrides)."""
+def from_scenario(scenario_path, assignments=(), overrides=None):
+    """Runtime values, ticks and events of a scenario file (with --set or checked overrides)."""
     from .scenario import load
     scenario = load(scenario_path)
     values = P.check_values(scenario.parameters)
     values.update(_overrides(assignments))
+    values.update(overrides or {})
     runtime = Runtime(values)
     return (runtime, ticks_of(scenario.duration, runtime.period),
             [scenario_inputs(scenario, runtime.period)], 0, None)
@@ -161,10 +162,10 @@ def read_recording(mcap_path, namespace=None):
                      ticks=[base + t for t in run.engine_angle.time], inputs=inputs)
 
 
-def from_recording(mcap_path, assignments=(), namespace=None):
-    """Runtime, ticks and events of a node recording; and the recorded joint rows."""
+def from_recording(mcap_path, assignments=(), namespace=None, overrides=None):
+    """Runtime, ticks and events of a node recording (with --set or checked overrides)."""
     rec = read_recording(mcap_path, namespace)
-    overrides = _overrides(assignments)
+    overrides = dict(_overrides(assignments), **(overrides or {}))
     values = {k: v for k, v in rec.initial.items() if k in P.SPECS}
     values.update(overrides)
     events = list(rec.inputs)
