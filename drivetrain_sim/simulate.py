@@ -162,9 +162,9 @@ def read_recording(mcap_path, namespace=None):
                      ticks=[base + t for t in run.engine_angle.time], inputs=inputs)
 
 
-def from_recording(mcap_path, assignments=(), namespace=None, overrides=None):
-    """Runtime, ticks and events of a node recording (with --set or checked overrides)."""
-    rec = read_recording(mcap_path, namespace)
+def from_recording(mcap_path, assignments=(), namespace=None, overrides=None, recording=None):
+    """Runtime, ticks and events of a node recording (or of its Recording, read already)."""
+    rec = recording if recording is not None else read_recording(mcap_path, namespace)
     overrides = dict(_overrides(assignments), **(overrides or {}))
     values = {k: v for k, v in rec.initial.items() if k in P.SPECS}
     values.update(overrides)

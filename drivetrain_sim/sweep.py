@@ -77,7 +77,8 @@ def execute(spec, out, the_plan, engine='local', scheduler=None, workers=None,
         if on_progress is not None:
             on_progress(resumed + len(fresh), total)
 
-    missing = the_plan.missing
+    # Computed drive by drive: a worker's cached recording serves the drive's designs.
+    missing = sorted(the_plan.missing, key=lambda t: (t.drive, t.design_index))
     start = time.perf_counter()
     try:
         if engine == 'serial':
@@ -111,17 +112,20 @@ class Ranked:
 
 
 def best(spec, rows, top=3):
-    """The `top` designs by each ranked metric (lower is better), worst over all drives."""
+    """The `top` designs by each ranked metric (lower is better), worst over the drives."""
+    # A drive no design ran on (a missing file) says nothing about the designs.
+    ran = {row['drive'] for row in rows if row['error'] is None}
     by_design = {}
     for row in rows:
-        by_design.setdefault(row['design'], []).append(row)
+        if row['drive'] in ran:
+            by_design.setdefault(row['design'], []).append(row)
     ranked = {}
     for name in spec.metrics:
         if METRICS[name].lower_is_better is None:
             continue
         scores = []
         for design, runs in by_design.items():
-            # A design that failed on a drive is not ranked: its worst is unknown.
+            # A design that failed on a drive others ran is not ranked: its worst is unknown.
             if any(r['error'] is not None or not math.isfinite(r[name]) for r in runs):
                 continue
             scores.append(Ranked(name, design, spec.designs[design],

@@ -54,7 +54,11 @@ def report(spec, result, ranked):
         lines.append(f'wrote {result.path} ({len(result.rows)} rows)')
     if any(ranked.values()):
         lines.append('best designs (worst value over the drives; lower is better):')
+    elif ranked:
+        lines.append('no design ran on every drive without an error: none ranked')
     for name, places in ranked.items():
+        if not places:
+            continue
         unit = METRICS[name].unit
         lines.append(f"  {name}{', ' + unit if unit else ''}:")
         for place in places:

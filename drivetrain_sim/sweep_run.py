@@ -11,6 +11,7 @@ not on the process or machine that ran it. No ROS imports.
 """
 
 from dataclasses import dataclass
+import functools
 import hashlib
 import json
 import math
@@ -77,6 +78,18 @@ class _Series(Sink):
 _BLAS_LIMITED = False
 
 
+@functools.lru_cache(maxsize=8)
+def _recording(path, sha256):
+    """
+    A recording read once per process and content (keyed by its hash).
+
+    Reading an MCAP costs 25 times the run of a 1-s drive (measured: 225 ms
+    against 9 ms); the engines hand a worker one drive's designs in a row.
+    """
+    from .simulate import read_recording
+    return read_recording(path)
+
+
 def _simulate(task):
     global _BLAS_LIMITED
     if not _BLAS_LIMITED:
@@ -93,7 +106,8 @@ def _simulate(task):
                       f'{task.drive_sha256[:12]}..., here {str(found)[:12]}...)')
     overrides = dict(task.base, **task.design)
     if task.drive.endswith('.mcap'):
-        runtime, ticks, events, _, _ = from_recording(task.drive, overrides=overrides)
+        runtime, ticks, events, _, _ = from_recording(
+            task.drive, overrides=overrides, recording=_recording(task.drive, found))
     else:
         runtime, ticks, events, _, _ = from_scenario(task.drive, overrides=overrides)
     sink = _Series(runtime)
