@@ -10,8 +10,10 @@ Both call sweep_run.run on each Task and hand every finished row to
 - `scheduler`: the address of a running cluster (`dask scheduler`), whose
   workers have this package installed and the drive files at the same paths.
 
-A task is submitted under the key of its row, and at most a few per worker
-thread are in flight, so the client holds little and a Ctrl-C stops soon.
+Runs go in batches (a Dask task of up to MAX_BATCH runs, at least 8 tasks
+a worker thread, so the load still balances), each under a key made of its
+rows' keys, and at most a few per worker thread are in flight, so the
+client holds little and a Ctrl-C stops soon.
 When a worker dies, the scheduler gives its tasks to the others (Dask's own
 retry); a task that still fails for the worker's sake (KilledWorker after
 `distributed.scheduler.allowed-failures`) is counted as lost, not as a row,
@@ -19,13 +21,16 @@ so a rerun computes it. No ROS imports.
 """
 
 from dataclasses import dataclass
+import hashlib
 import logging
 import os
 
 from .sweep_run import run
 
-#: Tasks in flight per worker thread: enough to keep each busy between round trips.
+#: Engine tasks in flight per worker thread: enough to keep each busy between round trips.
 IN_FLIGHT = 4
+#: Most runs in one engine task: Dask's few ms a task shared by tiny runs (docs/sweep.md).
+MAX_BATCH = 16
 
 
 @dataclass(frozen=True)
@@ -48,47 +53,69 @@ def serial(tasks, on_row):
 def local_cluster(workers=None):
     """Start a LocalCluster of single-threaded worker processes on loopback, no dashboard."""
     from dask.distributed import LocalCluster
+    # Without a dashboard the scheduler still serves its health routes over HTTP, on
+    # port 8787 unless told: a free port on loopback, so two sweeps never collide.
     return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                         processes=True, host='127.0.0.1', dashboard_address=None,
+                        scheduler_kwargs={'dashboard': False,
+                                          'dashboard_address': '127.0.0.1:0'},
                         silence_logs=logging.ERROR)
 
 
-def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None):
+def run_batch(tasks):
+    """Run several tasks in one engine task; return their rows."""
+    return [run(task) for task in tasks]
+
+
+def batch_size(runs, threads):
+    """Runs per engine task: at least 8 tasks per worker thread, at most MAX_BATCH runs."""
+    return max(1, min(MAX_BATCH, runs // (8 * max(threads, 1))))
+
+
+def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch=None,
+                client=None):
     """Run the tasks on Dask: a running cluster at `scheduler`, else a local one."""
     from dask.distributed import as_completed, Client
-    own = None
-    if scheduler is None and cluster is None:
-        own = cluster = local_cluster(workers)
-    client = Client(scheduler if scheduler is not None else cluster, set_as_default=False,
-                    timeout=20)
+    own = own_client = None
+    if client is None:
+        if scheduler is None and cluster is None:
+            own = cluster = local_cluster(workers)
+        own_client = client = Client(scheduler if scheduler is not None else cluster,
+                                     set_as_default=False, timeout=20)
     rows = lost = 0
     try:
         threads = max(1, sum(client.nthreads().values()))
-        pending = iter(tasks)
+        size = batch or batch_size(len(tasks), threads)
+        batches = iter([tasks[i:i + size] for i in range(0, len(tasks), size)])
         window = as_completed(loop=client.loop)
 
         def submit(count):
-            for task in (next(pending, None) for _ in range(count)):
-                if task is None:
+            for chunk in (next(batches, None) for _ in range(count)):
+                if chunk is None:
                     return
-                window.add(client.submit(run, task, key=f'drivetrain-sweep-{task.key}'))
+                key = hashlib.sha256(''.join(t.key for t in chunk).encode()).hexdigest()[:32]
+                future = client.submit(run_batch, chunk, key=f'drivetrain-sweep-{key}')
+                future.runs = len(chunk)
+                window.add(future)
         submit(IN_FLIGHT * threads)
-        for future in window:
-            if (rows + lost) % 64 == 63:
+        for done, future in enumerate(window):
+            if done % 64 == 63:
                 # Workers that joined since (a cluster still starting) get tasks too.
                 threads = max(threads, sum(client.nthreads().values()))
             try:
-                row = future.result()
-            except Exception:  # noqa: B902 - a worker's failure, not the run's: not a row
-                lost += 1
+                finished = future.result()
+            except Exception:  # noqa: B902 - a worker's failure, not the runs': no rows
+                lost += future.runs
             else:
-                rows += 1
-                on_row(row)
+                rows += len(finished)
+                for row in finished:
+                    on_row(row)
             future.release()
             submit(max(1, IN_FLIGHT * threads - window.count()))
         return Outcome(rows, lost, 'dask' if scheduler is None else f'dask at {scheduler}',
                        threads)
     finally:
-        client.close(timeout=10)
+        if own_client is not None:
+            own_client.close(timeout=10)
         if own is not None:
             own.close(timeout=10)

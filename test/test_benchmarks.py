@@ -38,3 +38,13 @@ def test_bench_core_runs_every_part_and_judges_every_goal():
     counts = dict(item.split() for item in line.split('messages per topic: ')[1].split(', '))
     assert ticks > 0 and len(counts) == 6
     assert all(int(n) == ticks for n in counts.values()), counts
+
+
+def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals():
+    """Serial, 1 and 2 local Dask workers on the same runs: rows equal, two verdicts."""
+    out = run('bench_sweep.py', '--smoke')
+    assert out.count('rows = serial') == 2, out[-2000:]
+    for label in ('serial loop', 'dask, 1 worker', 'dask, 2 workers', '1e5 run-ups'):
+        assert label in out, label
+    verdicts = re.findall(r'-> (MET|MISSED)$', out, re.M)
+    assert len(verdicts) == 2, out[-2000:]

@@ -168,7 +168,8 @@ def test_local_workers_and_a_separate_cluster_give_the_serial_table(folder, seri
     file = folder / 'scheduler.json'
     scheduler = subprocess.Popen(
         [DASK, 'scheduler', '--host', '127.0.0.1', '--port', '0', '--no-dashboard',
-         '--scheduler-file', str(file)], start_new_session=True,
+         '--dashboard-address', '127.0.0.1:0', '--scheduler-file', str(file)],
+        start_new_session=True,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     worker = None
     try:
@@ -180,17 +181,32 @@ def test_local_workers_and_a_separate_cluster_give_the_serial_table(folder, seri
         assert address.startswith('tcp://127.0.0.1:'), address
         worker = subprocess.Popen(
             [DASK, 'worker', '--scheduler-file', str(file), '--host', '127.0.0.1',
-             '--nworkers', '2', '--nthreads', '1', '--no-dashboard'],
+             '--nworkers', '2', '--nthreads', '1', '--no-dashboard',
+             '--dashboard-address', '127.0.0.1:0'],
             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         done = sweep('small.yaml', '--out', 'cluster.parquet', '--scheduler', address,
                      cwd=folder)
         assert f'dask at {address}' in done.stdout
+        hosts = listening_hosts(scheduler.pid) | listening_hosts(worker.pid)
+        assert hosts == {'127.0.0.1'}, hosts
         assert without_time(rows(folder / 'cluster.parquet')) == reference
     finally:
         for process in (worker, scheduler):
             if process is not None:
                 os.killpg(process.pid, signal.SIGTERM)
                 process.wait(timeout=30)
+
+
+def listening_hosts(pid):
+    """Addresses that a process and its children listen on (TCP)."""
+    process = psutil.Process(pid)
+    hosts = set()
+    for p in [process] + process.children(recursive=True):
+        try:
+            hosts |= {c.laddr.ip for c in p.net_connections('tcp') if c.status == 'LISTEN'}
+        except psutil.NoSuchProcess:
+            pass
+    return hosts
 
 
 def _wait_for_parts(process, out, timeout=120):
@@ -244,6 +260,7 @@ def test_a_killed_worker_loses_nothing_and_counts_nothing_twice(folder, interrup
                if 'spawn_main' in ' '.join(p.cmdline()) and 'resource_tracker'
                not in ' '.join(p.cmdline())]
     assert len(workers) == 2, [p.cmdline() for p in workers]
+    assert listening_hosts(process.pid) == {'127.0.0.1'}     # no traffic off the machine
     workers[0].kill()
     assert not (folder / 'killed.parquet').exists()     # killed mid-sweep
     out, err = process.communicate(timeout=180)
