@@ -65,7 +65,7 @@ lint: venv
 
 # Benchmarks (not tests): each compares against a peer measured in the same run and
 # prints its table (about 10 minutes in all; benchmarks/README.md has quick passes).
-BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning
+BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning bench_sweep
 bench: venv
 	@set -e; for b in $(BENCHMARKS); do \
 		echo "== benchmarks/$$b.py"; $(VENV_PY) benchmarks/$$b.py; echo; done

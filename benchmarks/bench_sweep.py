@@ -123,7 +123,7 @@ def sweep_engines(designs, duration, repeats):
     cost = runup_s + max(overheads[2], 0.0)
     for n in (2, 16, 64):
         print(f'  1e5 run-ups of 20 s on {n:3d} workers at {1e3 * cost:.1f} ms a worker-run: '
-              f'{1e5 * cost / n / 3600:6.2f} h ({n / cost:7.0f} tasks/s at the scheduler)')
+              f'{1e5 * cost / n / 3600:6.2f} h ({n / cost:7.0f} runs/s through the scheduler)')
     goals = [('2 workers >= 0.7 x twice the serial rate', efficiency >= 0.7,
               f'{efficiency:.2f}'),
              ("Dask's overhead < 10 % of a 20-s run-up", overhead < 0.1 * runup_s,
