@@ -25,7 +25,7 @@ class Plan:
 
     @property
     def missing(self):
-        """The tasks still to compute, in spec order."""
+        """Return the tasks still to compute, in spec order."""
         return [t for t in self.tasks if t.key not in self.done]
 
 
@@ -112,7 +112,7 @@ class Ranked:
 
 
 def best(spec, rows, top=3):
-    """The `top` designs by each ranked metric (lower is better), worst over the drives."""
+    """Rank the designs by each ranked metric (lower is better), worst over the drives."""
     # A drive no design ran on (a missing file) says nothing about the designs.
     ran = {row['drive'] for row in rows if row['error'] is None}
     by_design = {}

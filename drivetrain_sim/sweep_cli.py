@@ -34,7 +34,7 @@ def _design_text(values):
 
 
 def report(spec, result, ranked):
-    """The sweep's outcome and its best designs, for a person."""
+    """Format the sweep's outcome and its best designs for a person."""
     runs = len(spec.designs) * len(spec.drives)
     rate = result.computed / result.seconds if result.seconds > 0 else float('nan')
     workers = f"{result.workers} worker{'s' if result.workers != 1 else ''}"

@@ -59,7 +59,8 @@ def local_cluster(workers=None):
                         processes=True, host='127.0.0.1', dashboard_address=None,
                         scheduler_kwargs={'dashboard': False,
                                           'dashboard_address': '127.0.0.1:0'},
-                        silence_logs=logging.ERROR)
+                        preload=['drivetrain_sim.sweep_worker'],
+                        silence_logs=logging.CRITICAL)
 
 
 def run_batch(tasks):
@@ -68,7 +69,7 @@ def run_batch(tasks):
 
 
 def batch_size(runs, threads):
-    """Runs per engine task: at least 8 tasks per worker thread, at most MAX_BATCH runs."""
+    """Return the runs per engine task: 8+ tasks a worker thread, at most MAX_BATCH runs."""
     return max(1, min(MAX_BATCH, runs // (8 * max(threads, 1))))
 
 

@@ -81,7 +81,7 @@ _BLAS_LIMITED = False
 @functools.lru_cache(maxsize=8)
 def _recording(path, sha256):
     """
-    A recording read once per process and content (keyed by its hash).
+    Read a recording once per process and content (keyed by its hash).
 
     Reading an MCAP costs 25 times the run of a 1-s drive (measured: 225 ms
     against 9 ms); the engines hand a worker one drive's designs in a row.

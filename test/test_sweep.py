@@ -15,6 +15,7 @@ import hashlib
 import math
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -67,7 +68,7 @@ def sweep(*args, cwd, check=True, timeout=240):
 
 
 def rows(path, order='design, drive'):
-    """The table's rows as dicts, through duckdb (not the pyarrow that wrote it)."""
+    """Read the table's rows as dicts through duckdb (not the pyarrow that wrote it)."""
     con = duckdb.connect()
     result = con.execute(f"SELECT * FROM read_parquet('{path}') ORDER BY {order}")
     names = [d[0] for d in result.description]
@@ -97,9 +98,9 @@ def folder(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def serial_small(folder):
-    """The small spec's table computed serially, with its plots."""
+    """Compute the small spec's table serially, with its plots."""
     done = sweep('small.yaml', '--out', 'serial.parquet', '--serial', '--plot', 'plots',
-                 cwd=folder)
+                 '--progress', cwd=folder)
     return done, rows(folder / 'serial.parquet')
 
 
@@ -136,6 +137,8 @@ def test_each_row_holds_its_design_drive_metrics_and_error(folder, serial_small)
         if row['error'] is not None:
             assert math.isnan(row['shaft_torque_max'])
     assert '18 failed' in done.stdout and 'best designs' in done.stdout
+    # The progress line ends on done/total and a rate.
+    assert re.search(r'30/30 runs, [0-9.]+ runs/s', done.stderr.split('\r')[-1]), done.stderr
     # Two rows recomputed independently: simulate writes the drive, read back from MCAP.
     from drivetrain_sim.simulate import simulate
     for row in [r for r in table if r['error'] is None][1:4:2]:
@@ -220,7 +223,7 @@ def _wait_for_parts(process, out, timeout=120):
 
 @pytest.fixture(scope='module')
 def interrupted(folder):
-    """The big spec serially: Ctrl-C after the first rows are on disk, then the same again."""
+    """Run the big spec serially: Ctrl-C once rows are on disk, then the same again."""
     command = [sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', 'big.yaml', '--out',
                'big.parquet', '--serial']
     process = subprocess.Popen(command, cwd=folder, stdout=subprocess.PIPE,
@@ -268,3 +271,19 @@ def test_a_killed_worker_loses_nothing_and_counts_nothing_twice(folder, interrup
     table = rows(folder / 'killed.parquet')
     assert len({r['key'] for r in table}) == len(table) == 40 * 4
     assert without_time(table) == without_time(interrupted[4])
+
+
+def test_ctrl_c_in_a_terminal_stops_local_workers_with_one_line(folder):
+    """SIGINT to the whole process group (as a terminal sends it): exit 130, one line only."""
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', 'big.yaml', '--out',
+         'group.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, start_new_session=True)
+    _wait_for_parts(process, folder / 'group.parquet')
+    workers = psutil.Process(process.pid).children(recursive=True)
+    os.killpg(process.pid, signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err[-3000:]
+    assert len(err.strip().splitlines()) == 1 and 'interrupted' in err, err[-3000:]
+    psutil.wait_procs(workers, timeout=30)
+    assert not [p for p in workers if p.is_running()]
