@@ -31,6 +31,7 @@ class Plan:
 
 def plan(spec, out):
     """Tasks of the spec (design × drive, designs slowest) and the rows already in `out`."""
+    sweep_table.check_out(out)
     hashes = {drive: file_sha256(drive) for drive in spec.drives}
     tasks = tuple(Task(i, design, spec.base, drive, hashes[drive], spec.metrics)
                   for i, design in enumerate(spec.designs) for drive in spec.drives)

@@ -59,6 +59,21 @@ def _read(path, wanted):
         return []
 
 
+def check_out(out):
+    """Refuse to overwrite a file at `out` that is not a sweep table (ValueError, one line)."""
+    if os.path.isdir(out):
+        raise ValueError(f'--out {out} is a folder: give a file name, e.g. sweep.parquet')
+    if not os.path.exists(out):
+        return
+    try:
+        names = pq.read_schema(out).names
+    except (OSError, pa.ArrowException):
+        names = []
+    if not {'key', 'design', 'drive', 'drive_sha256', 'error'} <= set(names):
+        raise ValueError(f'--out {out} exists and is not a sweep table: choose another '
+                         'name or remove it')
+
+
 def existing_rows(out, wanted, keys):
     """Rows already computed for this spec ({key: row}): in the table and in its parts."""
     found = {}

@@ -121,6 +121,15 @@ def test_a_bad_spec_is_refused_with_one_line_before_anything_runs(folder, axes, 
     assert not glob.glob(str(folder / 'bad.parquet*'))
 
 
+def test_a_file_at_out_that_is_not_a_sweep_table_is_not_overwritten(folder):
+    """--out naming someone else's file: exit 2, one line, the file as it was."""
+    (folder / 'notes.parquet').write_text('not a table')
+    done = sweep('small.yaml', '--out', 'notes.parquet', cwd=folder, check=False)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert 'is not a sweep table' in done.stderr
+    assert (folder / 'notes.parquet').read_text() == 'not a table'
+
+
 def test_each_row_holds_its_design_drive_metrics_and_error(folder, serial_small):
     """Rows = designs × drives; metrics = simulate's MCAP of the same design; bad files err."""
     done, table = serial_small
