@@ -131,5 +131,8 @@ def run(task):
     row.update(task.design)
     row.update({'drive': task.drive, 'drive_sha256': task.drive_sha256})
     row.update(metrics)
-    row.update({'wall_time_s': time.perf_counter() - start, 'error': error})
+    # Compiled and Python stepping round differently (docs/kernel.md): say which ran.
+    from . import kernel
+    row.update({'kernel': 'compiled' if kernel.available() else 'python',
+                'wall_time_s': time.perf_counter() - start, 'error': error})
     return row

@@ -28,7 +28,7 @@ FLUSH_ROWS = 512
 
 
 def schema(spec):
-    """Arrow schema of a spec's rows: key, design, axes, drive, hash, metrics, time, error."""
+    """Arrow schema of a spec's rows: key, design, axes, drive, hash, metrics, kernel, error."""
     def axis_type(name):
         default = SPECS[name].default
         return pa.bool_() if isinstance(default, bool) else (
@@ -37,7 +37,8 @@ def schema(spec):
                      + [(name, axis_type(name)) for name in spec.axes]
                      + [('drive', pa.string()), ('drive_sha256', pa.string())]
                      + [(name, pa.float64()) for name in spec.metrics]
-                     + [('wall_time_s', pa.float64()), ('error', pa.string())])
+                     + [('kernel', pa.string()), ('wall_time_s', pa.float64()),
+                        ('error', pa.string())])
 
 
 def parts_dir(out):

@@ -55,7 +55,7 @@ drives: [longer.yaml]
 """
 KEPT = ('key', 'design', 'absorber.stiffness', 'absorber.damping', 'drive', 'drive_sha256',
         'shaft_torque_max', 'shaft_torque_rms', 'dynamic_factor', 'fluctuation_max',
-        'speed_at_fluctuation_max', 'absorber_twist_max', 'error')
+        'speed_at_fluctuation_max', 'absorber_twist_max', 'kernel', 'error')
 
 
 def sweep(*args, cwd, check=True, timeout=240):
@@ -143,6 +143,7 @@ def test_each_row_holds_its_design_drive_metrics_and_error(folder, serial_small)
         digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
         assert row['drive_sha256'] == digest
         assert (row['error'] is None) == (name in ('tiny.yaml', 'rec.mcap')), row
+        assert row['kernel'] == 'compiled'
         if row['error'] is not None:
             assert math.isnan(row['shaft_torque_max'])
     assert '18 failed' in done.stdout and 'best designs' in done.stdout
