@@ -81,7 +81,11 @@ def main(args):
     if args.top < 0:
         return _refuse(f'--top {args.top}: must be >= 0')
     spec = sweep_spec.load(args.spec)        # SpecError: one line, exit 2 (cli.main)
-    the_plan = sweep.plan(spec, args.out)
+    try:
+        the_plan = sweep.plan(spec, args.out)    # hashes the drives: may take a while
+    except KeyboardInterrupt:
+        print('drivetrain-sim sweep: interrupted before any run', file=sys.stderr)
+        return 130
     bar = Progress(len(the_plan.tasks), 'sweep', enabled=args.progress)
     started = [None]
 

@@ -99,6 +99,9 @@ def _scaled(unit, low, high, scale, where):
 def _axis(name, entry, where):
     """Return ('values', [values]) or ('sample', (low, high, scale))."""
     spec = _spec_of(name, where)
+    if isinstance(spec.default, list):
+        raise SpecError(f'{where}: a list parameter cannot be an axis: sweep a number, '
+                        'a switch or a choice')
     if isinstance(entry, list):
         if not entry:
             raise SpecError(f'{where}: the axis is empty: give at least one value')

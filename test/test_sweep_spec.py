@@ -74,6 +74,7 @@ def test_a_value_listed_twice_is_one_design():
     ({'axes': {'absorber.damping': [0.1]}, 'metrics': ['peak_torque']},
      "unknown metric 'peak_torque'"),
     ({'axes': {}}, 'give at least one parameter axis'),
+    ({'axes': {'engine.full_load.torques': [[1.0, 2.0]]}}, 'a list parameter cannot be'),
     ({'axes': {'absorber.damping': [0.1]}, 'drive': ['x.yaml']}, "closest: 'drives'"),
 ])
 def test_a_bad_spec_says_what_is_wrong_in_one_line(spec, message):
