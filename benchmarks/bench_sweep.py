@@ -1,7 +1,8 @@
 """
 Sweep engines against the serial loop, measured in the same run (docs/sweep.md).
 
-- runs/s of the serial loop (sweep_engine.serial) and of a Dask LocalCluster
+- runs/s of the serial loop (sweep_engine.serial, in a process of its own
+  as each worker is) and of a Dask LocalCluster
   of 1 and 2 single-threaded workers on the same tasks (cluster start-up
   timed apart), the scaling efficiency rate(k) / (k · serial rate), and the
   engine's overhead per run: (wall time of k workers · k − serial wall time)
@@ -19,7 +20,9 @@ and Dask's overhead is under 10 % of a run of the 20-s run-up.
 """
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
 import logging
+import multiprocessing
 import os
 import sys
 import tempfile
@@ -51,6 +54,13 @@ def _timed(engine, tasks):
     return time.perf_counter() - start, sorted(rows, key=lambda r: r['key'])
 
 
+def _serial_timed(tasks):
+    """The serial loop, timed in its own process (run in a worker of a process pool)."""
+    from drivetrain_sim import single_threaded_blas, sweep_engine
+    single_threaded_blas()
+    return _timed(sweep_engine.serial, tasks)
+
+
 def _same(a, b):
     strip = [{k: v for k, v in r.items() if k != 'wall_time_s'} for r in a]
     return strip == [{k: v for k, v in r.items() if k != 'wall_time_s'} for r in b]
@@ -64,9 +74,12 @@ def sweep_engines(designs, duration, repeats):
     logging.getLogger('distributed').setLevel(logging.CRITICAL)
     with tempfile.TemporaryDirectory() as folder:
         tasks = _tasks(folder, designs, duration)
-        sweep_engine.serial(tasks[:2], lambda row: None)          # warm the imports
         runs = len(tasks)
         clusters, clients, startup = {}, {}, {}
+        # The serial loop runs in a process of its own, as each Dask worker does: this
+        # process hosts the clusters' schedulers and nannies, whose threads would slow it.
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'))
+        pool.submit(_serial_timed, tasks[:2]).result()            # warm the imports
         try:
             for workers in (1, 2):
                 start = time.perf_counter()
@@ -83,15 +96,18 @@ def sweep_engines(designs, duration, repeats):
             # Taken in turns, best of each: a load that comes and goes hits all alike.
             best = {}
             for _ in range(repeats):
-                for name, run in (('serial', sweep_engine.serial), (1, engine(1)),
-                                  (2, engine(2))):
-                    wall, rows = _timed(run, tasks)
+                for name in ('serial', 1, 2):
+                    if name == 'serial':
+                        wall, rows = pool.submit(_serial_timed, tasks).result()
+                    else:
+                        wall, rows = _timed(engine(name), tasks)
                     if name != 'serial' and not _same(rows, best['serial'][1]):
                         print(f'  dask x{name}: rows differ from the serial loop: FAILED')
                         return False
                     best[name] = min(best.get(name, (wall, rows)), (wall, rows),
                                      key=lambda x: x[0])
         finally:
+            pool.shutdown()
             for client in clients.values():
                 client.close()
             for cluster in clusters.values():
