@@ -110,3 +110,18 @@ def test_a_registered_metric_is_measured_and_can_be_named_in_a_spec():
         assert got['shaft_torque_min_test'] == pytest.approx(90.0, abs=1e-3)
     finally:
         del sweep_metrics.METRICS['shaft_torque_min_test']
+
+
+def test_the_example_spec_names_24_designs_over_its_two_drives():
+    """config/sweep_example.yaml: 3 stiffnesses × 2 dampings × 4 sampled inertias; drives exist."""
+    from pathlib import Path
+    from drivetrain_sim.scenario import load as load_scenario
+    from drivetrain_sim.sweep_spec import load
+    config = Path(__file__).resolve().parents[1] / 'config'
+    spec = load(config / 'sweep_example.yaml')
+    assert len(spec.designs) == 24
+    assert sorted({d['absorber.stiffness'] for d in spec.designs}) == [150.0, 200.0, 250.0]
+    assert spec.drives == (str(config / 'scenario_runup.yaml'),
+                           str(config / 'scenario_tipin.yaml'))
+    tipin = load_scenario(spec.drives[1])
+    assert tipin.value_at(4.0) == 0.9 and tipin.value_at(8.0) == 0.2
