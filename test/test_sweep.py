@@ -297,3 +297,25 @@ def test_ctrl_c_in_a_terminal_stops_local_workers_with_one_line(folder):
     assert len(err.strip().splitlines()) == 1 and 'interrupted' in err, err[-3000:]
     psutil.wait_procs(workers, timeout=30)
     assert not [p for p in workers if p.is_running()]
+
+
+def test_runs_lost_with_a_worker_are_not_rows_and_a_rerun_computes_them(folder, interrupted):
+    """With no retries allowed a killed worker's runs are lost: exit 1, then the rerun fills in."""
+    environment = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES='0')
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', 'big.yaml', '--out',
+         'lost.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, env=environment)
+    _wait_for_parts(process, folder / 'lost.parquet')
+    worker = next(p for p in psutil.Process(process.pid).children(recursive=True)
+                  if 'spawn_main' in ' '.join(p.cmdline())
+                  and 'resource_tracker' not in ' '.join(p.cmdline()))
+    worker.kill()
+    out, err = process.communicate(timeout=180)
+    assert process.returncode == 1, (out, err[-3000:])
+    lost = int(re.search(r'(\d+) runs lost with their workers', out).group(1))
+    kept = rows(f"{folder / 'lost.parquet.parts'}/*.parquet", order='key')
+    assert lost > 0 and len(kept) == 40 * 4 - lost and not (folder / 'lost.parquet').exists()
+    again = sweep('big.yaml', '--out', 'lost.parquet', '--serial', cwd=folder)
+    assert f'{lost} computed' in again.stdout
+    assert without_time(rows(folder / 'lost.parquet')) == without_time(interrupted[4])
