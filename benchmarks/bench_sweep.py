@@ -9,9 +9,10 @@ Sweep engines against the serial loop, measured in the same run (docs/sweep.md).
   / runs;
 - the rows of every engine equal the serial loop's (the cross-check comes
   first: a fast engine that computes something else is no engine);
-- `--engines`: Dask against Ray on empty tasks (start-up, per-task
+- `--engines --ray`: Dask against Ray on empty tasks (start-up, per-task
   overhead), with no drivetrain_sim import, for an environment that has
-  Ray (it is not in requirements.txt; docs/sweep.md has the figures).
+  Ray (it is not in requirements.txt, and listens on every interface even
+  when told loopback; docs/sweep.md has the figures).
 
 Goals: 2 workers reach at least 0.7 of twice the serial rate (on a machine
 with 2 free cores; this project's VM has 2 cores shared with other work),
@@ -154,7 +155,7 @@ def _noop(x):
     return x
 
 
-def engines(tasks):
+def engines(tasks, with_ray):
     """Dask against Ray: cluster start-up and per-task overhead of empty tasks, 2 workers."""
     from dask.distributed import Client, LocalCluster
     start = time.perf_counter()
@@ -170,6 +171,9 @@ def engines(tasks):
     cluster.close()
     print(f'dask {__import__("distributed").__version__}: start {startup:5.2f} s, '
           f'{1e3 * per:6.3f} ms a task ({tasks} empty tasks, 2 workers)')
+    if not with_ray:
+        print('ray: not run (--ray: it listens on every interface, docs/sweep.md)')
+        return
     try:
         import ray
     except ImportError:
@@ -194,10 +198,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--smoke', action='store_true', help='a few tiny runs, seconds')
     parser.add_argument('--engines', action='store_true',
-                        help='only Dask against Ray on empty tasks')
+                        help='only Dask (and with --ray, Ray) on empty tasks')
+    parser.add_argument('--ray', action='store_true',
+                        help='with --engines: start Ray too (if installed); it listens on '
+                             'every interface, not only on loopback')
     args = parser.parse_args(argv)
     if args.engines:
-        engines(200 if args.smoke else 2000)
+        engines(200 if args.smoke else 2000, args.ray)
         return 0
     if args.smoke:
         ok = sweep_engines(designs=8, duration=0.5, repeats=1)
