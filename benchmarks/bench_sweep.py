@@ -160,7 +160,9 @@ def engines(tasks, with_ray):
     from dask.distributed import Client, LocalCluster
     start = time.perf_counter()
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, host='127.0.0.1',
-                           dashboard_address=None)
+                           dashboard_address=None, silence_logs=logging.CRITICAL,
+                           scheduler_kwargs={'dashboard': False,
+                                             'dashboard_address': '127.0.0.1:0'})
     client = Client(cluster)
     client.submit(_noop, -1).result()
     startup = time.perf_counter() - start
