@@ -3,6 +3,7 @@
 import argparse
 import logging
 import sys
+import time
 
 from .sweep_metrics import METRICS
 
@@ -87,13 +88,11 @@ def main(args):
         print('drivetrain-sim sweep: interrupted before any run', file=sys.stderr)
         return 130
     bar = Progress(len(the_plan.tasks), 'sweep', enabled=args.progress)
-    started = [None]
+    start, resumed = time.perf_counter(), len(the_plan.done)
 
     def progress(done, total):
-        import time
-        now = time.perf_counter()
-        started[0] = started[0] or (now, done - 1)
-        rate = (done - started[0][1]) / max(now - started[0][0], 1e-9)
+        # The rate of this command's runs, the cluster's start included.
+        rate = (done - resumed) / max(time.perf_counter() - start, 1e-9)
         bar.update(done, label=f'{done}/{total} runs, {rate:.1f} runs/s')
 
     # Workers that die are the engine's business; their log lines are not the user's.
