@@ -22,9 +22,20 @@ import pyarrow.parquet as pq
 
 from .parameters import SPECS
 
-#: Longest time finished rows wait in memory, s; and most rows a part file holds.
+#: Longest time finished rows wait in memory, s (DRIVETRAIN_SIM_SWEEP_FLUSH overrides
+#: it); and most rows a part file holds.
 FLUSH_SECONDS = 1.0
 FLUSH_ROWS = 512
+
+
+def flush_seconds():
+    """Return the flush period: DRIVETRAIN_SIM_SWEEP_FLUSH (s, > 0) if set, else FLUSH_SECONDS."""
+    text = os.environ.get('DRIVETRAIN_SIM_SWEEP_FLUSH', '')
+    try:
+        value = float(text)
+    except ValueError:
+        return FLUSH_SECONDS
+    return value if value > 0 else FLUSH_SECONDS
 
 
 def schema(spec):
@@ -88,7 +99,7 @@ def existing_rows(out, wanted, keys):
 
 
 class PartWriter:
-    """Write finished rows to part files, at most FLUSH_SECONDS after they finish."""
+    """Write finished rows to part files, at most a flush period after they finish."""
 
     def __init__(self, out, wanted):
         """Write parts of `out` in the schema `wanted`."""
@@ -97,13 +108,14 @@ class PartWriter:
         self.pending = []
         self.written = 0
         self._last = time.monotonic()
+        self._period = flush_seconds()
         self._prefix = f'part-{time.time_ns()}-{os.getpid()}'
         self._count = 0
 
     def add(self, row):
         """Take one finished row; write the pending ones if they are due."""
         self.pending.append(row)
-        if len(self.pending) >= FLUSH_ROWS or time.monotonic() - self._last >= FLUSH_SECONDS:
+        if len(self.pending) >= FLUSH_ROWS or time.monotonic() - self._last >= self._period:
             self.flush()
 
     def flush(self):

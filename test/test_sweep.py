@@ -30,6 +30,9 @@ from drivetrain_sim.drive_metrics import summarize
 from drivetrain_sim.mcap_input import read_run
 
 REPO = Path(__file__).resolve().parents[1]
+# Rows reach the part files every 0.2 s, not every second: the interrupts and kills
+# below then land well inside a sweep even on a fast, idle machine.
+ENV = dict(os.environ, DRIVETRAIN_SIM_SWEEP_FLUSH='0.2')
 DASK = os.path.join(os.path.dirname(sys.executable), 'dask')
 
 TINY = """duration: 1.0
@@ -38,7 +41,7 @@ points:
   - {time: 0.0, throttle: 0.3}
   - {time: 1.0, throttle: 0.8}
 """
-LONGER = TINY.replace('duration: 1.0', 'duration: 3.0').replace('time: 1.0', 'time: 3.0')
+LONGER = TINY.replace('duration: 1.0', 'duration: 2.0').replace('time: 1.0', 'time: 2.0')
 
 SMALL_SPEC = """axes:
   absorber.stiffness: {grid: [150.0, 250.0], count: 3}
@@ -46,7 +49,7 @@ SMALL_SPEC = """axes:
 sample: {method: sobol, count: 2, seed: 3}
 drives: [tiny.yaml, rec.mcap, junk.mcap, cut.mcap, missing.mcap]
 """
-# Long enough (about 5 s serially here) to interrupt and to kill a worker of.
+# Long enough (about 3 s serially here, rows flushed every 0.2 s) to interrupt and kill in.
 BIG_SPEC = """axes:
   absorber.stiffness: {grid: [150.0, 250.0], count: 40}
   absorber.damping: {sample: [0.02, 0.2]}
@@ -61,7 +64,7 @@ KEPT = ('key', 'design', 'absorber.stiffness', 'absorber.damping', 'drive', 'dri
 def sweep(*args, cwd, check=True, timeout=240):
     """Run `drivetrain-sim sweep ARGS`; return the CompletedProcess."""
     done = subprocess.run([sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', *args],
-                          capture_output=True, text=True, timeout=timeout, cwd=cwd)
+                          capture_output=True, text=True, timeout=timeout, cwd=cwd, env=ENV)
     if check:
         assert done.returncode == 0, done.stderr[-3000:]
     return done
@@ -237,7 +240,7 @@ def interrupted(folder):
     command = [sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', 'big.yaml', '--out',
                'big.parquet', '--serial']
     process = subprocess.Popen(command, cwd=folder, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, env=ENV)
     _wait_for_parts(process, folder / 'big.parquet')
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
@@ -267,7 +270,7 @@ def test_a_killed_worker_loses_nothing_and_counts_nothing_twice(folder, interrup
     process = subprocess.Popen(
         [sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', 'big.yaml', '--out',
          'killed.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True)
+        stderr=subprocess.PIPE, text=True, env=ENV)
     _wait_for_parts(process, folder / 'killed.parquet')
     workers = [p for p in psutil.Process(process.pid).children(recursive=True)
                if 'spawn_main' in ' '.join(p.cmdline()) and 'resource_tracker'
@@ -288,7 +291,7 @@ def test_ctrl_c_in_a_terminal_stops_local_workers_with_one_line(folder):
     process = subprocess.Popen(
         [sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', 'big.yaml', '--out',
          'group.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True, start_new_session=True)
+        stderr=subprocess.PIPE, text=True, start_new_session=True, env=ENV)
     _wait_for_parts(process, folder / 'group.parquet')
     workers = psutil.Process(process.pid).children(recursive=True)
     os.killpg(process.pid, signal.SIGINT)
@@ -301,7 +304,7 @@ def test_ctrl_c_in_a_terminal_stops_local_workers_with_one_line(folder):
 
 def test_runs_lost_with_a_worker_are_not_rows_and_a_rerun_computes_them(folder, interrupted):
     """With no retries allowed a killed worker's runs are lost: exit 1, then the rerun fills in."""
-    environment = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES='0')
+    environment = dict(ENV, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES='0')
     process = subprocess.Popen(
         [sys.executable, '-m', 'drivetrain_sim.cli', 'sweep', 'big.yaml', '--out',
          'lost.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
