@@ -152,9 +152,12 @@ def test_each_row_holds_its_design_drive_metrics_and_error(folder, serial_small)
     assert '18 failed' in done.stdout and 'best designs' in done.stdout
     # The progress line ends on done/total and a rate.
     assert re.search(r'30/30 runs, [0-9.]+ runs/s', done.stderr.split('\r')[-1]), done.stderr
-    # Two rows recomputed independently: simulate writes the drive, read back from MCAP.
+    # A recorded and a scenario drive's row recomputed independently: `simulate` writes
+    # the run of that design to MCAP, read back by rosbags (mcap_input).
     from drivetrain_sim.simulate import simulate
-    for row in [r for r in table if r['error'] is None][1:4:2]:
+    checked = [next(r for r in table if r['design'] == 1 and r['drive'].endswith('rec.mcap')),
+               next(r for r in table if r['design'] == 4 and r['drive'].endswith('tiny.yaml'))]
+    for row in checked:
         out = folder / f"check-{row['design']}.mcap"
         simulate(row['drive'], out=str(out), progress=False, assignments=[
             f"absorber.stiffness={row['absorber.stiffness']!r}",
