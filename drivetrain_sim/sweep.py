@@ -48,6 +48,7 @@ class SweepResult:
     computed: int
     resumed: int
     lost: int
+    lost_reason: str
     errors: int
     engine: str
     workers: int
@@ -97,7 +98,8 @@ def execute(spec, out, the_plan, engine='local', scheduler=None, workers=None,
         path = sweep_table.finish(out, rows, wanted).path
     rows = [r for r in rows if r is not None]
     return SweepResult(path=path, rows=rows, computed=len(fresh), resumed=resumed,
-                       lost=outcome.lost, errors=sum(r['error'] is not None for r in rows),
+                       lost=outcome.lost, lost_reason=outcome.lost_reason,
+                       errors=sum(r['error'] is not None for r in rows),
                        engine=outcome.engine, workers=outcome.workers, seconds=seconds)
 
 

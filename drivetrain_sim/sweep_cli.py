@@ -51,6 +51,7 @@ def report(spec, result, ranked):
     if result.lost:
         lines.append(f'  {result.lost} runs lost with their workers: rows so far in '
                      f'{result.path}; rerun the same command to compute the rest')
+        lines.append(f'  first loss: {result.lost_reason}')
     else:
         lines.append(f'wrote {result.path} ({len(result.rows)} rows)')
     if any(ranked.values()):

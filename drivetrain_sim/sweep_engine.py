@@ -41,6 +41,7 @@ class Outcome:
     lost: int
     engine: str
     workers: int
+    lost_reason: str = ''   # the first lost task's failure, as Dask reported it
 
 
 def serial(tasks, on_row):
@@ -84,6 +85,7 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
         own_client = client = Client(scheduler if scheduler is not None else cluster,
                                      set_as_default=False, timeout=20)
     rows = lost = 0
+    reason = ''
     try:
         threads = max(1, sum(client.nthreads().values()))
         size = batch or batch_size(len(tasks), threads)
@@ -105,8 +107,9 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
                 threads = max(threads, sum(client.nthreads().values()))
             try:
                 finished = future.result()
-            except Exception:  # noqa: B902 - a worker's failure, not the runs': no rows
+            except Exception as failure:  # noqa: B902 - the workers' failure, not the runs'
                 lost += future.runs
+                reason = reason or ' '.join(f'{type(failure).__name__}: {failure}'.split())
             else:
                 rows += len(finished)
                 for row in finished:
@@ -114,7 +117,7 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
             future.release()
             submit(max(1, IN_FLIGHT * threads - window.count()))
         return Outcome(rows, lost, 'dask' if scheduler is None else f'dask at {scheduler}',
-                       threads)
+                       threads, reason[:300])
     finally:
         if own_client is not None:
             own_client.close(timeout=10)

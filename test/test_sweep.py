@@ -320,6 +320,7 @@ def test_runs_lost_with_a_worker_are_not_rows_and_a_rerun_computes_them(folder, 
     out, err = process.communicate(timeout=180)
     assert process.returncode == 1, (out, err[-3000:])
     lost = int(re.search(r'(\d+) runs lost with their workers', out).group(1))
+    assert 'first loss: KilledWorker' in out, out
     kept = rows(f"{folder / 'lost.parquet.parts'}/*.parquet", order='key')
     assert lost > 0 and len(kept) == 40 * 4 - lost and not (folder / 'lost.parquet').exists()
     again = sweep('big.yaml', '--out', 'lost.parquet', '--serial', cwd=folder)
