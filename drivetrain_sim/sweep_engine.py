@@ -74,6 +74,21 @@ def batch_size(runs, threads):
     return max(1, min(MAX_BATCH, runs // (8 * max(threads, 1))))
 
 
+def check_workers(client):
+    """
+    Refuse a cluster whose workers cannot import this package (ValueError, one line).
+
+    Such a worker fails to unpickle its first task and closes, and the sweep
+    would wait for workers for ever; `eval` is a builtin, so the probe itself
+    reaches any worker. Workers that join later are not checked.
+    """
+    try:
+        client.run(eval, "__import__('drivetrain_sim.sweep_run') and None")
+    except ImportError as error:
+        raise ValueError(f'a worker of the cluster cannot import drivetrain_sim ({error}): '
+                         'install the package on every worker (docs/sweep.md)') from None
+
+
 def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch=None,
                 client=None):
     """Run the tasks on Dask: a running cluster at `scheduler`, else a local one."""
@@ -87,6 +102,7 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
     rows = lost = 0
     reason = ''
     try:
+        check_workers(client)
         threads = max(1, sum(client.nthreads().values()))
         size = batch or batch_size(len(tasks), threads)
         batches = iter([tasks[i:i + size] for i in range(0, len(tasks), size)])
