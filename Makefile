@@ -66,7 +66,7 @@ lint: venv
 # Benchmarks (not tests): each compares against a peer measured in the same run,
 # prints its table and writes benchmarks/results/<name>.json; report.py then
 # regenerates the table of docs/performance.md from those files (about 15 minutes).
-BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning
+BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning bench_sweep
 bench: venv
 	@set -e; for b in $(BENCHMARKS); do \
 		echo "== benchmarks/$$b.py"; $(VENV_PY) benchmarks/$$b.py; echo; done
