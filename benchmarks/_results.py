@@ -110,7 +110,7 @@ def mode(args, default_sizes):
 def save(results, args, partial=False):
     """Write the results where the arguments say; print the path; return it or None."""
     directory = args.results
-    if directory is None and not partial:
+    if directory is None and not partial and not args.smoke:
         directory = RESULTS
     if directory is None:
         return None

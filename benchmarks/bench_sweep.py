@@ -29,6 +29,10 @@ import sys
 import tempfile
 import time
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
+
+import _results  # noqa: E402 (benchmarks/, the script's own folder)
+
 DRIVE = """duration: {duration}
 parameters: {{absorber: {{enabled: true}}}}
 points:
@@ -67,7 +71,7 @@ def _same(a, b):
     return strip == [{k: v for k, v in r.items() if k != 'wall_time_s'} for r in b]
 
 
-def sweep_engines(designs, duration, repeats):
+def sweep_engines(designs, duration, repeats, results):
     """Serial against LocalCluster(1) and (2); return True if every goal is MET."""
     from dask.distributed import Client
     from drivetrain_sim import single_threaded_blas, sweep_engine
@@ -147,7 +151,9 @@ def sweep_engines(designs, duration, repeats):
               f'{1e3 * overhead:.2f} ms of {1e3 * runup_s:.1f} ms')]
     print('\nGoals')
     for text, met, value in goals:
-        print(f'  {text}: {value} -> {"MET" if met else "MISSED"}')
+        print(f'  {text}: {value} -> ' + results.goal(text, met, value))
+    results.figure('serial loop, runs/s', f'{serial_rate:.1f}')
+    results.figure('1e5 run-ups of 20 s on 16 workers', f'{1e5 * cost / 16 / 60:.0f} min')
     return True
 
 
@@ -198,7 +204,7 @@ def engines(tasks, with_ray):
 def main(argv=None):
     """Run the benchmark; exit 1 if an engine's rows differ from the serial loop's."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument('--smoke', action='store_true', help='a few tiny runs, seconds')
+    _results.add_arguments(parser)
     parser.add_argument('--engines', action='store_true',
                         help='only Dask (and with --ray, Ray) on empty tasks')
     parser.add_argument('--ray', action='store_true',
@@ -208,10 +214,13 @@ def main(argv=None):
     if args.engines:
         engines(200 if args.smoke else 2000, args.ray)
         return 0
+    results = _results.Results('bench_sweep', _results.mode(args, True))
     if args.smoke:
-        ok = sweep_engines(designs=8, duration=0.5, repeats=1)
+        ok = sweep_engines(designs=8, duration=0.5, repeats=1, results=results)
     else:
-        ok = sweep_engines(designs=64, duration=5.0, repeats=3)
+        ok = sweep_engines(designs=64, duration=5.0, repeats=3, results=results)
+    if ok:
+        _results.save(results, args)
     return 0 if ok else 1
 
 

@@ -79,9 +79,9 @@ def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
     assert all(int(n) == ticks for n in counts.values()), counts
 
 
-def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals():
+def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(tmp_path):
     """Serial, 1 and 2 local Dask workers on the same runs: rows equal, two verdicts."""
-    out = run('bench_sweep.py', '--smoke')
+    out, doc = smoke('bench_sweep.py', tmp_path)
     assert out.count('rows = serial') == 2, out[-2000:]
     for label in ('serial loop', 'dask, 1 worker', 'dask, 2 workers', '1e5 run-ups'):
         assert label in out, label
