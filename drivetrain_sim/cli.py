@@ -64,8 +64,11 @@ def _add_sizing_options(command):
 
 def _demo(args):
     from .demo import run
-    summaries = run(args.duration, args.directory)
-    return 0 if len(summaries) == 2 else 1
+    if not (args.duration > 0 and args.repeat >= 1):
+        raise ValueError(f'--duration {args.duration:g} --repeat {args.repeat} is not allowed: '
+                         'the duration must be > 0 s and the repeat count >= 1')
+    runs = run(args.duration, args.directory, repeat=args.repeat, view_files=args.view)
+    return 0 if all(len(summaries) == 2 for summaries in runs) else 1
 
 
 def _simulate(args):
@@ -193,6 +196,10 @@ def build_parser():
                       help='simulated (and real) seconds of the run-up (default 20)')
     demo.add_argument('--directory', default='runs',
                       help='where the recordings go (default: runs/ here)')
+    demo.add_argument('--repeat', type=int, default=1, metavar='N',
+                      help='run N times and print the spread of the numbers (default 1)')
+    demo.add_argument('--view', action=argparse.BooleanOptionalAction, default=True,
+                      help='write the rerun views (.rrd) of the last run (default: yes)')
     demo.set_defaults(func=_demo)
     return parser
 
