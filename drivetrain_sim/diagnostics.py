@@ -8,7 +8,10 @@ under /rig1) and hardware_id the full name, so a monitor tells two nodes
 apart on the global /diagnostics; values are strings, as the message has
 them. Levels: timing WARN when cycles were late since the last report, inputs
 WARN while stale, simulation ERROR for FAULT_HOLD s after a non-finite reset,
-recorder ERROR when it failed (WARN when it dropped), rerun WARN on trouble.
+recorder ERROR when it failed (WARN when it dropped), rerun WARN on trouble,
+plausibility WARN when the engine turned backwards or below its stall speed,
+or the vehicle backwards under a constant load, since the last report
+(plausibility.py).
 """
 
 from . import ros_messages as M
@@ -55,6 +58,17 @@ def simulation_status(sim_time, faults, since_fault):
     return ('simulation', M.ERROR if faulted else M.OK,
             'state became non-finite: reset' if faulted else 'finite',
             {'time_s': f'{sim_time:.6f}', 'non_finite_resets': faults})
+
+
+def plausibility_status(verdict):
+    """Return the plausibility part of a plausibility.Verdict."""
+    w = verdict.window
+    values = {'engine_speed_min_rad_s': 'none' if not w.samples else f'{w.engine_speed_min:.3f}',
+              'shaft_speed_min_rad_s': 'none' if not w.samples else f'{w.vehicle_speed_min:.3f}',
+              'samples': w.samples}
+    if verdict.warnings:
+        return 'plausibility', M.WARN, '; '.join(verdict.warnings), values
+    return 'plausibility', M.OK, 'plausible' if w.samples else 'no outputs', values
 
 
 def recorder_status(status):

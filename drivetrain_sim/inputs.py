@@ -56,6 +56,7 @@ class InputArbiter:
         self.stale_events = 0
         self.stale = False
         self.last_refusal = ''
+        self.stale_ticks = np.zeros(0, dtype=bool)
 
     def offer(self, topic, value, now):
         """Take a value from engine/torque or engine/throttle; raise ParameterError if bad."""
@@ -147,6 +148,8 @@ class InputArbiter:
         stale = none & ~parameter
         throttle = np.where(throttle_wins, h_value, np.nan)
         torque = np.where(torque_wins, t_value, np.where(parameter, parameter_torque, 0.0))
+        # Which ticks were stale: with an idle governor they run on a pedal of 0.
+        self.stale_ticks = stale
         if len(stale):
             previous = np.concatenate([[self.stale], stale[:-1]])
             self.stale_events += int(np.count_nonzero(stale & ~previous))

@@ -140,6 +140,44 @@ class EngineMap:
         return throttle * self.full_load_torque(shaft_speed)
 
 
+#: Speed band of the idle governor as a share of the idle speed: the governor
+#: opens the throttle fully at (1 − IDLE_BAND)·idle speed.
+IDLE_BAND = 0.1
+
+
+class IdleGovernor:
+    """
+    An engine map with a proportional idle governor (engine.idle_speed > 0).
+
+    Mg = max(u, g(φ1'))·T_full(φ1'), g = clamp((ω_idle − φ1') / (IDLE_BAND·ω_idle), 0, 1):
+    below the idle speed the governor opens the throttle, fully at
+    (1 − IDLE_BAND)·ω_idle, so a pedal of 0 idles instead of stalling. Not in
+    the paper (docs/model.md, "The idle governor").
+    """
+
+    depends_on_speed = True
+
+    def __init__(self, engine_map, idle_speed):
+        """Govern `engine_map` (an EngineMap) to idle at `idle_speed`, rad/s (> 0)."""
+        check_positive('idle_speed', idle_speed)
+        self.engine_map = engine_map
+        self.idle_speed = float(idle_speed)
+        self.band = IDLE_BAND * self.idle_speed
+
+    def governor(self, shaft_speed):
+        """The governor's throttle g at the engine speed φ1', rad/s, 0..1."""
+        return min(1.0, max(0.0, (self.idle_speed - shaft_speed) / self.band))
+
+    def full_load_torque(self, shaft_speed):
+        """T_full of the governed map, N·m."""
+        return self.engine_map.full_load_torque(shaft_speed)
+
+    def mean_torque(self, throttle, shaft_speed):
+        """Mg for a pedal position 0..1 at a shaft speed, governed, N·m."""
+        return max(throttle, self.governor(shaft_speed)) * \
+            self.engine_map.full_load_torque(shaft_speed)
+
+
 class ThrottleTorque:
     """Mg = throttle · T_full(φ1') at a held pedal position: the engine's torque source."""
 

@@ -424,12 +424,13 @@ class DrivetrainNode(Node):
             simulation = D.simulation_status(
                 rt.sim.time, rt.faults,
                 None if self._fault_time is None else time.monotonic() - self._fault_time)
+            plausibility = D.plausibility_status(rt.plausible())
         wall, count = time.monotonic(), self._published
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
         late = self.pacer.late if self.pacer is not None else 0
         timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2])
         self._last_diag = (wall, count, late)
-        parts = [timing, inputs, simulation,
+        parts = [timing, inputs, simulation, plausibility,
                  D.recorder_status(self.recorder.status() if self.recorder else None),
                  D.viewer_status(self.viewer.status() if self.viewer else None)]
         statuses = D.array_of(self.get_fully_qualified_name(), parts)

@@ -224,6 +224,7 @@ def drive(runtime, ticks, events, sink, progress=None):
             throttle, torque, accepted, reasons = runtime.inputs.schedule(
                 ticks[k:m], cutoffs, in_times[j:q], in_topics[j:q], in_values[j:q],
                 runtime.values['engine.mean_torque'])
+            throttle = runtime.governed(throttle, runtime.inputs.stale_ticks)
             applied += int(accepted.sum())
             refused += int((~accepted).sum())
             _report(sink, in_times[j:q], in_topics[j:q], in_values[j:q], accepted, reasons)

@@ -11,7 +11,7 @@ import math
 
 import yaml
 
-from .loads import EngineMap, RoadLoad
+from .loads import EngineMap, IdleGovernor, RoadLoad
 from .model import Drivetrain, ParameterError
 
 NODE_NAME = 'drivetrain_sim'
@@ -140,6 +140,13 @@ LOAD_AND_START = (
                   'engine speeds of the full-load torque table, increasing'),
     ParameterSpec('engine.full_load.torques', None, list(_E.torques), 'N·m',
                   'full-load torque at each speed (throttle 1), at the shaft'),
+    ParameterSpec('engine.idle_speed', None, 0.0, 'rad/s',
+                  'idle governor: below this engine speed the throttle opens, fully at 0.9 '
+                  'of it, so a pedal of 0 idles (docs/model.md); 0: off, as in the paper',
+                  0.0, 1e3),
+    ParameterSpec('engine.stall_speed', None, 30.0, 'rad/s',
+                  '/diagnostics WARNs when the engine turns below this (a real engine '
+                  'would stall); 0: only when it turns backwards', 0.0, 1e3),
     ParameterSpec('initial.speed', None, 60.0, 'rad/s',
                   'steady shaft speed at the start and after a reset (paper: w = 196)',
                   -1e4, 1e4),
@@ -222,10 +229,11 @@ def road_load(values):
 
 
 def engine_map(values):
-    """Build the EngineMap from engine.full_load.* (defaults where absent)."""
+    """Build the EngineMap from engine.full_load.*, governed by engine.idle_speed if > 0."""
     v = dict(defaults(), **values)
-    return EngineMap(speeds_rpm=tuple(v['engine.full_load.speeds']),
-                     torques=tuple(v['engine.full_load.torques']))
+    table = EngineMap(speeds_rpm=tuple(v['engine.full_load.speeds']),
+                      torques=tuple(v['engine.full_load.torques']))
+    return IdleGovernor(table, v['engine.idle_speed']) if v['engine.idle_speed'] > 0 else table
 
 
 def flatten(tree, prefix=''):

@@ -16,8 +16,9 @@ import numpy as np
 
 from . import parameters as P
 from .analysis import undamped_modes
-from .inputs import InputArbiter, THROTTLE
-from .loads import ThrottleTorque
+from .inputs import InputArbiter, STALE, THROTTLE
+from .loads import IdleGovernor, ThrottleTorque
+from .plausibility import judge, Monitor
 from .model import ParameterError
 from .simulator import ConstantTorque, Outputs, Simulator
 
@@ -112,6 +113,7 @@ class Runtime:
                              load=self.components.load)
         self.inputs = InputArbiter(self.values['input_timeout'])
         self.faults = 0
+        self.plausibility = Monitor()
         self.reset()
 
     # -- parameters --------------------------------------------------------
@@ -158,11 +160,12 @@ class Runtime:
         torque, source, changed = self.inputs.mean_torque(
             now, None, None, self.values['engine.mean_torque'])
         engine = self.sim.engine
-        if source == THROTTLE:
+        throttle = self._throttle(source)
+        if throttle is not None:
             # The map is read at every physics step, as the engine speed moves.
-            if not (type(engine) is ThrottleTorque and engine.throttle == self.inputs.throttle
+            if not (type(engine) is ThrottleTorque and engine.throttle == throttle
                     and engine.engine_map is self.components.engine_map):
-                engine = ThrottleTorque(self.inputs.throttle, self.components.engine_map)
+                engine = ThrottleTorque(throttle, self.components.engine_map)
             self.sim.set_engine(engine)
         else:
             self.sim.set_mean_torque(torque)
@@ -171,7 +174,30 @@ class Runtime:
             self.faults += 1
             self.reset()
             return Cycle(None, source, changed, True)
+        self.plausibility.observe(out.engine_speed, out.vehicle_speed)
         return Cycle(out, source, changed, False)
+
+    def _throttle(self, source):
+        """The pedal the engine map is read with, or None for a constant Mg."""
+        if source == THROTTLE:
+            return self.inputs.throttle
+        if source == STALE and isinstance(self.components.engine_map, IdleGovernor):
+            # Stale inputs mean a pedal of 0: with a governor the engine idles.
+            return 0.0
+        return None
+
+    def governed(self, throttle, stale):
+        """A schedule's throttle with stale ticks at a pedal of 0 when a governor idles."""
+        if isinstance(self.components.engine_map, IdleGovernor) and np.any(stale):
+            return np.where(stale, 0.0, throttle)
+        return throttle
+
+    def plausible(self):
+        """Judge the speeds published since the last call (plausibility.Verdict)."""
+        values = self.values
+        load = values['load.torque'] if values['load.model'] == 'constant' else None
+        return judge(self.plausibility.take(), values['engine.stall_speed'], load,
+                     self.sim.mean_torque)
 
     def cycles(self, count, now):
         """
@@ -183,8 +209,9 @@ class Runtime:
         """
         torque, source, changed = self.inputs.mean_torque(
             now, None, None, self.values['engine.mean_torque'])
-        if source == THROTTLE:
-            throttle, torques = np.full(count, self.inputs.throttle), np.zeros(count)
+        pedal = self._throttle(source)
+        if pedal is not None:
+            throttle, torques = np.full(count, pedal), np.zeros(count)
         else:
             throttle, torques = np.full(count, np.nan), np.full(count, torque)
         out, _, fault = self.drive(self.cycle_steps, throttle, torques)
@@ -200,6 +227,7 @@ class Runtime:
         """
         out, done = self.sim.drive(steps, throttle, torque, self.components.engine_map)
         if self.sim.is_finite():
+            self.plausibility.observe(out.engine_speed, out.vehicle_speed)
             return out, done, False
         self.faults += 1
         self.reset()

@@ -1,0 +1,85 @@
+"""
+Is the motion physically plausible? What the model does not forbid, but a car cannot do.
+
+Eq. (1) is linear and has no clutch, no brake and no idle control: nothing
+stops the engine turning backwards, or a constant load Mc pushing the car
+backwards once the drive is gone. The node keeps simulating (the equations
+hold), and reports it: the lowest engine speed φ1' and shaft speed φ2' seen
+since the last report are judged against the stall speed and the load
+(docs/model.md, "What the model does not include"). No ROS imports.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Window:
+    """The lowest speeds published since the last report (inf: no sample)."""
+
+    engine_speed_min: float     # φ1', rad/s
+    vehicle_speed_min: float    # φ2' (propeller shaft), rad/s
+    samples: int
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What a Window means: a list of warnings (empty: plausible) and the window."""
+
+    warnings: tuple
+    window: Window
+
+
+class Monitor:
+    """Lowest engine and shaft speed over the outputs since the last take()."""
+
+    def __init__(self):
+        """Start with an empty window."""
+        self._engine = self._vehicle = math.inf
+        self._samples = 0
+
+    def observe(self, engine_speed, vehicle_speed):
+        """Take the published φ1' and φ2' (scalars, or arrays of a batch), rad/s."""
+        if np.ndim(engine_speed):
+            if np.size(engine_speed) == 0:
+                return
+            self._engine = min(self._engine, float(np.min(engine_speed)))
+            self._vehicle = min(self._vehicle, float(np.min(vehicle_speed)))
+            self._samples += int(np.size(engine_speed))
+        else:
+            self._engine = min(self._engine, float(engine_speed))
+            self._vehicle = min(self._vehicle, float(vehicle_speed))
+            self._samples += 1
+
+    def take(self):
+        """Return the Window so far and start a new one."""
+        window = Window(self._engine, self._vehicle, self._samples)
+        self.__init__()
+        return window
+
+
+def judge(window, stall_speed, constant_load, drive_torque):
+    """
+    Return the Verdict of a Window.
+
+    stall_speed: engine.stall_speed, rad/s (0: not judged); constant_load:
+    load.torque, N·m, when load.model is constant, else None; drive_torque:
+    the mean engine torque Mg in use, N·m (for the message).
+    """
+    warnings = []
+    w1, w2 = window.engine_speed_min, window.vehicle_speed_min
+    if window.samples:
+        if w1 < 0.0:
+            warnings.append(f'engine turned backwards (lowest speed {w1:.1f} rad/s): '
+                            'a real engine stalls first')
+        elif w1 < stall_speed:
+            warnings.append(f'engine below the stall speed {stall_speed:g} rad/s (lowest '
+                            f'{w1:.1f} rad/s): a real engine would stall; engine.idle_speed '
+                            'adds an idle governor')
+        if constant_load is not None and constant_load > 0.0 and w2 < 0.0:
+            warnings.append(f'vehicle moving backwards (shaft {w2:.1f} rad/s) under the '
+                            f'constant load {constant_load:g} N·m with a drive of '
+                            f'{drive_torque:.1f} N·m: a constant load is not a brake')
+    return Verdict(tuple(warnings), window)
