@@ -256,7 +256,7 @@ SPREAD_QUANTITIES = ('shaft_torque_max', 'dynamic_factor', 'fluctuation_max',
 
 
 def spread_text(table):
-    """The spread table: max − min of each quantity over the runs."""
+    """Format the spread table: max − min of each quantity over the runs."""
     lines = ['spread over runs (max - min):  peak M N*m   K   max |M-mean| N*m   at km/h']
     for name, values in table.items():
         d = {q: values[q][1] - values[q][0] for q in SPREAD_QUANTITIES}

@@ -165,7 +165,7 @@ class IdleGovernor:
         self.band = IDLE_BAND * self.idle_speed
 
     def governor(self, shaft_speed):
-        """The governor's throttle g at the engine speed φ1', rad/s, 0..1."""
+        """Return the governor's throttle g at the engine speed φ1', rad/s, 0..1."""
         return min(1.0, max(0.0, (self.idle_speed - shaft_speed) / self.band))
 
     def full_load_torque(self, shaft_speed):

@@ -178,7 +178,7 @@ class Runtime:
         return Cycle(out, source, changed, False)
 
     def _throttle(self, source):
-        """The pedal the engine map is read with, or None for a constant Mg."""
+        """Return the pedal the engine map is read with, or None for a constant Mg."""
         if source == THROTTLE:
             return self.inputs.throttle
         if source == STALE and isinstance(self.components.engine_map, IdleGovernor):
@@ -187,7 +187,7 @@ class Runtime:
         return None
 
     def governed(self, throttle, stale):
-        """A schedule's throttle with stale ticks at a pedal of 0 when a governor idles."""
+        """Return a schedule's throttle with stale ticks at a pedal of 0 when a governor idles."""
         if isinstance(self.components.engine_map, IdleGovernor) and np.any(stale):
             return np.where(stale, 0.0, throttle)
         return throttle

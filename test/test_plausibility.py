@@ -102,7 +102,7 @@ def full_load(w):
 
 
 def road(w):
-    """Rolling + aero resistance of the default car at shaft speed w, N·m at the shaft."""
+    """Return the rolling + aero resistance of the default car at shaft speed w, N·m."""
     v = P.defaults()
     r, i0 = v['load.wheel_radius'], v['load.final_drive_ratio']
     speed = w * r / i0
