@@ -52,6 +52,7 @@ $(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg drivetrain_sim/_kernel.c
 		$(VENV)/share/ament_index/resource_index/packages/drivetrain_sim
 	ln -sfn $(CURDIR)/package.xml $(VENV)/share/drivetrain_sim/package.xml
 	ln -sfn $(CURDIR)/config $(VENV)/share/drivetrain_sim/config
+	ln -sfn $(CURDIR)/launch $(VENV)/share/drivetrain_sim/launch
 	touch $@
 
 test: venv

@@ -6,6 +6,7 @@ colcon runs there, so no build/, install/ or log/ ever appears in the checkout.
 The colcon used is the one beside the interpreter running the tests (the venv's).
 """
 
+import ast
 import os
 from pathlib import Path
 import shutil
@@ -43,6 +44,8 @@ def colcon_workspace(tmp_path_factory):
     env['COLCON_LOG_PATH'] = str(ws / 'log')
     cmd = [
         str(COLCON), '--log-base', str(ws / 'log'), 'build',
+        # The README's command: needs colcon-package-selection (requirements.txt).
+        '--packages-select', PACKAGE,
         '--base-paths', str(ws / 'src'),
         '--build-base', str(ws / 'build'),
         '--install-base', str(ws / 'install'),
@@ -91,3 +94,28 @@ def test_the_compiled_kernel_is_built_and_used_from_the_install(colcon_workspace
     where, used = result.stdout.strip().splitlines()[-2:]
     assert Path(where).resolve().is_relative_to((colcon_workspace / 'install').resolve()), where
     assert used == 'True True', result.stdout
+
+
+def test_launch_file_installed_and_parses(colcon_workspace):
+    """The launch file is installed where `ros2 launch drivetrain_sim` looks, and parses."""
+    path = colcon_workspace / 'install' / PACKAGE / 'share' / PACKAGE / 'launch' / \
+        'drivetrain.launch.py'
+    assert path.is_file(), f'{path} missing'
+    tree = ast.parse(path.read_text(encoding='utf-8'))
+    functions = [n.name for n in tree.body if isinstance(n, ast.FunctionDef)]
+    assert 'generate_launch_description' in functions
+    calls = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and isinstance(n.func, ast.Name)}
+    assert {'Node', 'DeclareLaunchArgument', 'LaunchDescription'} <= calls
+    try:
+        # Not in the PyPI wheels, only on a ROS installation (this checkout's launch/
+        # folder is no package: it imports as an empty namespace).
+        from launch import LaunchDescription  # noqa: F401
+        import launch_ros  # noqa: F401
+    except ImportError:
+        return
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('drivetrain_launch', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.generate_launch_description().entities
