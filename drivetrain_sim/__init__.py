@@ -14,3 +14,12 @@ def single_threaded_blas():
     import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
     threadpool_limits(limits=1, user_api='blas')
+
+
+def version():
+    """Return the installed package's version (setup.py), or 'unknown' outside an install."""
+    from importlib.metadata import PackageNotFoundError, version as installed
+    try:
+        return installed('drivetrain_sim')
+    except PackageNotFoundError:
+        return 'unknown'

@@ -110,6 +110,9 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog='drivetrain-sim',
         description='Torsional vibrations of a car drivetrain with a tuned absorber.')
+    from . import version
+    parser.add_argument('--version', action='version',
+                        version=f'drivetrain-sim (drivetrain_sim) {version()}')
     sub = parser.add_subparsers(dest='command', required=True)
     paper = sub.add_parser('paper', help="run the paper's Figure 4 program beside the exact "
                                          'solution and compare with what the paper states')

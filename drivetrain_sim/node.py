@@ -439,6 +439,11 @@ class DrivetrainNode(Node):
 
 def main(args=None):
     """Run the node until SIGINT, SIGTERM or timing.duration: 0 on a clean stop, 1 on a fault."""
+    from .node_usage import early_exit
+    text = early_exit(sys.argv[1:] if args is None else list(args))
+    if text is not None:
+        print(text)
+        return 0
     single_threaded_blas()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
