@@ -50,7 +50,8 @@ def _tune(args):
 def _add_sizing_options(command):
     """Add the options analyze and tune share."""
     command.add_argument('--config', metavar='FILE',
-                         help='ROS 2 parameter YAML file (default: the built-in car)')
+                         help='ROS 2 parameter YAML file, or a recording (.mcap): the '
+                              'parameters its node started with (default: the built-in car)')
     command.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
                          help='override a parameter of the file (repeatable)')
     command.add_argument('--order', type=float, metavar='K',
@@ -204,6 +205,15 @@ def build_parser():
     demo.add_argument('--view', action=argparse.BooleanOptionalAction, default=True,
                       help='write the rerun views (.rrd) of the last run (default: yes)')
     demo.set_defaults(func=_demo)
+    from . import export_cli, info_cli
+    info = sub.add_parser('info', help="a recording's parameters, duration, message counts "
+                                       'and peaks')
+    info_cli.add_arguments(info)
+    info.set_defaults(func=info_cli.main)
+    export = sub.add_parser('export', help='a recording as a table: CSV or Parquet, a row per '
+                                           'published sample')
+    export_cli.add_arguments(export)
+    export.set_defaults(func=export_cli.main)
     return parser
 
 

@@ -30,9 +30,9 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from .analysis import damped_modes, undamped_modes
+from .config_source import load_values
 from .loads import RoadLoad
-from .parameters import check_values, drivetrain, load_parameter_file, parse_assignment, \
-    SPECS
+from .parameters import check_values, drivetrain, parse_assignment, SPECS
 
 #: Damping ratio put on a link whose damping the configuration leaves at 0
 #: (the paper's assumption b), for the curves that need a finite peak: 2 %
@@ -62,12 +62,12 @@ class Config:
 
 def read_config(path=None, assignments=()):
     """
-    Read a ROS parameter YAML file (or none) and NAME=VALUE assignments over it.
+    Read a ROS parameter YAML file or a recording (or none) and NAME=VALUE over it.
 
     Unknown names are kept aside in Config.ignored, not refused: a file
     written for a newer node still sizes an absorber.
     """
-    flat = dict(load_parameter_file(path)) if path else {}
+    flat = dict(load_values(path)) if path else {}
     for text in assignments:
         name, value = parse_assignment(text)
         flat[name] = value
