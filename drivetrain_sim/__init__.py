@@ -17,7 +17,7 @@ def single_threaded_blas():
 
 
 def version():
-    """Return the installed package version (setup.py), or 'unknown' outside an install."""
+    """Return the package's installed version number, or 'unknown' outside an install."""
     from importlib.metadata import PackageNotFoundError, version as installed
     try:
         return installed('drivetrain_sim')
