@@ -75,7 +75,7 @@ def test_cruise_control_in_lockstep_is_bit_identical_and_holds_its_speed():
 
 @pytest.fixture(scope='module')
 def live_run(tmp_path_factory):
-    """A real-time node with recording, driven and changed by the other examples."""
+    """Run a real-time node with recording, driven and changed by the other examples."""
     path = tmp_path_factory.mktemp('examples') / 'live.mcap'
     ns = f'/examples_{os.getpid()}'
     node = start_node('recording.enabled:=true', f'recording.path:={path}', namespace=ns)
