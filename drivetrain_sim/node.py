@@ -424,7 +424,8 @@ class DrivetrainNode(Node):
             simulation = D.simulation_status(
                 rt.sim.time, rt.faults,
                 None if self._fault_time is None else time.monotonic() - self._fault_time)
-            plausibility = D.plausibility_status(rt.plausible())
+            verdict = rt.plausible()
+            plausibility = D.plausibility_status(verdict)
         wall, count = time.monotonic(), self._published
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
         late = self.pacer.late if self.pacer is not None else 0
@@ -433,6 +434,8 @@ class DrivetrainNode(Node):
         parts = [timing, inputs, simulation, plausibility,
                  D.recorder_status(self.recorder.status() if self.recorder else None),
                  D.viewer_status(self.viewer.status() if self.viewer else None)]
+        if verdict.warnings:
+            self.get_logger().warning('; '.join(verdict.warnings), throttle_duration_sec=10.0)
         statuses = D.array_of(self.get_fully_qualified_name(), parts)
         self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
 
