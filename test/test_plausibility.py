@@ -10,10 +10,14 @@ scipy from the equations typed again.
 import itertools
 import math
 import os
+from pathlib import Path
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from rosbags.highlevel import AnyReader
 from scipy.optimize import brentq
 
 from drivetrain_sim import parameters as P
@@ -136,3 +140,30 @@ def test_idle_governor_idles_at_its_equilibrium_with_a_pedal_of_zero(harness):
     free = Runtime({'excitation.amplitude': 0.0})
     free.offer('engine/throttle', 0.0, 0.0)
     assert free.advance(40 * free.steps_until(0.5), 0.0).outputs.engine_speed < 0.6 * reference
+
+
+def test_offline_simulate_idles_at_the_same_equilibrium(tmp_path):
+    """`drivetrain-sim simulate` of a pedal-0 scenario with the governor: the same speed."""
+    idle = 80.0
+
+    def excess(w):
+        g = min(1.0, max(0.0, (idle - w) / (0.1 * idle)))
+        return g * full_load(w) - road(w)
+
+    reference = brentq(excess, 0.9 * idle, idle)
+    scenario = tmp_path / 'idle.yaml'
+    scenario.write_text('duration: 20.0\ninterpolation: step\nparameters:\n'
+                        '  excitation:\n    amplitude: 0.0\n'
+                        'points:\n  - {time: 0.0, throttle: 0.0}\n', encoding='utf-8')
+    out = tmp_path / 'idle.mcap'
+    done = subprocess.run([str(Path(sys.executable).parent / 'drivetrain-sim'), 'simulate',
+                           str(scenario), '--set', f'engine.idle_speed={idle}',
+                           '--out', str(out)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    last = None
+    with AnyReader([out]) as reader:
+        for connection, log_time, raw in reader.messages():
+            if connection.topic.endswith('drivetrain/joint_states'):
+                if last is None or log_time > last[0]:
+                    last = (log_time, reader.deserialize(raw, connection.msgtype))
+    assert last[1].velocity[0] == pytest.approx(reference, abs=0.02)
