@@ -8,7 +8,7 @@ import pytest
 # Lint our sources only, never .venv/, build/, install/, log/ or other trees
 # that happen to sit in the checkout. Paths are relative to the repository root.
 REPO_ROOT = Path(__file__).resolve().parent.parent
-LINT_PATHS = ['drivetrain_sim', 'test', 'setup.py']
+LINT_PATHS = ['drivetrain_sim', 'test', 'examples', 'launch', 'setup.py']
 
 
 @pytest.mark.flake8

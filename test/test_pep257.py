@@ -7,7 +7,7 @@ import pytest
 
 # Same paths as test_flake8.py: our sources only, relative to the repository root.
 REPO_ROOT = Path(__file__).resolve().parent.parent
-LINT_PATHS = ['drivetrain_sim', 'test', 'setup.py']
+LINT_PATHS = ['drivetrain_sim', 'test', 'examples', 'launch', 'setup.py']
 
 
 @pytest.mark.linter
