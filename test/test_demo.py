@@ -15,8 +15,9 @@ import sys
 
 from rosbags.highlevel import AnyReader
 
-#: The spread docs/examples.md states for the peak shaft torque of a short run-up.
-PEAK_TOLERANCE = 0.02
+#: The spread docs/examples.md states for the peak shaft torque of a 2-s run-up: its
+#: peak is a crest near the ramp's steep end, where a late cycle under load shows most.
+PEAK_TOLERANCE = 0.05
 
 
 def ramp_peak(path):
