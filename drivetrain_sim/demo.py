@@ -98,9 +98,9 @@ class _Driver:
         self.pubs = {name: self.node.create_publisher(Float64, f'/{name}/engine/throttle', 10)
                      for name, _ in CASES}
         self.heard = {name: 0 for name, _ in CASES}
-        for name, _ in CASES:
-            self.node.create_subscription(Float64, f'/{name}/drivetrain/vehicle_speed',
-                                          lambda _m, n=name: self._heard(n), OUTPUT_QOS)
+        self.probes = [self.node.create_subscription(
+            Float64, f'/{name}/drivetrain/vehicle_speed', lambda _m, n=name: self._heard(n),
+            OUTPUT_QOS) for name, _ in CASES]
         self.resets = {name: self.node.create_client(Trigger, f'/{name}/drivetrain/reset')
                        for name, _ in CASES}
 
@@ -120,6 +120,9 @@ class _Driver:
             self.rclpy.spin_once(self.node, timeout_sec=0.05)
             missing = self.ready()
             if not missing:
+                # Heard: a reliable reader nobody spins would only cost the nodes resends.
+                for probe in self.probes:
+                    self.node.destroy_subscription(probe)
                 return
             dead = [n for n, p in procs.items() if p.poll() is not None]
             if dead:
