@@ -50,7 +50,8 @@ def _tune(args):
 def _add_sizing_options(command):
     """Add the options analyze and tune share."""
     command.add_argument('--config', metavar='FILE',
-                         help='ROS 2 parameter YAML file (default: the built-in car)')
+                         help='ROS 2 parameter YAML file, or a recording (.mcap): the '
+                              'parameters its node started with (default: the built-in car)')
     command.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
                          help='override a parameter of the file (repeatable)')
     command.add_argument('--order', type=float, metavar='K',
@@ -64,8 +65,11 @@ def _add_sizing_options(command):
 
 def _demo(args):
     from .demo import run
-    summaries = run(args.duration, args.directory)
-    return 0 if len(summaries) == 2 else 1
+    if not (args.duration > 0 and args.repeat >= 1):
+        raise ValueError(f'--duration {args.duration:g} --repeat {args.repeat} is not allowed: '
+                         'the duration must be > 0 s and the repeat count >= 1')
+    runs = run(args.duration, args.directory, repeat=args.repeat, view_files=args.view)
+    return 0 if all(len(summaries) == 2 for summaries in runs) else 1
 
 
 def _simulate(args):
@@ -107,6 +111,9 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog='drivetrain-sim',
         description='Torsional vibrations of a car drivetrain with a tuned absorber.')
+    from . import version
+    parser.add_argument('--version', action='version',
+                        version=f'drivetrain-sim (drivetrain_sim) {version()}')
     sub = parser.add_subparsers(dest='command', required=True)
     paper = sub.add_parser('paper', help="run the paper's Figure 4 program beside the exact "
                                          'solution and compare with what the paper states')
@@ -193,6 +200,10 @@ def build_parser():
                       help='simulated (and real) seconds of the run-up (default 20)')
     demo.add_argument('--directory', default='runs',
                       help='where the recordings go (default: runs/ here)')
+    demo.add_argument('--repeat', type=int, default=1, metavar='N',
+                      help='run N times and print the spread of the numbers (default 1)')
+    demo.add_argument('--view', action=argparse.BooleanOptionalAction, default=True,
+                      help='write the rerun views (.rrd) of the last run (default: yes)')
     demo.set_defaults(func=_demo)
     from . import sweep_cli
     sweep = sub.add_parser('sweep', help='many designs over many drives (scenarios, '
@@ -200,6 +211,15 @@ def build_parser():
                                          'a Dask cluster')
     sweep_cli.add_arguments(sweep)
     sweep.set_defaults(func=sweep_cli.main)
+    from . import export_cli, info_cli
+    info = sub.add_parser('info', help="a recording's parameters, duration, message counts "
+                                       'and peaks')
+    info_cli.add_arguments(info)
+    info.set_defaults(func=info_cli.main)
+    export = sub.add_parser('export', help='a recording as a table: CSV or Parquet, a row per '
+                                           'published sample')
+    export_cli.add_arguments(export)
+    export.set_defaults(func=export_cli.main)
     return parser
 
 

@@ -424,20 +424,29 @@ class DrivetrainNode(Node):
             simulation = D.simulation_status(
                 rt.sim.time, rt.faults,
                 None if self._fault_time is None else time.monotonic() - self._fault_time)
+            verdict = rt.plausible()
+            plausibility = D.plausibility_status(verdict)
         wall, count = time.monotonic(), self._published
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
         late = self.pacer.late if self.pacer is not None else 0
         timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2])
         self._last_diag = (wall, count, late)
-        parts = [timing, inputs, simulation,
+        parts = [timing, inputs, simulation, plausibility,
                  D.recorder_status(self.recorder.status() if self.recorder else None),
                  D.viewer_status(self.viewer.status() if self.viewer else None)]
+        if verdict.warnings:
+            self.get_logger().warning('; '.join(verdict.warnings), throttle_duration_sec=10.0)
         statuses = D.array_of(self.get_fully_qualified_name(), parts)
         self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
 
 
 def main(args=None):
     """Run the node until SIGINT, SIGTERM or timing.duration: 0 on a clean stop, 1 on a fault."""
+    from .node_usage import early_exit
+    text = early_exit(sys.argv[1:] if args is None else list(args))
+    if text is not None:
+        print(text)
+        return 0
     single_threaded_blas()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
