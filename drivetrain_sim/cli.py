@@ -2,6 +2,8 @@
 
 import argparse
 import json
+import os
+import signal
 import sys
 
 from . import kernel, single_threaded_blas
@@ -80,7 +82,13 @@ def _simulate(args):
 def _recover(args):
     from .jsonout import dumps
     from .recover import recover
+    from .errors import FAILED, UserError
     result = recover(args.file, args.out, overwrite=args.force)
+    if not result['messages']:
+        # An empty copy would look like a rescue: remove it and say why it failed.
+        os.remove(result['dst'])
+        raise UserError(f"{args.file}: nothing to recover: no message in it is whole "
+                        f"(reading stopped at: {result['end']}); nothing written", FAILED)
     print(dumps(result) if args.json else
           f"recovered {result['messages']} messages on {len(result['topics'])} topics "
           f"into {result['dst']}")
@@ -177,7 +185,7 @@ def build_parser():
                                                     '(default: the only one)')
     rep.add_argument('--clock', action='store_true',
                      help='also publish the recorded ticks as /clock (for use_sim_time)')
-    rep.add_argument('--rate', type=float, default=1.0,
+    rep.add_argument('--rate', type=_positive, default=1.0,
                      help='speed factor of the replay (default 1: the original timing)')
     rep.set_defaults(func=_replay)
     view = sub.add_parser('view', help='show a recording in rerun with the live blueprint, '
@@ -197,6 +205,18 @@ def build_parser():
     return parser
 
 
+def _positive(text):
+    """Argparse type of a speed factor: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not (value > 0 and value < float('inf')):
+        raise argparse.ArgumentTypeError(f'{text} is not allowed: it must be a number > 0 '
+                                         '(1: the original timing, 2: twice as fast)')
+    return value
+
+
 def main(argv=None):
     """Entry point of the `drivetrain-sim` console script."""
     args = build_parser().parse_args(argv)
@@ -204,15 +224,35 @@ def main(argv=None):
     if not kernel.available() and args.command in ('simulate', 'tune', 'demo', 'view'):
         # Slower, not wrong: say so once, on stderr, so that --json output stays clean.
         print(f'drivetrain-sim {args.command}: note: {kernel.status()}', file=sys.stderr)
+    return run(args.command, args.func, args, getattr(args, 'file', None) or
+               getattr(args, 'source', None) or getattr(args, 'config', None))
+
+
+def run(command, func, args, path=None):
+    """
+    Run one subcommand under the shared rule (errors.py): one line, an exit code.
+
+    SIGTERM is turned into errors.Interrupted like Ctrl-C, so that a command's
+    cleanup (a .part kept, a node destroyed) runs for both.
+    """
+    from .errors import describe, Interrupted, TERMINATED
+
+    def terminated(*_):
+        raise Interrupted(TERMINATED)
+    previous = signal.signal(signal.SIGTERM, terminated)
     try:
-        return args.func(args)
+        return func(args)
     except BrokenPipeError:
         return 0
-    except (OSError, ValueError) as error:
-        # A missing or bad file, a refused parameter (ParameterError is a ValueError):
-        # one line saying what, exit code 2, for every subcommand alike.
-        print(f'drivetrain-sim {args.command}: {error}', file=sys.stderr)
-        return 2
+    except (Exception, KeyboardInterrupt) as error:  # noqa: B902 - one line, never a traceback
+        described = describe(error, path)
+        if described is None:
+            raise
+        line, code = described
+        print(f'drivetrain-sim {command}: {line}', file=sys.stderr)
+        return code
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == '__main__':

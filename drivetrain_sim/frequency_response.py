@@ -31,8 +31,7 @@ from scipy.optimize import minimize_scalar
 
 from .analysis import damped_modes, undamped_modes
 from .loads import RoadLoad
-from .parameters import check_values, drivetrain, load_parameter_file, parse_assignment, \
-    SPECS
+from .parameters import check_values, drivetrain, load_parameter_file, parse_assignment
 
 #: Damping ratio put on a link whose damping the configuration leaves at 0
 #: (the paper's assumption b), for the curves that need a finite peak: 2 %
@@ -51,7 +50,7 @@ class Config:
     A configuration read for the tools: the Drivetrain and the values behind it.
 
     values: the checked, ROS-named values of the file and the --set
-    assignments; ignored: names in the file that this package does not know.
+    assignments; ignored: always empty (unknown names are refused).
     """
 
     path: str
@@ -64,17 +63,15 @@ def read_config(path=None, assignments=()):
     """
     Read a ROS parameter YAML file (or none) and NAME=VALUE assignments over it.
 
-    Unknown names are kept aside in Config.ignored, not refused: a file
-    written for a newer node still sizes an absorber.
+    Unknown names are refused (ParameterError, with the closest known names),
+    as the node refuses them: a misspelt name must not size another absorber.
     """
     flat = dict(load_parameter_file(path)) if path else {}
     for text in assignments:
         name, value = parse_assignment(text)
         flat[name] = value
-    known = {k: v for k, v in flat.items() if k in SPECS}
-    checked = check_values(known)
-    return Config(path=path, params=drivetrain(checked), values=checked,
-                  ignored=tuple(sorted(set(flat) - set(known))))
+    checked = check_values(flat)
+    return Config(path=path, params=drivetrain(checked), values=checked)
 
 
 @dataclass(frozen=True)

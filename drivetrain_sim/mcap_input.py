@@ -15,6 +15,8 @@ they are as good as the recorder's latency.
 """
 
 from dataclasses import dataclass, field, fields
+import errno
+import os
 from pathlib import Path
 
 import numpy as np
@@ -111,12 +113,46 @@ def split_topic(topic):
     return None
 
 
+#: The first (and last) bytes of an MCAP file.
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
+def check_recording(path):
+    """
+    Refuse, in one line, what is not a complete MCAP file (errors.UserError).
+
+    A directory (a rosbag2 bag) names its .mcap files; a file cut off at the
+    end (a killed recorder, a full disk) points to `drivetrain-sim recover`.
+    """
+    from .errors import UserError
+    from .recording import is_complete
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob('*.mcap'))
+        hint = (f': give one of its MCAP files, e.g. {files[0]}' if files else
+                ': give an .mcap file')
+        raise UserError(f'{path}: is a directory (a rosbag2 bag?){hint}')
+    if not path.exists():
+        raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(path))
+    if str(path).endswith('.mcap.part'):
+        raise UserError(f'{path}: a recording still being written or cut off: '
+                        f'`drivetrain-sim recover {path}` writes what it holds into a '
+                        'complete file')
+    with open(path, 'rb') as file:
+        head = file.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
+        raise UserError(f'{path}: not an MCAP file (it does not start with the MCAP magic)')
+    if not is_complete(path):
+        raise UserError(f'{path}: the MCAP file is cut off (no footer: a killed recorder '
+                        f'or a full disk?): `drivetrain-sim recover {path} --out FIXED.mcap` '
+                        'writes what it holds into a complete file')
+
+
 def _open(path):
     from rosbags.highlevel import AnyReader
+    check_recording(path)
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f'{path}: no such file')
-    if path.suffix != '.mcap' and not path.is_dir():
+    if path.suffix != '.mcap':
         raise ValueError(f'{path}: not an .mcap file (a recording still being written is '
                          '*.mcap.part: recover it first)')
     return AnyReader([path])

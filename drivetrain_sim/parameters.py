@@ -9,10 +9,10 @@ FloatingPointRange), the parameter YAML files (config/) and the CLI's
 from dataclasses import dataclass
 import math
 
-import yaml
-
+from .errors import unknown_name
 from .loads import EngineMap, RoadLoad
 from .model import Drivetrain, ParameterError
+from . import yamlfile
 
 NODE_NAME = 'drivetrain_sim'
 
@@ -50,12 +50,15 @@ class ParameterSpec:
                                      f'it must be {allowed}')
             return value
         if isinstance(self.default, list):
+            if isinstance(value, (list, tuple)):
+                value = [_number(v) for v in value]
             if not isinstance(value, (list, tuple)) or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool)
                     and math.isfinite(v) for v in value):
                 raise ParameterError(f'{self.name} = {value!r} is not allowed: '
                                      f'it must be a list of finite numbers ({self.unit})')
             return [float(v) for v in value]
+        value = _number(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f'{self.name} = {value!r} is not allowed: '
                                  f'it must be a number in {self.range_text()}')
@@ -67,10 +70,25 @@ class ParameterSpec:
         return value
 
     def range_text(self):
-        """Return the allowed range, e.g. '[1e-06, 10000] kg·m²'."""
+        """Return the allowed range, e.g. '[1e-06, 10000] kg·m²' (bounds as one can type them)."""
         if self.low is None:
             return 'any finite value'
         return f'[{self.low:g}, {self.high:g}] {self.unit}'.rstrip()
+
+
+def _number(value):
+    """
+    A number written as text ('5e-3', '1E3', '.5'): any form Python's float() reads.
+
+    YAML 1.1 (PyYAML) and rclpy's -p parser leave some of these strings; a
+    number parameter takes them as numbers. Anything else is returned as it is.
+    """
+    if isinstance(value, str):
+        try:
+            return float(value.strip())
+        except ValueError:
+            return value
+    return value
 
 
 _D = Drivetrain()
@@ -201,7 +219,7 @@ def check_values(values, specs=None):
     checked = {}
     for name, value in values.items():
         if name not in specs:
-            raise ParameterError(f'unknown parameter {name!r}; known: {", ".join(sorted(specs))}')
+            raise ParameterError(unknown_name(name, specs))
         checked[name] = specs[name].check(value)
     return checked
 
@@ -240,22 +258,51 @@ def flatten(tree, prefix=''):
     return flat
 
 
+#: Parameters rclpy declares on every node: valid in a params file, no meaning offline.
+ROS_OWN = ('use_sim_time', 'start_type_description_service')
+
+
+def _applies(key, node_name):
+    """Whether a params file's node key applies to the node: '/**', '/**/NAME', '[/NS/]NAME'."""
+    key = str(key)
+    return key in ('/**', '/**/' + node_name, node_name) or key.endswith('/' + node_name)
+
+
 def load_parameter_file(path, node_name=NODE_NAME):
-    """Read a ROS 2 parameter YAML file: the node's (or '/**') ros__parameters, flattened."""
-    with open(path, encoding='utf-8') as stream:
-        document = yaml.safe_load(stream) or {}
-    flat = {}
-    for key in ('/**', '/**/' + node_name, node_name, '/' + node_name):
-        section = document.get(key, {})
-        flat.update(flatten(section.get('ros__parameters', {})))
-    if not flat:
-        raise ParameterError(f'{path}: no {node_name}: ros__parameters section')
-    return flat
+    """
+    Read a ROS 2 parameter YAML file: the ros__parameters that apply to the node, flattened.
+
+    The sections that apply are those the node would take under any namespace
+    ('/**', '/**/drivetrain_sim', 'drivetrain_sim', '/NS/drivetrain_sim'), in
+    the file's order; rclpy's own parameters (ROS_OWN) are left out.
+    """
+    document = yamlfile.load(path, 'ROS 2 parameter file')
+    if document is None:
+        document = {}
+    if not isinstance(document, dict):
+        raise ParameterError(f'{path}: a ROS 2 parameter file is a mapping of node names '
+                             f"to ros__parameters, e.g. '/**: {{ros__parameters: ...}}'")
+    flat, found = {}, False
+    for key, section in document.items():
+        if not _applies(key, node_name):
+            continue
+        if not isinstance(section, dict) or 'ros__parameters' not in section:
+            raise ParameterError(f'{path}: {key}: no ros__parameters mapping' + (
+                f' (unknown key{"s" if len(section) > 1 else ""} '
+                f'{", ".join(map(repr, section))})' if isinstance(section, dict) else ''))
+        found = True
+        flat.update(flatten(section['ros__parameters'] or {}))
+    if not found:
+        raise ParameterError(f"{path}: no section for {node_name} ('/**:' or "
+                             f"'{node_name}:' with ros__parameters)")
+    return {k: v for k, v in flat.items() if k not in ROS_OWN}
 
 
 def parse_assignment(text):
     """'absorber.inertia=0.006' -> ('absorber.inertia', 0.006), typed by YAML rules."""
     name, sep, raw = text.partition('=')
-    if not sep or not name:
+    if not sep or not name.strip():
         raise ParameterError(f'{text!r} is not NAME=VALUE')
-    return name.strip(), yaml.safe_load(raw)
+    if not raw.strip():
+        raise ParameterError(f'{text!r}: no value after =')
+    return name.strip(), yamlfile.loads(raw, source=f'--set {text}')

@@ -298,6 +298,7 @@ class Recorder:
         self._writer = None
         self._thread = None
         self._in_place = False
+        self._keep_part = False        # close(partial=True): finished, left as .part
         self._held = None              # (topics, [log times], [datas]): writer thread only
         self._blocks_in = self._block_messages_in = 0     # write_block's caller only
         self._blocks_out = self._block_messages_out = 0   # the writer thread only
@@ -409,18 +410,24 @@ class Recorder:
     def status(self):
         """Return the recorder's state and counters (see the module docstring)."""
         return {'state': self._state, 'path': self.path,
-                'file': self.path if self._state == CLOSED else self._file,
+                'file': self.path if self._state == CLOSED and not self._keep_part
+                else self._file,
                 'written': self._written, 'flushed': self._flushed,
                 'dropped': self._dropped_caller + self._dropped_writer,
                 'queue': self._waiting(), 'error': self._error}
 
-    def close(self, timeout=None):
+    def close(self, timeout=None, partial=False):
         """
         Drain the queue, finish the file and rename it to its final name.
 
         Waits at most ``timeout`` seconds (None: as long as it takes) for the
         writer thread; returns status(). Safe to call more than once.
+        ``partial``: the run was cut short (Ctrl-C): the file is finished
+        (a complete MCAP) but keeps its ``.part`` name, so that a short run
+        never stands under the name of a whole one.
         """
+        if partial and not self._in_place:
+            self._keep_part = True
         self._accepting = False
         self._closing = True
         self._wake.set()
@@ -680,7 +687,7 @@ class Recorder:
         self._sync()
         self._stream.close()
         self._flushed = self._written
-        if not self._in_place:
+        if not self._in_place and not self._keep_part:
             os.replace(self.part_path, self.path)
         self._state = CLOSED
 

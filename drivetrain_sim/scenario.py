@@ -17,12 +17,27 @@ No ROS imports.
 from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
 
+from . import yamlfile
+from .errors import unknown_name
 from .inputs import THROTTLE, TORQUE, check_torque
 from .loads import check_throttle
 from .model import ParameterError
 from .parameters import flatten
+
+#: The keys of a scenario file, and of each of its points.
+KEYS = ('duration', 'interpolation', 'parameters', 'points')
+POINT_KEYS = ('time', 'throttle', 'torque')
+
+
+def _number(value):
+    """A number as text ('5e-3') read as Python's float() reads it; others unchanged."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    return value
 
 
 @dataclass(frozen=True)
@@ -53,7 +68,11 @@ class Scenario:
 def parse(document, source='scenario'):
     """Build a Scenario from a parsed YAML mapping; raise ParameterError naming what is wrong."""
     if not isinstance(document, dict):
-        raise ParameterError(f'{source}: a scenario is a mapping with duration and points')
+        raise ParameterError(f'{source}: a scenario is a mapping with duration and points '
+                             '(see config/scenario_runup.yaml)')
+    for key in document:
+        if key not in KEYS:
+            raise ParameterError(f'{source}: ' + unknown_name(key, KEYS, 'scenario key'))
     interpolation = document.get('interpolation', 'linear')
     if interpolation not in ('linear', 'step'):
         raise ParameterError(f"{source}: interpolation = {interpolation!r}: use 'linear' "
@@ -62,6 +81,14 @@ def parse(document, source='scenario'):
     if not points:
         raise ParameterError(f'{source}: no points: give a list of {{time, throttle}} or '
                              '{time, torque}')
+    if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+        raise ParameterError(f'{source}: points is a list of {{time, throttle}} or '
+                             '{time, torque}')
+    for p in points:
+        for key in p:
+            if key not in POINT_KEYS:
+                raise ParameterError(f'{source}: ' + unknown_name(key, POINT_KEYS,
+                                                                  'point key'))
     kinds = {k for p in points for k in p if k != 'time'}
     if len(kinds) != 1 or not kinds <= {'throttle', 'torque'}:
         raise ParameterError(f'{source}: every point needs a time and one of throttle or '
@@ -70,22 +97,31 @@ def parse(document, source='scenario'):
     check = check_throttle if kind == 'throttle' else check_torque
     times, values = [], []
     for p in points:
-        t = p.get('time')
-        if not isinstance(t, (int, float)) or t < 0 or (times and t < times[-1]):
+        t = _number(p.get('time'))
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or t < 0 or (
+                times and t < times[-1]):
             raise ParameterError(f'{source}: point times must be numbers >= 0 in order, '
                                  f'got {t!r}')
         times.append(float(t))
-        values.append(check(p[kind]))
-    duration = document.get('duration', times[-1])
-    if not isinstance(duration, (int, float)) or duration <= 0:
+        values.append(check(_number(p[kind])))
+    duration = _number(document.get('duration', times[-1]))
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
         raise ParameterError(f'{source}: duration = {duration!r} must be a number > 0 (s)')
     return Scenario(duration=float(duration), times=tuple(times),
                     topic=THROTTLE if kind == 'throttle' else TORQUE, values=tuple(values),
                     interpolation=interpolation,
-                    parameters=flatten(document.get('parameters') or {}))
+                    parameters=_parameters(document.get('parameters'), source))
+
+
+def _parameters(tree, source):
+    if tree is None:
+        return {}
+    if not isinstance(tree, dict):
+        raise ParameterError(f'{source}: parameters is a mapping of node parameters, '
+                             'e.g. {absorber: {inertia: 0.006}}')
+    return flatten(tree)
 
 
 def load(path):
     """Read a scenario YAML file."""
-    with open(path, encoding='utf-8') as stream:
-        return parse(yaml.safe_load(stream), source=str(path))
+    return parse(yamlfile.load(path, 'scenario (YAML)'), source=str(path))

@@ -18,14 +18,16 @@ the outputs are written to MCAP with the node's topics and message types
   so the answer is: what this drive would have done with that setting.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 import math
 import os
 
 import numpy as np
 
 from . import output_encoding as E, parameters as P
+from .divergence import divergence, JOINT_COLUMNS
 from .drive_metrics import summarize
+from .errors import FAILED, Interrupted, INTERRUPTED, UserError
 from .inputs import THROTTLE, TORQUE
 from .model import ParameterError
 from .offline import drive, Event, Inputs, PARAMETERS, scenario_inputs, Sink, ticks_of
@@ -123,13 +125,20 @@ def _overrides(assignments):
 
 
 def from_scenario(scenario_path, assignments=()):
-    """Runtime values, ticks and events of a scenario file (with --set overrides)."""
+    """
+    Runtime values, ticks and events of a scenario file (with --set overrides).
+
+    The drive lasts the scenario's duration, or timing.duration where the
+    scenario's parameters or --set give one > 0 (the last point held past the
+    end): a duration asked for is honoured, not overridden.
+    """
     from .scenario import load
     scenario = load(scenario_path)
     values = P.check_values(scenario.parameters)
     values.update(_overrides(assignments))
     runtime = Runtime(values)
-    return (runtime, ticks_of(scenario.duration, runtime.period),
+    duration = values.get('timing.duration') or scenario.duration
+    return (runtime, ticks_of(duration, runtime.period),
             [scenario_inputs(scenario, runtime.period)], 0, None)
 
 
@@ -147,8 +156,9 @@ class Recording:
 
 def read_recording(mcap_path, namespace=None):
     """Read a node recording into a Recording."""
-    from .mcap_input import read_run
+    from .mcap_input import check_recording, read_run
     from .recording import read_parameters
+    check_recording(mcap_path)
     initial, changes = read_parameters(mcap_path)
     run = read_run(mcap_path, namespace)
     epoch = int(initial.get('run.epoch_ns', 0) or 0)
@@ -185,7 +195,15 @@ def from_recording(mcap_path, assignments=(), namespace=None):
 
 
 def simulate(source, out=None, assignments=(), namespace=None, progress=None):
-    """Run `source` (a scenario .yaml or a recording .mcap); return the summary dict."""
+    """
+    Run `source` (a scenario .yaml or a recording .mcap); return the summary dict.
+
+    Raises errors.UserError: refused before anything runs when the output
+    cannot be written (code 2); after the run when the disk failed under it
+    (code 1, saying what the file holds); on Ctrl-C or SIGTERM
+    (errors.Interrupted) the file is finished but kept as OUT.part, so that a
+    short run never stands under the final name.
+    """
     is_recording = str(source).endswith('.mcap')
     if is_recording:
         runtime, ticks, events, epoch, recorded = from_recording(source, assignments,
@@ -197,35 +215,55 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     if out is None:
         stem = os.path.splitext(os.path.basename(str(source)))[0]
         out = f'{stem}-simulated.mcap'
+    start = runtime.sim.time
     sink = McapSink(out, runtime.values, ns, epoch)
     sink.runtime = runtime
+    opened = sink.recorder.status()
+    if opened['error']:
+        sink.close()
+        raise UserError(f"cannot write the output: {opened['error']}")
     bar = Progress(len(ticks), 'simulate', enabled=progress)
+    interrupted = None
     try:
         applied, refused = drive(runtime, ticks, events, sink,
                                  progress=lambda done, total: bar.update(done))
+    except (KeyboardInterrupt, Interrupted) as error:
+        interrupted = error
     finally:
         bar.close()
-        status = sink.close()
+        status = sink.recorder.close(partial=interrupted is not None)
+    if interrupted is not None:
+        code = interrupted.code if isinstance(interrupted, Interrupted) else INTERRUPTED
+        raise UserError(f"{'interrupted' if code == INTERRUPTED else 'terminated'} at "
+                        f't = {runtime.sim.time:.3f} s of {ticks[-1]:.3f} s: the part '
+                        f"simulated is in {status['file']} ({status['written']} messages), "
+                        f'not under {out}', code)
+    if status['state'] != 'closed':
+        raise UserError(f"writing the output failed: {status['error']}; the file holds "
+                        f"{status['written']} messages, {status['dropped']} were lost"
+                        + (f" (`drivetrain-sim recover {status['file']}` makes it whole)"
+                           if status['written'] and status['file'] != status['path'] else ''),
+                        FAILED)
     times, shaft, speed, joint_rows = sink.columns()
     if len(times) < 2:
         raise ParameterError(f'{source}: fewer than two ticks to simulate')
-    summary = summarize(times, shaft, speed)
+    # The span simulated, from the start state to the last tick (not first to last tick).
+    summary = replace(summarize(times, shaft, speed), duration=float(times[-1] - start))
     result = {'source': str(source), 'output': status['path'], 'recorder': status,
               'ticks': len(times), 'inputs_applied': applied, 'inputs_refused': refused,
-              'parameters': {k: runtime.values[k] for k in (
-                  'absorber.enabled', 'absorber.stiffness', 'absorber.inertia',
-                  'absorber.damping')},
+              'parameters': dict(runtime.values),
               'summary': asdict(summary)}
     if is_recording:
         # Both are (positions, speeds, efforts) of the three joints, 9 columns.
         simulated = joint_rows
         rec = recorded[1][:len(simulated)]
-        names = ('engine_angle', 'vehicle_angle', 'absorber_angle', 'engine_speed',
-                 'vehicle_speed', 'absorber_speed', 'engine_torque', 'shaft_torque',
-                 'absorber_torque')
         diff = np.abs(simulated - rec) if rec.shape == simulated.shape else None
         result['difference_to_recording'] = (
-            None if diff is None else {n: float(diff[:, i].max()) for i, n in enumerate(names)})
+            None if diff is None else {n: float(diff[:, i].max())
+                                       for i, n in enumerate(JOINT_COLUMNS)})
+        result['divergence'] = divergence(
+            times, simulated, recorded[1], events, runtime.values,
+            overridden=[P.parse_assignment(a)[0] for a in assignments])
     return result
 
 
@@ -234,7 +272,8 @@ def text(result):
     s = result['summary']
     lines = [f"simulated {s['duration']:.3f} s ({result['ticks']} ticks) from "
              f"{result['source']}",
-             f"  absorber: {result['parameters']}",
+             '  absorber: ' + ', '.join(f'{k}={v}' for k, v in result['parameters'].items()
+                                        if k.startswith('absorber.')),
              f"  peak shaft torque {s['shaft_torque_max']:.1f} N*m, min "
              f"{s['shaft_torque_min']:.1f} N*m, dynamic factor K = {s['dynamic_factor']:.3f}",
              f"  largest fluctuation {s['fluctuation_max']:.1f} N*m at "
@@ -248,4 +287,10 @@ def text(result):
         lines.append('  largest difference to the recording: shaft torque '
                      f"{diff['shaft_torque']:.3g} N*m, engine angle "
                      f"{diff['engine_angle']:.3g} rad")
+    parted = result.get('divergence')
+    if parted is not None:
+        lines.append('  ' + ('identical to the recording: ' + parted['reason']
+                             if parted['identical'] else
+                             f"identical to the recording up to t = {parted['time']:.6f} s, "
+                             f"where {parted['output']} first differs: {parted['reason']}"))
     return '\n'.join(lines)

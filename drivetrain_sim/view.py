@@ -33,6 +33,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from . import visualization as viz
 from .drive_metrics import moving_average, summarize, WINDOW
+from .errors import UserError
 from .mcap_input import read_run
 from .schematic import Schematic
 
@@ -393,9 +394,15 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
         if not message:
             message = 'no display ($DISPLAY/$WAYLAND_DISPLAY unset); '
     rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
-    rec.save(path, default_blueprint=bp)
-    computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
-    rec.flush(timeout_sec=60.0)
-    rec.disconnect()
+    try:
+        rec.save(path, default_blueprint=bp)
+        computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
+        rec.flush(timeout_sec=60.0)
+        rec.disconnect()
+    except RuntimeError as error:
+        # rerun's sink reports an OS error (a full disk, /dev/full) as RuntimeError.
+        if os.path.isfile(path):
+            os.remove(path)         # a cut .rrd is no view of the run
+        raise UserError(f'{path}: cannot write the .rrd: {error}') from None
     message += f'saved {path}; open it with: rerun {path}'
     return ViewResult(path=path, spawned=False, message=message, run=run, computed=computed)
