@@ -3,7 +3,7 @@
 # Free-running: the mean engine torque Mg equals the resistance Mc, the
 # shaft turns steadily at w = 196 rad/s, and the engine torque's periodic
 # part A*cos(w*t) has the fixed frequency w (excitation.order = 0).
-drivetrain_sim:
+/**:                     # any node name and namespace (-r __ns:=/rig1 too)
   ros__parameters:
     engine:
       inertia: 0.03          # J1 = m, kg*m^2

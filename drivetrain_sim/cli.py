@@ -98,8 +98,12 @@ def _recover(args):
 def _replay(args):
     from .replay import replay
     counts = replay(args.file, namespace=args.namespace, source_namespace=args.source,
-                    clock=args.clock, rate=args.rate)
+                    clock=args.clock, rate=args.rate, parameters=args.parameters)
+    skipped = counts.pop('parameter changes not replayed', 0)
     print('published ' + ', '.join(f'{n} {k}' for k, n in counts.items()))
+    if skipped:
+        print(f'drivetrain-sim replay: note: {skipped} recorded parameter changes were not '
+              'replayed (--parameters replays them)', file=sys.stderr)
     return 0
 
 
@@ -185,6 +189,9 @@ def build_parser():
                                                     '(default: the only one)')
     rep.add_argument('--clock', action='store_true',
                      help='also publish the recorded ticks as /clock (for use_sim_time)')
+    rep.add_argument('--parameters', action='store_true',
+                     help="also replay the recorded parameter changes (the node's "
+                          'set_parameters service, at their times)')
     rep.add_argument('--rate', type=_positive, default=1.0,
                      help='speed factor of the replay (default 1: the original timing)')
     rep.set_defaults(func=_replay)

@@ -46,6 +46,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from . import diagnostics as D, kernel, parameters as P, single_threaded_blas
 from . import output_encoding as E, ros_messages as M
+from .errors import unknown_name
 from .inputs import STALE, THROTTLE, TORQUE
 from .model import ParameterError
 from .recording import default_path, Recorder
@@ -87,6 +88,7 @@ class DrivetrainNode(Node):
         self.stop_event = stop_event or threading.Event()
         for spec in P.SPECS.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        self._refuse_unknown_overrides()
         values = {name: _plain(self.get_parameter(name).value) for name in P.SPECS}
         self.runtime = Runtime(values)
         self.mode = 'external' if self.get_parameter('use_sim_time').value \
@@ -146,6 +148,21 @@ class DrivetrainNode(Node):
             self.get_logger().info(kernel.status())
         else:
             self.get_logger().warning(kernel.status())
+
+    def _refuse_unknown_overrides(self):
+        """
+        Refuse a start parameter (-p, --params-file) that names no declared parameter.
+
+        rclpy keeps every override rcl matched to this node (its name and
+        namespace, '/**' too) in Node._parameter_overrides and uses only those
+        that get declared: a misspelt name would be ignored without a word.
+        qos_overrides.* are declared by publishers that opt in (none here).
+        """
+        declared = set(self._parameters)
+        unknown = sorted(n for n in self._parameter_overrides
+                         if n not in declared and not n.startswith('qos_overrides.'))
+        if unknown:
+            raise ParameterError('; '.join(unknown_name(n, P.SPECS) for n in unknown))
 
     # -- recording -----------------------------------------------------------
     def _start_recorder(self, values):
@@ -436,10 +453,55 @@ class DrivetrainNode(Node):
         self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
 
 
+def params_files(argv):
+    """Return the --params-file paths of a command line's --ros-args sections."""
+    files, ros = [], False
+    for k, arg in enumerate(argv):
+        if arg == '--ros-args':
+            ros = True
+        elif arg == '--':
+            ros = False
+        elif ros and arg == '--params-file' and k + 1 < len(argv):
+            files.append(argv[k + 1])
+    return files
+
+
+def check_params_files(argv):
+    """
+    Refuse, in one line, a --params-file that is missing, unreadable or not YAML.
+
+    rcl would refuse it too, as an RCLError traceback naming its C sources;
+    here it is the path and the OS error (or YAML's line), before rcl starts.
+    """
+    from .errors import os_error_text, UserError
+    from .yamlfile import load
+    for path in params_files(argv):
+        try:
+            load(path, 'ROS 2 parameter file')
+        except OSError as error:
+            raise UserError(f'--params-file {os_error_text(error, path)}') from None
+
+
+def _rcl_error_text(error):
+    """rcl's message without its source locations (', at /project/src/...')."""
+    return str(error).split(', at /')[0]
+
+
 def main(args=None):
     """Run the node until SIGINT, SIGTERM or timing.duration: 0 on a clean stop, 1 on a fault."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from .errors import UserError
     single_threaded_blas()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    argv = sys.argv if args is None else args
+    try:
+        check_params_files(argv)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except UserError as error:
+        print(f'drivetrain_node: {error}', file=sys.stderr)
+        return error.code
+    except _rclpy.RCLError as error:
+        print(f'drivetrain_node: refused arguments: {_rcl_error_text(error)}', file=sys.stderr)
+        return 2
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -447,7 +509,7 @@ def main(args=None):
         node = DrivetrainNode(stop_event=stop)
     except (ParameterError, InvalidParameterValueException,
             InvalidParameterTypeException) as error:
-        print(f'drivetrain_node: refused parameters: {error}', file=sys.stderr)
+        print(f'drivetrain_node: refused parameters: {error}; nothing ran', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor = SingleThreadedExecutor()

@@ -30,8 +30,10 @@ The caller's side
 - ``parameter_change(changes, time_ns)`` records ``{name: value}`` as one
   ``rcl_interfaces/msg/ParameterEvent`` (``changed_parameters``, ``stamp`` =
   ``time_ns``, ``node`` = the ``node_name`` given) on
-  ``/drivetrain_sim/parameter_changes``. These bypass the queue bound (they
-  are rare and the file must say what was simulated), but not an error state.
+  ``NODE_NAME/parameter_changes`` (``/rig1/drivetrain_sim/parameter_changes``
+  under a namespace; ``/drivetrain_sim/parameter_changes`` without one).
+  These bypass the queue bound (they are rare and the file must say what
+  was simulated), but not an error state.
 - ``status()`` returns a dict: ``state`` ('recording', 'error' or 'closed'),
   ``path`` (the final NAME.mcap), ``file`` (where the bytes are now: the
   ``.part`` while recording), ``written`` (messages handed to the MCAP
@@ -61,7 +63,7 @@ Besides, for drivetrain_sim's own tools:
 
 - a metadata record ``drivetrain_sim.parameters`` at the start, values
   ``{name: json.dumps(value)}``: the parameters the run started with;
-- the topic ``/drivetrain_sim/parameter_changes`` (see above);
+- the topic ``NODE_NAME/parameter_changes`` (see above);
 - a metadata record ``drivetrain_sim.recording`` at a clean close:
   ``written`` and ``dropped`` (JSON numbers).
 
@@ -125,6 +127,14 @@ from .msg_definitions import DefinitionNotFoundError, message_definition, topic_
 
 #: Topic of the timestamped parameter changes (rcl_interfaces/msg/ParameterEvent).
 PARAMETER_TOPIC = '/drivetrain_sim/parameter_changes'
+
+
+def parameter_topic(node_name=''):
+    """The parameter-change topic of a node's recording: under its own name and namespace."""
+    name = str(node_name or '')
+    return name.rstrip('/') + '/parameter_changes' if name.startswith('/') else PARAMETER_TOPIC
+
+
 PARAMETER_TYPE = 'rcl_interfaces/msg/ParameterEvent'
 #: Metadata record with the parameters the run started with.
 PARAMETERS_METADATA = 'drivetrain_sim.parameters'
@@ -317,7 +327,8 @@ class Recorder:
             self._stream.flush()     # a full disk or a dead device says so now
         except OSError as error:
             self._fail(error, self._file or self.path)
-        self.add_topic(PARAMETER_TOPIC, PARAMETER_TYPE, qos=qos_profile_parameter_events)
+        self.parameter_topic = parameter_topic(node_name)
+        self.add_topic(self.parameter_topic, PARAMETER_TYPE, qos=qos_profile_parameter_events)
         self._thread = threading.Thread(target=self._run, name='drivetrain_sim recorder',
                                         daemon=True)
         self._thread.start()
@@ -617,7 +628,7 @@ class Recorder:
             except Exception:  # noqa: B902
                 self._dropped_writer += 1
                 return
-            self._message(PARAMETER_TOPIC, event, time_ns, time_ns)
+            self._message(self.parameter_topic, event, time_ns, time_ns)
 
     def _hold_block(self, topics, log_times, datas):
         """
@@ -726,14 +737,24 @@ def is_complete(path):
         return file.read() == MCAP0_MAGIC
 
 
-def _read_records(path, topics):
-    """Return the metadata records and the (schema, channel, message)s on ``topics``."""
+def _is_parameter_topic(topic):
+    return topic.endswith('/parameter_changes')
+
+
+def _read_records(path, wanted):
+    """Return the metadata records and the (schema, channel, message)s whose topic is wanted."""
     from mcap.reader import make_reader, NonSeekingReader
     if is_complete(path):
         with open(path, 'rb') as file:
             reader = make_reader(file)
+            summary = reader.get_summary()
+            topics = sorted({c.topic for c in summary.channels.values() if wanted(c.topic)}) \
+                if summary is not None else None
+            if topics == []:
+                return list(reader.iter_metadata()), []
             return (list(reader.iter_metadata()),
-                    list(reader.iter_messages(topics=topics, log_time_order=True)))
+                    [m for m in reader.iter_messages(topics=topics, log_time_order=True)
+                     if wanted(m[1].topic)])
     # No summary (a .part after a kill): front to back, up to the last complete record.
     metadata, messages = [], []
     with open(path, 'rb') as file:
@@ -744,9 +765,9 @@ def _read_records(path, topics):
             pass
     with open(path, 'rb') as file:
         try:
-            for item in NonSeekingReader(file).iter_messages(topics=topics,
-                                                             log_time_order=False):
-                messages.append(item)
+            for item in NonSeekingReader(file).iter_messages(log_time_order=False):
+                if wanted(item[1].topic):
+                    messages.append(item)
         except Exception:  # noqa: B902
             pass
     return metadata, messages
@@ -759,12 +780,12 @@ def read_parameters(path):
     ``initial`` is the ``{name: value}`` dict the run started with (the
     ``drivetrain_sim.parameters`` metadata record); ``changes`` is
     ``[(time_ns, {name: value}), ...]`` in time order, from the
-    ``/drivetrain_sim/parameter_changes`` topic. Works on a complete file and
+    ``.../parameter_changes`` topic (any namespace). Works on a complete file and
     on a truncated ``.part`` (up to its last complete chunk).
     """
     from rclpy.parameter import parameter_value_to_python
     from rclpy.serialization import deserialize_message
-    metadata, messages = _read_records(os.fspath(path), [PARAMETER_TOPIC])
+    metadata, messages = _read_records(os.fspath(path), _is_parameter_topic)
     initial = {}
     for record in metadata:
         if record.name == PARAMETERS_METADATA:
