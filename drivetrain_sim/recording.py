@@ -37,7 +37,8 @@ The caller's side
 - ``status()`` returns a dict: ``state`` ('recording', 'error' or 'closed'),
   ``path`` (the final NAME.mcap), ``file`` (where the bytes are now: the
   ``.part`` while recording), ``written`` (messages handed to the MCAP
-  writer; after an error, those up to the last flush), ``flushed`` (messages
+  writer; after an error, those the file holds: what ``recover`` reads
+  back from it), ``flushed`` (messages
   safely in the file: readable after a SIGKILL), ``dropped``, ``queue``
   (waiting now), ``error`` (None, or text naming the path and the OS error).
 - ``close(timeout=None)`` drains the queue, writes the summary and renames
@@ -97,10 +98,11 @@ written (a missing directory that cannot be created, a path under a regular
 file, a read-only file system, a full disk) puts the recorder in state
 'error', ``status()['error']`` = ``'<path>: <OS error text> [<ERRNO>]'``, and
 every later write() is dropped and counted. Messages already queued when the
-error happens, and those written since the last flush (lost with the failed
-file), are counted as dropped too: written + dropped always equals the
-number of messages offered (write() calls plus parameter changes), and after
-an error ``written`` is what the file holds. The ``.part`` is left in place
+error happens, and those written but not in the file (lost with it: the
+failed file is read back to count what it holds), are counted as dropped
+too: written + dropped always equals the number of messages offered
+(write() calls plus parameter changes), and after an error ``written`` is
+what the file holds. The ``.part`` is left in place
 for ``recover``. A message the writer cannot serialize (the wrong object)
 is dropped and counted; the recording goes on.
 """
@@ -483,15 +485,29 @@ class Recorder:
         if self._state == ERROR:
             return
         self._error = _os_error_text(getattr(error, 'filename', None) or path, error)
-        # What was written but not flushed is lost with the failed file: count it dropped.
-        self._dropped_writer += self._written - self._flushed
-        self._written = self._flushed
-        self._state = ERROR
         if self._stream is not None:
             try:
                 self._stream.close()
             except OSError:
                 pass
+        # What the file holds is what `recover` gets back from it: the chunks the mcap
+        # writer finished by itself (chunk_size) count as well as the flushed ones. The
+        # rest was lost with the failed file: count it dropped.
+        kept = self._readable_messages()
+        kept = self._flushed if kept is None else min(kept, self._written)
+        self._dropped_writer += self._written - kept
+        self._written = self._flushed = kept
+        self._state = ERROR
+
+    def _readable_messages(self):
+        """Messages readable in the failed file (as recover reads it), None if unknown."""
+        if self._in_place or not self._file or self._writer is None:
+            return None
+        from .recover import readable_messages
+        try:
+            return readable_messages(self._file)
+        except (OSError, ValueError):
+            return None
 
     def _open(self, path, overwrite):
         if path is None:

@@ -91,6 +91,14 @@ def _messages(src):
             yield item
 
 
+def readable_messages(src):
+    """Return how many messages of ``src`` are whole: what recover() would write."""
+    count = 0
+    for _ in _messages(src):
+        count += 1
+    return count
+
+
 def _copy(src, stream, header, metadata, compression, chunk_size):
     """Write the readable records of ``src`` to ``stream``; return (writer, count, topics, end)."""
     topics, schema_ids, channel_ids = {}, {}, {}

@@ -274,7 +274,8 @@ def test_parameters_and_timestamped_changes(tmp_path):
         records = {m.name: m.metadata for m in make_reader(file).iter_metadata()}
     assert records['drivetrain_sim.parameters'] == {k: json.dumps(v) for k, v in initial.items()}
     assert records['drivetrain_sim.recording'] == {'written': '3', 'dropped': '0'}
-    events = read_rosbags(path)['/drivetrain_sim/parameter_changes']
+    # Under the node's own namespace, as a ROS user looks for it.
+    events = read_rosbags(path)['/ns/drivetrain_sim/parameter_changes']
     stamp, event = events[1]
     assert stamp == 2_250_000_001
     assert (event.stamp.sec, event.stamp.nanosec) == (2, 250_000_001)

@@ -567,10 +567,6 @@ print(json.dumps(rec.close()))
 '''
 
 
-@pytest.mark.xfail(reason='known recorder accounting gap: a chunk the mcap writer closed by '
-                   'itself before the disk filled is in the file, but the recorder counts '
-                   'only periodic flushes as kept, so written under-reports (0 vs 12 here); '
-                   'reported in the closing note of issue 8', strict=False)
 def test_after_a_full_disk_written_is_what_the_file_holds(tmp_path):
     """
     The disk fills up just after a whole chunk, inside its message index.
