@@ -362,6 +362,29 @@ def _spawn(recording, blueprint, timeout, port=None):
     return True, None
 
 
+def _check_writable(path):
+    """
+    Write a byte to the .rrd before rerun does: an OSError names the path and errno.
+
+    rerun reports a full disk (/dev/full) or a refused path only once its
+    sink fails, as a RuntimeError plus a log line of its own.
+    """
+    try:
+        with open(path, 'wb') as probe:
+            probe.write(b'\0')
+            probe.flush()
+    except OSError as error:
+        raise type(error)(error.errno, error.strerror, path) from None
+
+
+def _quiet_disconnect(rec):
+    """Drop what a failed file sink still holds, without rerun's warning about it."""
+    try:
+        rec.disconnect()
+    except Exception:  # noqa: B902 - the error being reported is the one that matters
+        pass
+
+
 def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0,
          twist_scale=None, collapse_panels=False, recording_id=None):
     """
@@ -393,6 +416,7 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
         path = os.path.abspath(default_output(mcap_path))
         if not message:
             message = 'no display ($DISPLAY/$WAYLAND_DISPLAY unset); '
+    _check_writable(path)
     rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
     try:
         rec.save(path, default_blueprint=bp)
@@ -401,6 +425,7 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
         rec.disconnect()
     except RuntimeError as error:
         # rerun's sink reports an OS error (a full disk, /dev/full) as RuntimeError.
+        _quiet_disconnect(rec)
         if os.path.isfile(path):
             os.remove(path)         # a cut .rrd is no view of the run
         raise UserError(f'{path}: cannot write the .rrd: {error}') from None
