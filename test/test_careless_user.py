@@ -396,3 +396,71 @@ def test_resimulation_says_where_an_input_was_taken_at_another_tick(recording, t
 def test_resimulation_with_another_setting_says_so(recording):
     parted = resimulate(recording, '--set', 'absorber.inertia=0.006')
     assert not parted['identical'] and 'absorber.inertia' in parted['reason']
+
+
+def with_parameter_change(src, dst, time_ns, change):
+    """Copy a recording and add one recorded parameter change, as the node records it."""
+    from drivetrain_sim.recording import Recorder
+    with open(src, 'rb') as file:
+        reader = make_reader(file)
+        (record,) = [m for m in reader.iter_metadata() if m.name == 'drivetrain_sim.parameters']
+        initial = {k: json.loads(v) for k, v in record.metadata.items()}
+        items = list(reader.iter_messages(log_time_order=True))
+    with Recorder(dst, parameters=initial, node_name='/drivetrain_sim', blocking=True) as rec:
+        for schema, channel, _ in items:
+            if channel.topic not in rec._topics:
+                rec.add_topic(channel.topic, schema.name)
+        for _, channel, message in items:
+            if time_ns is not None and message.log_time > time_ns:
+                assert rec.parameter_change(change, time_ns)
+                time_ns = None
+            if not channel.topic.endswith('parameter_changes'):
+                rec.write(channel.topic, message.data, message.log_time)
+
+
+def test_replay_says_it_left_parameter_changes_out(recording, tmp_path):
+    changed = tmp_path / 'changed.mcap'
+    with_parameter_change(recording, changed, 150_000_000, {'absorber.inertia': 0.006})
+    node = subprocess.Popen([str(NODE), '--ros-args', '-r', '__ns:=/rp1'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        done = run(CLI, 'replay', changed, '--namespace', '/rp1', '--rate', '4')
+    finally:
+        node.send_signal(signal.SIGINT)
+        node.communicate(timeout=30)
+    assert done.returncode == 0, done.stderr
+    assert '1 recorded parameter changes were not replayed (--parameters replays them)' \
+        in done.stderr
+
+
+def test_replay_parameters_reproduces_a_change_in_lockstep(recording, tmp_path):
+    """
+    A change at t = 0.15 s, replayed with --clock --parameters to a use_sim_time node.
+
+    The node's own recording must hold it under its namespace, stamped where
+    the source has it (between the same two ticks), with its value; and
+    re-simulating the node's recording (the change acting from the first
+    tick after its stamp) must give the node's outputs bit for bit.
+    """
+    from drivetrain_sim.recording import read_parameters
+    source = tmp_path / 'source.mcap'
+    with_parameter_change(recording, source, 150_000_000, {'absorber.inertia': 0.006})
+    recorded = tmp_path / 'node.mcap'
+    node = subprocess.Popen([str(NODE), '--ros-args', '-r', '__ns:=/rp2', '-p',
+                             'use_sim_time:=true', '-p', 'recording.enabled:=true', '-p',
+                             f'recording.path:={recorded}'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        done = run(CLI, 'replay', source, '--namespace', '/rp2', '--clock', '--parameters',
+                   '--rate', '4', timeout=120)
+    finally:
+        node.send_signal(signal.SIGINT)
+        node.communicate(timeout=30)
+    assert done.returncode == 0, done.stderr
+    assert '1 parameter changes' in done.stdout and 'not replayed' not in done.stderr
+    assert [t for t, _ in messages(recorded, '/rp2/drivetrain_sim/parameter_changes')] == \
+        [150_000_000]
+    assert read_parameters(recorded)[1] == [(150_000_000, {'absorber.inertia': 0.006})]
+    assert len(messages(recorded, '/rp2/drivetrain/joint_states')) == 300
+    parted = resimulate(recorded)
+    assert parted['identical'] and parted['compared'] == 300, parted
