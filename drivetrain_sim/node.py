@@ -483,7 +483,7 @@ def check_params_files(argv):
 
 
 def _rcl_error_text(error):
-    """rcl's message without its source locations (', at /project/src/...')."""
+    """Return the message of an RCLError without its C source locations."""
     return str(error).split(', at /')[0]
 
 

@@ -78,7 +78,7 @@ class ParameterSpec:
 
 def _number(value):
     """
-    A number written as text ('5e-3', '1E3', '.5'): any form Python's float() reads.
+    Read a number written as text ('5e-3', '1E3', '.5') as Python's float() does.
 
     YAML 1.1 (PyYAML) and rclpy's -p parser leave some of these strings; a
     number parameter takes them as numbers. Anything else is returned as it is.

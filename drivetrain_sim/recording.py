@@ -132,7 +132,7 @@ PARAMETER_TOPIC = '/drivetrain_sim/parameter_changes'
 
 
 def parameter_topic(node_name=''):
-    """The parameter-change topic of a node's recording: under its own name and namespace."""
+    """Return the parameter-change topic of a node's recording: under its own name."""
     name = str(node_name or '')
     return name.rstrip('/') + '/parameter_changes' if name.startswith('/') else PARAMETER_TOPIC
 

@@ -31,7 +31,7 @@ POINT_KEYS = ('time', 'throttle', 'torque')
 
 
 def _number(value):
-    """A number as text ('5e-3') read as Python's float() reads it; others unchanged."""
+    """Read a number as text ('5e-3') as Python's float() does; leave others unchanged."""
     if isinstance(value, str):
         try:
             return float(value)

@@ -36,7 +36,7 @@ def run(*args, timeout=60, cwd=None):
 
 
 def one_line(done):
-    """The stderr a refused command leaves: exactly one line, no traceback; return it."""
+    """Check a refused command left one line on stderr and no traceback; return it."""
     lines = [line for line in done.stderr.splitlines() if line.strip()
              and ' WARN ' not in line]            # rerun's own log lines, if any
     assert 'Traceback' not in done.stderr, done.stderr
@@ -45,7 +45,7 @@ def one_line(done):
 
 
 def scenario(path, text):
-    """Write a scenario (or any YAML) file; return its path."""
+    """Write a text file (a scenario, a params file) there; return where."""
     path.write_text(text)
     return path
 
@@ -219,7 +219,7 @@ def test_simulate_of_a_file_that_is_not_a_scenario_is_one_line(tmp_path, make, s
 
 @pytest.fixture(scope='module')
 def recording(tmp_path_factory):
-    """A 0.3-s recording written by simulate (the node's topics and metadata)."""
+    """Write a 0.3-s recording with simulate (the node's topics and metadata)."""
     path = tmp_path_factory.mktemp('rec') / 'run.mcap'
     text = SHORT.replace('0.2', '0.3')
     done = run(CLI, 'simulate', scenario(path.parent / 's.yaml', text), '--out', path)

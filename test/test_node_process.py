@@ -27,8 +27,8 @@ def start(*ros_args):
     """
     Start drivetrain_node with the paper's params file and ros_args.
 
-    In the root namespace: the file's `drivetrain_sim:` key names the node
-    /drivetrain_sim, as rcl matches it (test_node.py uses namespaces instead).
+    In the root namespace (the file's `/**:` key applies under any; a namespace
+    is tested in test_careless_user.py).
     """
     return subprocess.Popen(
         [str(NODE), '--ros-args', '--params-file', str(CONFIG), *ros_args],
