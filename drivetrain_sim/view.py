@@ -33,7 +33,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from . import visualization as viz
 from .drive_metrics import moving_average, summarize, WINDOW
-from .errors import UserError
+from .errors import Interrupted, UserError
 from .mcap_input import read_run
 from .schematic import Schematic
 
@@ -429,5 +429,10 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
         if os.path.isfile(path):
             os.remove(path)         # a cut .rrd is no view of the run
         raise UserError(f'{path}: cannot write the .rrd: {error}') from None
+    except (KeyboardInterrupt, Interrupted):
+        _quiet_disconnect(rec)
+        if os.path.isfile(path):
+            os.remove(path)         # Ctrl-C: no short .rrd under the final name
+        raise
     message += f'saved {path}; open it with: rerun {path}'
     return ViewResult(path=path, spawned=False, message=message, run=run, computed=computed)
