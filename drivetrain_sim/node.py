@@ -86,6 +86,7 @@ class DrivetrainNode(Node):
         """Declare the interface; raise ParameterError if the start parameters are refused."""
         super().__init__('drivetrain_sim', **kwargs)
         self.stop_event = stop_event or threading.Event()
+        self._widen_integer_overrides()
         for spec in P.SPECS.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         self._refuse_unknown_overrides()
@@ -148,6 +149,27 @@ class DrivetrainNode(Node):
             self.get_logger().info(kernel.status())
         else:
             self.get_logger().warning(kernel.status())
+
+    def _widen_integer_overrides(self):
+        """
+        Take a whole number for a number parameter: `-p absorber.inertia:=1` is 1.0.
+
+        rcl types `1` as INTEGER and rclpy would refuse it for a DOUBLE
+        parameter; a number is a number (docs/usage.md), so the start value is
+        made the DOUBLE (or DOUBLE_ARRAY) it means before it is declared.
+        """
+        from rclpy.parameter import Parameter
+        for name, override in list(self._parameter_overrides.items()):
+            spec = P.SPECS.get(name)
+            if spec is None or isinstance(spec.default, bool):
+                continue
+            if isinstance(spec.default, float) and override.type_ == Parameter.Type.INTEGER:
+                self._parameter_overrides[name] = Parameter(
+                    name, Parameter.Type.DOUBLE, float(override.value))
+            elif isinstance(spec.default, list) and \
+                    override.type_ == Parameter.Type.INTEGER_ARRAY:
+                self._parameter_overrides[name] = Parameter(
+                    name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in override.value])
 
     def _refuse_unknown_overrides(self):
         """

@@ -144,6 +144,21 @@ def test_shipped_params_file_applies_under_a_namespace(tmp_path):
 
 # ------------------------------------------------------------------ numbers (2)
 
+def test_node_takes_a_whole_number_for_a_number_parameter(tmp_path):
+    """rcl types `1` as an integer, which rclpy refuses for a double: the node takes it."""
+    path = tmp_path / 'one.mcap'
+    done = node('-p', 'absorber.inertia:=1', '-p', 'engine.full_load.speeds:=[1000, 6000]',
+                '-p', 'engine.full_load.torques:=[100, 120]', '-p', 'timing.mode:=fast',
+                '-p', 'timing.duration:=0.02', '-p', 'recording.enabled:=true',
+                '-p', f'recording.path:={path}')
+    assert done.returncode == 0, done.stderr
+    with open(path, 'rb') as file:
+        (record,) = [m for m in make_reader(file).iter_metadata()
+                     if m.name == 'drivetrain_sim.parameters']
+    assert json.loads(record.metadata['absorber.inertia']) == 1.0
+    assert json.loads(record.metadata['engine.full_load.speeds']) == [1000.0, 6000.0]
+
+
 def test_exponent_and_bare_dot_numbers_are_numbers(tmp_path):
     """`inertia: 6e-3` (PyYAML 1.1: a string) in --config, and 5e-3, 1E3, .5 in --set."""
     config = scenario(tmp_path / 'car.yaml', CONFIG.read_text().replace(
