@@ -171,10 +171,19 @@ def read_recording(mcap_path, namespace=None):
                      ticks=[base + t for t in run.engine_angle.time], inputs=inputs)
 
 
+#: What a recording's ticks fix, so --set cannot change it for a re-run.
+RECORDED_TICKS = ('timing.duration', 'timing.mode', 'publish_rate')
+
+
 def from_recording(mcap_path, assignments=(), namespace=None):
     """Runtime, ticks and events of a node recording; and the recorded joint rows."""
     rec = read_recording(mcap_path, namespace)
     overrides = _overrides(assignments)
+    fixed = sorted(set(overrides) & set(RECORDED_TICKS))
+    if fixed:
+        # Not silently overridden: a recording's re-run is on its recorded ticks.
+        raise UserError(f"--set {', '.join(fixed)}: a re-run of a recording runs on its "
+                        'recorded ticks, which fix this; give a scenario to choose it')
     values = {k: v for k, v in rec.initial.items() if k in P.SPECS}
     values.update(overrides)
     events = list(rec.inputs)

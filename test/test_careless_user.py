@@ -479,3 +479,10 @@ def test_replay_parameters_reproduces_a_change_in_lockstep(recording, tmp_path):
     assert len(messages(recorded, '/rp2/drivetrain/joint_states')) == 300
     parted = resimulate(recorded)
     assert parted['identical'] and parted['compared'] == 300, parted
+
+
+def test_resimulation_refuses_a_duration_its_ticks_fix(recording, tmp_path):
+    done = run(CLI, 'simulate', recording, '--set', 'timing.duration=5', '--out',
+               tmp_path / 'o.mcap')
+    assert done.returncode == 2 and 'recorded ticks' in one_line(done)
+    assert not (tmp_path / 'o.mcap').exists()
