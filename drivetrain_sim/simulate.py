@@ -226,20 +226,21 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
         out = f'{stem}-simulated.mcap'
     start = runtime.sim.time
     sink = McapSink(out, runtime.values, ns, epoch)
-    sink.runtime = runtime
-    opened = sink.recorder.status()
-    if opened['error']:
-        sink.close()
-        raise UserError(f"cannot write the output: {opened['error']}")
-    bar = Progress(len(ticks), 'simulate', enabled=progress)
-    interrupted = None
+    interrupted = bar = None
     try:
+        sink.runtime = runtime
+        opened = sink.recorder.status()
+        if opened['error']:
+            sink.close()
+            raise UserError(f"cannot write the output: {opened['error']}")
+        bar = Progress(len(ticks), 'simulate', enabled=progress)
         applied, refused = drive(runtime, ticks, events, sink,
                                  progress=lambda done, total: bar.update(done))
     except (KeyboardInterrupt, Interrupted) as error:
         interrupted = error
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
         status = sink.recorder.close(partial=interrupted is not None)
     if interrupted is not None:
         code = interrupted.code if isinstance(interrupted, Interrupted) else INTERRUPTED

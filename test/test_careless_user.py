@@ -295,17 +295,19 @@ def test_ctrl_c_in_simulate_keeps_the_part_never_the_final_name(tmp_path):
                              'timing.duration=1000', '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30
-    while not part.exists() and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.5)
+    # Interrupted once a first chunk of outputs is in the file (1 MiB chunks).
+    while time.monotonic() < deadline and not (part.exists() and
+                                               part.stat().st_size > 100_000):
+        time.sleep(0.01)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     assert 'Traceback' not in stderr and 'interrupted at t =' in stderr, stderr
     assert not out.exists()
-    kept = messages(part, '/drivetrain/joint_states')     # a whole MCAP, read by mcap
-    assert 0 < len(kept) < 1_000_000
-    assert f'({sum(1 for _ in messages(part, ""))} messages)' in stderr
+    kept = messages(part, '')                 # a whole MCAP, read back by mcap
+    joints = sum(1 for _, data in kept if len(data) > 100)     # JointState, not Float64
+    assert 0 < joints < 1_000_000
+    assert f'({len(kept)} messages)' in stderr
 
 
 # ------------------------------------------------------------------ replay (3)
