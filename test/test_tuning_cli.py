@@ -35,7 +35,7 @@ def _run(*args, check=True):
 def gaz():
     """Read the paper's values straight from the YAML file."""
     with open(CONFIG, encoding='utf-8') as stream:
-        p = yaml.safe_load(stream)['drivetrain_sim']['ros__parameters']
+        p = yaml.safe_load(stream)['/**']['ros__parameters']
     return {'J1': p['engine']['inertia'], 'J2': p['vehicle']['inertia'],
             'C': p['shaft']['stiffness'], 'Cn': p['absorber']['stiffness'],
             'Jn': p['absorber']['inertia'], 'MB': p['excitation']['amplitude']}
