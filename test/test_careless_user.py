@@ -145,7 +145,7 @@ def test_shipped_params_file_applies_under_a_namespace(tmp_path):
 # ------------------------------------------------------------------ numbers (2)
 
 def test_node_takes_a_whole_number_for_a_number_parameter(tmp_path):
-    """rcl types `1` as an integer, which rclpy refuses for a double: the node takes it."""
+    """A `1` (an integer to rcl, refused by rclpy for a double) is taken by the node."""
     path = tmp_path / 'one.mcap'
     done = node('-p', 'absorber.inertia:=1', '-p', 'engine.full_load.speeds:=[1000, 6000]',
                 '-p', 'engine.full_load.torques:=[100, 120]', '-p', 'timing.mode:=fast',
