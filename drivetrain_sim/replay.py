@@ -114,12 +114,21 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
                 'throttle': node.create_publisher(Float64, 'engine/throttle', 10)}
         if clock:
             pubs['clock'] = node.create_publisher(Clock, '/clock', CLOCK_OUT_QOS)
-            node.create_subscription(JointState, 'drivetrain/joint_states', on_output,
-                                     OUTPUT_QOS)
+            answers = node.create_subscription(JointState, 'drivetrain/joint_states',
+                                               on_output, OUTPUT_QOS)
         client = _parameter_client(node, namespace) if parameters else None
         spinner.start()
         used = {kind for _, kind, _ in schedule if kind in pubs}
         _wait_for_subscribers(node, {k: pubs[k] for k in used}, wait_for_subscribers)
+        if clock:
+            # The ticks' answers come on joint_states: its publisher must be matched too.
+            deadline = time.monotonic() + wait_for_subscribers
+            while not answers.get_publisher_count() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not answers.get_publisher_count():
+                raise UserError(f'nobody publishes {answers.topic_name} (waited '
+                                f'{wait_for_subscribers:g} s): the node answers each tick '
+                                'there; nothing was replayed', FAILED)
         if client is not None and any(kind == 'parameters' for _, kind, _ in schedule) \
                 and not client.wait_for_services(SERVICE_TIMEOUT):
             raise UserError(f'{_remote(namespace)}: its parameter services did not appear '
