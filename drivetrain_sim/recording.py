@@ -30,12 +30,15 @@ The caller's side
 - ``parameter_change(changes, time_ns)`` records ``{name: value}`` as one
   ``rcl_interfaces/msg/ParameterEvent`` (``changed_parameters``, ``stamp`` =
   ``time_ns``, ``node`` = the ``node_name`` given) on
-  ``/drivetrain_sim/parameter_changes``. These bypass the queue bound (they
-  are rare and the file must say what was simulated), but not an error state.
+  ``NODE_NAME/parameter_changes`` (``/rig1/drivetrain_sim/parameter_changes``
+  under a namespace; ``/drivetrain_sim/parameter_changes`` without one).
+  These bypass the queue bound (they are rare and the file must say what
+  was simulated), but not an error state.
 - ``status()`` returns a dict: ``state`` ('recording', 'error' or 'closed'),
   ``path`` (the final NAME.mcap), ``file`` (where the bytes are now: the
   ``.part`` while recording), ``written`` (messages handed to the MCAP
-  writer; after an error, those up to the last flush), ``flushed`` (messages
+  writer; after an error, those the file holds: what ``recover`` reads
+  back from it), ``flushed`` (messages
   safely in the file: readable after a SIGKILL), ``dropped``, ``queue``
   (waiting now), ``error`` (None, or text naming the path and the OS error).
 - ``close(timeout=None)`` drains the queue, writes the summary and renames
@@ -61,7 +64,7 @@ Besides, for drivetrain_sim's own tools:
 
 - a metadata record ``drivetrain_sim.parameters`` at the start, values
   ``{name: json.dumps(value)}``: the parameters the run started with;
-- the topic ``/drivetrain_sim/parameter_changes`` (see above);
+- the topic ``NODE_NAME/parameter_changes`` (see above);
 - a metadata record ``drivetrain_sim.recording`` at a clean close:
   ``written`` and ``dropped`` (JSON numbers).
 
@@ -95,10 +98,11 @@ written (a missing directory that cannot be created, a path under a regular
 file, a read-only file system, a full disk) puts the recorder in state
 'error', ``status()['error']`` = ``'<path>: <OS error text> [<ERRNO>]'``, and
 every later write() is dropped and counted. Messages already queued when the
-error happens, and those written since the last flush (lost with the failed
-file), are counted as dropped too: written + dropped always equals the
-number of messages offered (write() calls plus parameter changes), and after
-an error ``written`` is what the file holds. The ``.part`` is left in place
+error happens, and those written but not in the file (lost with it: the
+failed file is read back to count what it holds), are counted as dropped
+too: written + dropped always equals the number of messages offered
+(write() calls plus parameter changes), and after an error ``written`` is
+what the file holds. The ``.part`` is left in place
 for ``recover``. A message the writer cannot serialize (the wrong object)
 is dropped and counted; the recording goes on.
 """
@@ -125,6 +129,14 @@ from .msg_definitions import DefinitionNotFoundError, message_definition, topic_
 
 #: Topic of the timestamped parameter changes (rcl_interfaces/msg/ParameterEvent).
 PARAMETER_TOPIC = '/drivetrain_sim/parameter_changes'
+
+
+def parameter_topic(node_name=''):
+    """Return the parameter-change topic of a node's recording: under its own name."""
+    name = str(node_name or '')
+    return name.rstrip('/') + '/parameter_changes' if name.startswith('/') else PARAMETER_TOPIC
+
+
 PARAMETER_TYPE = 'rcl_interfaces/msg/ParameterEvent'
 #: Metadata record with the parameters the run started with.
 PARAMETERS_METADATA = 'drivetrain_sim.parameters'
@@ -298,6 +310,7 @@ class Recorder:
         self._writer = None
         self._thread = None
         self._in_place = False
+        self._keep_part = False        # close(partial=True): finished, left as .part
         self._held = None              # (topics, [log times], [datas]): writer thread only
         self._blocks_in = self._block_messages_in = 0     # write_block's caller only
         self._blocks_out = self._block_messages_out = 0   # the writer thread only
@@ -316,7 +329,8 @@ class Recorder:
             self._stream.flush()     # a full disk or a dead device says so now
         except OSError as error:
             self._fail(error, self._file or self.path)
-        self.add_topic(PARAMETER_TOPIC, PARAMETER_TYPE, qos=qos_profile_parameter_events)
+        self.parameter_topic = parameter_topic(node_name)
+        self.add_topic(self.parameter_topic, PARAMETER_TYPE, qos=qos_profile_parameter_events)
         self._thread = threading.Thread(target=self._run, name='drivetrain_sim recorder',
                                         daemon=True)
         self._thread.start()
@@ -409,18 +423,24 @@ class Recorder:
     def status(self):
         """Return the recorder's state and counters (see the module docstring)."""
         return {'state': self._state, 'path': self.path,
-                'file': self.path if self._state == CLOSED else self._file,
+                'file': self.path if self._state == CLOSED and not self._keep_part
+                else self._file,
                 'written': self._written, 'flushed': self._flushed,
                 'dropped': self._dropped_caller + self._dropped_writer,
                 'queue': self._waiting(), 'error': self._error}
 
-    def close(self, timeout=None):
+    def close(self, timeout=None, partial=False):
         """
         Drain the queue, finish the file and rename it to its final name.
 
         Waits at most ``timeout`` seconds (None: as long as it takes) for the
         writer thread; returns status(). Safe to call more than once.
+        ``partial``: the run was cut short (Ctrl-C): the file is finished
+        (a complete MCAP) but keeps its ``.part`` name, so that a short run
+        never stands under the name of a whole one.
         """
+        if partial and not self._in_place:
+            self._keep_part = True
         self._accepting = False
         self._closing = True
         self._wake.set()
@@ -465,15 +485,29 @@ class Recorder:
         if self._state == ERROR:
             return
         self._error = _os_error_text(getattr(error, 'filename', None) or path, error)
-        # What was written but not flushed is lost with the failed file: count it dropped.
-        self._dropped_writer += self._written - self._flushed
-        self._written = self._flushed
-        self._state = ERROR
         if self._stream is not None:
             try:
                 self._stream.close()
             except OSError:
                 pass
+        # What the file holds is what `recover` gets back from it: the chunks the mcap
+        # writer finished by itself (chunk_size) count as well as the flushed ones. The
+        # rest was lost with the failed file: count it dropped.
+        kept = self._readable_messages()
+        kept = self._flushed if kept is None else min(kept, self._written)
+        self._dropped_writer += self._written - kept
+        self._written = self._flushed = kept
+        self._state = ERROR
+
+    def _readable_messages(self):
+        """Messages readable in the failed file (as recover reads it), None if unknown."""
+        if self._in_place or not self._file or self._writer is None:
+            return None
+        from .recover import readable_messages
+        try:
+            return readable_messages(self._file)
+        except (OSError, ValueError):
+            return None
 
     def _open(self, path, overwrite):
         if path is None:
@@ -610,7 +644,7 @@ class Recorder:
             except Exception:  # noqa: B902
                 self._dropped_writer += 1
                 return
-            self._message(PARAMETER_TOPIC, event, time_ns, time_ns)
+            self._message(self.parameter_topic, event, time_ns, time_ns)
 
     def _hold_block(self, topics, log_times, datas):
         """
@@ -680,7 +714,7 @@ class Recorder:
         self._sync()
         self._stream.close()
         self._flushed = self._written
-        if not self._in_place:
+        if not self._in_place and not self._keep_part:
             os.replace(self.part_path, self.path)
         self._state = CLOSED
 
@@ -719,14 +753,24 @@ def is_complete(path):
         return file.read() == MCAP0_MAGIC
 
 
-def _read_records(path, topics):
-    """Return the metadata records and the (schema, channel, message)s on ``topics``."""
+def _is_parameter_topic(topic):
+    return topic.endswith('/parameter_changes')
+
+
+def _read_records(path, wanted):
+    """Return the metadata records and the (schema, channel, message)s whose topic is wanted."""
     from mcap.reader import make_reader, NonSeekingReader
     if is_complete(path):
         with open(path, 'rb') as file:
             reader = make_reader(file)
+            summary = reader.get_summary()
+            topics = sorted({c.topic for c in summary.channels.values() if wanted(c.topic)}) \
+                if summary is not None else None
+            if topics == []:
+                return list(reader.iter_metadata()), []
             return (list(reader.iter_metadata()),
-                    list(reader.iter_messages(topics=topics, log_time_order=True)))
+                    [m for m in reader.iter_messages(topics=topics, log_time_order=True)
+                     if wanted(m[1].topic)])
     # No summary (a .part after a kill): front to back, up to the last complete record.
     metadata, messages = [], []
     with open(path, 'rb') as file:
@@ -737,9 +781,9 @@ def _read_records(path, topics):
             pass
     with open(path, 'rb') as file:
         try:
-            for item in NonSeekingReader(file).iter_messages(topics=topics,
-                                                             log_time_order=False):
-                messages.append(item)
+            for item in NonSeekingReader(file).iter_messages(log_time_order=False):
+                if wanted(item[1].topic):
+                    messages.append(item)
         except Exception:  # noqa: B902
             pass
     return metadata, messages
@@ -752,12 +796,12 @@ def read_parameters(path):
     ``initial`` is the ``{name: value}`` dict the run started with (the
     ``drivetrain_sim.parameters`` metadata record); ``changes`` is
     ``[(time_ns, {name: value}), ...]`` in time order, from the
-    ``/drivetrain_sim/parameter_changes`` topic. Works on a complete file and
+    ``.../parameter_changes`` topic (any namespace). Works on a complete file and
     on a truncated ``.part`` (up to its last complete chunk).
     """
     from rclpy.parameter import parameter_value_to_python
     from rclpy.serialization import deserialize_message
-    metadata, messages = _read_records(os.fspath(path), [PARAMETER_TOPIC])
+    metadata, messages = _read_records(os.fspath(path), _is_parameter_topic)
     initial = {}
     for record in metadata:
         if record.name == PARAMETERS_METADATA:

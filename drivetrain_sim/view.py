@@ -33,6 +33,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from . import visualization as viz
 from .drive_metrics import moving_average, summarize, WINDOW
+from .errors import Interrupted, UserError
 from .mcap_input import read_run
 from .order_map import order_map
 from .schematic import Schematic
@@ -260,6 +261,29 @@ def _spawn(recording, blueprint, timeout, port=None):
     return True, None
 
 
+def _check_writable(path):
+    """
+    Write a byte to the .rrd before rerun does: an OSError names the path and errno.
+
+    rerun reports a full disk (/dev/full) or a refused path only once its
+    sink fails, as a RuntimeError plus a log line of its own.
+    """
+    try:
+        with open(path, 'wb') as probe:
+            probe.write(b'\0')
+            probe.flush()
+    except OSError as error:
+        raise type(error)(error.errno, error.strerror, path) from None
+
+
+def _quiet_disconnect(rec):
+    """Drop what a failed file sink still holds, without rerun's warning about it."""
+    try:
+        rec.disconnect()
+    except Exception:  # noqa: B902 - the error being reported is the one that matters
+        pass
+
+
 def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0,
          twist_scale=None, collapse_panels=False, recording_id=None):
     """
@@ -291,10 +315,23 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
         path = os.path.abspath(default_output(mcap_path))
         if not message:
             message = 'no display ($DISPLAY/$WAYLAND_DISPLAY unset); '
+    _check_writable(path)
     rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
-    rec.save(path, default_blueprint=bp)
-    computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
-    rec.flush(timeout_sec=60.0)
-    rec.disconnect()
+    try:
+        rec.save(path, default_blueprint=bp)
+        computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
+        rec.flush(timeout_sec=60.0)
+        rec.disconnect()
+    except RuntimeError as error:
+        # rerun's sink reports an OS error (a full disk, /dev/full) as RuntimeError.
+        _quiet_disconnect(rec)
+        if os.path.isfile(path):
+            os.remove(path)         # a cut .rrd is no view of the run
+        raise UserError(f'{path}: cannot write the .rrd: {error}') from None
+    except (KeyboardInterrupt, Interrupted):
+        _quiet_disconnect(rec)
+        if os.path.isfile(path):
+            os.remove(path)         # Ctrl-C: no short .rrd under the final name
+        raise
     message += f'saved {path}; open it with: rerun {path}'
     return ViewResult(path=path, spawned=False, message=message, run=run, computed=computed)
