@@ -22,7 +22,7 @@ def is_recording(path):
 def recorded_start_values(path):
     """Return {name: value} of the node parameters a recording started with."""
     from .recording import _read_records, PARAMETERS_METADATA
-    metadata, _ = _read_records(str(path), [])
+    metadata, _ = _read_records(str(path), lambda topic: False)
     values = {}
     for record in metadata:
         if record.name == PARAMETERS_METADATA:

@@ -242,10 +242,15 @@ def recording(tmp_path_factory):
     return path
 
 
-def test_analyze_config_of_a_recording_is_one_line(recording):
-    done = run(CLI, 'analyze', '--config', recording)
+def test_analyze_config_of_a_binary_file_is_one_line(recording, tmp_path):
+    binary = tmp_path / 'params.yaml'           # an MCAP's bytes under a YAML name
+    binary.write_bytes(recording.read_bytes())
+    done = run(CLI, 'analyze', '--config', binary)
     assert done.returncode == 2
     assert 'not UTF-8 text' in one_line(done)
+    # Under its own name the recording is a configuration: its start parameters.
+    done = run(CLI, 'analyze', '--config', recording)
+    assert done.returncode == 0, done.stderr
 
 
 def test_a_truncated_recording_points_to_recover_and_recover_makes_it_whole(tmp_path):
