@@ -1,7 +1,8 @@
 """
 The node's /diagnostics statuses, built from plain snapshots of its parts.
 
-One DiagnosticStatus each for timing, inputs, simulation, recorder and rerun,
+One DiagnosticStatus each for timing, control (paused or playing, /clock
+jumps and silences), inputs, simulation, recorder and rerun,
 named 'NODE: part' with NODE the node's full name less its leading slash
 ('drivetrain_sim: timing' in the root namespace, 'rig1/drivetrain_sim: timing'
 under /rig1) and hardware_id the full name, so a monitor tells two nodes
@@ -34,6 +35,24 @@ def timing_status(mode, rate, published, pacer=None, late_before=0):
             level = M.WARN
             message = f'{pacer.late - late_before} late cycles since the last report'
     return 'timing', level, message, values
+
+
+def control_status(paused, mode, clock_jumps, clock_silences, clock_silent, clock_age):
+    """
+    Return the control part: playing or paused, and in lockstep /clock's jumps and silences.
+
+    WARN while /clock is silent; clock_age: s since the latest /clock, or None.
+    """
+    values = {'state': 'paused' if paused else 'playing'}
+    if mode == 'external':
+        values.update(clock_jumps=clock_jumps, clock_silences=clock_silences,
+                      clock_age_s='none' if clock_age is None else f'{clock_age:.3f}')
+    message = values['state']
+    if clock_jumps:
+        message += f'; /clock jumped {clock_jumps} times'
+    if clock_silent:
+        return 'control', M.WARN, message + '; /clock silent', values
+    return 'control', M.OK, message, values
 
 
 def inputs_status(inputs, now, mean_torque):

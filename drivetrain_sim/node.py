@@ -9,7 +9,16 @@ messages into inputs and outputs into messages, and paces the cycles:
   the ROS time at start + t;
 - fast: the same thread without sleeping, publishing /clock = t;
 - external (use_sim_time or timing.mode external): each /clock message
-  advances the physics to its time (whole steps) and the outputs carry it.
+  advances the physics to its time (whole steps) and the outputs carry it;
+  one further ahead than timing.max_catch_up makes the node jump instead
+  (state held, time moved, WARN), so one bad /clock cannot hang it.
+
+In every mode the loop thread takes the inputs itself (ros_take.Taker: the
+executor never sees engine/torque, engine/throttle or /clock), just before
+each cycle, all that is waiting, the latest winning; the executor keeps the
+services, the parameters and the diagnostics timer. drivetrain/pause,
+resume, step, get_state and get_features control the run as
+simulation_interfaces' services would (docs/test_rig.md).
 
 With recording.enabled every input received and every output published is
 written to MCAP (recording.Recorder, on its own thread) with the message's
@@ -24,8 +33,10 @@ callbacks and the loop thread from touching the Runtime at once.
 
 import array
 import contextlib
+import math
 import os
 import signal
+import struct
 import sys
 import threading
 import time
@@ -45,7 +56,8 @@ from sensor_msgs.msg import JointState
 from diagnostic_msgs.msg import DiagnosticArray
 
 from . import diagnostics as D, kernel, parameters as P, single_threaded_blas
-from . import output_encoding as E, ros_messages as M
+from . import output_encoding as E, realtime_settings, ros_messages as M
+from .ros_take import clock_ns, float64, Taker
 from .inputs import STALE, THROTTLE, TORQUE
 from .model import ParameterError
 from .recording import default_path, Recorder
@@ -53,6 +65,21 @@ from .runtime import Runtime
 from .timing import Pacer
 
 DIAGNOSTICS_PERIOD = 1.0
+#: Physics steps integrated between two looks at the stop flag in a catch-up:
+#: 0.1 s of simulated time at the default step, a few ms of wall time.
+CATCH_UP_CHUNK = 200
+#: Publish periods a step request runs between two looks at the stop flag.
+STEP_CHUNK = 1000
+#: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
+WAIT_SLICE = 0.1
+#: How long discovery is given to show a node of the same name, s.
+DISCOVERY_SETTLE = 0.5
+#: What drivetrain/get_features reports, as simulation_interfaces' SimulatorFeatures would.
+FEATURES = ('get_features (GetSimulatorFeatures)', 'get_state (GetSimulationState)',
+            'pause, resume (SetSimulationState PAUSED, PLAYING)',
+            'step (StepSimulation: simulation.step_cycles periods, reply once published)',
+            'reset (ResetSimulation: state only, time kept)', 'start paused',
+            'lockstep with /clock (/clock wins: the node never runs ahead of it)')
 #: The Outputs fields a rerun sample takes.
 OUTPUT_FIELDS = ('time', 'engine_angle', 'engine_speed', 'vehicle_angle', 'vehicle_speed',
                  'absorber_angle', 'absorber_speed', 'shaft_torque', 'absorber_torque',
@@ -93,6 +120,22 @@ class DrivetrainNode(Node):
             else values['timing.mode']
         self.duration = values['timing.duration']
         self.lock = threading.Lock()
+        try:
+            self._cpus = realtime_settings.parse_cpus(values['realtime.cpu_affinity'])
+        except ValueError as error:
+            raise ParameterError(str(error)) from None
+        self._paused = values['simulation.start_paused']
+        self._resumed = False
+        self._wake = threading.Event()
+        self._control = threading.Condition()
+        self._step_request = 0
+        self._step_result = None
+        self._clock_started = False
+        self._clock_wall = None       # steady time of the latest /clock, s
+        self._clock_silent = False
+        self.clock_jumps = 0
+        self.clock_silences = 0
+        self.realtime_results = []
         self._epoch_ns = self.get_clock().now().nanoseconds if self.mode == 'realtime' else 0
         self._clock_now = None       # the latest /clock time in external mode, s
         self._fault_time = None
@@ -111,19 +154,23 @@ class DrivetrainNode(Node):
         self.pub_absorber_state = self.create_publisher(JointState, 'drivetrain/absorber_state',
                                                         M.OUTPUT_QOS)
         self.pub_speed = self.create_publisher(Float64, 'drivetrain/vehicle_speed', M.OUTPUT_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics',
+                                              M.DIAGNOSTICS_QOS)
         self.pub_clock = (self.create_publisher(Clock, '/clock', M.CLOCK_OUT_QOS)
                           if self.mode == 'fast' else None)
-        # Inputs before /clock: when both are waiting, the executor takes them in
-        # creation order, so an input sent before a tick applies to that tick.
-        self.sub_torque = self.create_subscription(
-            Float64, 'engine/torque', lambda m: self._on_input(TORQUE, m), M.INPUT_QOS)
-        self.sub_throttle = self.create_subscription(
-            Float64, 'engine/throttle', lambda m: self._on_input(THROTTLE, m), M.INPUT_QOS)
-        self.sub_clock = (self.create_subscription(Clock, '/clock', self._on_clock,
-                                                   M.CLOCK_IN_QOS)
+        # Taken by the loop thread, never the executor (ros_take.py).
+        self.taker = Taker(self)
+        self.sub_torque = self.taker.subscribe(Float64, 'engine/torque', M.INPUT_QOS)
+        self.sub_throttle = self.taker.subscribe(Float64, 'engine/throttle', M.INPUT_QOS)
+        self.sub_clock = (self.taker.subscribe(Clock, '/clock', M.CLOCK_IN_QOS)
                           if self.mode == 'external' else None)
+        self._inputs = ((TORQUE, self.sub_torque), (THROTTLE, self.sub_throttle))
         self.create_service(Trigger, 'drivetrain/reset', self._on_reset)
+        self.create_service(Trigger, 'drivetrain/pause', self._on_pause)
+        self.create_service(Trigger, 'drivetrain/resume', self._on_resume)
+        self.create_service(Trigger, 'drivetrain/step', self._on_step)
+        self.create_service(Trigger, 'drivetrain/get_state', self._on_get_state)
+        self.create_service(Trigger, 'drivetrain/get_features', self._on_get_features)
         self._recording_open = True
         self.recorder = self._start_recorder(values) if values['recording.enabled'] else None
         self.viewer = self._start_viewer(values) if values['rerun.mode'] != 'off' else None
@@ -167,7 +214,8 @@ class DrivetrainNode(Node):
                 (self.sub_torque, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.sub_throttle, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.pub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_OUT_QOS),
-                (self.sub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_IN_QOS)):
+                (self.sub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_IN_QOS),
+                (self.pub_diag, 'diagnostic_msgs/msg/DiagnosticArray', M.DIAGNOSTICS_QOS)):
             if endpoint is not None:
                 recorder.add_topic(endpoint.topic_name, type_name, qos)
         status = recorder.status()
@@ -209,15 +257,17 @@ class DrivetrainNode(Node):
 
     # -- loop ----------------------------------------------------------------
     def start(self):
-        """Start the loop thread (realtime and fast modes)."""
-        if self.mode in ('realtime', 'fast'):
-            self._thread = threading.Thread(target=self._loop, name='drivetrain_loop',
-                                            daemon=True)
-            self._thread.start()
+        """Start the loop thread (every mode: it takes the inputs)."""
+        self._thread = threading.Thread(target=self._loop, name='drivetrain_loop', daemon=True)
+        self._thread.start()
 
     def stop(self):
         """Stop the loop thread and wait for it, then finish the recording."""
         self.stop_event.set()
+        self._wake.set()
+        self.taker.wake()
+        with self._control:
+            self._control.notify_all()
         if self._thread is not None:
             self._thread.join()
         with self.lock:
@@ -230,22 +280,252 @@ class DrivetrainNode(Node):
             self.get_logger().info(
                 f'recording {status["state"]}: {status["path"]}, {status["written"]} '
                 f'messages, {status["dropped"]} dropped')
+        self.taker.destroy()
 
     def _loop(self):
         try:
-            if self.mode == 'realtime':
-                self.pacer = Pacer(self.runtime.period)
-                while not self.stop_event.is_set():
-                    self.pacer.wait()
-                    self._run_cycle(time.monotonic())
-            else:
-                while not self.stop_event.is_set():
-                    self._run_batch(time.monotonic())
+            self._apply_realtime_settings()
+            if self._paused:
+                self.get_logger().info('started paused: drivetrain/resume or drivetrain/step')
+            {'realtime': self._realtime_loop, 'fast': self._fast_loop,
+             'external': self._external_loop}[self.mode]()
         except Exception as error:          # the loop must never die silently
             self.get_logger().fatal(f'simulation loop failed: {error!r}')
             self.failed = error
             self.stop_event.set()
             raise
+
+    def _apply_realtime_settings(self):
+        """realtime.* parameters, on this (the loop) thread; one WARN for each refused."""
+        v = self.runtime.values
+        self.realtime_results = realtime_settings.apply(
+            v['realtime.priority'], self._cpus, v['realtime.lock_memory'],
+            v['realtime.switch_interval'])
+        for name, applied, text in self.realtime_results:
+            if applied:
+                self.get_logger().info(f'{name}: {text}')
+            else:
+                self.get_logger().warning(f'{name}: {text}')
+
+    def _realtime_loop(self):
+        self.pacer = Pacer(self.runtime.period)
+        while not self.stop_event.is_set():
+            if self._paused:
+                self._paused_wait()
+                continue
+            if self._resumed:
+                # Paused time is not owed: the schedule restarts from now (no burst).
+                self._resumed = False
+                self.pacer.reanchor()
+            self.pacer.wait()
+            now = time.monotonic()
+            self._take_inputs(now)
+            self._run_cycle(now)
+
+    def _fast_loop(self):
+        while not self.stop_event.is_set():
+            if self._paused:
+                self._paused_wait()
+                continue
+            self._resumed = False
+            now = time.monotonic()
+            self._take_inputs(now)
+            self._run_batch(now)
+
+    def _paused_wait(self):
+        """Realtime and fast while paused: take the inputs every period, serve a step."""
+        self._wake.wait(self.runtime.period)
+        self._wake.clear()
+        self._take_inputs(time.monotonic())
+        self._serve_step()
+
+    # -- inputs taken by the loop -------------------------------------------
+    def _take_inputs(self, now):
+        """Take all that waits on engine/torque and engine/throttle, oldest first; offer it."""
+        taken = []
+        for topic, sub in self._inputs:
+            taken.extend((source_ns, topic, sub, data)
+                         for data, source_ns in self.taker.take(sub, M.INPUT_QOS.depth))
+        if taken:
+            self._offer(taken, now)
+
+    def _offer(self, taken, now):
+        """
+        Offer inputs in their publishers' order: the latest wins; refusals are counted.
+
+        Each is offered at `now` less 1 ns per newer one, so that of two
+        arriving in one take the later wins whatever its topic, and the same
+        order gives the same times (lockstep stays deterministic).
+        """
+        taken.sort(key=lambda item: item[0])
+        count = len(taken)
+        with self.lock:
+            stamp_ns = self._stamp_ns()
+            for k, (_, topic, sub, data) in enumerate(taken):
+                try:
+                    value = float64(data)
+                except (struct.error, IndexError):
+                    value = None
+                try:
+                    self.runtime.offer(topic, value, now - (count - 1 - k) * 1e-9)
+                except ParameterError as error:
+                    self.get_logger().warning(f'refused {topic}: {error}',
+                                              throttle_duration_sec=1.0)
+                # Refused inputs are recorded too: the file says what arrived.
+                self._record(sub, data, stamp_ns)
+
+    # -- lockstep -----------------------------------------------------------
+    def _external_loop(self):
+        """Wait on /clock and the inputs; follow each /clock in turn (/clock wins)."""
+        while not self.stop_event.is_set():
+            self.taker.wait(WAIT_SLICE)
+            self._take_external()
+            if self._paused:
+                self._serve_step()
+            elif self._resumed:
+                self._resumed = False
+                if self._clock_started and self._clock_now is not None:
+                    self._follow_clock(round(self._clock_now * 1e9))
+            self._check_clock_silence()
+
+    def _take_external(self):
+        """Take inputs and /clock; inputs published before a tick apply to that tick."""
+        inputs = []
+        for topic, sub in self._inputs:
+            inputs.extend((source_ns, topic, sub, data)
+                          for data, source_ns in self.taker.take(sub, M.INPUT_QOS.depth))
+        inputs.sort(key=lambda item: item[0])
+        clocks = self.taker.take(self.sub_clock, M.CLOCK_IN_QOS.depth)
+        first = 0
+        for data, source_ns in clocks:
+            last = first
+            while last < len(inputs) and inputs[last][0] <= source_ns:
+                last += 1
+            if last > first:
+                self._offer(inputs[first:last], self._clock_now or 0.0)
+            first = last
+            t_ns = clock_ns(data)
+            self._record(self.sub_clock, data, t_ns)
+            self._clock_heard()
+            if self._paused:
+                # Held, not integrated: a step or the resume goes up to it.
+                self._clock_now = t_ns / 1e9
+                continue
+            self._follow_clock(t_ns)
+            if self.stop_event.is_set():
+                return
+        if first < len(inputs):
+            self._offer(inputs[first:], self._clock_now or 0.0)
+
+    def _clock_heard(self):
+        wall = time.monotonic()
+        if self._clock_silent:
+            self._clock_silent = False
+            self.get_logger().info(f'/clock is back after {wall - self._clock_wall:.3f} s')
+        self._clock_wall = wall
+
+    def _check_clock_silence(self):
+        if self._clock_wall is None or self._clock_silent or self._paused:
+            return
+        timeout = self.runtime.values['timing.clock_timeout']
+        silent = time.monotonic() - self._clock_wall
+        if silent > timeout:
+            self._clock_silent = True
+            self.clock_silences += 1
+            self.get_logger().warning(
+                f'/clock silent for {silent:.3f} s (timing.clock_timeout {timeout:g} s): '
+                'the simulation waits for it')
+
+    def _follow_clock(self, t_ns):
+        """
+        Advance to /clock time t_ns: from scratch if it went back, by a jump if too far ahead.
+
+        The catch-up runs CATCH_UP_CHUNK steps at a time, looking at the stop
+        flag in between and letting the executor have the lock.
+        """
+        t = t_ns / 1e9
+        rt = self.runtime
+        jumped = False
+        with self.lock:
+            sim = rt.sim
+            went_back = self._clock_started and t < sim.time - 0.5 * rt.step
+            if not self._clock_started or went_back:
+                if went_back:
+                    self.get_logger().warning(
+                        f'/clock went back from {sim.time:.6f} s to {t:.6f} s: '
+                        'resetting the simulation to its initial state')
+                self._clock_started = True
+                self._clock_now = t
+                rt.reset()
+                sim.set_state(sim.y, phase=0.0, time=t)
+                cycle = rt.advance(0, t)
+                steps = 0
+            else:
+                self._clock_now = t
+                steps = rt.steps_until(t)
+                limit = rt.values['timing.max_catch_up']
+                if steps * rt.step > limit + 0.5 * rt.step:
+                    self._jump(t, limit)
+                    jumped = True
+                    cycle, steps = rt.advance(0, t), 0
+        while steps > 0:
+            if self.stop_event.is_set():
+                return
+            chunk = min(steps, CATCH_UP_CHUNK)
+            with self.lock:
+                cycle = rt.advance(chunk, t)
+            steps -= chunk
+            if cycle.fault:
+                break
+        self._after_cycle(cycle, t_ns)
+        if jumped:
+            self._publish_diagnostics()     # at once, and recorded: the file says it jumped
+
+    def _jump(self, t, limit):
+        """Hold the state, move the time to t (with the lock held); WARN and count it."""
+        sim = self.runtime.sim
+        before = sim.time
+        sim.set_state(sim.y, phase=sim.phase, time=t)
+        self.clock_jumps += 1
+        self.get_logger().warning(
+            f'/clock jumped {t - before:.6g} s ahead (from {before:.6f} s to {t:.6f} s), '
+            f'beyond timing.max_catch_up {limit:g} s: the state is held and the time moved '
+            f'(jump {self.clock_jumps})')
+
+    # -- simulation control ---------------------------------------------------
+    def _serve_step(self):
+        """Run a pending drivetrain/step request (loop thread) and hand its result back."""
+        with self._control:
+            requested = self._step_request
+        if not requested:
+            return
+        done = self._run_steps(requested)
+        with self._control:
+            self._step_request = 0
+            self._step_result = done
+            self._control.notify_all()
+
+    def _run_steps(self, count):
+        """Run up to `count` publish periods back to back and publish them; return how many."""
+        rt = self.runtime
+        if self.mode == 'external':
+            # /clock wins: the node never runs ahead of the latest /clock.
+            if not self._clock_started:
+                return 0
+            count = min(count, max(0, math.floor(
+                (self._clock_now - rt.sim.time) / rt.period + 1e-6)))
+        epoch = self._epoch_ns
+        done = 0
+        while done < count and not self.stop_event.is_set():
+            chunk = min(count - done, STEP_CHUNK)
+            now = self._input_time() or 0.0
+            with self.lock:
+                out, cycle = rt.cycles(chunk, now)
+            self._report(cycle)
+            if len(out.time):
+                self._publish_rows(out, epoch + np.round(out.time * 1e9).astype(np.int64))
+            done += chunk
+        return done
 
     def _run_cycle(self, now):
         with self.lock:
@@ -311,26 +591,6 @@ class DrivetrainNode(Node):
                                 throttle=inputs.throttle if inputs.throttle is not None
                                 else 0.0, torque_input=self.runtime.sim.mean_torque)
 
-    def _on_clock(self, msg):
-        t_ns = M.nanoseconds(msg.clock)
-        t = t_ns / 1e9
-        self._record(self.sub_clock, msg, t_ns)
-        with self.lock:
-            sim = self.runtime.sim
-            if self._clock_now is None or t < sim.time - 0.5 * self.runtime.step:
-                if self._clock_now is not None:
-                    self.get_logger().warning(
-                        f'/clock went back from {sim.time:.6f} s to {t:.6f} s: '
-                        'resetting the simulation to its initial state')
-                self._clock_now = t
-                self.runtime.reset()
-                sim.set_state(sim.y, phase=0.0, time=t)
-                cycle = self.runtime.advance(0, t)
-            else:
-                self._clock_now = t
-                cycle = self.runtime.advance(self.runtime.steps_until(t), t)
-        self._after_cycle(cycle, t_ns)
-
     def _after_cycle(self, cycle, stamp_ns):
         if self._report(cycle):
             self._publish(cycle.outputs, stamp_ns)
@@ -374,18 +634,6 @@ class DrivetrainNode(Node):
     def _input_time(self):
         return self._clock_now if self.mode == 'external' else time.monotonic()
 
-    def _on_input(self, topic, msg):
-        with self.lock:
-            stamp_ns = self._stamp_ns()
-            try:
-                self.runtime.offer(topic, msg.data, self._input_time() or 0.0)
-            except ParameterError as error:
-                self.get_logger().warning(f'refused {topic}: {error}',
-                                          throttle_duration_sec=1.0)
-            # Refused inputs are recorded too: the file says what arrived.
-            self._record(self.sub_torque if topic == TORQUE else self.sub_throttle, msg,
-                         stamp_ns)
-
     def _on_set_parameters(self, params):
         changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
         try:
@@ -405,6 +653,78 @@ class DrivetrainNode(Node):
                 self.recorder.parameter_change(changes, stamp_ns)
             self.get_logger().info('parameters changed: ' + ', '.join(
                 f'{k}={v}' for k, v in changes.items()))
+
+    def _on_pause(self, request, response):
+        """SetSimulationState PAUSED: only /diagnostics goes on; inputs are still taken."""
+        was = self._paused
+        self._paused = True
+        self._wake.set()
+        self.taker.wake()
+        response.success = True
+        response.message = 'paused' + (' (already)' if was else
+                                       f' at t = {self.runtime.sim.time:.6f} s')
+        if not was:
+            self.get_logger().info(response.message)
+        return response
+
+    def _on_resume(self, request, response):
+        """SetSimulationState PLAYING: realtime restarts its schedule from now (no burst)."""
+        was = self._paused
+        if was:
+            self._resumed = True
+        self._paused = False
+        self._wake.set()
+        self.taker.wake()
+        response.success = True
+        response.message = 'playing' + ('' if was else ' (already)')
+        if was:
+            self.get_logger().info(f'resumed at t = {self.runtime.sim.time:.6f} s')
+        return response
+
+    def _on_step(self, request, response):
+        """StepSimulation: simulation.step_cycles periods; replies once they are published."""
+        cycles = self.runtime.values['simulation.step_cycles']
+        if not self._paused:
+            response.success = False
+            response.message = 'refused: drivetrain/step runs only while paused ' \
+                               '(call drivetrain/pause first)'
+            return response
+        if cycles != int(cycles):
+            response.success = False
+            response.message = (f'refused: simulation.step_cycles = {cycles:g} must be a '
+                                'whole number')
+            return response
+        with self._control:
+            self._step_result = None
+            self._step_request = int(cycles)
+            self._wake.set()
+            self.taker.wake()
+            while self._step_result is None and not self.stop_event.is_set():
+                self._control.wait(WAIT_SLICE)
+            done = self._step_result
+        if done is None:
+            response.success, response.message = False, 'the node is stopping'
+            return response
+        response.success = done == int(cycles)
+        response.message = f'stepped {done} of {int(cycles)} cycles to t = ' \
+                           f'{self.runtime.sim.time:.6f} s'
+        if not response.success and self.mode == 'external':
+            response.message += ': in lockstep the node does not run ahead of /clock' \
+                                f' ({self._clock_now if self._clock_now is not None else 0:.6f} s)'
+        return response
+
+    def _on_get_state(self, request, response):
+        """GetSimulationState: 'paused' or 'playing', with the mode and the time."""
+        response.success = True
+        response.message = (f'{"paused" if self._paused else "playing"}; {self.mode} mode; '
+                            f't = {self.runtime.sim.time:.6f} s')
+        return response
+
+    def _on_get_features(self, request, response):
+        """GetSimulatorFeatures: what this node supports, one feature a line."""
+        response.success = True
+        response.message = '\n'.join(FEATURES)
+        return response
 
     def _on_reset(self, request, response):
         with self.lock:
@@ -429,11 +749,37 @@ class DrivetrainNode(Node):
         late = self.pacer.late if self.pacer is not None else 0
         timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2])
         self._last_diag = (wall, count, late)
-        parts = [timing, inputs, simulation,
+        control = D.control_status(self._paused, self.mode, self.clock_jumps,
+                                   self.clock_silences, self._clock_silent,
+                                   None if self._clock_wall is None
+                                   else time.monotonic() - self._clock_wall)
+        parts = [timing, control, inputs, simulation,
                  D.recorder_status(self.recorder.status() if self.recorder else None),
                  D.viewer_status(self.viewer.status() if self.viewer else None)]
         statuses = D.array_of(self.get_fully_qualified_name(), parts)
-        self.pub_diag.publish(M.diagnostic_array(self.get_clock().now().to_msg(), statuses))
+        array = M.diagnostic_array(self.get_clock().now().to_msg(), statuses)
+        self.pub_diag.publish(array)
+        self._record(self.pub_diag, array, self._stamp_ns())
+
+
+def duplicate_of(node, stop):
+    """
+    After discovery settles, return the full name if another node has it, else None.
+
+    The graph lists this node too: a second entry of its name and namespace
+    is another node. Waits DISCOVERY_SETTLE s unless one shows up sooner.
+    """
+    name, namespace = node.get_name(), node.get_namespace()
+    deadline = time.monotonic() + DISCOVERY_SETTLE
+    while not stop.is_set():
+        count = sum(1 for n, ns in node.get_node_names_and_namespaces()
+                    if n == name and ns == namespace)
+        if count > 1:
+            return node.get_fully_qualified_name()
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.02)
+    return None
 
 
 def main(args=None):
@@ -454,6 +800,19 @@ def main(args=None):
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, name='drivetrain_executor', daemon=True)
     spinner.start()
+    if not node.runtime.values['node.allow_duplicate_name']:
+        other = duplicate_of(node, stop)
+        if other:
+            print(f'drivetrain_node: refused to start: a node named {other} is already '
+                  f'running on ROS_DOMAIN_ID {node.context.get_domain_id()}; stop it, start '
+                  'this one under another name or namespace (--ros-args -r __ns:=/rig2), '
+                  'or set node.allow_duplicate_name:=true', file=sys.stderr)
+            executor.shutdown()
+            spinner.join()
+            node.taker.destroy()
+            node.destroy_node()
+            rclpy.try_shutdown()
+            return 2
     node.start()
     while not stop.wait(0.1):
         pass

@@ -180,6 +180,32 @@ NODE = (
     ParameterSpec('rerun.path', None, '', '',
                   '.rrd file for save mode; empty: beside the recording, or a timestamped file',
                   live=False),
+    ParameterSpec('timing.max_catch_up', None, 1.0, 's',
+                  'external mode: the most simulated time one /clock is integrated over; '
+                  'a /clock further ahead makes the node jump (state held, time moved, WARN)',
+                  1e-3, 1e7),
+    ParameterSpec('timing.clock_timeout', None, 1.0, 's',
+                  'external mode: WARN when no /clock arrived for this long (wall time)',
+                  0.01, 3600.0),
+    ParameterSpec('simulation.start_paused', None, False, '',
+                  'start paused: nothing but /diagnostics until drivetrain/resume or '
+                  'drivetrain/step', live=False),
+    ParameterSpec('simulation.step_cycles', None, 1.0, '',
+                  'publish periods one drivetrain/step call runs (a whole number)',
+                  1.0, 1e6),
+    ParameterSpec('node.allow_duplicate_name', None, False, '',
+                  'start even when a node of the same fully qualified name is in the graph',
+                  live=False),
+    ParameterSpec('realtime.priority', None, 0.0, '',
+                  'SCHED_FIFO priority of the loop thread, 1 to 99; 0: the normal scheduler',
+                  0.0, 99.0, live=False),
+    ParameterSpec('realtime.cpu_affinity', None, '', '',
+                  "CPUs the loop thread runs on, e.g. '1' or '0,1'; empty: any", live=False),
+    ParameterSpec('realtime.lock_memory', None, False, '',
+                  "lock the process's memory in RAM (mlockall)", live=False),
+    ParameterSpec('realtime.switch_interval', None, 0.0, 's',
+                  "Python's thread switch interval (sys.setswitchinterval); 0: Python's "
+                  'default (0.005 s)', 0.0, 0.1, live=False),
 )
 
 SPECS = {s.name: s for s in DRIVETRAIN + LOAD_AND_START + NODE}

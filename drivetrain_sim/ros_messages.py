@@ -34,6 +34,9 @@ INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 #: /clock in lockstep: best effort (as players publish it) with a deep queue.
 CLOCK_IN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                           reliability=ReliabilityPolicy.BEST_EFFORT)
+#: /diagnostics: reliable, keep last 10 (the depth rclpy gives an int).
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE)
 #: /clock when the node owns time: reliable, so both kinds of subscriber connect.
 CLOCK_OUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                            reliability=ReliabilityPolicy.RELIABLE)

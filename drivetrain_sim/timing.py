@@ -52,6 +52,11 @@ class Pacer:
             self.resyncs += 1
             self.deadline_ns = wake + self.period_ns
 
+    def reanchor(self):
+        """Restart the schedule from now (after a pause): no missed cycles are owed."""
+        self.deadline_ns = self.clock() + self.period_ns
+        self._last_wake = None
+
     def period_percentiles(self):
         """Wake-to-wake period p50, p99 and max over the recent cycles, seconds."""
         if not self.periods:
