@@ -94,6 +94,8 @@ def descriptor(spec):
             from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
     if spec.name in P.CHOICES:
         d.additional_constraints = 'one of: ' + ', '.join(P.CHOICES[spec.name])
+    if spec.name == 'realtime.cpu_affinity':
+        d.dynamic_typing = True     # `-p realtime.cpu_affinity:=1` arrives as an integer
     if not spec.live:
         d.additional_constraints = (d.additional_constraints + '; ' if
                                     d.additional_constraints else '') + \
@@ -115,6 +117,8 @@ class DrivetrainNode(Node):
         for spec in P.SPECS.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         values = {name: _plain(self.get_parameter(name).value) for name in P.SPECS}
+        if isinstance(values['realtime.cpu_affinity'], int):
+            values['realtime.cpu_affinity'] = str(values['realtime.cpu_affinity'])
         self.runtime = Runtime(values)
         self.mode = 'external' if self.get_parameter('use_sim_time').value \
             else values['timing.mode']
@@ -384,7 +388,8 @@ class DrivetrainNode(Node):
                 self._serve_step()
             elif self._resumed:
                 self._resumed = False
-                if self._clock_started and self._clock_now is not None:
+                rt = self.runtime
+                if self._clock_started and self._clock_now > rt.sim.time + 0.5 * rt.step:
                     self._follow_clock(round(self._clock_now * 1e9))
             self._check_clock_silence()
 
@@ -410,6 +415,9 @@ class DrivetrainNode(Node):
             if self._paused:
                 # Held, not integrated: a step or the resume goes up to it.
                 self._clock_now = t_ns / 1e9
+                if not self._clock_started:
+                    with self.lock:
+                        self._start_clock(self._clock_now)
                 continue
             self._follow_clock(t_ns)
             if self.stop_event.is_set():
@@ -445,7 +453,7 @@ class DrivetrainNode(Node):
         """
         t = t_ns / 1e9
         rt = self.runtime
-        jumped = False
+        jumped, cycle = False, None
         with self.lock:
             sim = rt.sim
             went_back = self._clock_started and t < sim.time - 0.5 * rt.step
@@ -454,10 +462,8 @@ class DrivetrainNode(Node):
                     self.get_logger().warning(
                         f'/clock went back from {sim.time:.6f} s to {t:.6f} s: '
                         'resetting the simulation to its initial state')
-                self._clock_started = True
                 self._clock_now = t
-                rt.reset()
-                sim.set_state(sim.y, phase=0.0, time=t)
+                self._start_clock(t)
                 cycle = rt.advance(0, t)
                 steps = 0
             else:
@@ -477,9 +483,19 @@ class DrivetrainNode(Node):
             steps -= chunk
             if cycle.fault:
                 break
+        if steps == 0 and cycle is None:        # a /clock repeated: its output again
+            with self.lock:
+                cycle = rt.advance(0, t)
         self._after_cycle(cycle, t_ns)
         if jumped:
             self._publish_diagnostics()     # at once, and recorded: the file says it jumped
+
+    def _start_clock(self, t):
+        """The initial state at /clock time t (the first /clock, or one that went back)."""
+        self._clock_started = True
+        self.runtime.reset()
+        sim = self.runtime.sim
+        sim.set_state(sim.y, phase=0.0, time=t)
 
     def _jump(self, t, limit):
         """Hold the state, move the time to t (with the lock held); WARN and count it."""

@@ -366,21 +366,30 @@ def test_killed_input_publisher_times_out_and_a_new_one_brings_it_back():
 
 # -- 3. a second node of the same name -----------------------------------------------
 
-def test_two_nodes_of_the_same_name_both_run_and_both_publish():
+def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
     """
-    Two drivetrain_node processes as /NS/drivetrain_sim: neither crashes, both publish.
+    A second drivetrain_node as /NS/drivetrain_sim exits 2 with one line naming it.
 
-    ROS 2 does not refuse a duplicate node name. What the project guarantees:
-    each process keeps its own loop (its own 1-ms stamps on
-    drivetrain/joint_states, told apart by publisher gid, and its own count
-    in /diagnostics) and stops cleanly.
+    With node.allow_duplicate_name:=true it runs beside the first (ROS 2
+    itself does not refuse a duplicate name): each process keeps its own loop
+    (its own 1-ms stamps on drivetrain/joint_states, told apart by publisher
+    gid, and its own count in /diagnostics) and stops cleanly.
     A parameter set by the node's name is sent to whichever of the two the
     service matched: the test only checks that what each node says it applied
     is what its outputs show (docs/reliability.md has the numbers).
     """
     ns = namespace()
-    nodes = [node_process(ns), node_process(ns)]
+    first = node_process(ns)
     probe = Probe(ns)
+    wait_for(lambda: len(probe.joints) > 100, 30.0, 'the first node running')
+    refused = node_process(ns)
+    out, err = refused.communicate(timeout=30)
+    lines = [line for line in err.splitlines() if line.strip() and '[INFO]' not in line]
+    assert refused.returncode == 2, err
+    assert len(lines) == 1 and f'{ns}/drivetrain_sim' in lines[0] \
+        and 'node.allow_duplicate_name' in lines[0], err
+    assert first.poll() is None
+    nodes = [first, node_process(ns, 'node.allow_duplicate_name:=true')]
 
     def streams():
         found = {}
