@@ -2,6 +2,7 @@
 Benchmark: the node's loop in real time, its speed in fast mode, its memory (issue 7, parts 2-4).
 
 Usage: .venv/bin/python benchmarks/bench_node.py [--quick] [--profile | --no-profile]
+       .venv/bin/python benchmarks/bench_node.py --rig | --smoke   (part 5 alone)
 
 Everything runs in this one invocation, on this machine, and every ratio is
 between figures measured in it. The node is `drivetrain_node` (.venv/bin) in
@@ -54,6 +55,20 @@ a subprocess; this process listens and drives it.
    second half, the hour extrapolated from it; what the imports alone cost
    (not with --quick). `make soak` runs the real hour.
 
+5  The test rig (issue 12): a realtime node (part 2's parameters, recording
+   off) under engine/torque steps every 9-11 ms, 15 s a run (4 s with
+   --quick), once as shipped and once with each real-time setting
+   (realtime.priority, cpu_affinity, lock_memory, switch_interval), then
+   under a 10-kHz engine/torque flood (bursts of 10 a millisecond, from its
+   own process). Beside each run, the bare 1-ms loop (the floor) in another
+   process at the same moment. Latency: the publish call here to the first
+   joint_states callback here with that effort (p50/p99/max); the node's
+   late cycles and resyncs over the window by its /diagnostics; the loop's
+   wake lateness p50/p99, late and resyncs. Goals: p50 <= 1.0 ms, p99 <=
+   1.2 ms + the loop's lateness p99, and under the flood no resync the loop
+   did not also have. --rig runs part 5 alone; --smoke runs its baseline
+   and flood for 1 s each (test_benchmarks.py).
+
 When a goal of part 2 or 3 is missed (not with --quick unless --profile;
 never with --no-profile), the node runs once more in-process
 (--profile-child: a DrivetrainNode spun as main() spins it), with
@@ -86,7 +101,7 @@ import time
 
 # -- ROS environment: before anything imports rclpy --------------------------------
 _CHILD = any(arg.startswith('--profile-child') or arg.startswith('--floor-child')
-             for arg in sys.argv[1:])
+             or arg.startswith('--flood-child') for arg in sys.argv[1:])
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 if not _CHILD:                    # a child keeps the domain of the run that started it
@@ -228,6 +243,7 @@ def profile_child(spec):
     import drivetrain_sim
     from drivetrain_sim import node as node_module
     from drivetrain_sim import timing
+    from drivetrain_sim.ros_take import float64
 
     spec = json.loads(spec)
     drivetrain_sim.single_threaded_blas()
@@ -258,14 +274,16 @@ def profile_child(spec):
     node.pub_joints.publish = joints_publish
     if node.recorder is not None:
         node.recorder.write = sections['Recorder.write() x5'].wrap(node.recorder.write)
-    on_input = sections['executor: input callback'].wrap(node._on_input)
+    # Inputs are taken by the loop thread (issue 12): time its offer of each take.
+    on_input = sections['executor: input callback'].wrap(node._offer)
 
-    def input_callback(topic, msg):
+    def input_callback(taken, now):
         entry = clock()
-        on_input(topic, msg)
+        on_input(taken, now)
         if sections['cycle total'].enabled:
-            inputs.append((entry, clock(), msg.data))
-    node._on_input = input_callback
+            for item in taken:
+                inputs.append((entry, clock(), float64(item[3])))
+    node._offer = input_callback
     # The diagnostics timer holds a bound method taken in __init__: wrap the timer's callback.
     for timer in node.timers:
         timer.callback = sections['executor: diagnostics'].wrap(timer.callback)
@@ -499,13 +517,13 @@ class Listener:
                 values[f'{prefix}.{kv.key}'] = kv.value
         self.diagnostics.append((now, values))
 
-    def start_steps(self, seed=7):
+    def start_steps(self, seed=7, every=STEP_EVERY):
         """Publish engine/torque steps (alternating values, random spacing) from a thread."""
         rng = random.Random(seed)
 
         def run():
             k = 0
-            while not self._stepping.wait(rng.uniform(*STEP_EVERY)):
+            while not self._stepping.wait(rng.uniform(*every)):
                 value = STEP_VALUES[k % 2]
                 k += 1
                 self.steps.append((time.monotonic_ns(), time.time_ns(), value))
@@ -1432,6 +1450,154 @@ def goal_lines(out, floor, runs, on_alone, fast, memory, quick):
     return goals
 
 
+# ======================================================================================
+# Part 5: the test rig (issue 12)
+# ======================================================================================
+
+RIG_STEP_EVERY = (0.009, 0.011)    # s between torque steps: ~100 latency samples a second
+RIG_FLOOD_RATE = 10_000            # Hz of the input flood, in bursts of 10 a millisecond
+GOAL_RIG_P50 = 1.0e-3              # s
+GOAL_RIG_P99_MARGIN = 1.2e-3       # s, over the bare loop's lateness p99 beside the run
+#: The real-time settings, one run each: what the node does with each here.
+RIG_SETTINGS = (('baseline', []),
+                ('priority 10', ['realtime.priority:=10.0']),
+                ('affinity CPU 1', ['realtime.cpu_affinity:=1']),
+                ('lock memory', ['realtime.lock_memory:=true']),
+                ('switch 0.5 ms', ['realtime.switch_interval:=0.0005']))
+
+
+def flood_child(spec):
+    """Publish engine/torque = 200 N·m (the node's Mg) at RIG_FLOOD_RATE for a while."""
+    ns, seconds = spec.split(',')
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+    rclpy.init()
+    node = rclpy.create_node('bench_flood', namespace=ns)
+    pub = node.create_publisher(Float64, 'engine/torque', QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    deadline = time.monotonic() + 10.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    msg, burst = Float64(data=200.0), RIG_FLOOD_RATE // 1000
+    start = time.monotonic_ns()
+    end, due, sent = start + int(float(seconds) * 1e9), start, 0
+    while due < end:
+        for _ in range(burst):
+            pub.publish(msg)
+        sent += burst
+        due += PERIOD_NS
+        remaining = due - time.monotonic_ns()
+        if remaining > 0:
+            time.sleep(remaining / 1e9)
+    print(sent, (time.monotonic_ns() - start) / 1e9, flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def diag_between(listener, w0, w1, wait=1.5):
+    """The node's timing figures from the last report before w0 and the first after w1."""
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline and not any(t > w1 for t, _ in listener.diagnostics):
+        time.sleep(0.02)
+    diags = list(listener.diagnostics)
+    before = [v for t, v in diags if t <= w0] or [diags[0][1]]
+    after = [v for t, v in diags if t > w1] or [diags[-1][1]]
+    first, last = before[-1], after[0]
+    return {key: int(last[f'timing.{key}']) - int(first[f'timing.{key}'])
+            for key in ('late_cycles', 'resyncs', 'published')}
+
+
+def rig_run(tag, seconds, extra, directory, flood=False):
+    """A realtime node under torque steps (or a flood), the bare loop beside it."""
+    ns = f'/bench{os.getpid()}_{tag}'
+    listener = Listener(ns, steps=not flood)
+    proc = start_node(ns, list(REALTIME_PARAMS) + list(extra),
+                      os.path.join(directory, f'{tag}.log'))
+    wait_for(listener.first_joint, 30.0, proc, tag)
+    time.sleep(1.2)                  # a /diagnostics report before the window
+    flooder = None
+    if flood:
+        flooder = subprocess.Popen([sys.executable, os.path.abspath(__file__),
+                                    f'--flood-child={ns},{seconds + 0.5}'],
+                                   stdout=subprocess.PIPE, text=True, env=dict(os.environ))
+        time.sleep(0.5)
+    floor = start_floor(seconds)
+    w0 = time.monotonic_ns()
+    if not flood:
+        listener.start_steps(every=RIG_STEP_EVERY)
+    time.sleep(seconds)
+    w1 = time.monotonic_ns()
+    listener.stop_steps()
+    sent = flooder.communicate(timeout=60)[0].split() if flooder else None
+    time.sleep(0.1)
+    node = diag_between(listener, w0, w1)
+    code, _, text = stop_node(proc)
+    listener.close()
+    r = {'tag': tag, 'code': code, 'node': node, 'floor': finish_floor(floor),
+         'settings': [line.split(': ', 2)[-1] for line in text.splitlines()
+                      if 'realtime.' in line and ('[WARN]' in line or '[INFO]' in line)],
+         'flood_sent': int(sent[0]) if sent else None}
+    if not flood:
+        arrival = np.array([j[0] for j in listener.joints], dtype=np.int64)
+        effort = np.array([j[4] for j in listener.joints], dtype=float)
+        steps = [x for x in listener.steps if w0 <= x[0] <= w1]
+        matched = match_steps(steps, arrival, effort, w1 + int(3e8))
+        lat = [(listener.joints[j][0] - x[0]) / 1e9 for x, j in zip(steps, matched)
+               if j is not None]
+        r['latency'], r['latency_n'] = percentiles(lat), len(lat)
+        r['latency_missed'] = matched.count(None)
+    return r
+
+
+def rig_part(seconds, directory, smoke=False):
+    """Part 5's runs: each real-time setting under steps, then the flood; return them."""
+    runs = []
+    for name, extra in RIG_SETTINGS[:1] if smoke else RIG_SETTINGS:
+        log(f'part 5: {name}, {seconds:g} s')
+        runs.append((name, rig_run(f'rig{len(runs)}', seconds, extra, directory)))
+    log(f'part 5: 10-kHz flood, {seconds:g} s')
+    runs.append(('flood 10 kHz', rig_run('flood', seconds, [], directory, flood=True)))
+    return runs
+
+
+def rig_lines(out, runs, seconds, smoke):
+    """Part 5's table and its goals; return the goals [(text, ok)]."""
+    out += ['', f'5  Test rig (issue 12): realtime node, engine/torque steps every '
+            f'{RIG_STEP_EVERY[0] * 1e3:g}-{RIG_STEP_EVERY[1] * 1e3:g} ms, latency from the '
+            'publish call here to the joint_states callback here with that effort; a bare '
+            f'1-ms loop in its own process beside each {seconds:g}-s run (same moment)',
+            f'   {"run":<16}{"latency p50/p99/max ms":>26}{"n":>6}{"node late/resyncs":>20}'
+            f'{"loop lateness p50/p99 ms":>27}{"loop late/resyncs":>19}  setting']
+    for name, r in runs:
+        f = r['floor']
+        lat = (f'{ms(r["latency"][0])} / {ms(r["latency"][1])} / {ms(r["latency"][2])}'
+               if 'latency' in r else '-')
+        note = '; '.join(r['settings']) or ('-' if 'flood_sent' not in r or not
+                                            r['flood_sent'] else f'{r["flood_sent"]} sent')
+        out.append(f'   {name:<16}{lat:>26}{r.get("latency_n", "-"):>6}'
+                   f'{r["node"]["late_cycles"]:>12} / {r["node"]["resyncs"]:<5}'
+                   f'{ms(f["lateness_ns"][0] / 1e9):>15} / {ms(f["lateness_ns"][1] / 1e9):<9}'
+                   f'{f["late"]:>10} / {f["resyncs"]:<6}  {note}')
+    base, flood = runs[0][1], runs[-1][1]
+    allowed = GOAL_RIG_P99_MARGIN + base['floor']['lateness_ns'][1] / 1e9
+    goals = [(f'5: latency p50 <= 1.0 ms: {ms(base["latency"][0])} ms', base['latency'][0]
+              <= GOAL_RIG_P50),
+             (f'5: latency p99 <= 1.2 ms + the loop\'s lateness p99 beside it '
+              f'({ms(base["floor"]["lateness_ns"][1] / 1e9)} ms) = {ms(allowed)} ms: '
+              f'{ms(base["latency"][1])} ms', base['latency'][1] <= allowed),
+             (f'5: under a 10-kHz flood, no resync the loop beside it did not have: node '
+              f'{flood["node"]["resyncs"]}, loop {flood["floor"]["resyncs"]}',
+              flood['node']['resyncs'] <= flood['floor']['resyncs'])]
+    out += ['', 'Goals (issue 12):']
+    for text, ok in goals:
+        out.append(f'  {text} -> {"MET" if ok else "MISSED"}')
+    if smoke:
+        out.append('  (--smoke: 1-s runs, no real-time settings; only the full run decides)')
+    return goals
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--quick', action='store_true',
@@ -1440,13 +1606,21 @@ def main(argv=None):
                         help='profile the node even if every goal is met')
     parser.add_argument('--no-profile', action='store_true',
                         help='never profile (even if a goal is missed)')
+    parser.add_argument('--smoke', action='store_true',
+                        help='part 5 (the test rig) only: baseline and flood, 1-s runs')
+    parser.add_argument('--rig', action='store_true', help='part 5 (the test rig) only')
     parser.add_argument('--floor-child', type=float, help=argparse.SUPPRESS)
+    parser.add_argument('--flood-child', help=argparse.SUPPRESS)
     parser.add_argument('--profile-child', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.floor_child is not None:
         return floor_child(args.floor_child)
     if args.profile_child is not None:
         return profile_child(args.profile_child)
+    if args.flood_child is not None:
+        return flood_child(args.flood_child)
+    if args.smoke or args.rig:
+        return rig_main(args.smoke)
 
     import drivetrain_sim
     drivetrain_sim.single_threaded_blas()
@@ -1493,6 +1667,8 @@ def main(argv=None):
                                                 'drivetrain_sim.node')}
         part4_lines(out, memory, memory_run, mem_duration, rss_every, imports)
         goals = goal_lines(out, floor, runs, on_alone, fast, memory, args.quick)
+        rig_seconds = 4.0 if args.quick else 15.0
+        rig_lines(out, rig_part(rig_seconds, directory), rig_seconds, False)
         missed = not all(ok for text, ok in goals if ok is not None
                          and not text.startswith('4'))            # parts 2 and 3
         if not args.no_profile and (args.profile or (missed and not args.quick)):
@@ -1502,6 +1678,23 @@ def main(argv=None):
             rt = profile_realtime(timed, profiled, directory)
             fp = profile_fast(fast_s, directory)
             profile_lines(out, rt, fp)
+    rclpy.try_shutdown()
+    out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
+    print('\n'.join(out), flush=True)
+    return 0
+
+
+def rig_main(smoke):
+    """Part 5 alone (--rig, 15-s runs; --smoke, 1.5-s runs)."""
+    import drivetrain_sim
+    drivetrain_sim.single_threaded_blas()
+    begin = time.monotonic()
+    seconds = 1.0 if smoke else 15.0
+    out = ['drivetrain_sim node benchmark (benchmarks/bench_node.py '
+           + ('--smoke)' if smoke else '--rig)')] + machine_lines()
+    rclpy = ros()[0]
+    with tempfile.TemporaryDirectory(prefix='bench_node_') as directory:
+        rig_lines(out, rig_part(seconds, directory, smoke), seconds, smoke)
     rclpy.try_shutdown()
     out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
     print('\n'.join(out), flush=True)

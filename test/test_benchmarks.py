@@ -38,3 +38,13 @@ def test_bench_core_runs_every_part_and_judges_every_goal():
     counts = dict(item.split() for item in line.split('messages per topic: ')[1].split(', '))
     assert ticks > 0 and len(counts) == 6
     assert all(int(n) == ticks for n in counts.values()), counts
+
+
+def test_bench_node_smoke_judges_the_test_rig_goals():
+    """bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged."""
+    out = run('bench_node.py', '--smoke')
+    assert '5  Test rig (issue 12)' in out
+    verdicts = re.findall(r'^  5: .* -> (MET|MISSED)$', out, re.M)
+    assert len(verdicts) == 3, out[-2000:]
+    rows = {line.split()[0] for line in out.splitlines() if line.startswith('   ')}
+    assert {'baseline', 'flood'} <= rows, out[-2000:]
