@@ -267,9 +267,15 @@ def profile_child(spec):
         publisher.publish = sections['rclpy publish() x5'].wrap(publisher.publish)
     publish_joints = node.pub_joints.publish
 
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
     def joints_publish(msg):
         if sections['cycle total'].enabled:
-            joint_pubs.append((clock(), msg.effort[0]))
+            # The node publishes CDR bytes (output_encoding): read effort[0] back.
+            effort = (deserialize_message(msg, JointState) if isinstance(msg, bytes)
+                      else msg).effort[0]
+            joint_pubs.append((clock(), effort))
         publish_joints(msg)
     node.pub_joints.publish = joints_publish
     if node.recorder is not None:
@@ -1375,6 +1381,9 @@ def profile_lines(out, rt, fast):
                   'joint_states published -> callback here', 'total')
         for name, ph in rt['phases'].items():
             wl, sp = ph['wake_lateness_ns'], ph['cycle_spacing']
+            if wl is None or sp is None:
+                out += ['', f'   {name}: no cycle was timed (see the profile child log)']
+                continue
             out += ['', f'   {name}: wake-up after the deadline p50 {wl[0] / 1e3:.0f} us, p99 '
                     f'{wl[1] / 1e3:.0f} us, max {wl[2] / 1e3:.0f} us; cycle-start spacing p50 '
                     f'{ms(sp[0])} ms, p99 {ms(sp[1])} ms, max {ms(sp[2], 1)} ms']
