@@ -256,7 +256,7 @@ def profile_child(spec):
 
     names = ('cycle total', 'Runtime.cycle', 'publish: build + send + record',
              'rclpy publish() x5', 'Recorder.write() x5', 'pacer wait (sleep)',
-             'executor: input callback', 'executor: diagnostics')
+             'loop: inputs offered', 'executor: diagnostics')
     sections = {name: Section() for name in names}
     wake_lateness, inputs, joint_pubs, cycle_starts = [], [], [], []
     clock = time.monotonic_ns
@@ -281,7 +281,7 @@ def profile_child(spec):
     if node.recorder is not None:
         node.recorder.write = sections['Recorder.write() x5'].wrap(node.recorder.write)
     # Inputs are taken by the loop thread (issue 12): time its offer of each take.
-    on_input = sections['executor: input callback'].wrap(node._offer)
+    on_input = sections['loop: inputs offered'].wrap(node._offer)
 
     def input_callback(taken, now):
         entry = clock()
@@ -1362,8 +1362,8 @@ def profile_lines(out, rt, fast):
     t.row('rest: stamps, checks (derived)', *(f'{derived(ph)[1]:.1f}' for _, ph in phases))
     t.row('  rclpy publish(), us/call', *(cell(ph, 'rclpy publish() x5', True, True)
                                           for _, ph in phases))
-    t.row('executor: input callback, us/call', *(cell(ph, 'executor: input callback', True)
-                                                 for _, ph in phases))
+    t.row('loop: inputs offered, us/call', *(cell(ph, 'loop: inputs offered', True)
+                                             for _, ph in phases))
     t.row('executor: diagnostics, us/call', *(cell(ph, 'executor: diagnostics', True)
                                               for _, ph in phases))
     t.row('cycles timed', *(str(ph['cycles']) for _, ph in phases))
@@ -1375,8 +1375,8 @@ def profile_lines(out, rt, fast):
         t.row(f'  {role} thread', *(pct(next((c for r, _, c in ph['threads'] if r == role), 0.0))
                                     for _, ph in phases))
     if rt:
-        labels = ('step published -> node input callback starts', 'input callback runs',
-                  'callback done -> start of the cycle applying it',
+        labels = ('step published -> the loop offers it', 'the offer runs',
+                  'offer done -> start of the cycle applying it',
                   'cycle start -> its joint_states published',
                   'joint_states published -> callback here', 'total')
         for name, ph in rt['phases'].items():
