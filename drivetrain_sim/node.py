@@ -491,7 +491,7 @@ class DrivetrainNode(Node):
             self._publish_diagnostics()     # at once, and recorded: the file says it jumped
 
     def _start_clock(self, t):
-        """The initial state at /clock time t (the first /clock, or one that went back)."""
+        """Start from the initial state at /clock time t (the first /clock, or one gone back)."""
         self._clock_started = True
         self.runtime.reset()
         sim = self.runtime.sim
@@ -671,7 +671,7 @@ class DrivetrainNode(Node):
                 f'{k}={v}' for k, v in changes.items()))
 
     def _on_pause(self, request, response):
-        """SetSimulationState PAUSED: only /diagnostics goes on; inputs are still taken."""
+        """Pause (SetSimulationState PAUSED): only /diagnostics goes on; inputs are still taken."""
         was = self._paused
         self._paused = True
         self._wake.set()
@@ -684,7 +684,7 @@ class DrivetrainNode(Node):
         return response
 
     def _on_resume(self, request, response):
-        """SetSimulationState PLAYING: realtime restarts its schedule from now (no burst)."""
+        """Play (SetSimulationState PLAYING): realtime restarts its schedule (no burst)."""
         was = self._paused
         if was:
             self._resumed = True

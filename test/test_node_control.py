@@ -77,7 +77,7 @@ def test_an_input_sent_just_before_a_tick_is_in_that_ticks_output(harness):
 
 
 def joints_after(h, count):
-    """The joint_states received from index `count` on."""
+    """Return the joint_states received from index `count` on."""
     return list(h.joints)[count:]
 
 
