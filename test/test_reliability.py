@@ -32,6 +32,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.srv import SetParameters
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from drivetrain_sim.diagnostics import named
 from drivetrain_sim.loads import EngineMap
@@ -697,17 +698,28 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
     The run ends cleanly (exit 0, NAME.mcap complete, every output in it),
     so the recording must say nothing was dropped: docs/usage.md, "Nothing is
     dropped in the normal case". Inputs that arrive after the last cycle,
-    while the node closes the file, have no effect on the run.
+    while the node closes the file, have no effect on the run (the loop no
+    longer takes them: issue 12).
     """
     from mcap.reader import make_reader
     ns, path = namespace(), tmp_path / 'fast.mcap'
     driver = publisher(ns, 'engine/throttle', 1000, 10, 0, 0.5, wait=False)
+    # Started paused, resumed once the publisher matched: the run is ~0.1 s of wall
+    # time, shorter than a publisher process takes to start and match.
     node = node_process(ns, 'timing.mode:=fast', 'timing.duration:=4.0',
+                        'simulation.start_paused:=true',
                         'recording.enabled:=true', f'recording.path:={path}')
+    probe = rclpy.create_node('resume_probe', namespace=ns)
     try:
         wait_started(driver)
+        client = probe.create_client(Trigger, 'drivetrain/resume')
+        assert client.wait_for_service(timeout_sec=30.0)
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(probe, future, timeout_sec=10.0)
+        assert future.done() and future.result().success
         out, err = node.communicate(timeout=120)
     finally:
+        probe.destroy_node()
         driver.kill()
         driver.communicate()
         if node.poll() is None:
@@ -721,8 +733,11 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
         (summary,) = [dict(m.metadata) for m in reader.iter_metadata()
                       if m.name == 'drivetrain_sim.recording']
         inputs = [m.log_time for _, _, m in reader.iter_messages(topics=[f'{ns}/engine/throttle'])]
-    # The case is what it says: inputs went on to the end of the run.
-    assert inputs and max(inputs) >= 3_900 * MS
+    # The case is what it says: inputs went on to the end of the run. The loop takes
+    # them once a 20-ms batch, and a starved publisher (2 cores, the loop at 100 %)
+    # gets its bursts out some 5 ms of wall time (200 ms simulated) apart: the last
+    # take with inputs lies within the run's last 10 %.
+    assert inputs and max(inputs) >= 3_600 * MS
     closing = [line for line in err.splitlines() if 'recording closed' in line]
     assert summary['dropped'] == '0', (summary, closing)
     assert closing and closing[0].endswith(' 0 dropped'), closing
