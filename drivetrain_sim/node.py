@@ -72,8 +72,6 @@ CATCH_UP_CHUNK = 200
 STEP_CHUNK = 1000
 #: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
 WAIT_SLICE = 0.1
-#: How long discovery is given to show a node of the same name, s.
-DISCOVERY_SETTLE = 0.5
 #: What drivetrain/get_features reports, as simulation_interfaces' SimulatorFeatures would.
 FEATURES = ('get_features (GetSimulatorFeatures)', 'get_state (GetSimulationState)',
             'pause, resume (SetSimulationState PAUSED, PLAYING)',
@@ -783,10 +781,10 @@ def duplicate_of(node, stop):
     After discovery settles, return the full name if another node has it, else None.
 
     The graph lists this node too: a second entry of its name and namespace
-    is another node. Waits DISCOVERY_SETTLE s unless one shows up sooner.
+    is another node. Waits node.discovery_wait s unless one shows up sooner.
     """
     name, namespace = node.get_name(), node.get_namespace()
-    deadline = time.monotonic() + DISCOVERY_SETTLE
+    deadline = time.monotonic() + node.runtime.values['node.discovery_wait']
     while not stop.is_set():
         count = sum(1 for n, ns in node.get_node_names_and_namespaces()
                     if n == name and ns == namespace)
@@ -812,10 +810,7 @@ def main(args=None):
         print(f'drivetrain_node: refused parameters: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, name='drivetrain_executor', daemon=True)
-    spinner.start()
+    # Before the executor spins: a refused node answers no service and reports nothing.
     if not node.runtime.values['node.allow_duplicate_name']:
         other = duplicate_of(node, stop)
         if other:
@@ -823,12 +818,14 @@ def main(args=None):
                   f'running on ROS_DOMAIN_ID {node.context.get_domain_id()}; stop it, start '
                   'this one under another name or namespace (--ros-args -r __ns:=/rig2), '
                   'or set node.allow_duplicate_name:=true', file=sys.stderr)
-            executor.shutdown()
-            spinner.join()
-            node.taker.destroy()
+            node.stop()                     # closes a recording it opened
             node.destroy_node()
             rclpy.try_shutdown()
             return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, name='drivetrain_executor', daemon=True)
+    spinner.start()
     node.start()
     while not stop.wait(0.1):
         pass

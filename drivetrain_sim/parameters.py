@@ -196,6 +196,9 @@ NODE = (
     ParameterSpec('node.allow_duplicate_name', None, False, '',
                   'start even when a node of the same fully qualified name is in the graph',
                   live=False),
+    ParameterSpec('node.discovery_wait', None, 1.0, 's',
+                  'how long discovery is given to show a node of the same name before the '
+                  'first cycle', 0.0, 60.0, live=False),
     ParameterSpec('realtime.priority', None, 0.0, '',
                   'SCHED_FIFO priority of the loop thread, 1 to 99; 0: the normal scheduler',
                   0.0, 99.0, live=False),

@@ -380,17 +380,8 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
     is what its outputs show (docs/reliability.md has the numbers).
     """
     ns = namespace()
-    first = node_process(ns)
+    nodes = [node_process(ns)]
     probe = Probe(ns)
-    wait_for(lambda: len(probe.joints) > 100, 30.0, 'the first node running')
-    refused = node_process(ns)
-    out, err = refused.communicate(timeout=30)
-    lines = [line for line in err.splitlines() if line.strip() and '[INFO]' not in line]
-    assert refused.returncode == 2, err
-    assert len(lines) == 1 and f'{ns}/drivetrain_sim' in lines[0] \
-        and 'node.allow_duplicate_name' in lines[0], err
-    assert first.poll() is None
-    nodes = [first, node_process(ns, 'node.allow_duplicate_name:=true')]
 
     def streams():
         found = {}
@@ -398,6 +389,17 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
             found.setdefault(gid, []).append(msg)
         return found
     try:
+        wait_for(lambda: len(probe.joints) > 100, 30.0, 'the first node running')
+        # Discovery took 3.2 s in 1 of 5 tries here under load (Fast DDS announces a
+        # participant again every few seconds when the first announcements are missed).
+        refused = node_process(ns, 'node.discovery_wait:=5.0')
+        _, refusal = refused.communicate(timeout=30)
+        lines = [line for line in refusal.splitlines() if line.strip() and '[INFO]' not in line]
+        assert refused.returncode == 2, refusal
+        assert len(lines) == 1 and f'{ns}/drivetrain_sim' in lines[0] \
+            and 'node.allow_duplicate_name' in lines[0], refusal
+        assert nodes[0].poll() is None
+        nodes.append(node_process(ns, 'node.allow_duplicate_name:=true'))
         wait_for(lambda: len(streams()) == 2 and min(map(len, streams().values())) > 500,
                  60.0, 'joint_states from both processes')
         assert probe.node.count_publishers(f'{ns}/drivetrain/joint_states') == 2
@@ -416,6 +418,10 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
         since = len(probe.diagnostics)
         wait_for(lambda: len(set(probe.diagnostic_gids[since:])) == 2, 10.0,
                  'a report of each node after it')
+        # The second node started later: two reports of its own at least, 1 s apart.
+        wait_for(lambda: min(probe.diagnostic_gids.count(g) for g in
+                             set(probe.diagnostic_gids[since:])) >= 2, 10.0,
+                 'two reports of each node')
         diagnostics, diagnostic_gids = list(probe.diagnostics), list(probe.diagnostic_gids)
         alive = [proc.poll() is None for proc in nodes]
     finally:
