@@ -87,3 +87,13 @@ def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(
         assert label in out, label
     verdicts = re.findall(r'-> (MET|MISSED)$', out, re.M)
     assert len(verdicts) == 2, out[-2000:]
+
+
+def test_bench_node_smoke_judges_the_test_rig_goals():
+    """bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged."""
+    out = run('bench_node.py', '--smoke')
+    assert '5  Test rig (issue 12)' in out
+    verdicts = re.findall(r'^  5: .* -> (MET|MISSED)$', out, re.M)
+    assert len(verdicts) == 3, out[-2000:]
+    rows = {line.split()[0] for line in out.splitlines() if line.startswith('   ')}
+    assert {'baseline', 'flood'} <= rows, out[-2000:]

@@ -32,6 +32,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.srv import SetParameters
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from drivetrain_sim.diagnostics import named
 from drivetrain_sim.loads import EngineMap
@@ -366,20 +367,20 @@ def test_killed_input_publisher_times_out_and_a_new_one_brings_it_back():
 
 # -- 3. a second node of the same name -----------------------------------------------
 
-def test_two_nodes_of_the_same_name_both_run_and_both_publish():
+def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
     """
-    Two drivetrain_node processes as /NS/drivetrain_sim: neither crashes, both publish.
+    A second drivetrain_node as /NS/drivetrain_sim exits 2 with one line naming it.
 
-    ROS 2 does not refuse a duplicate node name. What the project guarantees:
-    each process keeps its own loop (its own 1-ms stamps on
-    drivetrain/joint_states, told apart by publisher gid, and its own count
-    in /diagnostics) and stops cleanly.
+    With node.allow_duplicate_name:=true it runs beside the first (ROS 2
+    itself does not refuse a duplicate name): each process keeps its own loop
+    (its own 1-ms stamps on drivetrain/joint_states, told apart by publisher
+    gid, and its own count in /diagnostics) and stops cleanly.
     A parameter set by the node's name is sent to whichever of the two the
     service matched: the test only checks that what each node says it applied
     is what its outputs show (docs/reliability.md has the numbers).
     """
     ns = namespace()
-    nodes = [node_process(ns), node_process(ns)]
+    nodes = [node_process(ns)]
     probe = Probe(ns)
 
     def streams():
@@ -388,6 +389,17 @@ def test_two_nodes_of_the_same_name_both_run_and_both_publish():
             found.setdefault(gid, []).append(msg)
         return found
     try:
+        wait_for(lambda: len(probe.joints) > 100, 30.0, 'the first node running')
+        # Discovery took 3.2 s in 1 of 5 tries here under load (Fast DDS announces a
+        # participant again every few seconds when the first announcements are missed).
+        refused = node_process(ns, 'node.discovery_wait:=5.0')
+        _, refusal = refused.communicate(timeout=30)
+        lines = [line for line in refusal.splitlines() if line.strip() and '[INFO]' not in line]
+        assert refused.returncode == 2, refusal
+        assert len(lines) == 1 and f'{ns}/drivetrain_sim' in lines[0] \
+            and 'node.allow_duplicate_name' in lines[0], refusal
+        assert nodes[0].poll() is None
+        nodes.append(node_process(ns, 'node.allow_duplicate_name:=true'))
         wait_for(lambda: len(streams()) == 2 and min(map(len, streams().values())) > 500,
                  60.0, 'joint_states from both processes')
         assert probe.node.count_publishers(f'{ns}/drivetrain/joint_states') == 2
@@ -406,6 +418,10 @@ def test_two_nodes_of_the_same_name_both_run_and_both_publish():
         since = len(probe.diagnostics)
         wait_for(lambda: len(set(probe.diagnostic_gids[since:])) == 2, 10.0,
                  'a report of each node after it')
+        # The second node started later: two reports of its own at least, 1 s apart.
+        wait_for(lambda: min(probe.diagnostic_gids.count(g) for g in
+                             set(probe.diagnostic_gids[since:])) >= 2, 10.0,
+                 'two reports of each node')
         diagnostics, diagnostic_gids = list(probe.diagnostics), list(probe.diagnostic_gids)
         alive = [proc.poll() is None for proc in nodes]
     finally:
@@ -684,17 +700,28 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
     The run ends cleanly (exit 0, NAME.mcap complete, every output in it),
     so the recording must say nothing was dropped: docs/usage.md, "Nothing is
     dropped in the normal case". Inputs that arrive after the last cycle,
-    while the node closes the file, have no effect on the run.
+    while the node closes the file, have no effect on the run (the loop no
+    longer takes them: issue 12).
     """
     from mcap.reader import make_reader
     ns, path = namespace(), tmp_path / 'fast.mcap'
     driver = publisher(ns, 'engine/throttle', 1000, 10, 0, 0.5, wait=False)
+    # Started paused, resumed once the publisher matched: the run is ~0.1 s of wall
+    # time, shorter than a publisher process takes to start and match.
     node = node_process(ns, 'timing.mode:=fast', 'timing.duration:=4.0',
+                        'simulation.start_paused:=true',
                         'recording.enabled:=true', f'recording.path:={path}')
+    probe = rclpy.create_node('resume_probe', namespace=ns)
     try:
         wait_started(driver)
+        client = probe.create_client(Trigger, 'drivetrain/resume')
+        assert client.wait_for_service(timeout_sec=30.0)
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(probe, future, timeout_sec=10.0)
+        assert future.done() and future.result().success
         out, err = node.communicate(timeout=120)
     finally:
+        probe.destroy_node()
         driver.kill()
         driver.communicate()
         if node.poll() is None:
@@ -708,8 +735,11 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
         (summary,) = [dict(m.metadata) for m in reader.iter_metadata()
                       if m.name == 'drivetrain_sim.recording']
         inputs = [m.log_time for _, _, m in reader.iter_messages(topics=[f'{ns}/engine/throttle'])]
-    # The case is what it says: inputs went on to the end of the run.
-    assert inputs and max(inputs) >= 3_900 * MS
+    # The case is what it says: inputs went on to the end of the run. The loop takes
+    # them once a 20-ms batch, and a starved publisher (2 cores, the loop at 100 %)
+    # gets its bursts out some 5 ms of wall time (200 ms simulated) apart: the last
+    # take with inputs lies within the run's last 10 %.
+    assert inputs and max(inputs) >= 3_600 * MS
     closing = [line for line in err.splitlines() if 'recording closed' in line]
     assert summary['dropped'] == '0', (summary, closing)
     assert closing and closing[0].endswith(' 0 dropped'), closing
