@@ -26,7 +26,7 @@ export PATH := $(VENV)/bin:$(PATH)
 export AMENT_PREFIX_PATH := $(VENV)
 unexport PYTHONPATH
 
-.PHONY: venv test run lint bench soak clean distclean
+.PHONY: venv test test-core run lint bench soak clean distclean
 
 venv: $(PKG_STAMP)
 
@@ -45,7 +45,7 @@ $(REQS_STAMP): requirements.txt | $(VENV_PY)
 # finds the live config/ of this checkout. Keep in step with data_files in setup.py.
 # The editable install also builds the compiled kernel in place (docs/kernel.md):
 # a changed _kernel.c rebuilds it.
-$(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg drivetrain_sim/_kernel.c
+$(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg drivetrain_sim/core/_kernel.c
 	$(VENV_PY) -m pip install --no-deps --no-build-isolation -e .
 	mkdir -p $(VENV)/share/ament_index/resource_index/packages $(VENV)/share/drivetrain_sim
 	ln -sfn $(CURDIR)/resource/drivetrain_sim \
@@ -58,11 +58,15 @@ $(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg drivetrain_sim/_kernel.c
 test: venv
 	$(VENV_PY) -m pytest test -q
 
+# The pure parts alone, no DDS: seconds.
+test-core: venv
+	$(VENV_PY) -m pytest test/core test/sizing test/files -q -m "not ros"
+
 run: venv
 	$(VENV)/bin/drivetrain-sim demo
 
 lint: venv
-	$(VENV_PY) -m pytest test/test_flake8.py test/test_pep257.py -q
+	$(VENV_PY) -m pytest test/house/test_flake8.py test/house/test_pep257.py -q
 
 # Benchmarks (not tests): each compares against a peer measured in the same run,
 # prints its table and writes benchmarks/results/<name>.json; report.py then

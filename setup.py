@@ -14,7 +14,7 @@ setup(
     packages=find_packages(exclude=['test']),
     # The compiled step kernel (docs/kernel.md). optional: without a C compiler the
     # package still installs, and the Python path runs (slower, and says so).
-    ext_modules=[Extension('drivetrain_sim._kernel', ['drivetrain_sim/_kernel.c'],
+    ext_modules=[Extension('drivetrain_sim.core._kernel', ['drivetrain_sim/core/_kernel.c'],
                            extra_compile_args=['-O3', '-std=c99'], optional=True)],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
@@ -49,8 +49,8 @@ setup(
     },
     entry_points={
         'console_scripts': [
-            'drivetrain-sim = drivetrain_sim.cli:main',
-            'drivetrain_node = drivetrain_sim.node:main',
+            'drivetrain-sim = drivetrain_sim.cli.main:main',
+            'drivetrain_node = drivetrain_sim.ros.node:main',
         ],
     },
 )

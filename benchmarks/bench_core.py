@@ -56,11 +56,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
 
 import _results  # noqa: E402 (benchmarks/, the script's own folder)
 import drivetrain_sim  # noqa: E402
-from drivetrain_sim import parameters as P  # noqa: E402
-from drivetrain_sim.loads import EngineMap, RoadLoad  # noqa: E402
-from drivetrain_sim.model import matrices  # noqa: E402
-from drivetrain_sim.runtime import Runtime  # noqa: E402
-from drivetrain_sim.simulator import ConstantTorque, Simulator  # noqa: E402
+from drivetrain_sim.core import parameters as P  # noqa: E402
+from drivetrain_sim.core.loads import EngineMap, RoadLoad  # noqa: E402
+from drivetrain_sim.core.model import matrices  # noqa: E402
+from drivetrain_sim.core.runtime import Runtime  # noqa: E402
+from drivetrain_sim.core.simulator import ConstantTorque, Simulator  # noqa: E402
 
 REPO = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 PAPER_FILE = os.path.join(REPO, 'config', 'gaz_paper.yaml')
@@ -776,8 +776,8 @@ def scenario_file(directory, duration):
 
 
 def simulate_run(directory, duration):
-    """Run drivetrain_sim.simulate.simulate on a scenario; (wall s, result, topic counts)."""
-    from drivetrain_sim.simulate import simulate
+    """Run drivetrain_sim.ros.simulate.simulate on a scenario; (wall s, result, topic counts)."""
+    from drivetrain_sim.ros.simulate import simulate
     source = scenario_file(directory, duration)
     out = os.path.join(directory, f'runup_{duration:g}.mcap')
     start = time.perf_counter()
@@ -803,8 +803,8 @@ def message_by_message(directory, duration):
     """
     from mcap.writer import Writer
     from rclpy.serialization import serialize_message
-    from drivetrain_sim import ros_messages as M
-    from drivetrain_sim.output_encoding import OUTPUT_TOPICS
+    from drivetrain_sim.ros import messages as M
+    from drivetrain_sim.files.output_encoding import OUTPUT_TOPICS
     runtime = Runtime()
     period = runtime.period
     n = round(duration / period)

@@ -241,9 +241,9 @@ def profile_child(spec):
     from rclpy.signals import SignalHandlerOptions
 
     import drivetrain_sim
-    from drivetrain_sim import node as node_module
-    from drivetrain_sim import timing
-    from drivetrain_sim.ros_take import float64
+    from drivetrain_sim.ros import node as node_module
+    from drivetrain_sim.core import timing
+    from drivetrain_sim.ros.take import float64
 
     spec = json.loads(spec)
     drivetrain_sim.single_threaded_blas()
@@ -1671,9 +1671,9 @@ def main(argv=None):
         part2_lines(out, seconds, floor, runs, warmup)
         on_alone = part3_lines(out, fast, memory_run, fast_duration)
         imports = {} if args.quick else {
-            name: import_rss(name) for name in ('rclpy', 'drivetrain_sim.runtime',
-                                                'drivetrain_sim.visualization',
-                                                'drivetrain_sim.node')}
+            name: import_rss(name) for name in ('rclpy', 'drivetrain_sim.core.runtime',
+                                                'drivetrain_sim.viz.live',
+                                                'drivetrain_sim.ros.node')}
         part4_lines(out, memory, memory_run, mem_duration, rss_every, imports)
         goals = goal_lines(out, floor, runs, on_alone, fast, memory, args.quick)
         rig_seconds = 4.0 if args.quick else 15.0

@@ -44,8 +44,8 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
 import _results  # noqa: E402 (benchmarks/, the script's own folder)
-from drivetrain_sim.msg_definitions import message_definition  # noqa: E402
-from drivetrain_sim.recording import Recorder  # noqa: E402
+from drivetrain_sim.files.msg_definitions import message_definition  # noqa: E402
+from drivetrain_sim.ros.recorder import Recorder  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402

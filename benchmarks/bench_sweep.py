@@ -42,8 +42,8 @@ points:
 
 
 def _tasks(folder, designs, duration):
-    from drivetrain_sim.sweep import plan
-    from drivetrain_sim.sweep_spec import parse
+    from drivetrain_sim.sweep.plan import plan
+    from drivetrain_sim.sweep.spec import parse
     path = os.path.join(folder, 'drive.yaml')
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write(DRIVE.format(duration=duration))
@@ -61,7 +61,8 @@ def _timed(engine, tasks):
 
 def _serial_timed(tasks):
     """The serial loop, timed in its own process (run in a worker of a process pool)."""
-    from drivetrain_sim import single_threaded_blas, sweep_engine
+    from drivetrain_sim import single_threaded_blas
+    from drivetrain_sim.sweep.plan import engine as sweep_engine
     single_threaded_blas()
     return _timed(sweep_engine.serial, tasks)
 
@@ -74,7 +75,8 @@ def _same(a, b):
 def sweep_engines(designs, duration, repeats, results):
     """Serial against LocalCluster(1) and (2); return True if every goal is MET."""
     from dask.distributed import Client
-    from drivetrain_sim import single_threaded_blas, sweep_engine
+    from drivetrain_sim import single_threaded_blas
+    from drivetrain_sim.sweep.plan import engine as sweep_engine
     single_threaded_blas()
     logging.getLogger('distributed').setLevel(logging.CRITICAL)
     with tempfile.TemporaryDirectory() as folder:

@@ -28,11 +28,11 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
 import _results  # noqa: E402 (benchmarks/, the script's own folder)
-from drivetrain_sim.analysis import forced_response  # noqa: E402
-from drivetrain_sim.frequency_response import shaft_damping_for_ratio, \
+from drivetrain_sim.core.analysis import forced_response  # noqa: E402
+from drivetrain_sim.sizing.frequency_response import shaft_damping_for_ratio, \
     shaft_torque_matrix, worst_over_band  # noqa: E402
-from drivetrain_sim.model import Drivetrain  # noqa: E402
-from drivetrain_sim.progress import Progress  # noqa: E402
+from drivetrain_sim.core.model import Drivetrain  # noqa: E402
+from drivetrain_sim.cli._progress import Progress  # noqa: E402
 
 GOAL_SECONDS = 1.0      # worst_over_band, 10 000 candidates x 500 frequencies
 GOAL_RATIO = 10.0       # the loop's time / worst_over_band's

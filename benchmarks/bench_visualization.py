@@ -33,13 +33,13 @@ import rerun as rr
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
 import _results  # noqa: E402 (benchmarks/, the script's own folder)
-from drivetrain_sim import visualization as viz  # noqa: E402
-from drivetrain_sim.model import Drivetrain  # noqa: E402
+from drivetrain_sim.viz import live as viz  # noqa: E402
+from drivetrain_sim.core.model import Drivetrain  # noqa: E402
 
 GOAL_ADD = 5e-6         # s, LiveLogger.add() in the caller, mean
 GOAL_BATCH = 10.0       # per-sample peer / batched, SDK cost a sample
 GOAL_LATE = 0.01        # share of late cycles a logger may add to the bare loop's
-from drivetrain_sim.simulator import ConstantTorque, Simulator  # noqa: E402
+from drivetrain_sim.core.simulator import ConstantTorque, Simulator  # noqa: E402
 
 KEYS = ('shaft_torque', 'absorber_torque', 'engine_torque', 'engine_angle', 'vehicle_angle',
         'absorber_angle', 'engine_speed', 'vehicle_speed', 'absorber_speed')

@@ -8,6 +8,7 @@ window.
 """
 
 import os
+from pathlib import Path
 import sys
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -18,11 +19,23 @@ os.environ['MPLBACKEND'] = 'Agg'
 # Without a sourced ROS, the venv holding the ROS wheels is the ament prefix.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
+# The folders mirror the package; a few helpers are shared across them by module name
+# (ros_harness, test_view's rrd reader, test_visualization's rerun server).
+sys.path[:0] = sorted(str(p) for p in Path(__file__).parent.iterdir()
+                      if p.is_dir() and not p.name.startswith(('.', '_')))
+
 # Tests run the same single-threaded BLAS the node and the CLI run.
 from drivetrain_sim import single_threaded_blas  # noqa: E402
 import pytest  # noqa: E402
 
 single_threaded_blas()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the tests that need rclpy over DDS: test/ros/ and any using the ros fixture."""
+    for item in items:
+        if 'ros' in item.path.parent.parts[-1:] or 'ros' in getattr(item, 'fixturenames', ()):
+            item.add_marker(pytest.mark.ros)
 
 
 @pytest.fixture(scope='module')

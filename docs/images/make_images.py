@@ -38,7 +38,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from drivetrain_sim import view, visualization as viz  # noqa: E402
+from drivetrain_sim.viz import view  # noqa: E402
+from drivetrain_sim.viz import live as viz  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 WIDTH = 1600

@@ -1,0 +1,52 @@
+"""`drivetrain-sim info FILE.mcap`: a recording's parameters, duration, counts and peaks."""
+
+import dataclasses
+
+
+def add_arguments(parser):
+    """Add info's arguments to its subparser."""
+    parser.add_argument('file', help='a recording (.mcap) of drivetrain_node or simulate')
+    parser.add_argument('--namespace', help="the run's namespace (default: the only one)")
+    parser.add_argument('--all', action='store_true',
+                        help='list every parameter, not only those that differ from the '
+                             'defaults')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+
+
+def text(info, every=False):
+    """Format a RunInfo for a terminal."""
+    lines = [f'{info.path}',
+             f'  run: namespace {info.namespace}, {info.mode} mode, {info.duration:.6g} s, '
+             f'{info.samples} samples']
+    lines.append('  topics: ' + ', '.join(f'{t} {n}' for t, n in sorted(info.topics.items())))
+    shown = info.parameters if every else {k: v for k, (v, _) in info.non_default.items()}
+    title = 'parameters' if every else 'parameters that differ from the defaults'
+    lines.append(f'  {title} ({len(shown)} of {len(info.parameters)}):')
+    for name in sorted(shown):
+        default = info.non_default.get(name, (None, None))[1]
+        lines.append(f'    {name} = {shown[name]!r}'
+                     + (f'  (default {default!r})' if name in info.non_default else ''))
+    if info.changes:
+        lines.append(f'  parameter changes ({len(info.changes)}):')
+        for t, change in info.changes:
+            items = ', '.join(f'{k}={v!r}' for k, v in change.items())
+            lines.append(f'    t = {t:.6f} s: {items}')
+    lines.append('  peaks:                          lowest        at s        highest      at s')
+    for p in info.peaks:
+        label = f'{p.quantity}' + (f', {p.unit}' if p.unit else '')
+        lines.append(f'    {label:28s} {p.low:12.6g} {p.low_time:9.4f} {p.high:14.6g} '
+                     f'{p.high_time:9.4f}')
+    return '\n'.join(lines)
+
+
+def main(args):
+    """Run `drivetrain-sim info`; return the exit code."""
+    from ._json import dumps
+    from ..files.recording import read_run
+    from ..ros.recorder import read_parameters
+    from ..files.run_info import run_info
+    run = read_run(args.file, args.namespace)
+    initial, changes = read_parameters(args.file)
+    info = run_info(run, initial, changes)
+    print(dumps(dataclasses.asdict(info)) if args.json else text(info, every=args.all))
+    return 0

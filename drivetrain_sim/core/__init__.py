@@ -1,0 +1,27 @@
+"""
+The model and running it, numpy and scipy only.
+
+Parameters and matrices of eq. (1), the stepper (exact and collocation, the
+compiled kernel), loads, inputs, timing, the Runtime every shell drives, bulk
+offline drives and the metrics of a drive. Imports no other subpackage and
+nothing of ROS, rerun, MCAP or YAML (test/house/test_layout.py).
+"""
+
+__all__ = [
+    'analysis',
+    'collocation',
+    'divergence',
+    'drive_metrics',
+    'errors',
+    'inputs',
+    'kernel',
+    'loads',
+    'model',
+    'offline',
+    'order_map',
+    'parameters',
+    'plausibility',
+    'runtime',
+    'simulator',
+    'timing',
+]

@@ -1,0 +1,402 @@
+/*
+ * The speed-dependent stepping of simulator.py, compiled: one call advances
+ * many physics steps (a publish period, or a whole drive of held inputs)
+ * without returning to Python.
+ *
+ * It does what the pure-Python path does (collocation.step, then
+ * Simulator._after_steps; the engine map and the road load of loads.py), in
+ * the same order, so the two agree to rounding; test/core/test_kernel.py holds
+ * them to 1e-12 relative.
+ * See docs/kernel.md for why a C extension and what the step does.
+ *
+ * Only the buffer protocol is used (no numpy headers): any C-contiguous
+ * float64 buffer works, and the build needs nothing but Python's headers.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+/* Layout of the `scalars` buffer: keep in step with kernel.py. */
+enum {
+    S_ORDER, S_AMPLITUDE, S_PHASE_OFFSET, S_ABSORBER, S_ENGINE_KIND, S_ENGINE_VALUE,
+    S_LOAD_KIND, S_LOAD_VALUE, S_ROLLING, S_CLIMBING, S_AERO, S_RATIO, S_RAMP, S_STEPS,
+    S_FAULT, S_SIZE
+};
+/* Layout of the `matrices` buffer (collocation.StepMatrices, packed by kernel.py). */
+enum {
+    M_EXPM = 0,                 /* e^{Ah}, 6x6 */
+    M_WEIGHTS = 36,             /* W_j, 2 x 6x2 */
+    M_STAGE_EXPM = 60,          /* e^{A c_i h}, 2 x 6x6 */
+    M_STAGE_WEIGHTS = 132,      /* V_ij, 2 x 2 x 6x2 */
+    M_A = 180,                  /* A, 6x6 */
+    M_B = 216,                  /* B, 6x2 */
+    M_ROTATION = 228,           /* cos, sin of w h */
+    M_STAGE_ROTATION = 230,     /* cos, sin of w c_i h, 2 x 2 */
+    M_TAU = 234,                /* c_i h, the Gauss points' times into the step, 2 */
+    M_SIZE = 236
+};
+enum { ENGINE_CONSTANT = 0, ENGINE_THROTTLE = 1 };
+enum { LOAD_CONSTANT = 0, LOAD_ROAD = 1 };
+
+#define N 10
+#define ITERATIONS 3            /* collocation.ITERATIONS */
+#define RENORMALIZE_EVERY 4096
+/*
+ * A call of fewer steps keeps the GIL: it lasts microseconds (a 1-kHz period
+ * is two steps, a fast-mode batch twenty), less than handing the GIL over
+ * and back. A long call (an offline drive) lets the other threads run.
+ */
+#define RELEASE_GIL_STEPS 4096
+
+typedef struct {
+    double *z, *s, *out;
+    const double *m, *map, *values;
+    const signed char *modes;
+    Py_ssize_t map_points, cycles, rows;
+} Kernel;
+
+/* np.interp(x, xp, fp) for increasing xp, held beyond the ends; slopes[j] precomputed. */
+static inline double interp(double x, const double *xp, const double *fp,
+                            const double *slopes, Py_ssize_t n)
+{
+    if (isnan(x))
+        return x;
+    if (x <= xp[0])
+        return fp[0];
+    if (x >= xp[n - 1])
+        return fp[n - 1];
+    Py_ssize_t lo = 0, hi = n - 1;
+    while (hi - lo > 1) {
+        Py_ssize_t mid = (lo + hi) / 2;
+        if (xp[mid] <= x)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return slopes[lo] * (x - xp[lo]) + fp[lo];
+}
+
+/* Mg at an engine speed: a constant, or EngineMap.mean_torque(throttle, speed). */
+static inline double engine_torque(const Kernel *k, double speed)
+{
+    const double *s = k->s;
+    if ((int)s[S_ENGINE_KIND] == ENGINE_CONSTANT)
+        return s[S_ENGINE_VALUE];
+    double rpm = fabs(speed) * (60.0 / (2.0 * M_PI));
+    return s[S_ENGINE_VALUE] * interp(rpm, k->map, k->map + k->map_points,
+                                      k->map + 2 * k->map_points, k->map_points);
+}
+
+/* Tload at a shaft speed: a constant, or RoadLoad.torque(speed). */
+static inline double load_torque(const double *s, double speed)
+{
+    if ((int)s[S_LOAD_KIND] == LOAD_CONSTANT)
+        return s[S_LOAD_VALUE];
+    double v = speed * s[S_RATIO];
+    double force = s[S_ROLLING] * tanh(v / s[S_RAMP]) + s[S_AERO] * v * fabs(v)
+        + s[S_CLIMBING];
+    return force * s[S_RATIO];
+}
+
+/*
+ * The excitation's phase at a stage: cos and sin of order*angle + offset.
+ * A stage's angle is the step's start angle (whose phase the state holds)
+ * moved by less than a step's travel, and each fixed-point iteration moves
+ * it by a tiny delta, so the pair is turned by order*delta with the series
+ * of cos and sin to the 15th power (exact to rounding while |order*delta|
+ * <= 0.5: the first term left out is below 1e-18) instead of two library
+ * calls with their argument reduction; farther, it is computed afresh.
+ */
+typedef struct {
+    double angle, c, s;
+} Phase;
+
+static inline void phase_at(const double *s, Phase *p, double angle)
+{
+    double d = s[S_ORDER] * (angle - p->angle);
+    if (!(fabs(d) <= 0.5)) {
+        double theta = s[S_ORDER] * angle + s[S_PHASE_OFFSET];
+        p->c = cos(theta);
+        p->s = sin(theta);
+    } else {
+        double q = d * d, cd, sd;
+        if (q < 1e-6) {         /* an iteration's turn: the 5th power is enough */
+            cd = 1.0 - q * (0.5 - q * (1.0 / 24.0));
+            sd = d * (1.0 - q * ((1.0 / 6.0) - q * (1.0 / 120.0)));
+        } else {                /* the prediction's: up to half a radian */
+            cd = 1.0 - q * (1.0 / 2.0) * (1.0 - q * (1.0 / 12.0) * (1.0 - q * (1.0 / 30.0) * (
+                1.0 - q * (1.0 / 56.0) * (1.0 - q * (1.0 / 90.0) * (1.0 - q * (1.0 / 132.0) * (
+                    1.0 - q * (1.0 / 182.0)))))));
+            sd = d * (1.0 - q * (1.0 / 6.0) * (1.0 - q * (1.0 / 20.0) * (1.0 - q * (1.0 / 42.0) * (
+                1.0 - q * (1.0 / 72.0) * (1.0 - q * (1.0 / 110.0) * (1.0 - q * (1.0 / 156.0) * (
+                    1.0 - q * (1.0 / 210.0))))))));
+        }
+        double c = p->c * cd - p->s * sd;
+        p->s = p->s * cd + p->c * sd;
+        p->c = c;
+    }
+    p->angle = angle;
+}
+
+/* collocation.Torques.at: u = (Te, -Tload) at a stage. */
+static inline void torques(const Kernel *k, Phase *p, double angle, double engine_speed,
+                           double vehicle_speed, double cos_phase, double u[2])
+{
+    const double *s = k->s;
+    if (s[S_ORDER] > 0.0) {
+        phase_at(s, p, angle);
+        cos_phase = p->c;
+    }
+    u[0] = engine_torque(k, engine_speed) + s[S_AMPLITUDE] * cos_phase;
+    u[1] = -load_torque(s, vehicle_speed);
+}
+
+/*
+ * Row r of a 6x6 matrix times x, plus two 6x2 matrices times u0 and u1,
+ * summed as a tree (the additions do not wait on each other, as a running
+ * sum would make them).
+ */
+static inline double row(const double *e, const double *w0, const double *w1, int r,
+                         const double *x, const double u0[2], const double u1[2])
+{
+    const double *er = e + 6 * r;
+    double a = (er[0] * x[0] + er[1] * x[1]) + (er[2] * x[2] + er[3] * x[3]);
+    double b = (er[4] * x[4] + er[5] * x[5])
+        + ((w0[2 * r] * u0[0] + w0[2 * r + 1] * u0[1])
+           + (w1[2 * r] * u1[0] + w1[2 * r + 1] * u1[1]));
+    return a + b;
+}
+
+/* One step of collocation.step, then Simulator._after_steps. */
+static void step(Kernel *k)
+{
+    double *z = k->z, *s = k->s;
+    const double *m = k->m;
+    double x[6], c0 = z[6], s0 = z[7];
+    double cos_at[2], u[2][2], u0[2];
+    for (int i = 0; i < 6; i++)
+        x[i] = z[i];
+    for (int i = 0; i < 2; i++) {
+        const double *r = m + M_STAGE_ROTATION + 2 * i;
+        cos_at[i] = c0 * r[0] - s0 * r[1];
+    }
+    u0[0] = z[8] + s[S_AMPLITUDE] * c0;
+    u0[1] = -z[9];
+    double acc1 = 0.0, acc3 = 0.0;
+    for (int j = 0; j < 6; j++) {
+        acc1 += m[M_A + 6 + j] * x[j];
+        acc3 += m[M_A + 18 + j] * x[j];
+    }
+    acc1 += m[M_B + 2] * u0[0] + m[M_B + 3] * u0[1];
+    acc3 += m[M_B + 6] * u0[0] + m[M_B + 7] * u0[1];
+    /* Both stages start from the phase the state holds, that of the start angle. */
+    Phase phase[2] = {{x[0], c0, s0}, {x[0], c0, s0}};
+    for (int i = 0; i < 2; i++) {
+        double tau = m[M_TAU + i];
+        torques(k, &phase[i], x[0] + x[1] * tau + 0.5 * acc1 * tau * tau,
+                x[1] + acc1 * tau, x[3] + acc3 * tau, cos_at[i], u[i]);
+    }
+    for (int it = 0; it < ITERATIONS; it++) {
+        double stage[2][3];
+        for (int i = 0; i < 2; i++) {
+            const double *e = m + M_STAGE_EXPM + 36 * i;
+            const double *w0 = m + M_STAGE_WEIGHTS + 24 * i;
+            const double *w1 = w0 + 12;
+            stage[i][0] = row(e, w0, w1, 0, x, u[0], u[1]);
+            stage[i][1] = row(e, w0, w1, 1, x, u[0], u[1]);
+            stage[i][2] = row(e, w0, w1, 3, x, u[0], u[1]);
+        }
+        for (int i = 0; i < 2; i++)
+            torques(k, &phase[i], stage[i][0], stage[i][1], stage[i][2], cos_at[i], u[i]);
+    }
+    for (int r = 0; r < 6; r++)
+        z[r] = row(m + M_EXPM, m + M_WEIGHTS, m + M_WEIGHTS + 12, r, x, u[0], u[1]);
+    z[6] = m[M_ROTATION] * c0 - m[M_ROTATION + 1] * s0;
+    z[7] = m[M_ROTATION + 1] * c0 + m[M_ROTATION] * s0;
+    z[8] = engine_torque(k, z[1]);
+    z[9] = load_torque(s, z[3]);
+    s[S_STEPS] += 1.0;
+    if (s[S_ABSORBER] == 0.0) {
+        z[4] = z[0];
+        z[5] = z[1];
+    }
+    if (s[S_ORDER] > 0.0) {
+        double phase = s[S_ORDER] * z[0] + s[S_PHASE_OFFSET];
+        z[6] = cos(phase);
+        z[7] = sin(phase);
+    } else if (fmod(s[S_STEPS], RENORMALIZE_EVERY) == 0.0) {
+        double norm = hypot(z[6], z[7]);
+        if (norm > 0.0) {
+            z[6] /= norm;
+            z[7] /= norm;
+        }
+    }
+}
+
+static int all_finite(const double *z)
+{
+    for (int i = 0; i < N; i++)
+        if (!isfinite(z[i]))
+            return 0;
+    return 1;
+}
+
+/*
+ * Cycles 0..cycles-1 of a call; returns the cycles done. Cycle c ends after
+ * step ends[c] (cumulative; a cycle may have no step). It first sets the
+ * engine from modes[c] and values[c] (Simulator.set_engine) and ends with a
+ * finiteness check that stops the call (S_FAULT = 1). A row of the state is
+ * written after every `every`-th step, or with every = 0 at each cycle's end.
+ */
+static Py_ssize_t run(Kernel *k, const long long *ends, Py_ssize_t cycles, Py_ssize_t every)
+{
+    double *s = k->s;
+    long long i = 0;
+    Py_ssize_t to_row = every, row_index = 0;
+    for (Py_ssize_t c = 0; c < cycles; c++) {
+        s[S_ENGINE_KIND] = k->modes[c];
+        s[S_ENGINE_VALUE] = k->values[c];
+        k->z[8] = engine_torque(k, k->z[1]);
+        for (; i < ends[c]; i++) {
+            step(k);
+            /* A counter, not a modulo a step. */
+            if (every > 0 && --to_row == 0) {
+                to_row = every;
+                if (k->out != NULL && row_index < k->rows)
+                    memcpy(k->out + N * row_index, k->z, N * sizeof(double));
+                row_index++;
+            }
+        }
+        if (every == 0 && k->out != NULL && c < k->rows)
+            memcpy(k->out + N * c, k->z, N * sizeof(double));
+        if (!all_finite(k->z)) {
+            s[S_FAULT] = 1.0;
+            return c + 1;
+        }
+    }
+    return cycles;
+}
+
+typedef struct {
+    Py_buffer view;
+    int held;
+} Buffer;
+
+static int get(PyObject *object, Buffer *b, Py_ssize_t least, int writable, const char *name,
+               const char *format)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    b->held = 0;
+    if (PyObject_GetBuffer(object, &b->view, flags) < 0)
+        return 0;
+    b->held = 1;
+    const char *got = b->view.format ? b->view.format : "B";
+    /* numpy's int64 is 'l' where a long has 64 bits, 'q' elsewhere. */
+    int same = strcmp(got, format) == 0
+        || (format[0] == 'q' && strcmp(got, "l") == 0 && b->view.itemsize == 8);
+    if (!same || b->view.len < least * b->view.itemsize) {
+        PyErr_Format(PyExc_ValueError, "%s: need at least %zd items of format '%s'",
+                     name, least, format);
+        return 0;
+    }
+    return 1;
+}
+
+static void release(Buffer *buffers, int count)
+{
+    for (int i = 0; i < count; i++)
+        if (buffers[i].held)
+            PyBuffer_Release(&buffers[i].view);
+}
+
+PyDoc_STRVAR(advance_doc,
+"advance(z, matrices, scalars, engine_map, modes, values, ends, out, every) -> cycles done\n\n"
+"Advance z in place through len(ends) cycles (see _kernel.c and kernel.py):\n"
+"cycle c runs the engine modes[c]/values[c] up to cumulative step ends[c].\n"
+"Returns early after a cycle that ends non-finite (scalars[S_FAULT] = 1).\n"
+"The GIL is released while it runs, for 4096 steps or more.");
+
+static PyObject *advance(PyObject *self, PyObject *args)
+{
+    PyObject *oz, *omats, *oscalars, *omap, *omodes, *ovalues, *oends, *oout;
+    Py_ssize_t every;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOn", &oz, &omats, &oscalars, &omap, &omodes,
+                          &ovalues, &oends, &oout, &every))
+        return NULL;
+    Buffer b[8];
+    memset(b, 0, sizeof(b));
+    Kernel k;
+    memset(&k, 0, sizeof(k));
+    PyObject *result = NULL;
+    if (!get(oz, &b[0], N, 1, "z", "d") || !get(omats, &b[1], M_SIZE, 0, "matrices", "d")
+        || !get(oscalars, &b[2], S_SIZE, 1, "scalars", "d")
+        || !get(omap, &b[3], 5, 0, "engine_map", "d")
+        || !get(omodes, &b[4], 0, 0, "modes", "b")
+        || !get(ovalues, &b[5], 0, 0, "values", "d")
+        || !get(oends, &b[6], 0, 0, "ends", "q"))
+        goto done;
+    k.z = b[0].view.buf;
+    k.m = b[1].view.buf;
+    k.s = b[2].view.buf;
+    k.map = b[3].view.buf;
+    /* speeds, torques, then the n - 1 slopes between them (kernel.py). */
+    k.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
+    k.modes = b[4].view.buf;
+    k.values = b[5].view.buf;
+    Py_ssize_t cycles = b[6].view.len / (Py_ssize_t)sizeof(long long);
+    const long long *ends = b[6].view.buf;
+    if (every < 0) {
+        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
+        goto done;
+    }
+    if (b[4].view.len < cycles || b[5].view.len / (Py_ssize_t)sizeof(double) < cycles) {
+        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
+        goto done;
+    }
+    for (Py_ssize_t c = 0; c < cycles; c++)
+        if (ends[c] < (c ? ends[c - 1] : 0)) {
+            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
+            goto done;
+        }
+    if (oout != Py_None) {
+        if (!get(oout, &b[7], 0, 1, "out", "d"))
+            goto done;
+        k.out = b[7].view.buf;
+        k.rows = b[7].view.len / (Py_ssize_t)sizeof(double) / N;
+    }
+    k.s[S_FAULT] = 0.0;
+    Py_ssize_t cycles_done;
+    if (cycles && ends[cycles - 1] >= RELEASE_GIL_STEPS) {
+        Py_BEGIN_ALLOW_THREADS
+        cycles_done = run(&k, ends, cycles, every);
+        Py_END_ALLOW_THREADS
+    } else {
+        cycles_done = run(&k, ends, cycles, every);
+    }
+    result = PyLong_FromSsize_t(cycles_done);
+done:
+    release(b, 8);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"advance", advance, METH_VARARGS, advance_doc},
+    {NULL, NULL, 0, NULL}
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_kernel",
+    "The compiled per-step kernel of simulator.py (see kernel.py).", -1, methods
+};
+
+PyMODINIT_FUNC PyInit__kernel(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (m != NULL && (PyModule_AddIntConstant(m, "SCALARS", S_SIZE) < 0
+                      || PyModule_AddIntConstant(m, "MATRICES", M_SIZE) < 0
+                      || PyModule_AddIntConstant(m, "ITERATIONS", ITERATIONS) < 0)) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

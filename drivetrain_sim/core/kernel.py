@@ -1,0 +1,163 @@
+"""
+The compiled per-step kernel (_kernel.c) and what it needs from the Simulator.
+
+The Simulator's state-dependent path (an engine order, a road load, a
+throttle through the engine map) steps in Python one physics step at a
+time (collocation.step); the kernel takes many steps in one call, the same
+step in the same order (docs/kernel.md), and releases the GIL for the long
+calls. It knows the torque models of loads.py (ConstantTorque,
+ThrottleTorque of an EngineMap, RoadLoad); any other speed-dependent object
+steps in Python.
+
+The extension is built by setup.py (optional: where no compiler is found,
+the package installs without it). Where it is missing, or with
+DRIVETRAIN_SIM_KERNEL=python in the environment, everything runs the
+pure-Python path, which stays the reference (test/core/test_kernel.py holds the
+two to 1e-12); `status()` says which runs and why. No ROS imports.
+"""
+
+import math
+import os
+
+import numpy as np
+
+from .collocation import ITERATIONS, NODES
+from .loads import ConstantTorque, EngineMap, RoadLoad, ThrottleTorque, _ROLLING_RAMP
+from .model import STANDARD_GRAVITY
+
+try:
+    from . import _kernel
+    _MISSING = ''
+except ImportError as error:      # not built (no compiler) or not importable here
+    _kernel = None
+    _MISSING = f'the compiled kernel is not available ({error})'
+
+# Layout of the scalars buffer (the enums in _kernel.c).
+(S_ORDER, S_AMPLITUDE, S_PHASE_OFFSET, S_ABSORBER, S_ENGINE_KIND, S_ENGINE_VALUE,
+ S_LOAD_KIND, S_LOAD_VALUE, S_ROLLING, S_CLIMBING, S_AERO, S_RATIO, S_RAMP, S_STEPS,
+ S_FAULT, S_SIZE) = range(16)
+MATRICES = 236
+ENGINE_CONSTANT, ENGINE_THROTTLE = 0, 1
+_NO_MAP = np.zeros(5)            # two points: speeds, torques, one slope
+
+if _kernel is not None and (_kernel.SCALARS, _kernel.MATRICES, _kernel.ITERATIONS) != (
+        S_SIZE, MATRICES, ITERATIONS):
+    _kernel, _MISSING = None, 'the compiled kernel is stale: rebuild the package'
+
+
+def wanted() -> bool:
+    """Tell whether the compiled kernel is asked for (DRIVETRAIN_SIM_KERNEL != 'python')."""
+    return os.environ.get('DRIVETRAIN_SIM_KERNEL', 'compiled') != 'python'
+
+
+def available() -> bool:
+    """Tell whether the compiled kernel can run in this process."""
+    return _kernel is not None and wanted()
+
+
+def status() -> str:
+    """One line: which stepping runs for the state-dependent path, and why."""
+    if _kernel is None:
+        return f'{_MISSING}: the state-dependent path steps in Python (slower)'
+    if not wanted():
+        return ('DRIVETRAIN_SIM_KERNEL=python: the state-dependent path steps in Python '
+                '(slower)')
+    return 'the state-dependent path steps in the compiled kernel'
+
+
+def pack(m):
+    """Pack the StepMatrices m in the kernel's layout (M_* in _kernel.c), one float64 array."""
+    return np.ascontiguousarray(np.concatenate([
+        m.expm_h.ravel(), m.weights.ravel(), m.stage_expm.ravel(), m.stage_weights.ravel(),
+        m.a.ravel(), m.b.ravel(), np.asarray(m.rotation, float), m.stage_rotation.ravel(),
+        [c * m.h for c in NODES]]))
+
+
+class Kernel:
+    """The kernel's buffers for one Simulator: scalars, the engine map, the matrices."""
+
+    def __init__(self):
+        """Start with empty buffers; the set_* methods fill them."""
+        self.scalars = np.zeros(S_SIZE)
+        self.engine_map = _NO_MAP
+        #: A one-cycle schedule of the engine set by set_engine (a call a cycle).
+        self.mode = np.zeros(1, dtype=np.int8)
+        self.value = np.zeros(1)
+        self.end = np.zeros(1, dtype=np.int64)
+        self._map_of = None
+        self._load_of = None
+        self._matrices_of = None
+        self._packed = None
+
+    @staticmethod
+    def supports_map(engine_map, load):
+        """Tell whether the kernel knows a throttle through this map, with this load."""
+        return type(engine_map) is EngineMap and type(load) in (ConstantTorque, RoadLoad)
+
+    @classmethod
+    def supports(cls, engine, load):
+        """Tell whether the kernel knows these torque models (else: step in Python)."""
+        if type(engine) is ThrottleTorque:
+            return cls.supports_map(engine.engine_map, load)
+        return type(engine) is ConstantTorque and type(load) in (ConstantTorque, RoadLoad)
+
+    def set_engine(self, engine):
+        """Put the engine's torque model into the one-cycle schedule."""
+        if engine.depends_on_speed:
+            self.mode[0], self.value[0] = ENGINE_THROTTLE, engine.throttle
+            self.set_map(engine.engine_map)
+        else:
+            self.mode[0], self.value[0] = ENGINE_CONSTANT, engine.value
+
+    def set_map(self, engine_map):
+        """Use this engine map's full-load table (speeds rpm, torques N·m, the slopes)."""
+        if engine_map is not self._map_of:
+            speeds = np.asarray(engine_map.speeds_rpm, float)
+            torques = np.asarray(engine_map.torques, float)
+            # The slopes as np.interp computes them: (f[j+1] - f[j]) / (x[j+1] - x[j]).
+            slopes = (torques[1:] - torques[:-1]) / (speeds[1:] - speeds[:-1])
+            self.engine_map = np.ascontiguousarray(np.concatenate([speeds, torques, slopes]))
+            self._map_of = engine_map
+
+    def set_load(self, load):
+        """Put the load's torque model into the scalars."""
+        if load is self._load_of:
+            return
+        self._load_of = load
+        s = self.scalars
+        if not load.depends_on_speed:
+            s[S_LOAD_KIND], s[S_LOAD_VALUE] = 0, load.value
+            return
+        weight = load.mass * STANDARD_GRAVITY
+        s[S_LOAD_KIND] = 1
+        s[S_ROLLING] = weight * load.rolling_resistance * math.cos(load.grade)
+        s[S_CLIMBING] = weight * math.sin(load.grade)
+        s[S_AERO] = 0.5 * load.air_density * load.drag_area
+        s[S_RATIO] = load.wheel_radius / load.final_drive_ratio
+        s[S_RAMP] = _ROLLING_RAMP
+
+    def advance(self, z, matrices, order, amplitude, phase_offset, absorber, steps, ends, out,
+                every, modes, values):
+        """
+        Run cycles on z in place; return (cycles done, fault).
+
+        matrices: the collocation.StepMatrices; steps: the Simulator's step
+        count so far (for the renormalization); ends: int64 cumulative steps
+        at each cycle's end. Cycle c runs the engine modes[c]/values[c] (a
+        throttle through the map set_map gave, or a constant torque); a
+        non-finite state at a cycle's end stops the call (fault True). out:
+        rows of z after every `every`-th step (every 0: at each cycle's end),
+        or None.
+        """
+        if matrices is not self._matrices_of:
+            self._packed, self._matrices_of = pack(matrices), matrices
+        if (modes is not self.mode and self.engine_map is _NO_MAP
+                and np.any(modes == ENGINE_THROTTLE)):
+            raise ValueError('a throttle schedule needs an engine map (set_map)')
+        s = self.scalars
+        s[S_ORDER], s[S_AMPLITUDE], s[S_PHASE_OFFSET] = order, amplitude, phase_offset
+        s[S_ABSORBER] = 1.0 if absorber else 0.0
+        s[S_STEPS] = steps
+        done = _kernel.advance(z, self._packed, s, self.engine_map, modes, values, ends, out,
+                               every)
+        return done, bool(s[S_FAULT])

@@ -1,0 +1,19 @@
+"""
+The file formats: YAML configs and --set, scenarios, MCAP and CDR, recovery.
+
+Reads and writes files; never rclpy or rerun. Imports core only.
+"""
+
+__all__ = [
+    'cdr',
+    'cdr_encode',
+    'config',
+    'msg_definitions',
+    'output_encoding',
+    'recording',
+    'recover',
+    'run_info',
+    'run_table',
+    'scenario',
+    'yamlfile',
+]

@@ -1,0 +1,109 @@
+"""
+The node's outputs as CDR bytes: one cycle (the node) or a whole drive (offline).
+
+The same messages as ros_messages builds (joint conventions there), encoded
+through cdr_encode's fixed layouts instead of the Python message classes:
+the node publishes the bytes (rclpy's publish takes them as they are) and
+records them; offline writers encode a drive's columns in one numpy pass.
+test/files/test_output_encoding.py compares them with rclpy's serialize_message of
+ros_messages' messages. No ROS imports.
+"""
+
+import numpy as np
+
+from .cdr_encode import clock_layout, concatenate, float64_layout, joint_state_layout
+
+#: drivetrain/joint_states joints, in order.
+JOINTS = ('engine', 'vehicle', 'absorber')
+#: drivetrain/absorber_state's joint.
+ABSORBER_JOINT = 'absorber_twist'
+
+#: Output topics (relative) in the order they are published, with their types.
+OUTPUT_TOPICS = (('drivetrain/joint_states', 'sensor_msgs/msg/JointState'),
+                 ('drivetrain/shaft_torque', 'std_msgs/msg/Float64'),
+                 ('drivetrain/absorber_torque', 'std_msgs/msg/Float64'),
+                 ('drivetrain/absorber_state', 'sensor_msgs/msg/JointState'),
+                 ('drivetrain/vehicle_speed', 'std_msgs/msg/Float64'))
+
+_JOINTS = joint_state_layout(JOINTS)
+_ABSORBER = joint_state_layout((ABSORBER_JOINT,))
+_FLOAT64 = float64_layout()
+_CLOCK = clock_layout()
+_pack_joints = _JOINTS.packer()
+_pack_absorber = _ABSORBER.packer()
+_pack_float64 = _FLOAT64.packer()
+_pack_clock = _CLOCK.packer()
+_NS = 1_000_000_000
+
+
+def float64(value):
+    """Return a std_msgs/Float64's bytes."""
+    return _pack_float64(float(value))
+
+
+def clock(stamp_ns):
+    """Return a rosgraph_msgs/Clock's bytes at stamp_ns (integer nanoseconds)."""
+    sec, nanosec = divmod(int(stamp_ns), _NS)
+    return _pack_clock(sec, nanosec)
+
+
+def cycle(out, stamp_ns, vehicle_speed):
+    """
+    Return the five output messages of one cycle's Outputs, in OUTPUT_TOPICS order.
+
+    vehicle_speed: m/s (the node's drivetrain/vehicle_speed).
+    """
+    sec, nanosec = divmod(int(stamp_ns), _NS)
+    e, v, a = out.engine_angle, out.vehicle_angle, out.absorber_angle
+    de, dv, da = out.engine_speed, out.vehicle_speed, out.absorber_speed
+    shaft, absorber = out.shaft_torque, out.absorber_torque
+    return (_pack_joints(sec, nanosec, e, v, a, de, dv, da, out.engine_torque, shaft, absorber),
+            _pack_float64(shaft), _pack_float64(absorber),
+            _pack_absorber(sec, nanosec, a - e, da - de, absorber),
+            _pack_float64(vehicle_speed))
+
+
+class Rows:
+    """
+    A cycle's messages as one row of bytes: optionally /clock, then the five outputs.
+
+    encode(out, stamps_ns, vehicle_speed) fills n rows in one numpy pass and
+    returns them as (n, size) uint8; parts[i] is message i's (start, end)
+    in a row (OUTPUT_TOPICS order, after /clock if with_clock).
+    """
+
+    def __init__(self, with_clock):
+        """Lay out the row (with /clock first when the node owns time)."""
+        layouts = [_JOINTS, _FLOAT64, _FLOAT64, _ABSORBER, _FLOAT64]
+        prefixes = ['j_', 's_', 'a_', 't_', 'v_']
+        if with_clock:
+            layouts, prefixes = [_CLOCK] + layouts, ['c_'] + prefixes
+        self.layout = concatenate(layouts, prefixes)
+        self.parts = self.layout.parts
+        self.with_clock = with_clock
+
+    def encode(self, out, stamps_ns, vehicle_speed):
+        """Return the rows of n cycles' Outputs (arrays), stamps and vehicle speeds (m/s)."""
+        sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), _NS)
+        columns = {
+            'j_sec': sec, 'j_nanosec': nanosec,
+            'j_position': np.column_stack([out.engine_angle, out.vehicle_angle,
+                                           out.absorber_angle]),
+            'j_velocity': np.column_stack([out.engine_speed, out.vehicle_speed,
+                                           out.absorber_speed]),
+            'j_effort': np.column_stack([out.engine_torque, out.shaft_torque,
+                                         out.absorber_torque]),
+            's_data': out.shaft_torque, 'a_data': out.absorber_torque,
+            't_sec': sec, 't_nanosec': nanosec,
+            't_position': out.absorber_angle - out.engine_angle,
+            't_velocity': out.absorber_speed - out.engine_speed,
+            't_effort': out.absorber_torque, 'v_data': vehicle_speed}
+        if self.with_clock:
+            columns['c_sec'], columns['c_nanosec'] = sec, nanosec
+        return self.layout.encode_many(len(sec), **columns)
+
+
+def float64_many(values):
+    """Return std_msgs/Float64 messages of the values, an (n, 12) uint8 array."""
+    values = np.asarray(values, dtype=float)
+    return _FLOAT64.encode_many(len(values), data=values)

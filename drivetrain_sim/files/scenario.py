@@ -1,0 +1,127 @@
+"""
+Drive scenarios: time-stamped throttle or torque points, from YAML (config/*.yaml).
+
+A scenario file (see config/scenario_runup.yaml)::
+
+    duration: 20.0            # s of simulated time
+    interpolation: linear     # or step: hold each point until the next
+    parameters:               # optional overrides of node parameters
+      absorber.enabled: true
+    points:                   # each a time and a throttle (0..1) or a torque (N·m)
+      - {time: 0.0, throttle: 0.3}
+      - {time: 20.0, throttle: 0.8}
+
+No ROS imports.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import yamlfile
+from ..core.errors import unknown_name
+from ..core.inputs import THROTTLE, TORQUE, check_torque
+from ..core.loads import check_throttle
+from ..core.model import ParameterError
+from ..core.parameters import flatten
+
+#: The keys of a scenario file, and of each of its points.
+KEYS = ('duration', 'interpolation', 'parameters', 'points')
+POINT_KEYS = ('time', 'throttle', 'torque')
+
+
+def _number(value):
+    """Read a number as text ('5e-3') as Python's float() does; leave others unchanged."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    return value
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Input points of one drive and how to read between them."""
+
+    duration: float
+    times: tuple
+    topic: str                      # inputs.THROTTLE or inputs.TORQUE
+    values: tuple
+    interpolation: str = 'linear'
+    parameters: dict = field(default_factory=dict)
+
+    def value_at(self, t):
+        """Return the input at time t, s (held before the first and after the last point)."""
+        return float(self.values_at(np.array([t], dtype=float))[0])
+
+    def values_at(self, t):
+        """Return the inputs at the times t (an array), as value_at() each."""
+        times, values = np.asarray(self.times, dtype=float), np.asarray(self.values, dtype=float)
+        t = np.asarray(t, dtype=float)
+        if self.interpolation == 'step':
+            k = np.searchsorted(times, t, side='right') - 1
+            return values[np.maximum(k, 0)]
+        return np.interp(t, times, values)
+
+
+def parse(document, source='scenario'):
+    """Build a Scenario from a parsed YAML mapping; raise ParameterError naming what is wrong."""
+    if not isinstance(document, dict):
+        raise ParameterError(f'{source}: a scenario is a mapping with duration and points '
+                             '(see config/scenario_runup.yaml)')
+    for key in document:
+        if key not in KEYS:
+            raise ParameterError(f'{source}: ' + unknown_name(key, KEYS, 'scenario key'))
+    interpolation = document.get('interpolation', 'linear')
+    if interpolation not in ('linear', 'step'):
+        raise ParameterError(f"{source}: interpolation = {interpolation!r}: use 'linear' "
+                             "or 'step'")
+    points = document.get('points') or []
+    if not points:
+        raise ParameterError(f'{source}: no points: give a list of {{time, throttle}} or '
+                             '{time, torque}')
+    if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+        raise ParameterError(f'{source}: points is a list of {{time, throttle}} or '
+                             '{time, torque}')
+    for p in points:
+        for key in p:
+            if key not in POINT_KEYS:
+                raise ParameterError(f'{source}: ' + unknown_name(key, POINT_KEYS,
+                                                                  'point key'))
+    kinds = {k for p in points for k in p if k != 'time'}
+    if len(kinds) != 1 or not kinds <= {'throttle', 'torque'}:
+        raise ParameterError(f'{source}: every point needs a time and one of throttle or '
+                             f'torque, the same in all points (got {sorted(kinds)})')
+    kind = kinds.pop()
+    check = check_throttle if kind == 'throttle' else check_torque
+    times, values = [], []
+    for p in points:
+        t = _number(p.get('time'))
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or t < 0 or (
+                times and t < times[-1]):
+            raise ParameterError(f'{source}: point times must be numbers >= 0 in order, '
+                                 f'got {t!r}')
+        times.append(float(t))
+        values.append(check(_number(p[kind])))
+    duration = _number(document.get('duration', times[-1]))
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
+        raise ParameterError(f'{source}: duration = {duration!r} must be a number > 0 (s)')
+    return Scenario(duration=float(duration), times=tuple(times),
+                    topic=THROTTLE if kind == 'throttle' else TORQUE, values=tuple(values),
+                    interpolation=interpolation,
+                    parameters=_parameters(document.get('parameters'), source))
+
+
+def _parameters(tree, source):
+    if tree is None:
+        return {}
+    if not isinstance(tree, dict):
+        raise ParameterError(f'{source}: parameters is a mapping of node parameters, '
+                             'e.g. {absorber: {inertia: 0.006}}')
+    return flatten(tree)
+
+
+def load(path):
+    """Read a scenario YAML file."""
+    return parse(yamlfile.load(path, 'scenario (YAML)'), source=str(path))

@@ -1,0 +1,18 @@
+"""
+The ROS 2 shell: the node, its messages and diagnostics, the recorder, replay.
+
+Everything that needs rclpy or ROS message packages. Imports core, files and
+viz (the node's live rerun logger).
+"""
+
+__all__ = [
+    'diagnostics',
+    'messages',
+    'node',
+    'node_usage',
+    'realtime_settings',
+    'recorder',
+    'replay',
+    'simulate',
+    'take',
+]

@@ -1,0 +1,213 @@
+"""
+`drivetrain-sim replay FILE.mcap`: publish a recording's inputs to a running node.
+
+The inputs (engine/torque, engine/throttle) go out at their original times,
+paced by the steady clock (scaled by --rate), under the target namespace.
+With --clock the recorded ticks go out too, as /clock (simulation time: the
+recorded stamps less the run's epoch), so a node with use_sim_time follows in
+lockstep. Each tick then waits for the node's output stamped with it (up to
+TICK_TIMEOUT), and each input goes out after the tick before its time and a
+short gap before the next: the node takes every input between the same two
+ticks as the recording's node did, however fast or slow it runs. (Without
+that handshake, ticks queued in the node would let a later input overtake
+them: a node's executor serves its input subscriptions first.)
+
+Every wait is bounded and ends in one line (errors.UserError, exit 1): no
+node subscribing within WAIT_FOR_SUBSCRIBERS, a tick not answered within
+TICK_TIMEOUT, a parameter service not answering within SERVICE_TIMEOUT.
+The recorded parameter changes are replayed with parameters=True (the
+target node's set_parameters service, at their times: in lockstep between
+the same two ticks); without it they are counted and the CLI says they
+were not replayed.
+"""
+
+import threading
+import time
+
+from ..core.errors import FAILED, UserError
+from ..core.inputs import TORQUE
+from .simulate import read_recording
+
+#: Pause after an input before the next /clock, s: the input is taken first.
+INPUT_GAP = 0.002
+#: Longest wait for the node's output of a tick, s.
+TICK_TIMEOUT = 2.0
+#: Longest wait for a node subscribing to what is replayed, s.
+WAIT_FOR_SUBSCRIBERS = 5.0
+#: Longest wait for the node's parameter service (its discovery, then each answer), s.
+SERVICE_TIMEOUT = 5.0
+#: The node replayed to, by its name.
+NODE_NAME = 'drivetrain_sim'
+
+
+def events(path, namespace=None, clock=False, parameters=False):
+    """
+    Return [(time s, kind, value)] of a recording: 'torque', 'throttle', 'clock', 'parameters'.
+
+    'parameters' events ({name: value}) come only with parameters=True.
+    """
+    rec = read_recording(path, namespace)
+    return _schedule(rec, clock, parameters)
+
+
+def _schedule(rec, clock, parameters):
+    out = [(e.time, 'torque' if e.topic == TORQUE else 'throttle', e.value)
+           for block in rec.inputs for e in block.events()]
+    if clock:
+        out += [(t, 'clock', None) for t in rec.ticks]
+    if parameters:
+        out += [((time_ns - rec.epoch_ns) / 1e9, 'parameters', change)
+                for time_ns, change in rec.changes]
+    # An input stamped t arrived after the tick at t (the node stamps it with the last
+    # tick): at a tie the tick goes first, and the input drives the next one.
+    return sorted(out, key=lambda e: (e[0], e[1] != 'clock'))
+
+
+def replay(path, namespace='', source_namespace=None, clock=False, rate=1.0,
+           wait_for_subscribers=WAIT_FOR_SUBSCRIBERS, parameters=False,
+           tick_timeout=TICK_TIMEOUT):
+    """
+    Publish the recording's inputs (and /clock, and parameter changes); return the counts.
+
+    The counts are by kind; 'parameter changes not replayed' counts the
+    recorded changes left out (parameters=False). Raises errors.UserError
+    when nobody listens or the node stops answering (see the module docstring).
+    """
+    if not rate > 0:
+        raise UserError(f'rate {rate!r} is not allowed: it must be a number > 0')
+    rec = read_recording(path, source_namespace)
+    schedule = _schedule(rec, clock, parameters)
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    # No rclpy signal handlers: Ctrl-C stays a KeyboardInterrupt (cli.run: exit 130).
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        counts = _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers,
+                         parameters, tick_timeout)
+    finally:
+        rclpy.try_shutdown()
+    if not parameters and rec.changes:
+        counts['parameter changes not replayed'] = len(rec.changes)
+    return counts
+
+
+def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, parameters,
+            tick_timeout):
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+    from .messages import CLOCK_OUT_QOS, nanoseconds, OUTPUT_QOS, stamp
+    node = rclpy.create_node('drivetrain_replay', namespace=namespace or '/')
+    answered = {'stamp': -1}
+    done = threading.Condition()
+
+    def on_output(msg):
+        with done:
+            answered['stamp'] = max(answered['stamp'], nanoseconds(msg.header.stamp))
+            done.notify_all()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    try:
+        pubs = {'torque': node.create_publisher(Float64, 'engine/torque', 10),
+                'throttle': node.create_publisher(Float64, 'engine/throttle', 10)}
+        if clock:
+            pubs['clock'] = node.create_publisher(Clock, '/clock', CLOCK_OUT_QOS)
+            answers = node.create_subscription(JointState, 'drivetrain/joint_states',
+                                               on_output, OUTPUT_QOS)
+        client = _parameter_client(node, namespace) if parameters else None
+        spinner.start()
+        used = {kind for _, kind, _ in schedule if kind in pubs}
+        _wait_for_subscribers(node, {k: pubs[k] for k in used}, wait_for_subscribers)
+        if clock:
+            # The ticks' answers come on joint_states: its publisher must be matched too.
+            deadline = time.monotonic() + wait_for_subscribers
+            while not answers.get_publisher_count() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not answers.get_publisher_count():
+                raise UserError(f'nobody publishes {answers.topic_name} (waited '
+                                f'{wait_for_subscribers:g} s): the node answers each tick '
+                                'there; nothing was replayed', FAILED)
+        if client is not None and any(kind == 'parameters' for _, kind, _ in schedule) \
+                and not client.wait_for_services(SERVICE_TIMEOUT):
+            raise UserError(f'{_remote(namespace)}: its parameter services did not appear '
+                            f'within {SERVICE_TIMEOUT:g} s: no parameter change replayed',
+                            FAILED)
+        counts = dict.fromkeys(pubs, 0)
+        if parameters:
+            counts['parameter changes'] = 0
+        if not schedule:
+            return counts
+        t0, start = schedule[0][0], time.monotonic()
+        previous = None
+        for t, kind, value in schedule:
+            due = start + (t - t0) / rate
+            if kind == 'clock' and previous in ('torque', 'throttle', 'parameters'):
+                due = max(due, time.monotonic() + INPUT_GAP)
+            pause = due - time.monotonic()
+            if pause > 0:
+                time.sleep(pause)
+            if kind == 'clock':
+                tick_ns = round(t * 1e9)
+                pubs['clock'].publish(Clock(clock=stamp(tick_ns)))
+                with done:
+                    if not done.wait_for(lambda: answered['stamp'] >= tick_ns, tick_timeout):
+                        topic = node.resolve_topic_name('drivetrain/joint_states')
+                        raise UserError(
+                            f'the node did not answer the tick at t = {t:.6f} s within '
+                            f'{tick_timeout:g} s (no {topic} stamped with it; is it '
+                            'running with use_sim_time:=true?); '
+                            f"{counts['clock']} ticks were replayed", FAILED)
+                counts[kind] += 1
+            elif kind == 'parameters':
+                _set_parameters(client, value, t, namespace)
+                counts['parameter changes'] += 1
+            else:
+                pubs[kind].publish(Float64(data=value))
+                counts[kind] += 1
+            previous = kind
+        return counts
+    finally:
+        executor.shutdown()
+        if spinner.is_alive():
+            spinner.join()
+        node.destroy_node()
+
+
+def _remote(namespace):
+    return (namespace or '').rstrip('/') + '/' + NODE_NAME
+
+
+def _wait_for_subscribers(node, pubs, timeout):
+    """Wait (bounded) until each publisher has a subscriber; UserError naming the missing."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not all(
+            p.get_subscription_count() for p in pubs.values()):
+        time.sleep(0.01)
+    missing = [p.topic_name for p in pubs.values() if not p.get_subscription_count()]
+    if missing:
+        raise UserError(f"nobody subscribes to {', '.join(missing)} (waited {timeout:g} s): "
+                        'start the node first (replay --namespace NS for a node under NS); '
+                        'nothing was replayed', FAILED)
+
+
+def _parameter_client(node, namespace):
+    from rclpy.parameter_client import AsyncParameterClient
+    return AsyncParameterClient(node, _remote(namespace))
+
+
+def _set_parameters(client, change, t, namespace):
+    """Set one recorded change on the node and wait (bounded) for its answer."""
+    from rclpy.parameter import Parameter
+    future = client.set_parameters([Parameter(name, value=value)
+                                    for name, value in change.items()])
+    finished = threading.Event()
+    future.add_done_callback(lambda _: finished.set())
+    if not finished.wait(SERVICE_TIMEOUT):
+        raise UserError(f'{_remote(namespace)}: no answer to the parameter change at '
+                        f't = {t:.6f} s within {SERVICE_TIMEOUT:g} s', FAILED)
+    refused = [r.reason for r in future.result().results if not r.successful]
+    if refused:
+        raise UserError(f'{_remote(namespace)} refused the recorded parameter change at '
+                        f"t = {t:.6f} s: {'; '.join(refused)}", FAILED)

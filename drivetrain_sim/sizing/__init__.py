@@ -1,0 +1,14 @@
+"""
+Sizing an absorber: frequency response, tuning, run-ups, the paper's program.
+
+Computes and returns objects; formatting and plots live in cli/. Imports
+core only.
+"""
+
+__all__ = [
+    'frequency_response',
+    'paper',
+    'rkfixed',
+    'runup',
+    'tuning',
+]

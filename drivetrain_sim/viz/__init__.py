@@ -1,0 +1,11 @@
+"""
+rerun: the live logger, the drivetrain schematic, the offline view.
+
+Imports core, sizing and files; never rclpy.
+"""
+
+__all__ = [
+    'live',
+    'schematic',
+    'view',
+]

@@ -1,0 +1,99 @@
+"""
+The benchmarks run: each in its smoke mode, seconds long, so none can break unseen.
+
+Speed is not asserted here (the benchmarks compare against peers in the same
+run and print MET/MISSED; `make bench` runs them whole). What is asserted:
+the benchmark exits 0, prints a verdict for every goal it knows, and its
+own cross-checks held (each asserts its reference against an independent
+one before it measures anything).
+"""
+
+import json
+from pathlib import Path
+import re
+import subprocess
+import sys
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / 'benchmarks'))
+import report  # noqa: E402 (benchmarks/report.py)
+
+
+def run(script, *args, timeout=240):
+    """Run a benchmark script with the suite's Python; return its stdout (it must exit 0)."""
+    done = subprocess.run([sys.executable, str(REPO / 'benchmarks' / script), *args],
+                          capture_output=True, text=True, timeout=timeout, cwd=REPO)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout
+
+
+def smoke(script, tmp_path):
+    """Run a benchmark's smoke mode; check its printed verdicts against its JSON; return both."""
+    out = run(script, '--smoke', '--results', str(tmp_path))
+    doc = json.loads((tmp_path / f'{Path(script).stem}.json').read_text(encoding='utf-8'))
+    assert doc['benchmark'] == Path(script).stem and doc['mode'] == 'smoke'
+    assert doc['machine']['cpus'] >= 1 and doc['commit']
+    printed = [line for line in out.splitlines() if re.search(r' -> (MET|MISSED)$', line)]
+    assert len(printed) == len(doc['goals']), out[-2000:]
+    for line, goal in zip(printed, doc['goals']):
+        assert line.startswith(f'  {goal["goal"]}: ') and line.endswith(goal['verdict']), line
+    assert not list((REPO / 'benchmarks' / 'results').glob('*.smoke*'))
+    return out, doc
+
+
+@pytest.mark.parametrize('script, goals', [('bench_tuning.py', 2), ('bench_recorder.py', 3),
+                                           ('bench_visualization.py', 3)])
+def test_bench_smoke_prints_and_records_every_goal(script, goals, tmp_path):
+    """Each benchmark's smoke run judges its goals and writes them, verdict for verdict."""
+    _, doc = smoke(script, tmp_path)
+    assert len(doc['goals']) == goals
+
+
+def test_performance_doc_table_is_generated_from_the_committed_results():
+    """docs/performance.md's table is what benchmarks/report.py makes of benchmarks/results/."""
+    docs = report.load()
+    assert {d['benchmark'] for d in docs} >= {'bench_core', 'bench_recorder',
+                                              'bench_visualization', 'bench_tuning'}
+    assert all(d['mode'] == 'full' for d in docs), [(d['benchmark'], d['mode']) for d in docs]
+    text = report.DOC.read_text(encoding='utf-8')
+    assert report.updated(text, report.render(docs)) == text, 'run benchmarks/report.py'
+    for d in docs:              # every goal's verdict is in the document's table
+        for g in d['goals']:
+            assert f'| {report.cell(g["goal"])} | {report.cell(g["measured"])} |' in text
+
+
+def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
+    """Cases A, B and C, the convergence and the profile: a verdict for each goal of issue 11."""
+    out, doc = smoke('bench_core.py', tmp_path)
+    assert len(doc['goals']) == 6
+    for heading in ('A. Paper case', 'B. Throttle run-up', 'C. drivetrain-sim simulate',
+                    'convergence:', 'Goals (issue 11)'):
+        assert heading in out, heading
+    # The simulated file of case C holds every output at every tick.
+    line = next(line for line in out.splitlines() if 'messages per topic' in line)
+    ticks = int(re.search(r'(\d+) ticks', line).group(1))
+    counts = dict(item.split() for item in line.split('messages per topic: ')[1].split(', '))
+    assert ticks > 0 and len(counts) == 6
+    assert all(int(n) == ticks for n in counts.values()), counts
+
+
+def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(tmp_path):
+    """Serial, 1 and 2 local Dask workers on the same runs: rows equal, two verdicts."""
+    out, doc = smoke('bench_sweep.py', tmp_path)
+    assert out.count('rows = serial') == 2, out[-2000:]
+    for label in ('serial loop', 'dask, 1 worker', 'dask, 2 workers', '1e5 run-ups'):
+        assert label in out, label
+    verdicts = re.findall(r'-> (MET|MISSED)$', out, re.M)
+    assert len(verdicts) == 2, out[-2000:]
+
+
+def test_bench_node_smoke_judges_the_test_rig_goals():
+    """bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged."""
+    out = run('bench_node.py', '--smoke')
+    assert '5  Test rig (issue 12)' in out
+    verdicts = re.findall(r'^  5: .* -> (MET|MISSED)$', out, re.M)
+    assert len(verdicts) == 3, out[-2000:]
+    rows = {line.split()[0] for line in out.splitlines() if line.startswith('   ')}
+    assert {'baseline', 'flood'} <= rows, out[-2000:]
