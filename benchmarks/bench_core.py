@@ -61,6 +61,7 @@ from drivetrain_sim.core.loads import EngineMap, RoadLoad  # noqa: E402
 from drivetrain_sim.core.model import matrices  # noqa: E402
 from drivetrain_sim.core.runtime import Runtime  # noqa: E402
 from drivetrain_sim.core.simulator import ConstantTorque, Simulator  # noqa: E402
+from drivetrain_sim.files.config import load_parameter_file  # noqa: E402
 
 REPO = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..')
 PAPER_FILE = os.path.join(REPO, 'config', 'gaz_paper.yaml')
@@ -190,7 +191,7 @@ class PaperCase:
     """config/gaz_paper.yaml: the parameters, the closed-form reference, the runs."""
 
     def __init__(self, duration):
-        self.values = P.load_parameter_file(PAPER_FILE)
+        self.values = load_parameter_file(PAPER_FILE)
         self.params = P.drivetrain(self.values)
         p = self.params
         assert p.excitation_order == 0.0 and p.shaft_damping == 0.0 == p.absorber_damping

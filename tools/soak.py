@@ -33,7 +33,7 @@ the end of a phase it checks:
 - the file: the node exited 0 and renamed NAME.mcap.part to NAME.mcap;
   rosbags counts duration x 1000 drivetrain/joint_states (one per 1-ms
   cycle) and as many of every other output; the recorder's own summary
-  (metadata drivetrain_sim.ros.recorder) says 0 dropped and `written` equals
+  (metadata drivetrain_sim.recording) says 0 dropped and `written` equals
   the messages in the file's statistics; the joint_states stamps are
   consecutive 1-ms steps; `rerun mcap check` passes;
 - the node's own count: /diagnostics 'published' at its last report (it

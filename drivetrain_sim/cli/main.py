@@ -77,9 +77,21 @@ def _demo(args):
 
 def _simulate(args):
     from ._json import dumps
+    from ._progress import Progress
     from ..ros.simulate import simulate, text
-    result = simulate(args.source, out=args.out, assignments=args.set,
-                      namespace=args.namespace, progress=args.progress)
+    bar = None
+
+    def progress(done, total):
+        nonlocal bar
+        if bar is None:
+            bar = Progress(total, 'simulate', enabled=args.progress)
+        bar.update(done)
+    try:
+        result = simulate(args.source, out=args.out, assignments=args.set,
+                          namespace=args.namespace, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
     print(dumps(result) if args.json else text(result))
     return 0 if result['recorder']['state'] == 'closed' else 1
 

@@ -22,9 +22,10 @@ import os
 import numpy as np
 
 from ..sizing.frequency_response import antiresonance, damped_mode_table, damping_for_curves, \
-    DEFAULT_DAMPING_RATIO, frequency_grid, modes, read_config, refined_peaks, response, \
+    DEFAULT_DAMPING_RATIO, frequency_grid, modes, refined_peaks, response, \
     shaft_damping_for_ratio, speed_scale
 from ._json import finite_json
+from ..files.config import read_config
 from ..core.model import Drivetrain
 from ._progress import Progress
 from ..sizing.runup import DEFAULT_RATE_RPM_S, DEFAULT_STEP, run_up, RunupSpec

@@ -2,8 +2,8 @@
 The physical parameters by their ROS names, with units, meanings and ranges.
 
 One table serves the node (it declares each entry with a descriptor and a
-FloatingPointRange), the parameter YAML files (config/) and the CLI's
-``--set name=value``. No ROS imports here.
+FloatingPointRange), the parameter YAML files (config/, read by files.config)
+and the CLI's ``--set name=value``. No ROS, no YAML here.
 """
 
 from dataclasses import dataclass
@@ -12,7 +12,6 @@ import math
 from .errors import unknown_name
 from .loads import EngineMap, IdleGovernor, RoadLoad
 from .model import Drivetrain, ParameterError
-from ..files import yamlfile
 
 NODE_NAME = 'drivetrain_sim'
 
@@ -293,53 +292,3 @@ def flatten(tree, prefix=''):
         else:
             flat[name] = value
     return flat
-
-
-#: Parameters rclpy declares on every node: valid in a params file, no meaning offline.
-ROS_OWN = ('use_sim_time', 'start_type_description_service')
-
-
-def _applies(key, node_name):
-    """Whether a params file's node key applies to the node: '/**', '/**/NAME', '[/NS/]NAME'."""
-    key = str(key)
-    return key in ('/**', '/**/' + node_name, node_name) or key.endswith('/' + node_name)
-
-
-def load_parameter_file(path, node_name=NODE_NAME):
-    """
-    Read a ROS 2 parameter YAML file: the ros__parameters that apply to the node, flattened.
-
-    The sections that apply are those the node would take under any namespace
-    ('/**', '/**/drivetrain_sim', 'drivetrain_sim', '/NS/drivetrain_sim'), in
-    the file's order; rclpy's own parameters (ROS_OWN) are left out.
-    """
-    document = yamlfile.load(path, 'ROS 2 parameter file')
-    if document is None:
-        document = {}
-    if not isinstance(document, dict):
-        raise ParameterError(f'{path}: a ROS 2 parameter file is a mapping of node names '
-                             f"to ros__parameters, e.g. '/**: {{ros__parameters: ...}}'")
-    flat, found = {}, False
-    for key, section in document.items():
-        if not _applies(key, node_name):
-            continue
-        if not isinstance(section, dict) or 'ros__parameters' not in section:
-            raise ParameterError(f'{path}: {key}: no ros__parameters mapping' + (
-                f' (unknown key{"s" if len(section) > 1 else ""} '
-                f'{", ".join(map(repr, section))})' if isinstance(section, dict) else ''))
-        found = True
-        flat.update(flatten(section['ros__parameters'] or {}))
-    if not found:
-        raise ParameterError(f"{path}: no section for {node_name} ('/**:' or "
-                             f"'{node_name}:' with ros__parameters)")
-    return {k: v for k, v in flat.items() if k not in ROS_OWN}
-
-
-def parse_assignment(text):
-    """'absorber.inertia=0.006' -> ('absorber.inertia', 0.006), typed by YAML rules."""
-    name, sep, raw = text.partition('=')
-    if not sep or not name.strip():
-        raise ParameterError(f'{text!r} is not NAME=VALUE')
-    if not raw.strip():
-        raise ParameterError(f'{text!r}: no value after =')
-    return name.strip(), yamlfile.loads(raw, source=f'--set {text}')

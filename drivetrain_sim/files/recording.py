@@ -21,6 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+#: Metadata record with the parameters the run started with.
+PARAMETERS_METADATA = 'drivetrain_sim.parameters'
+#: Metadata record written at a clean close.
+RECORDING_METADATA = 'drivetrain_sim.recording'
+
 JOINT_STATES = 'drivetrain/joint_states'
 SHAFT_TORQUE = 'drivetrain/shaft_torque'
 ABSORBER_TORQUE = 'drivetrain/absorber_torque'
@@ -125,7 +130,6 @@ def check_recording(path):
     end (a killed recorder, a full disk) points to `drivetrain-sim recover`.
     """
     from ..core.errors import UserError
-    from ..ros.recorder import is_complete
     path = Path(path)
     if path.is_dir():
         files = sorted(path.glob('*.mcap'))
@@ -329,3 +333,46 @@ def _assemble(path, prefix, counts, stamps, log_times, joints, twist, scalars):
                                                np.array(values, dtype=float)[order])
     return Run(path=path, namespace=prefix.rstrip('/') or '/', start_ns=start,
                topics=counts, **quantities)
+
+
+def is_complete(path):
+    """Return True when an MCAP file ends with its footer's magic (was finished)."""
+    from mcap.writer import MCAP0_MAGIC
+    with open(path, 'rb') as file:
+        file.seek(0, os.SEEK_END)
+        if file.tell() < 2 * len(MCAP0_MAGIC):
+            return False
+        file.seek(-len(MCAP0_MAGIC), os.SEEK_END)
+        return file.read() == MCAP0_MAGIC
+
+
+def read_records(path, wanted):
+    """Return the metadata records and the (schema, channel, message)s whose topic is wanted."""
+    from mcap.reader import make_reader, NonSeekingReader
+    if is_complete(path):
+        with open(path, 'rb') as file:
+            reader = make_reader(file)
+            summary = reader.get_summary()
+            topics = sorted({c.topic for c in summary.channels.values() if wanted(c.topic)}) \
+                if summary is not None else None
+            if topics == []:
+                return list(reader.iter_metadata()), []
+            return (list(reader.iter_metadata()),
+                    [m for m in reader.iter_messages(topics=topics, log_time_order=True)
+                     if wanted(m[1].topic)])
+    # No summary (a .part after a kill): front to back, up to the last complete record.
+    metadata, messages = [], []
+    with open(path, 'rb') as file:
+        try:
+            for record in NonSeekingReader(file).iter_metadata():
+                metadata.append(record)
+        except Exception:  # noqa: B902 - the truncated end, whatever it cut
+            pass
+    with open(path, 'rb') as file:
+        try:
+            for item in NonSeekingReader(file).iter_messages(log_time_order=False):
+                if wanted(item[1].topic):
+                    messages.append(item)
+        except Exception:  # noqa: B902
+            pass
+    return metadata, messages

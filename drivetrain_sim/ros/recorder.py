@@ -124,6 +124,7 @@ from rclpy.qos import qos_profile_parameter_events, QoSProfile
 from rclpy.serialization import serialize_message
 
 from ..files.cdr import cdr_length
+from ..files.recording import PARAMETERS_METADATA, read_records, RECORDING_METADATA
 from ..files._fast_mcap import FastWriter
 from ..files.msg_definitions import DefinitionNotFoundError, message_definition, topic_type_hash
 
@@ -138,10 +139,6 @@ def parameter_topic(node_name=''):
 
 
 PARAMETER_TYPE = 'rcl_interfaces/msg/ParameterEvent'
-#: Metadata record with the parameters the run started with.
-PARAMETERS_METADATA = 'drivetrain_sim.parameters'
-#: Metadata record written at a clean close.
-RECORDING_METADATA = 'drivetrain_sim.recording'
 
 RECORDING, ERROR, CLOSED = 'recording', 'error', 'closed'
 
@@ -742,51 +739,8 @@ def _messages_in(item):
     return 0
 
 
-def is_complete(path):
-    """Return True when an MCAP file ends with its footer's magic (was finished)."""
-    from mcap.writer import MCAP0_MAGIC
-    with open(path, 'rb') as file:
-        file.seek(0, os.SEEK_END)
-        if file.tell() < 2 * len(MCAP0_MAGIC):
-            return False
-        file.seek(-len(MCAP0_MAGIC), os.SEEK_END)
-        return file.read() == MCAP0_MAGIC
-
-
 def _is_parameter_topic(topic):
     return topic.endswith('/parameter_changes')
-
-
-def _read_records(path, wanted):
-    """Return the metadata records and the (schema, channel, message)s whose topic is wanted."""
-    from mcap.reader import make_reader, NonSeekingReader
-    if is_complete(path):
-        with open(path, 'rb') as file:
-            reader = make_reader(file)
-            summary = reader.get_summary()
-            topics = sorted({c.topic for c in summary.channels.values() if wanted(c.topic)}) \
-                if summary is not None else None
-            if topics == []:
-                return list(reader.iter_metadata()), []
-            return (list(reader.iter_metadata()),
-                    [m for m in reader.iter_messages(topics=topics, log_time_order=True)
-                     if wanted(m[1].topic)])
-    # No summary (a .part after a kill): front to back, up to the last complete record.
-    metadata, messages = [], []
-    with open(path, 'rb') as file:
-        try:
-            for record in NonSeekingReader(file).iter_metadata():
-                metadata.append(record)
-        except Exception:  # noqa: B902 - the truncated end, whatever it cut
-            pass
-    with open(path, 'rb') as file:
-        try:
-            for item in NonSeekingReader(file).iter_messages(log_time_order=False):
-                if wanted(item[1].topic):
-                    messages.append(item)
-        except Exception:  # noqa: B902
-            pass
-    return metadata, messages
 
 
 def read_parameters(path):
@@ -801,7 +755,7 @@ def read_parameters(path):
     """
     from rclpy.parameter import parameter_value_to_python
     from rclpy.serialization import deserialize_message
-    metadata, messages = _read_records(os.fspath(path), _is_parameter_topic)
+    metadata, messages = read_records(os.fspath(path), _is_parameter_topic)
     initial = {}
     for record in metadata:
         if record.name == PARAMETERS_METADATA:

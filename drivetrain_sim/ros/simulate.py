@@ -25,6 +25,7 @@ import os
 import numpy as np
 
 from ..files import output_encoding as E
+from ..files.config import parse_assignment
 from ..core import parameters as P
 from ..core.divergence import divergence, JOINT_COLUMNS
 from ..core.drive_metrics import summarize
@@ -32,7 +33,6 @@ from ..core.errors import FAILED, Interrupted, INTERRUPTED, UserError
 from ..core.inputs import THROTTLE, TORQUE
 from ..core.model import ParameterError
 from ..core.offline import drive, Event, Inputs, PARAMETERS, scenario_inputs, Sink, ticks_of
-from ..cli._progress import Progress
 from ..core.runtime import Runtime
 
 #: Topics written, relative to the namespace, with their types.
@@ -121,7 +121,7 @@ class McapSink(Sink):
 
 
 def _overrides(assignments):
-    values = dict(P.parse_assignment(a) for a in assignments)
+    values = dict(parse_assignment(a) for a in assignments)
     return P.check_values(values)
 
 
@@ -209,6 +209,9 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     """
     Run `source` (a scenario .yaml or a recording .mcap); return the summary dict.
 
+    progress: None, or a callable(done, total) called with the ticks done
+    (the CLI draws its progress bar with it).
+
     Raises errors.UserError: refused before anything runs when the output
     cannot be written (code 2); after the run when the disk failed under it
     (code 1, saying what the file holds); on Ctrl-C or SIGTERM
@@ -228,21 +231,17 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
         out = f'{stem}-simulated.mcap'
     start = runtime.sim.time
     sink = McapSink(out, runtime.values, ns, epoch)
-    interrupted = bar = None
+    interrupted = None
     try:
         sink.runtime = runtime
         opened = sink.recorder.status()
         if opened['error']:
             sink.close()
             raise UserError(f"cannot write the output: {opened['error']}")
-        bar = Progress(len(ticks), 'simulate', enabled=progress)
-        applied, refused = drive(runtime, ticks, events, sink,
-                                 progress=lambda done, total: bar.update(done))
+        applied, refused = drive(runtime, ticks, events, sink, progress=progress or None)
     except (KeyboardInterrupt, Interrupted) as error:
         interrupted = error
     finally:
-        if bar is not None:
-            bar.close()
         status = sink.recorder.close(partial=interrupted is not None)
     if interrupted is not None:
         code = interrupted.code if isinstance(interrupted, Interrupted) else INTERRUPTED
@@ -275,7 +274,7 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
                                        for i, n in enumerate(JOINT_COLUMNS)})
         result['divergence'] = divergence(
             times, simulated, recorded[1], events, runtime.values,
-            overridden=[P.parse_assignment(a)[0] for a in assignments])
+            overridden=[parse_assignment(a)[0] for a in assignments])
     return result
 
 

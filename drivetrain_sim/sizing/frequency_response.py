@@ -30,9 +30,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..core.analysis import damped_modes, undamped_modes
-from ..files.config import load_values
 from ..core.loads import RoadLoad
-from ..core.parameters import check_values, drivetrain, parse_assignment
 
 #: Damping ratio put on a link whose damping the configuration leaves at 0
 #: (the paper's assumption b), for the curves that need a finite peak: 2 %
@@ -45,36 +43,6 @@ _KMH_PER_M_S = 3.6
 
 
 # -- configuration -----------------------------------------------------------
-@dataclass(frozen=True)
-class Config:
-    """
-    A configuration read for the tools: the Drivetrain and the values behind it.
-
-    values: the checked, ROS-named values of the file and the --set
-    assignments; ignored: always empty (unknown names are refused).
-    """
-
-    path: str
-    params: object
-    values: dict
-    ignored: tuple = ()
-
-
-def read_config(path=None, assignments=()):
-    """
-    Read a ROS parameter YAML file or a recording (or none) and NAME=VALUE over it.
-
-    Unknown names are refused (ParameterError, with the closest known names),
-    as the node refuses them: a misspelt name must not size another absorber.
-    """
-    flat = dict(load_values(path)) if path else {}
-    for text in assignments:
-        name, value = parse_assignment(text)
-        flat[name] = value
-    checked = check_values(flat)
-    return Config(path=path, params=drivetrain(checked), values=checked)
-
-
 @dataclass(frozen=True)
 class SpeedScale:
     """

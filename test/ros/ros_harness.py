@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 
 from drivetrain_sim.ros.diagnostics import named
 from drivetrain_sim.ros.node import DrivetrainNode
-from drivetrain_sim.core.parameters import load_parameter_file
+from drivetrain_sim.files.config import load_parameter_file
 
 DEEP_BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                               reliability=ReliabilityPolicy.BEST_EFFORT)

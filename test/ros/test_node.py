@@ -12,11 +12,12 @@ from rclpy.parameter import Parameter
 from drivetrain_sim.core import parameters as P
 from drivetrain_sim.core.inputs import THROTTLE, TORQUE
 from drivetrain_sim.core.runtime import Runtime
+from drivetrain_sim.files.config import load_parameter_file
 from ros_harness import Harness, params_from_file, to_ns
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 PAPER = params_from_file(CONFIG)
-PAPER_VALUES = P.load_parameter_file(CONFIG)
+PAPER_VALUES = load_parameter_file(CONFIG)
 MS = 1_000_000
 _names = itertools.count()
 
