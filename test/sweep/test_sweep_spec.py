@@ -9,7 +9,7 @@ refusals to the one line they must say. In process: no run is computed.
 import numpy as np
 import pytest
 
-from drivetrain_sim.sweep.plan import metrics as sweep_metrics
+from drivetrain_sim.sweep import metrics as sweep_metrics
 from drivetrain_sim.sweep.spec import parse, SpecError
 
 
