@@ -114,6 +114,8 @@ import numpy as np  # noqa: E402
 
 REPO = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 sys.path.insert(0, REPO)
+
+import _results  # noqa: E402 (benchmarks/, the script's own folder)
 NODE = os.path.join(os.path.dirname(sys.executable), 'drivetrain_node')
 PERIOD_NS = 1_000_000            # 1 kHz
 WINDOW = 4096                    # cycles in the node's period statistics (timing.Pacer)
@@ -515,12 +517,13 @@ class Listener:
     def _on_diag(self, msg):
         now = time.monotonic_ns()
         values = {'stamp_ns': msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec}
-        for status in msg.status:
-            prefix = status.name.rsplit(': ', 1)[-1]   # 'NODE: timing' -> 'timing'
-            values[prefix + '.level'] = int.from_bytes(status.level, 'little') \
-                if isinstance(status.level, bytes) else int(status.level)
-            for kv in status.values:
-                values[f'{prefix}.{kv.key}'] = kv.value
+        # Read as the node names its statuses (ros.diagnostics), so a rename there is
+        # followed here, and a key this benchmark needs that goes missing fails its smoke
+        # run in the test suite.
+        from drivetrain_sim.ros.diagnostics import parts_of
+        for part, (level, _, items) in parts_of(msg.status).items():
+            values[part + '.level'] = level
+            values.update({f'{part}.{key}': value for key, value in items.items()})
         self.diagnostics.append((now, values))
 
     def start_steps(self, seed=7, every=STEP_EVERY):
@@ -1618,6 +1621,9 @@ def main(argv=None):
     parser.add_argument('--smoke', action='store_true',
                         help='part 5 (the test rig) only: baseline and flood, 1-s runs')
     parser.add_argument('--rig', action='store_true', help='part 5 (the test rig) only')
+    parser.add_argument('--results', metavar='DIR', default=None,
+                        help='where to write bench_node.json (default: benchmarks/results/ '
+                             'for a whole run, nowhere for --quick, --rig or --smoke)')
     parser.add_argument('--floor-child', type=float, help=argparse.SUPPRESS)
     parser.add_argument('--flood-child', help=argparse.SUPPRESS)
     parser.add_argument('--profile-child', help=argparse.SUPPRESS)
@@ -1629,7 +1635,7 @@ def main(argv=None):
     if args.flood_child is not None:
         return flood_child(args.flood_child)
     if args.smoke or args.rig:
-        return rig_main(args.smoke)
+        return rig_main(args.smoke, args)
 
     import drivetrain_sim
     drivetrain_sim.single_threaded_blas()
@@ -1677,7 +1683,9 @@ def main(argv=None):
         part4_lines(out, memory, memory_run, mem_duration, rss_every, imports)
         goals = goal_lines(out, floor, runs, on_alone, fast, memory, args.quick)
         rig_seconds = 4.0 if args.quick else 15.0
-        rig_lines(out, rig_part(rig_seconds, directory), rig_seconds, False)
+        rig_goals = rig_lines(out, rig_part(rig_seconds, directory), rig_seconds, False)
+        results = _results.Results('bench_node', 'quick' if args.quick else 'full')
+        record(results, goals + rig_goals)
         missed = not all(ok for text, ok in goals if ok is not None
                          and not text.startswith('4'))            # parts 2 and 3
         if not args.no_profile and (args.profile or (missed and not args.quick)):
@@ -1690,10 +1698,21 @@ def main(argv=None):
     rclpy.try_shutdown()
     out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
     print('\n'.join(out), flush=True)
+    _results.save(results, args, partial=args.quick)
     return 0
 
 
-def rig_main(smoke):
+def record(results, goals):
+    """Record goal_lines' and rig_lines' (text, ok): 'goal: measured' split at the last ': '."""
+    for text, ok in goals:
+        if ok is None:
+            results.figure(text.strip(), '')
+            continue
+        goal, measured = text.rsplit(': ', 1)
+        results.goal(goal, ok, measured)
+
+
+def rig_main(smoke, args):
     """Part 5 alone (--rig, 15-s runs; --smoke, 1.5-s runs)."""
     import drivetrain_sim
     drivetrain_sim.single_threaded_blas()
@@ -1703,10 +1722,13 @@ def rig_main(smoke):
            + ('--smoke)' if smoke else '--rig)')] + machine_lines()
     rclpy = ros()[0]
     with tempfile.TemporaryDirectory(prefix='bench_node_') as directory:
-        rig_lines(out, rig_part(seconds, directory, smoke), seconds, smoke)
+        goals = rig_lines(out, rig_part(seconds, directory, smoke), seconds, smoke)
     rclpy.try_shutdown()
     out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
     print('\n'.join(out), flush=True)
+    results = _results.Results('bench_node', 'smoke' if smoke else 'rig')
+    record(results, goals)
+    _results.save(results, args, partial=True)
     return 0
 
 

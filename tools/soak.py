@@ -160,14 +160,10 @@ class Driver:
 
     def _diagnostics(self, msg):
         wall = time.monotonic()
-        for status in msg.status:
-            # The node's statuses: 'soak/drivetrain_sim: PART', hardware_id its full name.
-            if status.hardware_id != NODE_NAME or ': ' not in status.name:
-                continue
-            part = status.name.rsplit(': ', 1)[1]
-            level = status.level[0] if isinstance(status.level, bytes) else status.level
-            self.status[part] = (level, status.message,
-                                 {kv.key: kv.value for kv in status.values})
+        # The node's statuses, read as ros.diagnostics names them.
+        from drivetrain_sim.ros.diagnostics import parts_of
+        for part, status in parts_of(msg.status, NODE_NAME).items():
+            self.status[part] = status
             if part == 'simulation':
                 sim_time = float(self.status[part][2]['time_s'])
                 self._sim = (self._sim + [(wall, sim_time)])[-2:]

@@ -128,3 +128,25 @@ def array_of(node_name, parts):
         name, hardware_id = named(node_name, part)
         out.append(M.status(name, level, message, values, hardware_id))
     return out
+
+
+def parts_of(statuses, node_name=None):
+    """
+    Return {part: (level, message, values)} of the statuses named as named() names them.
+
+    The reader of this module's naming, for tools that watch /diagnostics
+    (benchmarks/bench_node.py, tools/soak.py): only statuses whose name has
+    the 'NODE: part' form (and, with node_name, whose hardware_id is that
+    node's full name) are taken; level is an int, values a dict of strings.
+    """
+    parts = {}
+    for status in statuses:
+        if node_name is not None and status.hardware_id != node_name:
+            continue
+        _, sep, part = status.name.rpartition(': ')
+        if not sep or (node_name is not None and status.name != named(node_name, part)[0]):
+            continue
+        level = status.level
+        level = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
+        parts[part] = (level, status.message, {kv.key: kv.value for kv in status.values})
+    return parts

@@ -89,9 +89,13 @@ def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(
     assert len(verdicts) == 2, out[-2000:]
 
 
-def test_bench_node_smoke_judges_the_test_rig_goals():
-    """bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged."""
-    out = run('bench_node.py', '--smoke')
+def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
+    """bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged.
+
+    It reads the node's /diagnostics as ros.diagnostics names them: a renamed status
+    or value it needs fails here, not in a benchmark nobody runs.
+    """
+    out, doc = smoke('bench_node.py', tmp_path)
     assert '5  Test rig (issue 12)' in out
     verdicts = re.findall(r'^  5: .* -> (MET|MISSED)$', out, re.M)
     assert len(verdicts) == 3, out[-2000:]

@@ -117,7 +117,7 @@ def test_the_example_spec_names_24_designs_over_its_two_drives():
     from pathlib import Path
     from drivetrain_sim.files.scenario import load as load_scenario
     from drivetrain_sim.sweep.spec import load
-    config = Path(__file__).resolve().parents[1] / 'config'
+    config = Path(__file__).resolve().parents[2] / 'config'
     spec = load(config / 'sweep_example.yaml')
     assert len(spec.designs) == 24
     assert sorted({d['absorber.stiffness'] for d in spec.designs}) == [150.0, 200.0, 250.0]
