@@ -632,12 +632,7 @@ def row(run):
 
 
 def machine():
-    try:
-        with open('/proc/cpuinfo', encoding='utf-8') as stream:
-            model = next((line.split(':', 1)[1].strip() for line in stream
-                          if line.startswith('model name')), platform.processor())
-    except OSError:
-        model = platform.processor()
+    described = _results.machine()
     from threadpoolctl import threadpool_info
     blas = ', '.join(f"{i.get('internal_api')} {i.get('version')} "
                      f"{i.get('num_threads')} thread(s)" for i in threadpool_info()
@@ -649,8 +644,8 @@ def machine():
         ot_version = '?'
     now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
     return [f'date      {now}',
-            f'machine   {platform.platform()}; {model}; {os.cpu_count()} CPUs '
-            f'({len(os.sched_getaffinity(0))} usable)',
+            f'machine   {described["platform"]}; {described["cpu"]}; {described["cpus"]} CPUs '
+            f'({described["usable_cpus"]} usable)',
             f'python    {platform.python_version()}; numpy {np.__version__}; '
             f'scipy {scipy.__version__}; opentorsion {ot_version}',
             f'BLAS      {blas} (drivetrain_sim.single_threaded_blas())']

@@ -1,8 +1,6 @@
 """The drivetrain_sim node through its real ROS 2 interface (rclpy over Fast DDS, loopback)."""
 
-import itertools
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -13,30 +11,15 @@ from drivetrain_sim.core import parameters as P
 from drivetrain_sim.core.inputs import THROTTLE, TORQUE
 from drivetrain_sim.core.runtime import Runtime
 from drivetrain_sim.files.config import load_parameter_file
-from ros_harness import Harness, params_from_file, to_ns
+from ros_harness import params_from_file, to_ns
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 PAPER = params_from_file(CONFIG)
 PAPER_VALUES = load_parameter_file(CONFIG)
 MS = 1_000_000
-_names = itertools.count()
 
 
 pytestmark = pytest.mark.usefixtures('ros')
-
-
-@pytest.fixture
-def harness():
-    """Make Harnesses in fresh namespaces; close them after the test."""
-    made = []
-
-    def make(overrides=(), start=True):
-        h = Harness(f'/node_test_{os.getpid()}_{next(_names)}', overrides, start)
-        made.append(h)
-        return h
-    yield make
-    for h in made:
-        h.close()
 
 
 def lockstep(*extra):

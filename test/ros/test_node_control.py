@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from ros_harness import Harness, params_from_file, to_ns
+from ros_harness import params_from_file, to_ns
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 PAPER = params_from_file(CONFIG)
@@ -32,20 +32,6 @@ MS = 1_000_000
 _names = itertools.count()
 
 pytestmark = pytest.mark.usefixtures('ros')
-
-
-@pytest.fixture
-def harness():
-    """Make Harnesses in fresh namespaces; close them after the test."""
-    made = []
-
-    def make(overrides=()):
-        h = Harness(f'/control_test_{os.getpid()}_{next(_names)}', overrides)
-        made.append(h)
-        return h
-    yield make
-    for h in made:
-        h.close()
 
 
 def call(h, service):

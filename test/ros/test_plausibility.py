@@ -7,9 +7,7 @@ equilibrium g(ω)·T_full(ω) = T_road(ω) (docs/model.md) solved here with
 scipy from the equations typed again.
 """
 
-import itertools
 import math
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -22,26 +20,15 @@ from scipy.optimize import brentq
 
 from drivetrain_sim.core import parameters as P
 from drivetrain_sim.core.runtime import Runtime
-from ros_harness import Harness
 
 S = 1_000_000_000
-_names = itertools.count()
 pytestmark = pytest.mark.usefixtures('ros')
 
 
 @pytest.fixture
-def harness():
-    """Make Harnesses in fresh namespaces; close them after the test."""
-    made = []
-
-    def make(overrides):
-        h = Harness(f'/plaus_test_{os.getpid()}_{next(_names)}',
-                    [Parameter('use_sim_time', value=True)] + overrides)
-        made.append(h)
-        return h
-    yield make
-    for h in made:
-        h.close()
+def harness(harness):
+    """Harnesses of nodes in lockstep (use_sim_time), in fresh namespaces."""
+    return lambda overrides: harness([Parameter('use_sim_time', value=True)] + overrides)
 
 
 def plausibility_reports(h):
