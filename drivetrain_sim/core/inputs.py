@@ -28,7 +28,7 @@ TORQUE_LIMIT = 1e4
 TORQUE, THROTTLE, PARAMETER, STALE = 'engine/torque', 'engine/throttle', 'parameter', 'stale'
 
 
-def check_torque(value):
+def check_torque(value: float) -> float:
     """Refuse a torque that is not finite or beyond ±TORQUE_LIMIT."""
     if not (isinstance(value, (int, float)) and math.isfinite(value)
             and abs(value) <= TORQUE_LIMIT):
@@ -74,7 +74,7 @@ class InputArbiter:
         latest.value, latest.time = value, float(now)
         self.received += 1
 
-    def source(self, now):
+    def source(self, now: float) -> str:
         """Which input applies now: TORQUE, THROTTLE, PARAMETER or STALE."""
         fresh = [(latest.time, name) for name, latest in
                  ((TORQUE, self._torque), (THROTTLE, self._throttle))
@@ -211,7 +211,7 @@ class InputArbiter:
                 latest.value, latest.time = float(values[mask][-1]), float(times[mask][-1])
         return accepted, reasons, taken
 
-    def age(self, now):
+    def age(self, now: float) -> float | None:
         """Seconds since the newest input, or None if none arrived."""
         times = [t for t in (self._torque.time, self._throttle.time) if t is not None]
         return now - max(times) if times else None

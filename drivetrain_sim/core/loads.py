@@ -193,7 +193,7 @@ class ThrottleTorque:
         return self.engine_map.mean_torque(self.throttle, shaft_speed)
 
 
-def check_throttle(value):
+def check_throttle(value: float) -> float:
     """Refuse a throttle that is not a finite number in [0, 1]."""
     if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value <= 1.0):
         raise ParameterError(f'throttle = {value!r} is not allowed: it must be in [0, 1]')

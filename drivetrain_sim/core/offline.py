@@ -99,7 +99,7 @@ def scenario_inputs(scenario, period):
     return Inputs(scenario.topic, times, scenario.values_at(times))
 
 
-def ticks_of(duration, period):
+def ticks_of(duration: float, period: float) -> list[float]:
     """Tick times period, 2·period, … up to duration, s."""
     return [k * period for k in range(1, round(duration / period) + 1)]
 

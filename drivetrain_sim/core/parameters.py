@@ -242,13 +242,13 @@ CHOICES = {'load.model': ('constant', 'road'),
            'rerun.mode': ('off', 'spawn', 'connect', 'save')}
 
 
-def defaults():
+def defaults() -> dict:
     """Every parameter at its default, by ROS name (lists copied)."""
     return {name: (list(spec.default) if isinstance(spec.default, list) else spec.default)
             for name, spec in SPECS.items()}
 
 
-def check_values(values, specs=None):
+def check_values(values: dict, specs: dict | None = None) -> dict:
     """Check each value against its spec; raise ParameterError for an unknown name."""
     specs = SPECS if specs is None else specs
     checked = {}
@@ -259,13 +259,13 @@ def check_values(values, specs=None):
     return checked
 
 
-def drivetrain(values):
+def drivetrain(values: dict) -> Drivetrain:
     """Drivetrain of the node's defaults with the given ROS-named values applied."""
     merged = dict(defaults(), **values)
     return Drivetrain(**{s.field: merged[s.name] for s in DRIVETRAIN})
 
 
-def road_load(values):
+def road_load(values: dict) -> RoadLoad:
     """Build the RoadLoad from the load.* values (defaults where absent)."""
     v = dict(defaults(), **values)
     return RoadLoad(mass=v['load.vehicle_mass'], rolling_resistance=v['load.rolling_resistance'],
@@ -282,7 +282,7 @@ def engine_map(values):
     return IdleGovernor(table, v['engine.idle_speed']) if v['engine.idle_speed'] > 0 else table
 
 
-def flatten(tree, prefix=''):
+def flatten(tree: dict, prefix: str = '') -> dict:
     """{'absorber': {'inertia': 0.005}} -> {'absorber.inertia': 0.005}."""
     flat = {}
     for key, value in tree.items():

@@ -39,7 +39,7 @@ class Components:
     road: object
 
 
-def build(values):
+def build(values: dict) -> 'Components':
     """Check a complete set of values and build its Components; raise ParameterError."""
     values = P.check_values(values)
     drivetrain = P.drivetrain(values)
@@ -61,7 +61,7 @@ def build(values):
     return Components(drivetrain, load, engine_map, road)
 
 
-def fast_batch(values):
+def fast_batch(values: dict) -> int:
     """Publish periods a fast-mode node runs per take of its inputs (a whole number)."""
     batch = values['timing.fast_batch']
     if batch != int(batch):
@@ -70,7 +70,7 @@ def fast_batch(values):
     return int(batch)
 
 
-def steps_per_cycle(values):
+def steps_per_cycle(values: dict) -> int:
     """Physics steps in one publish period; refuse a rate that is not a whole number of steps."""
     ratio = 1.0 / (values['publish_rate'] * values['timing.step'])
     n = round(ratio)
@@ -117,7 +117,7 @@ class Runtime:
         self.reset()
 
     # -- parameters --------------------------------------------------------
-    def propose(self, changes):
+    def propose(self, changes: dict) -> tuple[dict, Components]:
         """
         Validate changes against the rest; return the new values and Components.
 
@@ -132,7 +132,7 @@ class Runtime:
         values.update(P.check_values(changes))
         return values, build(values)
 
-    def apply(self, changes):
+    def apply(self, changes: dict) -> None:
         """Apply validated changes from the next physics step on; motion stays continuous."""
         values, components = self.propose(changes)
         self.values, self.components = values, components
@@ -141,21 +141,21 @@ class Runtime:
         self.inputs.timeout = values['input_timeout']
 
     # -- state ---------------------------------------------------------------
-    def reset(self):
+    def reset(self) -> None:
         """Back to the steady state at initial.speed; time and parameters are kept."""
         time = self.sim.time
         self.sim.steady_start(self.values['initial.speed'])
         self.sim.set_state(self.sim.y, phase=0.0, time=time)
 
-    def offer(self, topic, value, now):
+    def offer(self, topic: str, value: float, now: float) -> None:
         """Take an input from engine/torque or engine/throttle; raise ParameterError if refused."""
         self.inputs.offer(topic, value, now)
 
-    def cycle(self, now):
+    def cycle(self, now: float) -> Cycle:
         """Advance one publish period with the mean torque the inputs give at `now`."""
         return self.advance(self.cycle_steps, now)
 
-    def advance(self, steps, now):
+    def advance(self, steps: int, now: float) -> Cycle:
         """Advance `steps` physics steps with the torque chosen at `now`."""
         torque, source, changed = self.inputs.mean_torque(
             now, None, None, self.values['engine.mean_torque'])
@@ -199,7 +199,7 @@ class Runtime:
         return judge(self.plausibility.take(), values['engine.stall_speed'], load,
                      self.sim.mean_torque)
 
-    def cycles(self, count, now):
+    def cycles(self, count: int, now: float) -> tuple[Outputs, Cycle]:
         """
         Advance `count` publish periods with the torque chosen at `now`, in one kernel call.
 
@@ -233,10 +233,10 @@ class Runtime:
         self.reset()
         return _rows(out, max(0, done - 1)), done, True
 
-    def steps_until(self, time):
+    def steps_until(self, time: float) -> int:
         """Whole physics steps from the present simulation time to `time` (>= 0)."""
         return max(0, math.floor((time - self.sim.time) / self.step + 1e-6))
 
-    def vehicle_speed(self, shaft_speed):
+    def vehicle_speed(self, shaft_speed: float) -> float:
         """Return the vehicle speed, m/s, at a shaft speed (wheel radius and final drive)."""
         return self.components.road.vehicle_speed(shaft_speed)

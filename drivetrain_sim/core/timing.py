@@ -33,7 +33,7 @@ class Pacer:
         self._last_wake = None
         self.periods = collections.deque(maxlen=4096)
 
-    def wait(self):
+    def wait(self) -> None:
         """Sleep until the next deadline, and account for how late the wake-up was."""
         remaining = self.deadline_ns - self.clock()
         if remaining > 0:
@@ -52,7 +52,7 @@ class Pacer:
             self.resyncs += 1
             self.deadline_ns = wake + self.period_ns
 
-    def reanchor(self):
+    def reanchor(self) -> None:
         """Restart the schedule from now (after a pause): no missed cycles are owed."""
         self.deadline_ns = self.clock() + self.period_ns
         self._last_wake = None

@@ -90,7 +90,8 @@ def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(
 
 
 def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
-    """bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged.
+    """
+    bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged.
 
     It reads the node's /diagnostics as ros.diagnostics names them: a renamed status
     or value it needs fails here, not in a benchmark nobody runs.
