@@ -5,12 +5,17 @@ The top layer: may import every other subpackage.
 """
 
 __all__ = [
+    'analyze',
     'demo',
     'export',
     'info',
     'main',
-    'paper_report',
+    'paper',
+    'recover',
+    'replay',
+    'simulate',
     'sizing_report',
     'sweep',
-    'sweep_plot',
+    'tune',
+    'view',
 ]

@@ -12,6 +12,7 @@ torque and dynamic factor of each, and the vehicle speed at the resonance,
 measured and predicted.
 """
 
+import argparse
 import os
 import shutil
 import signal
@@ -22,9 +23,29 @@ import time
 from ..core import parameters as P
 from ..core.analysis import undamped_modes
 from ..core.drive_metrics import summarize
-from ..viz.view import view
 
 CASES = (('with_absorber', True), ('without_absorber', False))
+
+
+def add_arguments(parser):
+    """Add demo's arguments to its subparser."""
+    parser.add_argument('--duration', type=float, default=20.0, metavar='S',
+                        help='simulated (and real) seconds of the run-up (default 20)')
+    parser.add_argument('--directory', default='runs',
+                        help='where the recordings go (default: runs/ here)')
+    parser.add_argument('--repeat', type=int, default=1, metavar='N',
+                        help='run N times and print the spread of the numbers (default 1)')
+    parser.add_argument('--view', action=argparse.BooleanOptionalAction, default=True,
+                        help='write the rerun views (.rrd) of the last run (default: yes)')
+
+
+def main(args):
+    """Run `drivetrain-sim demo`; 0 when both nodes were summarized in every run, else 1."""
+    if not (args.duration > 0 and args.repeat >= 1):
+        raise ValueError(f'--duration {args.duration:g} --repeat {args.repeat} is not allowed: '
+                         'the duration must be > 0 s and the repeat count >= 1')
+    runs = run(args.duration, args.directory, repeat=args.repeat, view_files=args.view)
+    return 0 if all(len(summaries) == 2 for summaries in runs) else 1
 
 
 def throttle_at(t, duration, start=0.3, end=0.8):
@@ -207,6 +228,7 @@ def run_once(duration=20.0, directory='runs', extra_args=(), view_files=True,
 
 
 def _views(paths):
+    from ..viz.view import view        # rerun: only when the views are written
     print('\nrecordings (MCAP, as rosbag2 writes them) and their rerun views (.rrd):')
     for name, path in paths.items():
         if not os.path.exists(path):

@@ -116,7 +116,7 @@ def main(args):
     bar.close()
     print(report(spec, result, sweep.best(spec, result.rows, args.top)))
     if args.plot:
-        from .sweep_plot import plot
+        from ._sweep_plot import plot
         for path in plot(spec, result.rows, args.plot):
             print(f'wrote {path}', file=sys.stderr)
     return 1 if result.lost else 0

@@ -1,0 +1,28 @@
+"""`drivetrain-sim recover`: a complete MCAP from what a killed recorder flushed."""
+
+import os
+
+
+def add_arguments(parser):
+    """Add recover's arguments to its subparser."""
+    parser.add_argument('file', help='the .mcap.part (or any truncated .mcap)')
+    parser.add_argument('--out', metavar='FILE.mcap', help='default: the name without .part')
+    parser.add_argument('--force', action='store_true', help='overwrite --out if it exists')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+
+
+def main(args):
+    """Run `drivetrain-sim recover`; return the exit code."""
+    from ._json import dumps
+    from ..files.recover import recover
+    from ..core.errors import FAILED, UserError
+    result = recover(args.file, args.out, overwrite=args.force)
+    if not result['messages']:
+        # An empty copy would look like a rescue: remove it and say why it failed.
+        os.remove(result['dst'])
+        raise UserError(f"{args.file}: nothing to recover: no message in it is whole "
+                        f"(reading stopped at: {result['end']}); nothing written", FAILED)
+    print(dumps(result) if args.json else
+          f"recovered {result['messages']} messages on {len(result['topics'])} topics "
+          f"into {result['dst']}")
+    return 0
