@@ -14,7 +14,6 @@ __all__ = [
     'recover',
     'replay',
     'simulate',
-    'sizing_report',
     'sweep',
     'tune',
     'view',

@@ -37,15 +37,85 @@ def add_arguments(parser):
 
 def main(args):
     """Run `drivetrain-sim tune`; return the exit code."""
-    from .sizing_report import plot_tuning, tune, tune_text
-    result = tune(args.config, args.set, frequency=args.frequency,
-                  speed_band=args.speed_band, order=args.order,
-                  max_inertia=args.max_inertia, max_twist=args.max_twist,
-                  damping_ratio=args.damping_ratio, runup=args.runup,
-                  runup_rate=args.runup_rate, runup_step=args.runup_step,
-                  progress=args.progress)
-    print(json.dumps(result, indent=2) if args.json else tune_text(result))
+    from ._json import finite_json
+    from ._progress import Progress
+    from ._sizing_plots import plot_tuning
+    from ..files.config import read_config
+    from ..sizing.recommend import progress_units, recommend
+    config = read_config(args.config, args.set)
+    bar = Progress(progress_units(args.runup), 'tune', enabled=args.progress)
+    recommendation = recommend(
+        config.params, config.values, frequency=args.frequency, speed_band=args.speed_band,
+        order=args.order, max_inertia=args.max_inertia, max_twist=args.max_twist,
+        damping_ratio=args.damping_ratio, runup=args.runup, runup_rate=args.runup_rate,
+        runup_step=args.runup_step, progress=bar)
+    bar.close()
+    result = finite_json({'command': 'tune', 'config': args.config,
+                          'ignored_parameters': list(config.ignored),
+                          **recommendation.as_json()})
+    print(json.dumps(result, indent=2) if args.json else text(result))
     if args.plot:
         for path in plot_tuning(result, args.plot):
             print(f'wrote {path}', file=sys.stderr)
     return 0
+
+
+def text(result):
+    """Return the recommendations as readable text."""
+    t, b, s = result['target'], result['band'], result['speed_scale']
+    lines = [f"drivetrain-sim tune: {result['config'] or 'built-in defaults'}",
+             f"  target {t['frequency_rad_s']:.2f} rad/s = {t['engine_rpm']:.0f} rpm = "
+             f"{t['vehicle_speed_km_h']:.1f} km/h in engine order {s['order']:g} "
+             f"({t['source']})",
+             '  band %.1f-%.1f rad/s = %.0f-%.0f rpm = %.1f-%.1f km/h (%s)' % (
+                 *b['frequency_rad_s'], *b['engine_rpm'], *b['vehicle_speed_km_h'],
+                 b['source']),
+             f"  shaft damping d = {result['shaft_damping']['value']:.4g} N*m*s/rad "
+             f"({result['shaft_damping']['source']})",
+             f"  MB = {result['excitation_amplitude_nm']:g} N*m; steady torque for the dynamic "
+             f"factor {result['reference_torque_nm']:g} N*m; mass budget Jn <= "
+             f"{result['limits']['max_inertia']:g} kg*m^2 "
+             f"({result['limits']['max_inertia_source']}); twist limit "
+             + ('none' if result['limits']['max_twist_rad'] is None
+                else '%g rad' % result['limits']['max_twist_rad'])]
+    lines += ['  note: ' + n for n in result['notes']]
+    lines += ['', '  %-22s %10s %10s %10s | %10s %8s %6s | %9s %8s' % (
+        '', 'Cn N*m/rad', 'Jn kg*m^2', 'dn N*m*s', 'peak N*m', 'at km/h', 'K', 'twist rad',
+        'at km/h')]
+    rows = [('before: no absorber', result['before']['without_absorber']),
+            ('before: configured', result['before']['configured_absorber'])]
+    names = {'paper_criterion': "(a) paper's criterion", 'den_hartog': "(b) Den Hartog",
+             'optimised': '(c) optimised'}
+    rows += [(names[k], v) for k, v in result['recommendations'].items()]
+    for label, f in rows:
+        absorber = f['inertia'] > 0.0
+        lines.append('  %-22s %10s %10s %10s | %10.1f %8.1f %6.3f | %9s %8s' % (
+            label, '%.4g' % f['stiffness'] if absorber else '-',
+            '%.4g' % f['inertia'] if absorber else '-',
+            '%.4g' % f['damping'] if absorber else '-',
+            f['peak_shaft_torque_amplitude_nm'], f['peak_at']['vehicle_speed_km_h'],
+            f['steady_dynamic_factor'] or float('nan'),
+            '%.4g' % f['twist_amplitude_rad'] if absorber else '-',
+            '%.1f' % f['twist_at']['vehicle_speed_km_h'] if absorber else '-'))
+    lines.append('  (peak: largest steady shaft-torque amplitude over the band; K = (steady '
+                 'torque + peak)/steady torque; twist: largest absorber twist amplitude)')
+    lines.append('')
+    for key, r in result['recommendations'].items():
+        lines.append(f'{names[key]}: ' + r['why'])
+        if r['within_mass_budget'] is False:
+            lines.append('  (outside the mass budget)')
+        if r['within_twist_limit'] is False:
+            lines.append('  (outside the twist limit)')
+    if 'runup' in result:
+        u = result['runup']
+        lines += ['', 'Run-up at %g rpm/s from %.0f to %.0f rpm (%.1f s), Mg = %g N*m:' % (
+            u['rate_rpm_per_s'], *u['engine_rpm'], u['duration_s'], u['mean_engine_torque_nm']),
+            '  %-22s %10s %8s %8s %8s %8s %10s' % (
+                '', 'peak N*m', 'steady', 'K', 'at rpm', 'km/h', 'twist rad')]
+        for name, c in u['cases'].items():
+            lines.append('  %-22s %10.1f %8.1f %8.3f %8.0f %8.1f %10s' % (
+                name.replace('_', ' '), c['peak_shaft_torque_nm'], c['steady_shaft_torque_nm'],
+                c['dynamic_factor'], c['peak_at']['engine_rpm'],
+                c['peak_at']['vehicle_speed_km_h'],
+                '-' if c['peak_twist_rad'] is None else '%.4g' % c['peak_twist_rad']))
+    return '\n'.join(lines)

@@ -6,8 +6,10 @@ core only.
 """
 
 __all__ = [
+    'analyze',
     'frequency_response',
     'paper',
+    'recommend',
     'rkfixed',
     'runup',
     'tuning',
