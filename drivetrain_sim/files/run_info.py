@@ -1,7 +1,7 @@
 """
 What a recording holds, in numbers: its parameters, its duration, its peaks.
 
-`drivetrain-sim info FILE.mcap` prints it (info_cli.py). Computation only:
+`drivetrain-sim info FILE.mcap` prints it (cli/info.py). Computation only:
 it returns a RunInfo; the reading is mcap_input's and recording's.
 """
 

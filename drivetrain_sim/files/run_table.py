@@ -5,7 +5,7 @@ Columns (SI, REP 103): time_s (from the run's first sample), then the
 joint_states of each joint (angle rad, speed rad/s, effort N·m), the shaft
 and absorber torques, the absorber twist and the vehicle speed m/s; the
 inputs, held from each message on (zero-order hold, NaN before the first).
-Computation only: it returns a Table; writing is export_cli's.
+Computation only: it returns a Table; writing is cli/export.py's.
 """
 
 from dataclasses import dataclass

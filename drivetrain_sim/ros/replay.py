@@ -79,7 +79,7 @@ def replay(path, namespace='', source_namespace=None, clock=False, rate=1.0,
     schedule = _schedule(rec, clock, parameters)
     import rclpy
     from rclpy.signals import SignalHandlerOptions
-    # No rclpy signal handlers: Ctrl-C stays a KeyboardInterrupt (cli.run: exit 130).
+    # No rclpy signal handlers: Ctrl-C stays a KeyboardInterrupt (cli/main.py run: exit 130).
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         counts = _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers,
