@@ -62,7 +62,7 @@ def _timed(engine, tasks):
 def _serial_timed(tasks):
     """The serial loop, timed in its own process (run in a worker of a process pool)."""
     from drivetrain_sim import single_threaded_blas
-    from drivetrain_sim.sweep.plan import engine as sweep_engine
+    from drivetrain_sim.sweep import engine as sweep_engine
     single_threaded_blas()
     return _timed(sweep_engine.serial, tasks)
 
@@ -76,7 +76,7 @@ def sweep_engines(designs, duration, repeats, results):
     """Serial against LocalCluster(1) and (2); return True if every goal is MET."""
     from dask.distributed import Client
     from drivetrain_sim import single_threaded_blas
-    from drivetrain_sim.sweep.plan import engine as sweep_engine
+    from drivetrain_sim.sweep import engine as sweep_engine
     single_threaded_blas()
     logging.getLogger('distributed').setLevel(logging.CRITICAL)
     with tempfile.TemporaryDirectory() as folder:
