@@ -5,12 +5,16 @@ The top layer: may import every other subpackage.
 """
 
 __all__ = [
+    'analyze',
     'demo',
     'export',
     'info',
     'main',
-    'paper_report',
-    'sizing_report',
+    'paper',
+    'recover',
+    'replay',
+    'simulate',
     'sweep',
-    'sweep_plot',
+    'tune',
+    'view',
 ]
