@@ -5,9 +5,10 @@ Drive a running drivetrain_node with a throttle ramp on engine/throttle.
     python examples/throttle_driver.py --from 0.3 --to 0.8 --duration 10 [--namespace /rig1]
 
 Waits (up to --wait s) until the node's engine/throttle subscription is
-matched, then publishes the ramp at 50 Hz by this process's clock, and holds
-the last value for the rest of the node's input_timeout. Exit 0 when the
-ramp was sent, 1 when no node listened.
+matched, then publishes the ramp at 50 Hz by this process's clock, and keeps
+publishing the last value for --hold s (inputs are best effort: one message
+may be lost, a held value is not). Exit 0 when the ramp was sent, 1 when no
+node listened.
 """
 
 import argparse
@@ -26,6 +27,8 @@ def main():
     parser.add_argument('--duration', type=float, default=10.0, help='ramp length, s')
     parser.add_argument('--namespace', default='', help="the node's namespace")
     parser.add_argument('--wait', type=float, default=20.0, help='discovery timeout, s')
+    parser.add_argument('--hold', type=float, default=0.2,
+                        help='how long the last value is published after the ramp, s')
     args = parser.parse_args()
     rclpy.init()
     node = rclpy.create_node('throttle_driver')
@@ -42,9 +45,10 @@ def main():
             time.sleep(0.05)
         start = time.monotonic()
         while True:
-            share = min(1.0, (time.monotonic() - start) / args.duration)
+            elapsed = time.monotonic() - start
+            share = min(1.0, elapsed / args.duration)
             pub.publish(Float64(data=args.start + (args.end - args.start) * share))
-            if share >= 1.0:
+            if elapsed >= args.duration + args.hold:
                 break
             time.sleep(0.02)
         print(f'throttle_driver: sent {args.start:g} -> {args.end:g} over '

@@ -6,6 +6,10 @@ probe subscribes to every output, publishes inputs and /clock, and calls the
 node's services. Nothing here is a mock: messages go through Fast DDS.
 """
 
+import os
+from pathlib import Path
+import subprocess
+import sys
 import threading
 import time
 
@@ -25,6 +29,9 @@ from std_srvs.srv import Trigger
 from drivetrain_sim.ros.diagnostics import named
 from drivetrain_sim.ros.node import DrivetrainNode
 from drivetrain_sim.files.config import load_parameter_file
+
+#: The installed node script of this venv.
+NODE = Path(sys.executable).parent / 'drivetrain_node'
 
 DEEP_BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                               reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -167,3 +174,12 @@ class Harness:
                     return (status.level[0] if isinstance(status.level, bytes) else status.level,
                             status.message, {kv.key: kv.value for kv in status.values})
         return None
+
+
+def node_process(ns, *params):
+    """Start drivetrain_node (built-in defaults) in namespace ns with `-p` params."""
+    args = [str(NODE), '--ros-args', '-r', f'__ns:={ns}']
+    for param in params:
+        args += ['-p', param]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=os.environ.copy())

@@ -10,8 +10,6 @@ import itertools
 import os
 from pathlib import Path
 import signal
-import subprocess
-import sys
 import threading
 import time
 
@@ -23,11 +21,10 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from ros_harness import params_from_file, to_ns
+from ros_harness import node_process, params_from_file, to_ns
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 PAPER = params_from_file(CONFIG)
-NODE = Path(sys.executable).parent / 'drivetrain_node'
 MS = 1_000_000
 _names = itertools.count()
 
@@ -177,15 +174,6 @@ def test_clock_jump_is_held_counted_and_silence_is_reported(harness):
     h.tick(far + 2 * MS)
     h.wait_for(lambda: h.diagnostic('drivetrain_sim: control')[2]['clock_silences'] == '2',
                3.0, 'a second silence after /clock came back')
-
-
-def node_process(ns, *params):
-    """Start drivetrain_node in namespace ns with `-p` params."""
-    args = [str(NODE), '--ros-args', '-r', f'__ns:={ns}']
-    for param in params:
-        args += ['-p', param]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=os.environ.copy())
 
 
 def test_sigint_in_a_long_catch_up_stops_the_node_at_once():

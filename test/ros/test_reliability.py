@@ -37,11 +37,10 @@ from std_srvs.srv import Trigger
 from drivetrain_sim.ros.diagnostics import named
 from drivetrain_sim.core.loads import EngineMap
 from drivetrain_sim.files.recover import recover
-from ros_harness import Harness, to_ns
+from ros_harness import Harness, node_process, to_ns
 from test_node_process import joint_states_in
 from test_visualization import _server as rerun_server, free_port
 
-NODE = Path(sys.executable).parent / 'drivetrain_node'
 MS = 1_000_000
 OK, WARN, ERROR = 0, 1, 2
 _names = itertools.count()
@@ -126,15 +125,6 @@ def wait_started(proc):
     line = proc.stdout.readline()
     assert line.strip() == 'start', (line, proc.stderr.read() if proc.poll() is not None
                                      else '')
-
-
-def node_process(ns, *params):
-    """Start drivetrain_node (built-in defaults) in namespace ns with `-p` params."""
-    args = [str(NODE), '--ros-args', '-r', f'__ns:={ns}']
-    for param in params:
-        args += ['-p', param]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=os.environ.copy())
 
 
 def stop_process(proc, sig=signal.SIGINT, timeout=20):
