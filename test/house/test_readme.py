@@ -42,12 +42,25 @@ def test_every_relative_link_of_the_docs_points_at_a_file_of_the_repository():
     assert not broken
 
 
-def test_nothing_cites_a_file_outside_the_repository():
-    """No source, test, config or doc cites design.md (it is not in the repository)."""
-    files = [p for folder in ('drivetrain_sim', 'test', 'config', 'docs', 'benchmarks', 'tools')
-             for p in (REPO / folder).rglob('*') if p.suffix in ('.py', '.md', '.yaml', '.c')
-             and p != Path(__file__).resolve()] + [REPO / 'README.md']
-    assert len(files) > 50
-    cited = [str(p.relative_to(REPO)) for p in files
-             if 'design.md' in p.read_text(encoding='utf-8')]
-    assert not cited
+def test_every_document_the_project_cites_is_in_the_repository():
+    """
+    Every .md file named in a source, test, config, example or doc is a file of the repository.
+
+    A design note kept beside the checkout, or a path climbing out of it, is what a
+    user who cloned the repository does not have: the code must cite docs/ instead.
+    """
+    tracked = [p for p in REPO.rglob('*') if '.venv' not in p.parts and '.git' not in p.parts]
+    names = {p.name for p in tracked if p.suffix == '.md'}
+    files = [p for folder in ('drivetrain_sim', 'test', 'config', 'docs', 'benchmarks', 'tools',
+                              'examples', 'launch')
+             for p in (REPO / folder).rglob('*') if p.suffix in ('.py', '.md', '.yaml', '.c')]
+    files.append(REPO / 'README.md')
+    assert len(files) > 100
+    cited = {(str(p.relative_to(REPO)), name) for p in files
+             for name in re.findall(r'([\w./-]+\.md)\b', p.read_text(encoding='utf-8'))}
+    assert len(cited) > 30 and any(n.endswith('interface.md') for _, n in cited)
+    missing = sorted((f, n) for f, n in cited if Path(n).name not in names)
+    assert not missing
+    outside = sorted((f, n) for f, n in cited if n.startswith('../')
+                     and not (REPO / f).parent.joinpath(n).resolve().is_relative_to(REPO))
+    assert not outside
