@@ -102,3 +102,17 @@ def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
     assert len(verdicts) == 3, out[-2000:]
     rows = {line.split()[0] for line in out.splitlines() if line.startswith('   ')}
     assert {'baseline', 'flood'} <= rows, out[-2000:]
+
+
+def test_soak_passes_a_short_pass_and_holds_every_cycle_in_its_files():
+    """tools/soak.py (`make soak`) over 80 simulated s in fast mode and 3 s in real time."""
+    done = subprocess.run([sys.executable, str(REPO / 'tools' / 'soak.py'),
+                           '--fast-seconds', '80', '--realtime-seconds', '3', '--warmup', '1',
+                           '--rss-interval', '0.5'],
+                          capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-3000:]
+    rows = {line[:32].strip(): line[32:].split() for line in done.stdout.splitlines()}
+    assert rows['joint_states in file (rosbags)'] == rows['expected (1 per ms)'] \
+        == ['80000', '3000'], done.stdout[-2000:]
+    assert rows['stamp gaps'] == ['0', '0'] and rows['verdict'] == ['pass', 'pass']
+    assert done.stdout.rstrip().endswith('soak: pass')
