@@ -107,10 +107,15 @@ def mode(args, default_sizes):
     return 'smoke' if args.smoke else 'full' if default_sizes else 'custom'
 
 
-def save(results, args, partial=False):
-    """Write the results where the arguments say; print the path; return it or None."""
+def save(results, args):
+    """
+    Write the results where --results says, else under RESULTS for a full run only.
+
+    Print the path and return it, or return None: a smoke, quick or custom-sized
+    run never replaces the committed results of a whole one.
+    """
     directory = args.results
-    if directory is None and not partial and not args.smoke:
+    if directory is None and results.mode == 'full':
         directory = RESULTS
     if directory is None:
         return None

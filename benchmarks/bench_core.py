@@ -997,7 +997,7 @@ def main(argv=None):
     for what, value in figures:
         results.figure(what, value)
         print(f'  {what} (no goal): {value}')
-    _results.save(results, args, partial=args.quick)
+    _results.save(results, args)
     print(f'(whole benchmark: {time.perf_counter() - started:.0f} s)')
 
 

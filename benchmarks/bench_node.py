@@ -1698,7 +1698,7 @@ def main(argv=None):
     rclpy.try_shutdown()
     out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
     print('\n'.join(out), flush=True)
-    _results.save(results, args, partial=args.quick)
+    _results.save(results, args)
     return 0
 
 
@@ -1728,7 +1728,7 @@ def rig_main(smoke, args):
     print('\n'.join(out), flush=True)
     results = _results.Results('bench_node', 'smoke' if smoke else 'rig')
     record(results, goals)
-    _results.save(results, args, partial=True)
+    _results.save(results, args)
     return 0
 
 

@@ -254,7 +254,7 @@ def main(argv=None):
              f'{p95["recorder"] - p95["none"]:+.0f} µs', f'<= {GOAL_P95_LATE:g} µs',
              p95['recorder'] - p95['none'] <= GOAL_P95_LATE)):
         print(f'  {what}: {measured} ({target}) -> ' + report.goal(what, ok, measured, target))
-    _results.save(report, args, partial=not full or args.smoke)
+    _results.save(report, args)
     return 0
 
 

@@ -104,7 +104,7 @@ def main(argv=None):
             ('worst_over_band against the loop over candidates', f'{ratio:.1f}x faster',
              f'>= {GOAL_RATIO:g}x', ratio >= GOAL_RATIO)):
         print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
-    _results.save(results, args, partial=not full)
+    _results.save(results, args)
     return 0
 
 

@@ -215,7 +215,7 @@ def main(argv=None):
              f'{logged * 100:.2f} % vs {bare * 100:.2f} %', f'<= +{GOAL_LATE * 100:g} %',
              logged - bare <= GOAL_LATE)):
         print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
-    _results.save(results, args, partial=not full or args.smoke)
+    _results.save(results, args)
 
 
 if __name__ == '__main__':
