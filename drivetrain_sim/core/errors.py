@@ -51,13 +51,19 @@ def unknown_name(name, known, what='parameter'):
     return f'unknown {what} {name!r}{hint}'
 
 
-def os_error_text(error, path=None):
+def os_error_line(error, path=None):
     """'PATH: strerror [ENAME]' for an OSError: the path and the errno, as a user reads it."""
-    path = error.filename if getattr(error, 'filename', None) is not None else path
+    path = getattr(error, 'filename', None) or path
     code = _errno.errorcode.get(error.errno, '') if error.errno else ''
     text = error.strerror or str(error) or type(error).__name__
-    line = (f'{os.fspath(path)}: ' if path is not None else '') + text + \
+    return (f'{os.fspath(path)}: ' if path is not None else '') + text + \
         (f' [{code}]' if code else '')
+
+
+def os_error_text(error, path=None):
+    """os_error_line, and for a rosbag2 directory given as a file, which file to give."""
+    line = os_error_line(error, path)
+    path = getattr(error, 'filename', None) or path
     if isinstance(error, IsADirectoryError) and path is not None and os.path.isdir(path):
         # A rosbag2 bag is a directory with metadata.yaml and its .mcap files.
         files = sorted(f for f in os.listdir(path) if f.endswith('.mcap'))

@@ -123,6 +123,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_parameter_events, QoSProfile
 from rclpy.serialization import serialize_message
 
+from ..core.errors import os_error_line
 from ..files.cdr import cdr_length
 from ..files.recording import PARAMETERS_METADATA, read_records, RECORDING_METADATA
 from ..files._fast_mcap import FastWriter
@@ -258,12 +259,6 @@ def _make_directory(directory):
         if error.filename is None:
             error.filename = directory
         raise
-
-
-def _os_error_text(path, error):
-    code = errno.errorcode.get(error.errno, '') if error.errno else ''
-    text = error.strerror or str(error) or type(error).__name__
-    return f'{path}: {text}' + (f' [{code}]' if code else '')
 
 
 class Recorder:
@@ -481,7 +476,7 @@ class Recorder:
         self._accepting = False
         if self._state == ERROR:
             return
-        self._error = _os_error_text(getattr(error, 'filename', None) or path, error)
+        self._error = os_error_line(error, path)
         if self._stream is not None:
             try:
                 self._stream.close()

@@ -18,6 +18,7 @@ import textwrap
 import threading
 import time
 
+from drivetrain_sim.core.errors import os_error_line
 from drivetrain_sim.files import cdr
 from drivetrain_sim.ros import recorder as recording
 from drivetrain_sim.files.msg_definitions import DELIMITER, dependencies, message_definition
@@ -469,6 +470,7 @@ def test_queue_overflow_counts_drops_exactly(tmp_path, monkeypatch):
 
 
 def test_error_text_names_errno(tmp_path):
+    """The recorder's error line (core.errors.os_error_line) names the path and the errno."""
     error = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-    assert recording._os_error_text('/x/run.mcap.part', error) == \
+    assert os_error_line(error, '/x/run.mcap.part') == \
         '/x/run.mcap.part: No space left on device [ENOSPC]'
