@@ -85,14 +85,6 @@ class Sink:
             self.on_output(float(time), Tick(row))
 
 
-def scenario_events(scenario, period):
-    """Scenario inputs as events, one a period, each just before the tick it drives."""
-    count = round(scenario.duration / period)
-    times = [k * period for k in range(count)]
-    values = scenario.values_at(np.array(times)).tolist()
-    return [Event(t, INPUT, scenario.topic, v) for t, v in zip(times, values)]
-
-
 def scenario_inputs(scenario, period):
     """Scenario inputs as one Inputs block, one a period, each just before the tick it drives."""
     times = np.array([k * period for k in range(round(scenario.duration / period))])

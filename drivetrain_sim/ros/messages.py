@@ -13,7 +13,6 @@ Joint conventions (REP 103: rad, rad/s, N·m):
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -79,11 +78,6 @@ def absorber_state(out, stamp_msg):
     msg.velocity = [float(out.absorber_speed - out.engine_speed)]
     msg.effort = [float(out.absorber_torque)]
     return msg
-
-
-def clock(stamp_msg):
-    """Return a rosgraph_msgs/Clock."""
-    return Clock(clock=stamp_msg)
 
 
 def status(name, level, message, values, hardware_id='drivetrain_sim'):

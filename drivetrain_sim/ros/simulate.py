@@ -101,10 +101,7 @@ class McapSink(Sink):
         self._times.append(np.asarray(times, dtype=float))
         self._shaft.append(np.asarray(outputs.shaft_torque, dtype=float))
         self._speed.append(np.asarray(speeds, dtype=float))
-        self._joints.append(np.column_stack([
-            outputs.engine_angle, outputs.vehicle_angle, outputs.absorber_angle,
-            outputs.engine_speed, outputs.vehicle_speed, outputs.absorber_speed,
-            outputs.engine_torque, outputs.shaft_torque, outputs.absorber_torque]))
+        self._joints.append(np.column_stack([getattr(outputs, c) for c in JOINT_COLUMNS]))
 
     def columns(self):
         """Return (times, shaft torque, vehicle speed, joint rows (n, 9)) of what was written."""
@@ -198,10 +195,7 @@ def from_recording(mcap_path, assignments=(), namespace=None, overrides=None, re
         # The node starts its clock at the first tick it receives.
         runtime.sim.set_state(runtime.sim.y, time=rec.ticks[0])
     run = rec.run
-    joints = ('engine', 'vehicle', 'absorber')
-    recorded = np.column_stack(
-        [getattr(run, f'{j}_{q}').value for q in ('angle', 'speed') for j in joints]
-        + [run.engine_torque.value, run.shaft_torque.value, run.absorber_torque.value])
+    recorded = np.column_stack([getattr(run, c).value for c in JOINT_COLUMNS])
     return runtime, rec.ticks, events, rec.epoch_ns, (run.namespace, recorded)
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from drivetrain_sim.core.inputs import THROTTLE
 from drivetrain_sim.core.model import ParameterError
-from drivetrain_sim.core.offline import drive, Event, INPUT, PARAMETERS, scenario_events, Sink, \
+from drivetrain_sim.core.offline import drive, Event, INPUT, PARAMETERS, scenario_inputs, Sink, \
     ticks_of
 from drivetrain_sim.core.runtime import Runtime
 from drivetrain_sim.files.scenario import load, parse
@@ -89,7 +89,7 @@ def test_scenario_events_precede_the_tick_they_drive():
     """One input a period, stamped a period before the tick, with the scenario's value."""
     s = parse({'duration': 0.01, 'points': [{'time': 0, 'throttle': 0.2},
                                             {'time': 0.01, 'throttle': 0.3}]})
-    events = scenario_events(s, 1e-3)
+    events = scenario_inputs(s, 1e-3).events()
     assert len(events) == 10 and events[0].time == 0.0
     assert events[5].value == pytest.approx(0.25, rel=1e-12)
 
