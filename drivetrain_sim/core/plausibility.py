@@ -41,17 +41,18 @@ class Monitor:
         self._samples = 0
 
     def observe(self, engine_speed, vehicle_speed):
-        """Take the published φ1' and φ2' (scalars, or arrays of a batch), rad/s."""
-        if np.ndim(engine_speed):
-            if np.size(engine_speed) == 0:
-                return
-            self._engine = min(self._engine, float(np.min(engine_speed)))
-            self._vehicle = min(self._vehicle, float(np.min(vehicle_speed)))
-            self._samples += int(np.size(engine_speed))
-        else:
-            self._engine = min(self._engine, float(engine_speed))
-            self._vehicle = min(self._vehicle, float(vehicle_speed))
-            self._samples += 1
+        """Take one cycle's published φ1' and φ2', rad/s (the per-cycle path: no numpy)."""
+        self._engine = min(self._engine, float(engine_speed))
+        self._vehicle = min(self._vehicle, float(vehicle_speed))
+        self._samples += 1
+
+    def observe_many(self, engine_speed, vehicle_speed):
+        """Take a batch's published φ1' and φ2' (arrays), rad/s."""
+        if np.size(engine_speed) == 0:
+            return
+        self._engine = min(self._engine, float(np.min(engine_speed)))
+        self._vehicle = min(self._vehicle, float(np.min(vehicle_speed)))
+        self._samples += int(np.size(engine_speed))
 
     def take(self):
         """Return the Window so far and start a new one."""

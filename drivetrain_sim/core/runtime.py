@@ -227,7 +227,7 @@ class Runtime:
         """
         out, done = self.sim.drive(steps, throttle, torque, self.components.engine_map)
         if self.sim.is_finite():
-            self.plausibility.observe(out.engine_speed, out.vehicle_speed)
+            self.plausibility.observe_many(out.engine_speed, out.vehicle_speed)
             return out, done, False
         self.faults += 1
         self.reset()
