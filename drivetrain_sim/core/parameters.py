@@ -50,14 +50,14 @@ class ParameterSpec:
             return value
         if isinstance(self.default, list):
             if isinstance(value, (list, tuple)):
-                value = [_number(v) for v in value]
+                value = [number(v) for v in value]
             if not isinstance(value, (list, tuple)) or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool)
                     and math.isfinite(v) for v in value):
                 raise ParameterError(f'{self.name} = {value!r} is not allowed: '
                                      f'it must be a list of finite numbers ({self.unit})')
             return [float(v) for v in value]
-        value = _number(value)
+        value = number(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f'{self.name} = {value!r} is not allowed: '
                                  f'it must be a number in {self.range_text()}')
@@ -75,7 +75,7 @@ class ParameterSpec:
         return f'[{self.low:g}, {self.high:g}] {self.unit}'.rstrip()
 
 
-def _number(value):
+def number(value):
     """
     Read a number written as text ('5e-3', '1E3', '.5') as Python's float() does.
 

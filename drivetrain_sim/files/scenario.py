@@ -23,21 +23,11 @@ from ..core.errors import unknown_name
 from ..core.inputs import THROTTLE, TORQUE, check_torque
 from ..core.loads import check_throttle
 from ..core.model import ParameterError
-from ..core.parameters import flatten
+from ..core.parameters import flatten, number
 
 #: The keys of a scenario file, and of each of its points.
 KEYS = ('duration', 'interpolation', 'parameters', 'points')
 POINT_KEYS = ('time', 'throttle', 'torque')
-
-
-def _number(value):
-    """Read a number as text ('5e-3') as Python's float() does; leave others unchanged."""
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            pass
-    return value
 
 
 @dataclass(frozen=True)
@@ -97,14 +87,14 @@ def parse(document, source='scenario'):
     check = check_throttle if kind == 'throttle' else check_torque
     times, values = [], []
     for p in points:
-        t = _number(p.get('time'))
+        t = number(p.get('time'))
         if isinstance(t, bool) or not isinstance(t, (int, float)) or t < 0 or (
                 times and t < times[-1]):
             raise ParameterError(f'{source}: point times must be numbers >= 0 in order, '
                                  f'got {t!r}')
         times.append(float(t))
-        values.append(check(_number(p[kind])))
-    duration = _number(document.get('duration', times[-1]))
+        values.append(check(number(p[kind])))
+    duration = number(document.get('duration', times[-1]))
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
         raise ParameterError(f'{source}: duration = {duration!r} must be a number > 0 (s)')
     return Scenario(duration=float(duration), times=tuple(times),
