@@ -65,11 +65,16 @@ def os_error_text(error, path=None):
     line = os_error_line(error, path)
     path = getattr(error, 'filename', None) or path
     if isinstance(error, IsADirectoryError) and path is not None and os.path.isdir(path):
-        # A rosbag2 bag is a directory with metadata.yaml and its .mcap files.
-        files = sorted(f for f in os.listdir(path) if f.endswith('.mcap'))
-        if files:
-            line += f': give one of its MCAP files, e.g. {os.path.join(path, files[0])}'
+        line += bag_hint(path)
     return line
+
+
+def bag_hint(directory):
+    """': give one of its MCAP files, e.g. FILE' for a rosbag2 bag directory, or ''."""
+    # A rosbag2 bag is a directory with metadata.yaml and its .mcap files.
+    files = sorted(f for f in os.listdir(directory) if f.endswith('.mcap'))
+    return f': give one of its MCAP files, e.g. {os.path.join(directory, files[0])}' \
+        if files else ''
 
 
 def describe(error, path=None):

@@ -118,10 +118,6 @@ def split_topic(topic):
     return None
 
 
-#: The first (and last) bytes of an MCAP file.
-MCAP_MAGIC = b'\x89MCAP0\r\n'
-
-
 def check_recording(path):
     """
     Refuse, in one line, what is not a complete MCAP file (errors.UserError).
@@ -129,22 +125,21 @@ def check_recording(path):
     A directory (a rosbag2 bag) names its .mcap files; a file cut off at the
     end (a killed recorder, a full disk) points to `drivetrain-sim recover`.
     """
-    from ..core.errors import UserError
+    from ..core.errors import bag_hint, UserError
     path = Path(path)
     if path.is_dir():
-        files = sorted(path.glob('*.mcap'))
-        hint = (f': give one of its MCAP files, e.g. {files[0]}' if files else
-                ': give an .mcap file')
-        raise UserError(f'{path}: is a directory (a rosbag2 bag?){hint}')
+        raise UserError(f'{path}: is a directory (a rosbag2 bag?)'
+                        f'{bag_hint(path) or ": give an .mcap file"}')
     if not path.exists():
         raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(path))
     if str(path).endswith('.mcap.part'):
         raise UserError(f'{path}: a recording still being written or cut off: '
                         f'`drivetrain-sim recover {path}` writes what it holds into a '
                         'complete file')
+    from mcap.writer import MCAP0_MAGIC
     with open(path, 'rb') as file:
-        head = file.read(len(MCAP_MAGIC))
-    if head != MCAP_MAGIC:
+        head = file.read(len(MCAP0_MAGIC))
+    if head != MCAP0_MAGIC:
         raise UserError(f'{path}: not an MCAP file (it does not start with the MCAP magic)')
     if not is_complete(path):
         raise UserError(f'{path}: the MCAP file is cut off (no footer: a killed recorder '
