@@ -24,8 +24,9 @@ def main(args):
     config = read_config(args.config, args.set)
     analysis = analyze(config.params, config.values, order=args.order,
                        damping_ratio=args.damping_ratio, rpm_range=args.rpm_range)
+    # ignored_parameters stays in the JSON for its readers: empty, unknown names are refused.
     result = finite_json({'command': 'analyze', 'config': args.config,
-                          'ignored_parameters': list(config.ignored), **analysis.as_json()})
+                          'ignored_parameters': [], **analysis.as_json()})
     print(json.dumps(result, indent=2) if args.json else text(result))
     if args.plot:
         for path in plot_analysis(result, args.plot):
@@ -46,8 +47,6 @@ def text(result, rows=16):
              f"  speeds: engine order {s['order']:g}, direct gear, wheel radius "
              f"{s['wheel_radius_m']:g} m, final drive {s['final_drive_ratio']:g} "
              f"({s['source']})", '']
-    if result['ignored_parameters']:
-        lines.insert(-1, '  not used here: ' + ', '.join(result['ignored_parameters']))
     lines.append('Natural frequencies (undamped) and the speeds at which order '
                  f"{s['order']:g} excites them:")
     lines.append('  %-17s %4s %9s %7s %10s %9s  %s' % (

@@ -50,8 +50,9 @@ def main(args):
         damping_ratio=args.damping_ratio, runup=args.runup, runup_rate=args.runup_rate,
         runup_step=args.runup_step, progress=bar)
     bar.close()
+    # ignored_parameters stays in the JSON for its readers: empty, unknown names are refused.
     result = finite_json({'command': 'tune', 'config': args.config,
-                          'ignored_parameters': list(config.ignored),
+                          'ignored_parameters': [],
                           **recommendation.as_json()})
     print(json.dumps(result, indent=2) if args.json else text(result))
     if args.plot:

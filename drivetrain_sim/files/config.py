@@ -100,13 +100,12 @@ class Config:
     A configuration read for the tools: the Drivetrain and the values behind it.
 
     values: the checked, ROS-named values of the file and the --set
-    assignments; ignored: always empty (unknown names are refused).
+    assignments (unknown names are refused, none is set aside).
     """
 
     path: str
     params: object
     values: dict
-    ignored: tuple = ()
 
 
 def read_config(path=None, assignments=()):
