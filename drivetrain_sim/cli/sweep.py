@@ -69,27 +69,22 @@ def report(spec, result, ranked):
     return '\n'.join(lines)
 
 
-def _refuse(message):
-    print(f'drivetrain-sim sweep: {message}', file=sys.stderr)
-    return 2
-
-
 def main(args):
     """Run the sweep; 0 done, 1 rows lost with workers, 2 refused input, 130 Ctrl-C."""
     from ..sweep import plan as sweep
     from ..sweep import spec as sweep_spec
     from ..sweep import table as sweep_table
     from ._progress import Progress
+    from ..core.errors import INTERRUPTED, UserError
     if args.workers is not None and args.workers < 1:
-        return _refuse(f'--workers {args.workers}: must be a whole number >= 1')
+        raise UserError(f'--workers {args.workers}: must be a whole number >= 1')
     if args.top < 0:
-        return _refuse(f'--top {args.top}: must be >= 0')
+        raise UserError(f'--top {args.top}: must be >= 0')
     spec = sweep_spec.load(args.spec)        # SpecError: one line, exit 2 (cli.main)
     try:
         the_plan = sweep.plan(spec, args.out)    # hashes the drives: may take a while
     except KeyboardInterrupt:
-        print('drivetrain-sim sweep: interrupted before any run', file=sys.stderr)
-        return 130
+        raise UserError('interrupted before any run', INTERRUPTED) from None
     bar = Progress(len(the_plan.tasks), 'sweep', enabled=args.progress)
     start, resumed = time.perf_counter(), len(the_plan.done)
 
@@ -109,10 +104,9 @@ def main(args):
         bar.close()
         kept = len(sweep_table.existing_rows(args.out, sweep_table.schema(spec),
                                              {t.key for t in the_plan.tasks}))
-        print(f'drivetrain-sim sweep: interrupted: {kept} of {len(the_plan.tasks)} rows are '
-              f'on disk ({sweep_table.parts_dir(args.out)}); rerun the same command to '
-              'compute the rest', file=sys.stderr)
-        return 130
+        raise UserError(f'interrupted: {kept} of {len(the_plan.tasks)} rows are on disk '
+                        f'({sweep_table.parts_dir(args.out)}); rerun the same command to '
+                        'compute the rest', INTERRUPTED) from None
     bar.close()
     print(report(spec, result, sweep.best(spec, result.rows, args.top)))
     if args.plot:
