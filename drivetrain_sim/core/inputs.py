@@ -118,7 +118,7 @@ class InputArbiter:
         accepted (len(inputs),) bool; the refusal reasons), and leaves the
         arbiter as offering each input and calling mean_torque(t) at each tick
         would have left it (latest values, counts, stale state). The offline
-        driver's bulk path; test_inputs.py holds it to the loop.
+        driver's bulk path; test/files/test_scenario.py holds the bulk driver to the tick loop.
         """
         ticks = np.asarray(ticks, dtype=float)
         cutoffs = np.asarray(cutoffs, dtype=float)

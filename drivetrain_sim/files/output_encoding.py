@@ -1,12 +1,12 @@
 """
 The node's outputs as CDR bytes: one cycle (the node) or a whole drive (offline).
 
-The same messages as ros_messages builds (joint conventions there), encoded
+The same messages as ros.messages builds (joint conventions there), encoded
 through cdr_encode's fixed layouts instead of the Python message classes:
 the node publishes the bytes (rclpy's publish takes them as they are) and
 records them; offline writers encode a drive's columns in one numpy pass.
 test/files/test_output_encoding.py compares them with rclpy's serialize_message of
-ros_messages' messages. No ROS imports.
+ros.messages. No ROS imports.
 """
 
 import numpy as np

@@ -2,7 +2,7 @@
 What a recording holds, in numbers: its parameters, its duration, its peaks.
 
 `drivetrain-sim info FILE.mcap` prints it (cli/info.py). Computation only:
-it returns a RunInfo; the reading is mcap_input's and recording's.
+it returns a RunInfo; the reading is files.recording's and ros.recorder's.
 """
 
 from dataclasses import dataclass
@@ -53,7 +53,7 @@ QUANTITIES = (('shaft_torque', 'shaft torque M', 'N*m'),
 
 
 def peaks(run):
-    """Return the Peak of each quantity of a mcap_input.Run that has samples."""
+    """Return the Peak of each quantity of a files.recording.Run that has samples."""
     out = []
     for name, label, unit in QUANTITIES:
         series = getattr(run, name)

@@ -53,7 +53,7 @@ def held(series, times):
 
 
 def table(run):
-    """Return the Table of a mcap_input.Run: a row per joint_states sample."""
+    """Return the Table of a files.recording.Run: a row per joint_states sample."""
     times = run.engine_angle.time
     if not len(times):
         raise ValueError(f'{run.path}: no drivetrain/joint_states samples to export')

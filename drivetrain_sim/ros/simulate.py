@@ -3,7 +3,7 @@
 
 No ROS graph: the Runtime the node wraps is driven by offline.drive(), and
 the outputs are written to MCAP with the node's topics and message types
-(ros_messages builds them, recording.Recorder writes them).
+(ros.messages builds them, ros.recorder.Recorder writes them).
 
 - From a scenario (YAML, see scenario.py): the inputs are offered one a
   publish period, before the tick they drive.
@@ -147,7 +147,7 @@ class Recording:
 
     initial: dict          # the parameters (and run.*) the node started with
     changes: list          # [(time_ns, {name: value})] as recorded (stamp domain)
-    run: object            # mcap_input.Run
+    run: object            # files.recording.Run
     epoch_ns: int          # stamp = epoch + simulation time
     ticks: list            # simulation times of the outputs, s
     inputs: list           # offline.Inputs of each input topic, in simulation time

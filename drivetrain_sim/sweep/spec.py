@@ -11,7 +11,7 @@ A spec (see config/sweep_example.yaml)::
       absorber.damping: {sample: [0.01, 0.1]}                    # drawn by `sample`
     sample: {method: sobol, count: 8, seed: 1}                   # or latin_hypercube
     drives: [scenario_runup.yaml, 'recordings/*.mcap']           # relative to the spec
-    metrics: [shaft_torque_max, dynamic_factor]                  # default: sweep_metrics.DEFAULT
+    metrics: [shaft_torque_max, dynamic_factor]                  # default: sweep.metrics.DEFAULT
 
 The designs are the full factorial of the explicit and grid axes (the first
 axis varies slowest) times the points of the space-filling sample over the
@@ -53,7 +53,7 @@ class SweepSpec:
     axes: tuple            # the swept parameter names, in spec order
     designs: tuple         # one dict {axis: value} per design
     drives: tuple          # absolute paths, in spec order (globs expanded, sorted)
-    metrics: tuple         # names in sweep_metrics.METRICS
+    metrics: tuple         # names in sweep.metrics.METRICS
 
 
 def _closest(name, known):

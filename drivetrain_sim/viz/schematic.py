@@ -249,7 +249,7 @@ class Schematic:
         recording.send_columns(f'{root}/marks', indexes=index,
                                columns=rr.LineStrips2D.columns(strips=marks).partition(
                                    [3] * n))
-        time.sleep(0)  # a live sender yields the GIL between sends (see visualization.py)
+        time.sleep(0)  # a live sender yields the GIL between sends (see viz/live.py)
         recording.send_columns(f'{root}/springs', indexes=index,
                                columns=rr.LineStrips2D.columns(strips=springs).partition(
                                    [len(springs) // n] * n))

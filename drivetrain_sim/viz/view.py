@@ -1,7 +1,7 @@
 """
 ``drivetrain-sim view FILE.mcap [--save OUT.rrd]``: a recorded run in rerun.
 
-The recording's series go to the entity paths of visualization.py under the
+The recording's series go to the entity paths of viz/live.py under the
 same blueprint as a live run, plus what only a whole run shows:
 
 - envelope/max, envelope/min, envelope/mean: moving max, min and mean M̄ of
@@ -134,7 +134,7 @@ def _summary_text(run, drive, orders):
 
 def log_run(recording, run, schematic_rate=30.0, twist_scale=None):
     """
-    Log a mcap_input.Run and its derived series to `recording`; return what was computed.
+    Log a files.recording.Run and its derived series to `recording`; return what was computed.
 
     Returns a dict: drive (DriveSummary or None), orders (OrderMap or None),
     twist_scale, frames (schematic frames), values (scalars sent).
