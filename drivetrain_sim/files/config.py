@@ -9,7 +9,6 @@ topic and are not applied here. No ROS imports.
 """
 
 from dataclasses import dataclass
-import json
 
 from . import yamlfile
 from ..core import parameters as P
@@ -25,12 +24,8 @@ def is_recording(path):
 
 def recorded_start_values(path):
     """Return {name: value} of the node parameters a recording started with."""
-    from .recording import PARAMETERS_METADATA, read_records
-    metadata, _ = read_records(str(path), lambda topic: False)
-    values = {}
-    for record in metadata:
-        if record.name == PARAMETERS_METADATA:
-            values.update({name: json.loads(text) for name, text in record.metadata.items()})
+    from .recording import PARAMETERS_METADATA, read_records, start_values
+    values = start_values(read_records(str(path), lambda topic: False)[0])
     if not values:
         raise ValueError(f'{path}: no {PARAMETERS_METADATA} metadata record: not a '
                          'drivetrain_node recording')

@@ -15,6 +15,7 @@ they are as good as the recorder's latency.
 """
 
 from dataclasses import dataclass, field, fields
+import json
 import errno
 import os
 from pathlib import Path
@@ -371,3 +372,12 @@ def read_records(path, wanted):
         except Exception:  # noqa: B902
             pass
     return metadata, messages
+
+
+def start_values(metadata):
+    """Return {name: value} of the PARAMETERS_METADATA records among read_records' metadata."""
+    values = {}
+    for record in metadata:
+        if record.name == PARAMETERS_METADATA:
+            values.update({name: json.loads(text) for name, text in record.metadata.items()})
+    return values

@@ -125,7 +125,8 @@ from rclpy.serialization import serialize_message
 
 from ..core.errors import os_error_line
 from ..files.cdr import cdr_length
-from ..files.recording import PARAMETERS_METADATA, read_records, RECORDING_METADATA
+from ..files.recording import PARAMETERS_METADATA, read_records, RECORDING_METADATA, \
+    start_values
 from ..files._fast_mcap import FastWriter
 from ..files.msg_definitions import DefinitionNotFoundError, message_definition, topic_type_hash
 
@@ -751,10 +752,7 @@ def read_parameters(path):
     from rclpy.parameter import parameter_value_to_python
     from rclpy.serialization import deserialize_message
     metadata, messages = read_records(os.fspath(path), _is_parameter_topic)
-    initial = {}
-    for record in metadata:
-        if record.name == PARAMETERS_METADATA:
-            initial.update({name: json.loads(text) for name, text in record.metadata.items()})
+    initial = start_values(metadata)
     changes = []
     for _, _, message in messages:
         event = deserialize_message(message.data, ParameterEvent)
