@@ -155,11 +155,10 @@ class Recording:
 
 def read_recording(mcap_path, namespace=None):
     """Read a node recording into a Recording."""
-    from ..files.recording import check_recording, read_run
+    from ..files.recording import read_run
     from .recorder import read_parameters
-    check_recording(mcap_path)
+    run = read_run(mcap_path, namespace)     # check_recording first: one line if not whole
     initial, changes = read_parameters(mcap_path)
-    run = read_run(mcap_path, namespace)
     epoch = int(initial.get('run.epoch_ns', 0) or 0)
     base = (run.start_ns - epoch) / 1e9
     inputs = [Inputs(TORQUE, base + np.asarray(run.torque_input.time, dtype=float),
