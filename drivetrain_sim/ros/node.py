@@ -386,12 +386,17 @@ class DrivetrainNode(Node):
         self._serve_step()
 
     # -- inputs taken by the loop -------------------------------------------
-    def _take_inputs(self, now):
-        """Take all that waits on engine/torque and engine/throttle, oldest first; offer it."""
+    def _taken(self):
+        """Return what waits on the two input topics: (source_ns, topic, sub, data) each."""
         taken = []
         for topic, sub in self._inputs:
             taken.extend((source_ns, topic, sub, data)
                          for data, source_ns in self.taker.take(sub, M.INPUT_QOS.depth))
+        return taken
+
+    def _take_inputs(self, now):
+        """Take all that waits on engine/torque and engine/throttle, oldest first; offer it."""
+        taken = self._taken()
         if taken:
             self._offer(taken, now)
 
@@ -437,11 +442,7 @@ class DrivetrainNode(Node):
 
     def _take_external(self):
         """Take inputs and /clock; inputs published before a tick apply to that tick."""
-        inputs = []
-        for topic, sub in self._inputs:
-            inputs.extend((source_ns, topic, sub, data)
-                          for data, source_ns in self.taker.take(sub, M.INPUT_QOS.depth))
-        inputs.sort(key=lambda item: item[0])
+        inputs = sorted(self._taken(), key=lambda item: item[0])
         clocks = self.taker.take(self.sub_clock, M.CLOCK_IN_QOS.depth)
         first = 0
         for data, source_ns in clocks:
@@ -591,6 +592,10 @@ class DrivetrainNode(Node):
             sim_time = self.runtime.sim.time
         stamp_ns = self._epoch_ns + round(sim_time * 1e9)
         self._after_cycle(cycle, stamp_ns)
+        self._stop_at_duration(sim_time)
+
+    def _stop_at_duration(self, sim_time):
+        """Stop the node once timing.duration (if set) is reached."""
         if self.duration and sim_time >= self.duration - 0.5 * self.runtime.step:
             self.get_logger().info(f'timing.duration {self.duration:g} s reached: stopping')
             self.stop_event.set()
@@ -614,9 +619,7 @@ class DrivetrainNode(Node):
         if len(out.time):
             stamps = self._epoch_ns + np.round(out.time * 1e9).astype(np.int64)
             self._publish_rows(out, stamps)
-        if self.duration and sim_time >= self.duration - 0.5 * runtime.step:
-            self.get_logger().info(f'timing.duration {self.duration:g} s reached: stopping')
-            self.stop_event.set()
+        self._stop_at_duration(sim_time)
 
     def _publish_rows(self, out, stamps):
         """
