@@ -183,8 +183,12 @@ def parse(document, source='spec', base_dir='.'):
         key = sorted(unknown)[0]
         raise SpecError(f'{source}: unknown key {key!r}{_closest(key, _KEYS)}; allowed: '
                         + ', '.join(sorted(_KEYS)))
+    parameters = document.get('parameters') or {}
+    if not isinstance(parameters, dict):
+        raise SpecError(f'{source}: parameters: a mapping of parameter names to values, '
+                        'e.g. absorber: {damping: 0.3}')
     base = {}
-    for name, value in P.flatten(document.get('parameters') or {}).items():
+    for name, value in P.flatten(parameters).items():
         base[name] = _checked(_spec_of(name, f'{source}: parameters'), value,
                               f'{source}: parameters')
     axes = document.get('axes')

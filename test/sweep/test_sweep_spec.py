@@ -125,3 +125,10 @@ def test_the_example_spec_names_24_designs_over_its_two_drives():
                            str(config / 'scenario_tipin.yaml'))
     tipin = load_scenario(spec.drives[1])
     assert tipin.value_at(4.0) == 0.9 and tipin.value_at(8.0) == 0.2
+
+
+def test_parameters_that_are_not_a_mapping_are_refused_in_one_line():
+    """A list under parameters: is one SpecError (it was a traceback from flatten)."""
+    with pytest.raises(SpecError, match='parameters: a mapping of parameter names'):
+        parse({'parameters': [1, 2], 'axes': {'absorber.stiffness': [150.0, 250.0]},
+               'drives': ['x.yaml']})
