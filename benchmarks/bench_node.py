@@ -66,8 +66,12 @@ a subprocess; this process listens and drives it.
    late cycles and resyncs over the window by its /diagnostics; the loop's
    wake lateness p50/p99, late and resyncs. Goals: p50 <= 1.0 ms, p99 <=
    1.2 ms + the loop's lateness p99, and under the flood no resync the loop
-   did not also have. --rig runs part 5 alone; --smoke runs its baseline
-   and flood for 1 s each (test_benchmarks.py).
+   did not also have. Then drivetrain/get_state is called every 20 ms of
+   a run of each a realtime and a fast-mode node: the reply time is how
+   long a control call (pause, step) waits for the node's executor thread
+   while the loop runs; goal: fast mode's p99 <= the realtime node's + 5 ms,
+   none unanswered. --rig runs part 5 alone; --smoke runs its baseline, the
+   flood and the calls for 1 s each (test_benchmarks.py).
 
 When a goal of part 2 or 3 is missed (not with --quick unless --profile;
 never with --no-profile), the node runs once more in-process
@@ -1470,6 +1474,9 @@ RIG_STEP_EVERY = (0.009, 0.011)    # s between torque steps: ~100 latency sample
 RIG_FLOOD_RATE = 10_000            # Hz of the input flood, in bursts of 10 a millisecond
 GOAL_RIG_P50 = 1.0e-3              # s
 GOAL_RIG_P99_MARGIN = 1.2e-3       # s, over the bare loop's lateness p99 beside the run
+RIG_CALL_EVERY = 0.02             # s between two drivetrain/get_state calls
+RIG_CALL_TIMEOUT = 5.0            # s: a call unanswered by then counts as this long
+GOAL_FAST_CALL_MARGIN = 5e-3      # s, fast mode's reply p99 over the realtime node's
 #: The real-time settings, one run each: what the node does with each here.
 RIG_SETTINGS = (('baseline', []),
                 ('priority 10', ['realtime.priority:=10.0']),
@@ -1563,19 +1570,60 @@ def rig_run(tag, seconds, extra, directory, flood=False):
     return r
 
 
+def call_run(tag, seconds, params, directory):
+    """
+    Call drivetrain/get_state every RIG_CALL_EVERY for `seconds`; return the reply times.
+
+    A control call (pause, step) waits for the node's executor thread as this
+    one does, while the loop runs: in fast mode flat out, in realtime asleep
+    most of each period (the peer).
+    """
+    from std_srvs.srv import Trigger
+    ns = f'/bench{os.getpid()}_{tag}'
+    listener = Listener(ns, joints=False)
+    proc = start_node(ns, params, os.path.join(directory, f'{tag}.log'))
+    client = listener.node.create_client(Trigger, 'drivetrain/get_state')
+
+    def call():
+        done = threading.Event()
+        start = time.monotonic()
+        client.call_async(Trigger.Request()).add_done_callback(lambda _: done.set())
+        return time.monotonic() - start if done.wait(RIG_CALL_TIMEOUT) else None
+
+    if not client.wait_for_service(timeout_sec=30.0) or call() is None:
+        code, _, text = stop_node(proc)
+        raise SystemExit(f'{tag}: drivetrain/get_state unanswered (exit {code}):\n'
+                         f'{text[-2000:]}')
+    replies, end = [], time.monotonic() + seconds
+    while time.monotonic() < end:
+        replies.append(call())
+        time.sleep(RIG_CALL_EVERY)
+    code, _, _ = stop_node(proc)
+    listener.node.destroy_client(client)
+    listener.close()
+    return {'tag': tag, 'code': code, 'n': len(replies),
+            'unanswered': replies.count(None),
+            'reply': percentiles([RIG_CALL_TIMEOUT if r is None else r for r in replies])}
+
+
 def rig_part(seconds, directory, smoke=False):
-    """Part 5's runs: each real-time setting under steps, then the flood; return them."""
+    """Part 5's runs: each real-time setting under steps, the flood, the calls; return them."""
     runs = []
     for name, extra in RIG_SETTINGS[:1] if smoke else RIG_SETTINGS:
         log(f'part 5: {name}, {seconds:g} s')
         runs.append((name, rig_run(f'rig{len(runs)}', seconds, extra, directory)))
     log(f'part 5: 10-kHz flood, {seconds:g} s')
     runs.append(('flood 10 kHz', rig_run('flood', seconds, [], directory, flood=True)))
-    return runs
+    calls = {}
+    for mode, params in (('realtime', REALTIME_PARAMS), ('fast', FAST_PARAMS)):
+        log(f'part 5: get_state calls, {mode} mode, {seconds:g} s')
+        calls[mode] = call_run(f'calls_{mode}', seconds, params, directory)
+    return runs, calls
 
 
-def rig_lines(out, runs, seconds, smoke):
-    """Part 5's table and its goals; return the goals [(text, ok)]."""
+def rig_lines(out, part, seconds, smoke):
+    """Part 5's tables and their goals; return the goals [(text, ok)]."""
+    runs, calls = part
     out += ['', f'5  Test rig (issue 12): realtime node, engine/torque steps every '
             f'{RIG_STEP_EVERY[0] * 1e3:g}-{RIG_STEP_EVERY[1] * 1e3:g} ms, latency from the '
             'publish call here to the joint_states callback here with that effort; a bare '
@@ -1602,6 +1650,17 @@ def rig_lines(out, runs, seconds, smoke):
              (f'5: under a 10-kHz flood, no resync the loop beside it did not have: node '
               f'{flood["node"]["resyncs"]}, loop {flood["floor"]["resyncs"]}',
               flood['node']['resyncs'] <= flood['floor']['resyncs'])]
+    out += ['', f'   drivetrain/get_state every {RIG_CALL_EVERY * 1e3:g} ms for {seconds:g} s '
+            '(the executor thread answers while the loop runs; realtime: the peer)',
+            f'   {"mode":<16}{"reply p50/p99/max ms":>26}{"n":>6}{"unanswered":>12}']
+    for mode, c in calls.items():
+        reply = ' / '.join(ms(x) for x in c['reply'])
+        out.append(f'   {mode:<16}{reply:>26}{c["n"]:>6}{c["unanswered"]:>12}')
+    rt, fast = calls['realtime']['reply'], calls['fast']['reply']
+    goals.append((f'5: fast mode answers a call as a realtime node does: reply p99 <= the '
+                  f'realtime node\'s ({ms(rt[1])} ms) + 5 ms: {ms(fast[1])} ms',
+                  fast[1] <= rt[1] + GOAL_FAST_CALL_MARGIN
+                  and not calls['fast']['unanswered']))
     out += ['', 'Goals (issue 12):']
     for text, ok in goals:
         out.append(f'  {text} -> {"MET" if ok else "MISSED"}')

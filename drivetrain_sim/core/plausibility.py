@@ -61,6 +61,11 @@ class Monitor:
         return window
 
 
+def _speed(value):
+    """Format a speed for a message: 0.1 rad/s steps, small ones to two digits (not '-0.0')."""
+    return f'{value:.1f}' if abs(value) >= 0.1 else f'{value:.2g}'
+
+
 def judge(window, stall_speed, constant_load, drive_torque):
     """
     Return the Verdict of a Window.
@@ -73,14 +78,14 @@ def judge(window, stall_speed, constant_load, drive_torque):
     w1, w2 = window.engine_speed_min, window.vehicle_speed_min
     if window.samples:
         if w1 < 0.0:
-            warnings.append(f'engine turned backwards (lowest speed {w1:.1f} rad/s): '
+            warnings.append(f'engine turned backwards (lowest speed {_speed(w1)} rad/s): '
                             'a real engine stalls first')
         elif w1 < stall_speed:
             warnings.append(f'engine below the stall speed {stall_speed:g} rad/s (lowest '
-                            f'{w1:.1f} rad/s): a real engine would stall; engine.idle_speed '
+                            f'{_speed(w1)} rad/s): a real engine would stall; engine.idle_speed '
                             'adds an idle governor')
         if constant_load is not None and constant_load > 0.0 and w2 < 0.0:
-            warnings.append(f'vehicle moving backwards (shaft {w2:.1f} rad/s) under the '
+            warnings.append(f'vehicle moving backwards (shaft {_speed(w2)} rad/s) under the '
                             f'constant load {constant_load:g} N·m with a drive of '
                             f'{drive_torque:.1f} N·m: a constant load is not a brake')
     return Verdict(tuple(warnings), window)

@@ -78,6 +78,10 @@ CATCH_UP_CHUNK = 200
 STEP_CHUNK = 1000
 #: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
 WAIT_SLICE = 0.1
+#: Wall time between two hand-overs of the GIL by the fast loop, s (docs/test_rig.md).
+#: Without them the executor thread starved: a get_state call took 46-190 ms at p50
+#: and up to 5 s; with one every 2 ms, 1.6-2.3 ms, at no measurable cost in speed.
+FAST_HANDOVER = 2e-3
 #: What drivetrain/get_features reports, as simulation_interfaces' SimulatorFeatures would.
 FEATURES = ('get_features (GetSimulatorFeatures)', 'get_state (GetSimulationState)',
             'pause, resume (SetSimulationState PAUSED, PLAYING)',
@@ -369,12 +373,19 @@ class DrivetrainNode(Node):
             self._run_cycle(now)
 
     def _fast_loop(self):
+        handed = time.monotonic()
         while not self.stop_event.is_set():
             if self._paused:
                 self._paused_wait()
                 continue
             self._resumed = False
             now = time.monotonic()
+            if now - handed >= FAST_HANDOVER:
+                # A flat-out loop keeps the GIL from a waiting executor thread: it
+                # wakes on the release but this thread takes it back first. A sleep,
+                # even of 0, lets the scheduler run it (measured, docs/test_rig.md).
+                time.sleep(0)
+                handed = now
             self._take_inputs(now)
             self._run_batch(now)
 

@@ -91,7 +91,7 @@ def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(
 
 def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
     """
-    bench_node --smoke: part 5's baseline and flood, each goal of issue 12 judged.
+    bench_node --smoke: part 5's baseline, flood and calls, each goal of issue 12 judged.
 
     It reads the node's /diagnostics as ros.diagnostics names them: a renamed status
     or value it needs fails here, not in a benchmark nobody runs.
@@ -99,9 +99,9 @@ def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
     out, doc = smoke('bench_node.py', tmp_path)
     assert '5  Test rig (issue 12)' in out
     verdicts = re.findall(r'^  5: .* -> (MET|MISSED)$', out, re.M)
-    assert len(verdicts) == 3, out[-2000:]
+    assert len(verdicts) == 4, out[-2000:]
     rows = {line.split()[0] for line in out.splitlines() if line.startswith('   ')}
-    assert {'baseline', 'flood'} <= rows, out[-2000:]
+    assert {'baseline', 'flood', 'realtime', 'fast'} <= rows, out[-2000:]
 
 
 def test_soak_passes_a_short_pass_and_holds_every_cycle_in_its_files():
