@@ -232,7 +232,7 @@ NODE = (
                   "lock the process's memory in RAM (mlockall)", live=False),
     ParameterSpec('realtime.switch_interval', None, 0.0, 's',
                   "Python's thread switch interval (sys.setswitchinterval); 0: Python's "
-                  'default (0.005 s)', 0.0, 0.1, live=False),
+                  'default (0.005 s), in fast mode 0.0001 s', 0.0, 0.1, live=False),
 )
 
 SPECS = {s.name: s for s in DRIVETRAIN + LOAD_AND_START + NODE}

@@ -78,10 +78,11 @@ CATCH_UP_CHUNK = 200
 STEP_CHUNK = 1000
 #: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
 WAIT_SLICE = 0.1
-#: Wall time between two hand-overs of the GIL by the fast loop, s (docs/test_rig.md).
-#: Without them the executor thread starved: a get_state call took 46-190 ms at p50
-#: and up to 5 s; with one every 2 ms, 1.6-2.3 ms, at no measurable cost in speed.
-FAST_HANDOVER = 2e-3
+#: Python's thread switch interval in fast mode when realtime.switch_interval is 0, s.
+#: At the default 5 ms the flat-out loop starved the executor thread: a get_state call
+#: took 35-190 ms at p50 and up to 5 s; at 0.1 ms, 1 ms, at no cost in speed
+#: (docs/test_rig.md).
+FAST_SWITCH_INTERVAL = 1e-4
 #: What drivetrain/get_features reports, as simulation_interfaces' SimulatorFeatures would.
 FEATURES = ('get_features (GetSimulatorFeatures)', 'get_state (GetSimulationState)',
             'pause, resume (SetSimulationState PAUSED, PLAYING)',
@@ -333,6 +334,7 @@ class DrivetrainNode(Node):
         self.taker.destroy()
 
     def _loop(self):
+        switch_interval = sys.getswitchinterval()
         try:
             self._apply_realtime_settings()
             if self._paused:
@@ -344,13 +346,21 @@ class DrivetrainNode(Node):
             self.failed = error
             self.stop_event.set()
             raise
+        finally:
+            sys.setswitchinterval(switch_interval)     # process-wide: an in-process node's host
 
     def _apply_realtime_settings(self):
         """realtime.* parameters, on this (the loop) thread; one WARN for each refused."""
         v = self.runtime.values
+        switch_interval = v['realtime.switch_interval']
+        implied = not switch_interval and self.mode == 'fast'
         self.realtime_results = realtime_settings.apply(
             v['realtime.priority'], self._cpus, v['realtime.lock_memory'],
-            v['realtime.switch_interval'])
+            FAST_SWITCH_INTERVAL if implied else switch_interval)
+        if implied:
+            name, applied, text = self.realtime_results.pop()
+            self.realtime_results.append((name, applied, text + " (fast mode's default: the "
+                                          'services answer while the loop runs flat out)'))
         for name, applied, text in self.realtime_results:
             if applied:
                 self.get_logger().info(f'{name}: {text}')
@@ -373,19 +383,12 @@ class DrivetrainNode(Node):
             self._run_cycle(now)
 
     def _fast_loop(self):
-        handed = time.monotonic()
         while not self.stop_event.is_set():
             if self._paused:
                 self._paused_wait()
                 continue
             self._resumed = False
             now = time.monotonic()
-            if now - handed >= FAST_HANDOVER:
-                # A flat-out loop keeps the GIL from a waiting executor thread: it
-                # wakes on the release but this thread takes it back first. A sleep,
-                # even of 0, lets the scheduler run it (measured, docs/test_rig.md).
-                time.sleep(0)
-                handed = now
             self._take_inputs(now)
             self._run_batch(now)
 

@@ -10,6 +10,7 @@ import itertools
 import os
 from pathlib import Path
 import signal
+import sys
 import threading
 import time
 
@@ -21,6 +22,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from drivetrain_sim.ros.node import FAST_SWITCH_INTERVAL
 from ros_harness import node_process, params_from_file, to_ns
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
@@ -237,3 +239,24 @@ def test_realtime_settings_fall_back_with_one_warning_each():
     assert proc.returncode == 2
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and 'realtime.cpu_affinity' in lines[0], err
+
+
+@pytest.mark.parametrize('asked', [0.0, 0.002])
+def test_fast_mode_runs_at_a_short_switch_interval_and_gives_it_back(harness, asked):
+    """
+    Fast mode: 0.1 ms thread switches while the loop runs, unless one is asked; then back.
+
+    At Python's 5 ms the flat-out loop kept the GIL from the executor thread and a
+    service call waited up to seconds (bench_node part 5 measures the calls). The
+    setting is process-wide, so the loop gives the host process its own back.
+    """
+    before = sys.getswitchinterval()
+    h = harness(no_excitation(Parameter('timing.mode', value='fast'),
+                              Parameter('timing.duration', value=20.0),
+                              Parameter('realtime.switch_interval', value=asked)))
+    h.wait_for(lambda: h.node._published > 0, 10.0, 'a first batch')
+    during = sys.getswitchinterval()
+    h.node._thread.join(30.0)
+    assert not h.node._thread.is_alive()
+    assert during == pytest.approx(asked or FAST_SWITCH_INTERVAL)
+    assert sys.getswitchinterval() == before
