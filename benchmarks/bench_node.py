@@ -62,7 +62,8 @@ a subprocess; this process listens and drives it.
    under a 10-kHz engine/torque flood (bursts of 10 a millisecond, from its
    own process). Beside each run, the bare 1-ms loop (the floor) in another
    process at the same moment. Latency: the publish call here to the first
-   joint_states callback here with that effort (p50/p99/max); the node's
+   joint_states taken here with that effort (p50/p99/max; a thread that
+   waits on that subscription alone, not an executor callback); the node's
    late cycles and resyncs over the window by its /diagnostics; the loop's
    wake lateness p50/p99, late and resyncs. Goals: p50 <= 1.0 ms, p99 <=
    1.2 ms + the loop's lateness p99, and under the flood no resync the loop
@@ -479,9 +480,15 @@ def ros():
 
 
 class Listener:
-    """A node here: joint_states, /diagnostics, and engine/torque steps (optional)."""
+    """
+    A node here: joint_states, /diagnostics, and engine/torque steps (optional).
 
-    def __init__(self, ns, joints=True, steps=False):
+    With take=True joint_states is taken by a thread of its own that waits on
+    it alone (ros.take.Taker, as the node takes its inputs), not by an executor
+    callback: part 5's client, whose own overhead should not be the node's.
+    """
+
+    def __init__(self, ns, joints=True, steps=False, take=False):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -496,7 +503,15 @@ class Listener:
         self.first_joint = threading.Event()
         best_effort = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                                  reliability=ReliabilityPolicy.BEST_EFFORT)
-        if joints:
+        self._taker = self._take_thread = None
+        if joints and take:
+            from drivetrain_sim.ros.take import Taker
+            self._taker = Taker(self.node)
+            sub = self._taker.subscribe(JointState, 'drivetrain/joint_states', best_effort)
+            self._closing = threading.Event()
+            self._take_thread = threading.Thread(target=self._take_joints, args=(sub,),
+                                                 daemon=True)
+        elif joints:
             self.node.create_subscription(JointState, 'drivetrain/joint_states',
                                           self._on_joints, best_effort)
         self.node.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 50)
@@ -508,14 +523,28 @@ class Listener:
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
+        if self._take_thread is not None:
+            self._take_thread.start()
         self._stepping = threading.Event()
         self._step_thread = None
 
-    def _on_joints(self, msg, info):
-        now = time.monotonic_ns()
+    def _take_joints(self, sub):
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+        while not self._closing.is_set():
+            self._taker.wait(0.1)
+            with sub.handle:
+                while (got := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    now, wall = time.monotonic_ns(), time.time_ns()
+                    data, info = got
+                    self._on_joints(deserialize_message(data, JointState), info, now, wall)
+
+    def _on_joints(self, msg, info, now=None, wall=None):
+        now = time.monotonic_ns() if now is None else now
+        wall = time.time_ns() if wall is None else wall
         self.joints.append((now, msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
                             info['source_timestamp'], info['received_timestamp'],
-                            msg.effort[0], time.time_ns()))
+                            msg.effort[0], wall))
         self.first_joint.set()
 
     def _on_diag(self, msg):
@@ -551,6 +580,11 @@ class Listener:
 
     def close(self):
         self.stop_steps()
+        if self._take_thread is not None:
+            self._closing.set()
+            self._taker.wake()
+            self._take_thread.join()
+            self._taker.destroy()
         self.executor.shutdown()
         self.thread.join()
         self.node.destroy_node()
@@ -1531,7 +1565,7 @@ def diag_between(listener, w0, w1, wait=1.5):
 def rig_run(tag, seconds, extra, directory, flood=False):
     """A realtime node under torque steps (or a flood), the bare loop beside it."""
     ns = f'/bench{os.getpid()}_{tag}'
-    listener = Listener(ns, steps=not flood)
+    listener = Listener(ns, steps=not flood, take=True)
     proc = start_node(ns, list(REALTIME_PARAMS) + list(extra),
                       os.path.join(directory, f'{tag}.log'))
     wait_for(listener.first_joint, 30.0, proc, tag)
@@ -1626,7 +1660,8 @@ def rig_lines(out, part, seconds, smoke):
     runs, calls = part
     out += ['', f'5  Test rig (issue 12): realtime node, engine/torque steps every '
             f'{RIG_STEP_EVERY[0] * 1e3:g}-{RIG_STEP_EVERY[1] * 1e3:g} ms, latency from the '
-            'publish call here to the joint_states callback here with that effort; a bare '
+            'publish call here to the joint_states taken here (its own thread) with that '
+            'effort; a bare '
             f'1-ms loop in its own process beside each {seconds:g}-s run (same moment)',
             f'   {"run":<16}{"latency p50/p99/max ms":>26}{"n":>6}{"node late/resyncs":>20}'
             f'{"loop lateness p50/p99 ms":>27}{"loop late/resyncs":>19}  setting']
