@@ -80,8 +80,8 @@ STEP_CHUNK = 1000
 WAIT_SLICE = 0.1
 #: Python's thread switch interval in fast mode when realtime.switch_interval is 0, s.
 #: At the default 5 ms the flat-out loop starved the executor thread: a get_state call
-#: took 35-190 ms at p50 and up to 5 s; at 0.1 ms, 1 ms, at no cost in speed
-#: (docs/test_rig.md).
+#: took 35-190 ms at p50 and up to 5 s; at 0.1 ms it is answered in about 1 ms, at no
+#: cost in speed (docs/test_rig.md).
 FAST_SWITCH_INTERVAL = 1e-4
 #: What drivetrain/get_features reports, as simulation_interfaces' SimulatorFeatures would.
 FEATURES = ('get_features (GetSimulatorFeatures)', 'get_state (GetSimulationState)',
