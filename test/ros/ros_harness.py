@@ -47,6 +47,32 @@ def params_from_file(path):
     return [Parameter(name, value=value) for name, value in load_parameter_file(path).items()]
 
 
+class Spinner:
+    """Nodes spun by one SingleThreadedExecutor on a background thread."""
+
+    def __init__(self, *nodes):
+        """Add `nodes` to a new executor and start spinning it."""
+        self.executor = SingleThreadedExecutor()
+        for node in nodes:
+            self.executor.add_node(node)
+        self._spinning = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        # Not executor.spin(): shutdown() destroys the executor's guard condition while
+        # spin() may still be in a callback (an InvalidHandle in that thread); this loop
+        # ends first.
+        while self._spinning:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        """Stop spinning, then shut the executor down."""
+        self._spinning = False
+        self.thread.join()
+        self.executor.shutdown()
+
+
 class Harness:
     """A DrivetrainNode in namespace `ns` and a probe node, spinning in the background."""
 
@@ -71,11 +97,7 @@ class Harness:
         self.torque_pub = self.probe.create_publisher(Float64, 'engine/torque', 10)
         self.throttle_pub = self.probe.create_publisher(Float64, 'engine/throttle', 10)
         self.clock_pub = self.probe.create_publisher(Clock, '/clock', 100)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.probe)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.node, self.probe)
         self.wait_for(lambda: self.clock_pub.get_subscription_count() > 0
                       or self.node.mode != 'external', 10.0, 'discovery')
         if start:
@@ -90,8 +112,7 @@ class Harness:
     def close(self):
         """Stop the loop, the executor and both nodes."""
         self.node.stop()
-        self.executor.shutdown()
-        self.thread.join()
+        self.spinner.close()
         self.node.destroy_node()
         self.probe.destroy_node()
 

@@ -20,13 +20,11 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.srv import SetParameters
@@ -37,7 +35,7 @@ from std_srvs.srv import Trigger
 from drivetrain_sim.ros.diagnostics import named
 from drivetrain_sim.core.loads import EngineMap
 from drivetrain_sim.files.recover import recover
-from ros_harness import Harness, node_process, to_ns
+from ros_harness import Harness, node_process, Spinner, to_ns
 from test_node_process import joint_states_in
 from test_visualization import _server as rerun_server, free_port
 
@@ -179,10 +177,7 @@ class Probe:
                                       self._keep(self.joints, self.joint_gids), DEEP_RELIABLE)
         self.node.create_subscription(DiagnosticArray, '/diagnostics',
                                       self._keep(self.diagnostics, self.diagnostic_gids), 50)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.node)
 
     @staticmethod
     def _keep(messages, gids):
@@ -203,8 +198,7 @@ class Probe:
 
     def close(self):
         """Stop spinning and destroy the node."""
-        self.executor.shutdown()
-        self.thread.join()
+        self.spinner.close()
         self.node.destroy_node()
 
 
