@@ -10,10 +10,12 @@ TICK_TIMEOUT), and each input goes out after the tick before its time and a
 short gap before the next: the node takes every input between the same two
 ticks as the recording's node did, however fast or slow it runs. (Without
 that handshake, ticks queued in the node would let a later input overtake
-them: a node's executor serves its input subscriptions first.) The first
-tick goes out again every FIRST_TICK_RETRY until answered: the node reads
-/clock best effort, and its reader can match this writer after this writer
-has matched it (discovery is not symmetric), so that one message is lost.
+them: a node's executor serves its input subscriptions first.) Once both
+directions are matched here, the first tick waits MATCH_SETTLE more: the
+node's side of each match (its best-effort /clock reader, its joint_states
+writer) can come after this side's, and a tick or answer sent before it is
+lost. A tick cannot simply be sent again: a node that got it answers the
+repeat too, and its recording would hold that output twice.
 
 Every wait is bounded and ends in one line (errors.UserError, exit 1): no
 node subscribing within WAIT_FOR_SUBSCRIBERS, a tick not answered within
@@ -35,9 +37,8 @@ from .simulate import read_recording
 INPUT_GAP = 0.002
 #: Longest wait for the node's output of a tick, s.
 TICK_TIMEOUT = 2.0
-#: Resend of the unanswered first tick, s: well over a node's answer (milliseconds, tens
-#: under load), since a node that did get it answers the repeat again (a duplicate).
-FIRST_TICK_RETRY = 0.5
+#: Wait after the matches seen here before the first tick, for the node's side of them, s.
+MATCH_SETTLE = 0.5
 #: Longest wait for a node subscribing to what is replayed, s.
 WAIT_FOR_SUBSCRIBERS = 5.0
 #: Longest wait for the node's parameter service (its discovery, then each answer), s.
@@ -135,6 +136,7 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
                 raise UserError(f'nobody publishes {answers.topic_name} (waited '
                                 f'{wait_for_subscribers:g} s): the node answers each tick '
                                 'there; nothing was replayed', FAILED)
+            time.sleep(MATCH_SETTLE)
         if client is not None and any(kind == 'parameters' for _, kind, _ in schedule) \
                 and not client.wait_for_services(SERVICE_TIMEOUT):
             raise UserError(f'{_remote(namespace)}: its parameter services did not appear '
@@ -156,15 +158,15 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
                 time.sleep(pause)
             if kind == 'clock':
                 tick_ns = round(t * 1e9)
-                if not _tick(pubs['clock'], Clock(clock=stamp(tick_ns)), done,
-                             lambda: answered['stamp'] >= tick_ns, tick_timeout,
-                             FIRST_TICK_RETRY if not counts['clock'] else tick_timeout):
-                    topic = node.resolve_topic_name('drivetrain/joint_states')
-                    raise UserError(
-                        f'the node did not answer the tick at t = {t:.6f} s within '
-                        f'{tick_timeout:g} s (no {topic} stamped with it; is it '
-                        'running with use_sim_time:=true?); '
-                        f"{counts['clock']} ticks were replayed", FAILED)
+                pubs['clock'].publish(Clock(clock=stamp(tick_ns)))
+                with done:
+                    if not done.wait_for(lambda: answered['stamp'] >= tick_ns, tick_timeout):
+                        topic = node.resolve_topic_name('drivetrain/joint_states')
+                        raise UserError(
+                            f'the node did not answer the tick at t = {t:.6f} s within '
+                            f'{tick_timeout:g} s (no {topic} stamped with it; is it '
+                            'running with use_sim_time:=true?); '
+                            f"{counts['clock']} ticks were replayed", FAILED)
                 counts[kind] += 1
             elif kind == 'parameters':
                 _set_parameters(client, value, t, namespace)
@@ -179,18 +181,6 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
         if spinner.is_alive():
             spinner.join()
         node.destroy_node()
-
-
-def _tick(publisher, message, done, answered, timeout, every):
-    """Publish a tick, again every `every` s, until answered(); False after `timeout` s."""
-    deadline = time.monotonic() + timeout
-    while True:
-        publisher.publish(message)
-        with done:
-            if done.wait_for(answered, max(0.0, min(every, deadline - time.monotonic()))):
-                return True
-        if time.monotonic() >= deadline:
-            return False
 
 
 def _remote(namespace):
