@@ -15,6 +15,9 @@ paper's drivetrain, engine-order-2 excitation, road load) recording to MCAP:
 - realtime: --realtime-seconds (default 600) in realtime mode, its late
   cycles, resyncs and period statistics read from /diagnostics.
 
+Each starts paused (simulation.start_paused) and is resumed (drivetrain/
+resume) once this process has a /diagnostics report from it: DDS discovery
+under load took longer than a short fast phase, which then ran unwatched.
 Both stop by themselves at timing.duration. A driver in this process reads
 drivetrain/vehicle_speed 20 times a (wall) second and drives up and down
 through the resonance band again and again: throttle 0.7 up to 55 km/h, then
@@ -109,6 +112,8 @@ PUBLISH_RATE = 1000.0
 UP_KMH, DOWN_KMH = 55.0, 8.0
 UP_THROTTLE, DOWN_TORQUE = 0.7, -60.0
 DRIVE_PERIOD = 0.05
+#: Longest wait for the paused node's first /diagnostics report and its resume answer, s.
+RESUME_TIMEOUT = 30.0
 #: Wall seconds before the node's end when the driver stops publishing: inputs
 #: still arriving while the node closes its recording are counted as dropped
 #: (see docs/reliability.md), and this checks the recording, not that.
@@ -138,8 +143,10 @@ class Driver:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64
-        self.rclpy, self.Float64 = rclpy, Float64
+        from std_srvs.srv import Trigger
+        self.rclpy, self.Float64, self.Trigger = rclpy, Float64, Trigger
         self.node = rclpy.create_node('soak_driver', namespace=NAMESPACE)
+        self._resume = self.node.create_client(Trigger, 'drivetrain/resume')
         latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                             reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(Float64, 'drivetrain/vehicle_speed', self._speed, latest)
@@ -198,6 +205,19 @@ class Driver:
             self.throttle.publish(self.Float64(data=UP_THROTTLE))
         else:
             self.torque.publish(self.Float64(data=DOWN_TORQUE))
+
+    def resume(self, timeout):
+        """Wait for the node's first report, then resume it; False if not within timeout s."""
+        deadline = time.monotonic() + timeout
+        while not self.status and time.monotonic() < deadline:
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+        if not self.status or not self._resume.wait_for_service(
+                timeout_sec=max(0.0, deadline - time.monotonic())):
+            return False
+        future = self._resume.call_async(self.Trigger.Request())
+        self.rclpy.spin_until_future_complete(self.node, future,
+                                              timeout_sec=max(0.0, deadline - time.monotonic()))
+        return future.done() and future.result().success
 
     def values(self, part):
         """Return the newest key/values of the node's status PART ({} before any)."""
@@ -285,7 +305,8 @@ def run_phase(name, mode, seconds, directory, args):
     log = open(directory / f'{name}.log', 'w')
     command = [str(NODE), '--ros-args', '-r', f'__ns:={NAMESPACE}',
                '-p', f'timing.mode:={mode}', '-p', f'timing.duration:={float(seconds)}',
-               '-p', 'recording.enabled:=true', '-p', f'recording.path:={path}']
+               '-p', 'recording.enabled:=true', '-p', f'recording.path:={path}',
+               '-p', 'simulation.start_paused:=true']
     driver = Driver()
     driver.duration = float(seconds)
     print(f'\n== {name}: {seconds:g} s simulated in {mode} mode, recording to {path}',
@@ -295,6 +316,10 @@ def run_phase(name, mode, seconds, directory, args):
                             env=os.environ.copy())
     samples, next_sample = [], began
     try:
+        if not driver.resume(RESUME_TIMEOUT):
+            raise SystemExit(f'soak: {name}: no /diagnostics report or drivetrain/resume '
+                             f'answer from the node within {RESUME_TIMEOUT:g} s (see {log.name})')
+        began_run = time.monotonic()
         while proc.poll() is None:
             driver.step()
             now = time.monotonic()
@@ -311,7 +336,7 @@ def run_phase(name, mode, seconds, directory, args):
                           flush=True)
                 next_sample += args.rss_interval
             time.sleep(DRIVE_PERIOD)
-        wall = time.monotonic() - began
+        wall = time.monotonic() - began_run
         for _ in range(50):          # what was already on the wire
             driver.step()
     finally:
