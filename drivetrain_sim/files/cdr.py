@@ -51,6 +51,12 @@ def _plan(type_name, depth=0):
     return tuple(merged)
 
 
+def _count(data, pos):
+    """Return (the uint32 length or count at body offset ``pos``, aligned; the offset after it)."""
+    pos = (pos + 3) & ~3
+    return _U32(data, 4 + pos)[0], pos + 4
+
+
 def _walk(plan, data, pos):
     """Return the end of one serialized value of ``plan`` at body offset ``pos``."""
     for op, arg, count in plan:
@@ -58,25 +64,19 @@ def _walk(plan, data, pos):
             pos = ((pos + arg - 1) // arg) * arg + arg * count
         elif op == _STRING or op == _ARR_STRING:
             for _ in range(count or 1):
-                pos = (pos + 3) & ~3
-                pos += 4 + _U32(data, 4 + pos)[0]
+                length, pos = _count(data, pos)
+                pos += length
         elif op == _SEQ_PRIM:
-            pos = (pos + 3) & ~3
-            n = _U32(data, 4 + pos)[0]
-            pos += 4
+            n, pos = _count(data, pos)
             if n:
                 pos = ((pos + arg - 1) // arg) * arg + arg * n
         elif op == _SEQ_STRING:
-            pos = (pos + 3) & ~3
-            n = _U32(data, 4 + pos)[0]
-            pos += 4
+            n, pos = _count(data, pos)
             for _ in range(n):
-                pos = (pos + 3) & ~3
-                pos += 4 + _U32(data, 4 + pos)[0]
+                length, pos = _count(data, pos)
+                pos += length
         elif op == _SEQ_STRUCT:
-            pos = (pos + 3) & ~3
-            n = _U32(data, 4 + pos)[0]
-            pos += 4
+            n, pos = _count(data, pos)
             for _ in range(n):
                 pos = _walk(arg, data, pos)
         else:                             # _ARR_STRUCT
