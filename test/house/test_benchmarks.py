@@ -43,6 +43,24 @@ def smoke(script, tmp_path):
     return out, doc
 
 
+#: Every benchmark this file runs in its smoke mode: the three of the parametrized test,
+#: and bench_core, bench_sweep and bench_node, whose tests also check their parts.
+SMOKED = ('bench_tuning.py', 'bench_recorder.py', 'bench_visualization.py',
+          'bench_core.py', 'bench_sweep.py', 'bench_node.py')
+
+
+def test_every_benchmark_has_a_smoke_run_here_and_a_place_in_make_bench():
+    """A benchmarks/bench_*.py that no test runs (or `make bench` leaves out) would rot."""
+    scripts = sorted(p.name for p in (REPO / 'benchmarks').glob('bench_*.py'))
+    assert scripts == sorted(SMOKED)
+    source = Path(__file__).read_text(encoding='utf-8')
+    for script in SMOKED:
+        assert f"smoke('{script}'" in source or f"('{script}', " in source, script
+    listed = re.search(r'^BENCHMARKS := (.*)$', (REPO / 'Makefile').read_text(encoding='utf-8'),
+                       re.M).group(1).split()
+    assert sorted(f'{name}.py' for name in listed) == scripts
+
+
 @pytest.mark.parametrize('script, goals', [('bench_tuning.py', 2), ('bench_recorder.py', 3),
                                            ('bench_visualization.py', 3)])
 def test_bench_smoke_prints_and_records_every_goal(script, goals, tmp_path):
