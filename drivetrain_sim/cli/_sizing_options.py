@@ -1,4 +1,6 @@
-"""The options analyze and tune share."""
+"""The options analyze and tune share, and their checks."""
+
+from . import _checks
 
 
 def add_sizing_options(parser):
@@ -15,3 +17,9 @@ def add_sizing_options(parser):
                         help='damping ratio put on a link the file leaves undamped, for the '
                              'damped curves (default 0.02)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
+
+
+def check_sizing_options(args):
+    """Refuse a shared option's value that is not allowed (UserError, one line)."""
+    _checks.positive('--order', args.order, 'engine order', '2')
+    _checks.positive('--damping-ratio', args.damping_ratio, 'of critical damping', '0.02')

@@ -16,6 +16,15 @@ from ..sizing.frequency_response import frequency_grid, response
 _RPM = 60.0 / (2.0 * math.pi)
 
 
+#: The files analyze --plot writes.
+ANALYSIS_FILES = ('response.png', 'modes.png')
+
+
+def tuning_files(runup):
+    """Return the files tune --plot writes (runup.png only with --runup)."""
+    return ('tuning_response.png',) + (('runup.png',) if runup else ())
+
+
 def plot_analysis(result, directory):
     """Write response.png (shaft torque over rpm and km/h) and modes.png into directory."""
     plt = _pyplot()

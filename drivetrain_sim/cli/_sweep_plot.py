@@ -14,6 +14,11 @@ import numpy as np
 from ..sweep.metrics import METRICS
 
 
+def files(spec):
+    """Return the files plot() writes for a spec: sweep_METRIC.png for each metric."""
+    return [f'sweep_{name}.png' for name in spec.metrics]
+
+
 def plot(spec, rows, directory):
     """Write sweep_METRIC.png into directory for each metric; return the paths."""
     import matplotlib
@@ -46,7 +51,7 @@ def plot(spec, rows, directory):
         panels[0][0].legend(fontsize=7)
         figure.suptitle(metric.description)
         figure.tight_layout()
-        path = os.path.join(directory, f'sweep_{name}.png')
+        path = os.path.join(directory, files(spec)[spec.metrics.index(name)])
         figure.savefig(path, dpi=90)
         plt.close(figure)
         paths.append(path)

@@ -3,7 +3,10 @@
 import json
 import sys
 
-from ._sizing_options import add_sizing_options
+import os
+
+from . import _checks, _output
+from ._sizing_options import add_sizing_options, check_sizing_options
 
 
 def add_arguments(parser):
@@ -13,14 +16,20 @@ def add_arguments(parser):
                         help='engine speeds of the response curves (default: around the '
                              'natural frequencies)')
     parser.add_argument('--plot', metavar='DIR', help='write response.png and modes.png')
+    _output.add_force(parser, 'the plots in --plot DIR')
 
 
 def main(args):
     """Run `drivetrain-sim analyze`; return the exit code."""
     from ._json import finite_json
-    from ._sizing_plots import plot_analysis
+    from ._sizing_plots import ANALYSIS_FILES, plot_analysis
     from ..files.config import read_config
     from ..sizing.analyze import analyze
+    check_sizing_options(args)
+    _checks.increasing_pair('--rpm-range', args.rpm_range, 'engine rpm', '500 3000')
+    if args.plot:
+        _output.refuse_existing([os.path.join(args.plot, f) for f in ANALYSIS_FILES],
+                                args.force)
     config = read_config(args.config, args.set)
     analysis = analyze(config.params, config.values, order=args.order,
                        damping_ratio=args.damping_ratio, rpm_range=args.rpm_range)

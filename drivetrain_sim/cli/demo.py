@@ -32,7 +32,8 @@ def add_arguments(parser):
     parser.add_argument('--duration', type=float, default=20.0, metavar='S',
                         help='simulated (and real) seconds of the run-up (default 20)')
     parser.add_argument('--directory', default='runs',
-                        help='where the recordings go (default: runs/ here)')
+                        help='where the recordings go (default: runs/ here); the demo never '
+                             'replaces a file: each run is named by the time it started')
     parser.add_argument('--repeat', type=int, default=1, metavar='N',
                         help='run N times and print the spread of the numbers (default 1)')
     parser.add_argument('--view', action=argparse.BooleanOptionalAction, default=True,

@@ -3,6 +3,8 @@
 import csv
 import os
 
+from . import _output
+
 
 def add_arguments(parser):
     """Add export's arguments to its subparser."""
@@ -12,6 +14,7 @@ def add_arguments(parser):
     parser.add_argument('--parquet', metavar='OUT.parquet',
                         help='write a Parquet file (float64 columns; units in its metadata)')
     parser.add_argument('--namespace', help="the run's namespace (default: the only one)")
+    _output.add_force(parser, 'OUT.csv and OUT.parquet')
 
 
 def write_csv(table, path):
@@ -49,6 +52,7 @@ def main(args):
     """Run `drivetrain-sim export`; return the exit code."""
     if not (args.csv or args.parquet):
         raise ValueError('nothing to write: give --csv OUT.csv and/or --parquet OUT.parquet')
+    _output.refuse_existing([args.csv, args.parquet], args.force)
     from ..files.recording import read_run
     from ..files.run_table import table
     result = table(read_run(args.file, args.namespace))

@@ -42,11 +42,11 @@ def text(info, every=False):
 def main(args):
     """Run `drivetrain-sim info`; return the exit code."""
     from ._json import dumps
-    from ..files.recording import read_run
+    from ..files.recording import read_run, topic_counts
     from ..ros.recorder import read_parameters
     from ..files.run_info import run_info
     run = read_run(args.file, args.namespace)
     initial, changes = read_parameters(args.file)
-    info = run_info(run, initial, changes)
+    info = run_info(run, initial, changes, topics=topic_counts(args.file))
     print(dumps(dataclasses.asdict(info)) if args.json else text(info, every=args.all))
     return 0

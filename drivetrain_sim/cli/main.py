@@ -9,6 +9,7 @@ like Ctrl-C.
 """
 
 import argparse
+import os
 import signal
 import sys
 
@@ -41,6 +42,9 @@ SUBCOMMANDS = (
 )
 #: The subcommands that step the model: they say so when the compiled kernel is missing.
 _STEPPING = ('simulate', 'tune', 'demo', 'view', 'sweep')
+#: Stopped by a signal, these exit at once after their line: a sweep has its rows on disk
+#: and its workers killed, and Dask's threads and exit hooks took 1-2 s more under load.
+_EXIT_AT_ONCE = ('sweep',)
 
 
 def build_parser():
@@ -66,8 +70,14 @@ def main(argv=None):
     if not kernel.available() and args.command in _STEPPING:
         # Slower, not wrong: say so once, on stderr, so that --json output stays clean.
         print(f'drivetrain-sim {args.command}: note: {kernel.status()}', file=sys.stderr)
-    return run(args.command, args.func, args, getattr(args, 'file', None) or
+    code = run(args.command, args.func, args, getattr(args, 'file', None) or
                getattr(args, 'source', None) or getattr(args, 'config', None))
+    from ..core.errors import INTERRUPTED, TERMINATED
+    if code in (INTERRUPTED, TERMINATED) and args.command in _EXIT_AT_ONCE:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 def run(command, func, args, path=None):
@@ -88,6 +98,10 @@ def run(command, func, args, path=None):
         return 0
     except (Exception, KeyboardInterrupt) as error:  # noqa: B902 - one line, never a traceback
         described = describe(error, path)
+        if isinstance(error, FileExistsError) and hasattr(args, 'force'):
+            # An output found only while running (view's REC.rrd): the same rule, the same line.
+            from ._output import refused
+            described = refused(error.filename), described[1]
         if described is None:
             raise
         line, code = described

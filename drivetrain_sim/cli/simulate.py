@@ -2,6 +2,8 @@
 
 import argparse
 
+from . import _output
+
 
 def add_arguments(parser):
     """Add simulate's arguments to its subparser."""
@@ -11,6 +13,7 @@ def add_arguments(parser):
                         help='override a parameter, e.g. absorber.inertia=0.006 (repeatable)')
     parser.add_argument('--out', metavar='FILE.mcap',
                         help='output recording (default: SOURCE-simulated.mcap here)')
+    _output.add_force(parser, '--out')
     parser.add_argument('--namespace', help="the recording's namespace to read, or the "
                                             "output's for a scenario")
     parser.add_argument('--json', action='store_true', help='print one JSON object')
@@ -22,7 +25,9 @@ def main(args):
     """Run `drivetrain-sim simulate`; 0 when the recording was closed, else 1."""
     from ._json import dumps
     from ._progress import Progress
-    from ..ros.simulate import simulate, text
+    from ..ros.simulate import default_output, simulate, text
+    out = default_output(args.source) if args.out is None else args.out
+    _output.refuse_existing([out], args.force)
     bar = None
 
     def progress(done, total):
@@ -31,7 +36,7 @@ def main(args):
             bar = Progress(total, 'simulate', enabled=args.progress)
         bar.update(done)
     try:
-        result = simulate(args.source, out=args.out, assignments=args.set,
+        result = simulate(args.source, out=out, assignments=args.set,
                           namespace=args.namespace, progress=progress)
     finally:
         if bar is not None:

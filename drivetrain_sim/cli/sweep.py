@@ -2,10 +2,15 @@
 
 import argparse
 import logging
+import os
 import sys
 import time
 
+from . import _output
 from ..sweep.metrics import METRICS
+
+#: Above this estimated time a sweep starts only with --yes, s (docs/sweep.md).
+LARGE_SECONDS = 1800.0
 
 
 def add_arguments(parser):
@@ -23,8 +28,16 @@ def add_arguments(parser):
     where.add_argument('--serial', action='store_true',
                        help='run in this process, one run after another (no Dask)')
     parser.add_argument('--plot', metavar='DIR', help='write sweep_METRIC.png into DIR')
+    parser.add_argument('--force', action='store_true',
+                        help='start afresh: replace what is at --out (and its parts) and the '
+                             'plots; without it an existing file is never replaced: a table '
+                             'of this spec is completed (its rows kept), any other file is '
+                             'refused, before any run')
     parser.add_argument('--top', type=int, default=3, metavar='K',
                         help='best designs printed per metric (default 3)')
+    parser.add_argument('--yes', action='store_true',
+                        help='start a sweep estimated at more than %d minutes (without it '
+                             'such a sweep prints its plan and stops)' % (LARGE_SECONDS // 60))
     parser.add_argument('--progress', action=argparse.BooleanOptionalAction, default=None,
                         help='progress line on stderr (default: when stderr is a terminal)')
 
@@ -32,6 +45,35 @@ def add_arguments(parser):
 def _design_text(values):
     return ', '.join(f'{k}={v:.6g}' if isinstance(v, float) else f'{k}={v}'
                      for k, v in values.items())
+
+
+def duration_text(seconds):
+    """Return a duration as a person reads it: 12 s, 4.5 min, 35 h."""
+    if seconds < 90:
+        return f'{seconds:.0f} s'
+    if seconds < 5400:
+        return f'{seconds / 60:.1f} min'
+    return f'{seconds / 3600:.1f} h'
+
+
+def plan_text(spec, to_compute, on_disk, per_run, workers, where):
+    """Return the plan a sweep prints before it starts: runs, and an estimated time."""
+    runs = len(spec.designs) * len(spec.drives)
+    estimate = to_compute * per_run / max(workers, 1)
+    return (f'sweep plan: {len(spec.designs)} designs x {len(spec.drives)} drives = {runs} '
+            f'runs, {on_disk} on disk, {to_compute} to compute {where}: about '
+            f'{duration_text(estimate)} (a run measured here: {per_run:.3g} s; plus the '
+            "cluster's start); Ctrl-C stops it, the finished rows are kept")
+
+
+def _where(args):
+    """Return (workers, text) of where the runs go, for the estimate."""
+    if args.serial:
+        return 1, 'in this process'
+    if args.scheduler:
+        return 1, f'on the cluster at {args.scheduler} (the time for one worker)'
+    workers = args.workers or os.cpu_count() or 1
+    return workers, f"on {workers} local worker{'s' if workers != 1 else ''}"
 
 
 def report(spec, result, ranked):
@@ -81,10 +123,29 @@ def main(args):
     if args.top < 0:
         raise UserError(f'--top {args.top}: must be >= 0')
     spec = sweep_spec.load(args.spec)        # SpecError: one line, exit 2 (cli.main)
+    if args.plot:
+        from ._sweep_plot import files
+        _output.refuse_existing([os.path.join(args.plot, f) for f in files(spec)], args.force)
+    workers, where = _where(args)
     try:
+        per_run = sweep.seconds_per_run(spec)
+        runs = len(spec.designs) * len(spec.drives)
+        if runs * per_run / workers > LARGE_SECONDS and not args.yes:
+            print(plan_text(spec, runs, 0, per_run, workers, where), flush=True)
+            raise UserError(f'{runs} runs, estimated above {LARGE_SECONDS / 60:.0f} min: '
+                            'give --yes to start it, or make the spec smaller')
+        if args.force:
+            sweep_table.discard(args.out)
         the_plan = sweep.plan(spec, args.out)    # hashes the drives: may take a while
     except KeyboardInterrupt:
         raise UserError('interrupted before any run', INTERRUPTED) from None
+    foreign = sweep_table.foreign_rows(args.out, {t.key for t in the_plan.tasks})
+    if foreign:
+        # Completing it would drop those rows: the rule's replacement, so --force.
+        raise UserError(f'{args.out} holds {foreign} rows of another sweep: give --force to '
+                        'replace it, or another --out')
+    print(plan_text(spec, len(the_plan.missing), len(the_plan.done), per_run, workers, where),
+          flush=True)
     bar = Progress(len(the_plan.tasks), 'sweep', enabled=args.progress)
     start, resumed = time.perf_counter(), len(the_plan.done)
 
@@ -102,8 +163,7 @@ def main(args):
                                on_progress=progress)
     except KeyboardInterrupt:
         bar.close()
-        kept = len(sweep_table.existing_rows(args.out, sweep_table.schema(spec),
-                                             {t.key for t in the_plan.tasks}))
+        kept = len(sweep_table.kept_keys(args.out, {t.key for t in the_plan.tasks}))
         raise UserError(f'interrupted: {kept} of {len(the_plan.tasks)} rows are on disk '
                         f'({sweep_table.parts_dir(args.out)}); rerun the same command to '
                         'compute the rest', INTERRUPTED) from None

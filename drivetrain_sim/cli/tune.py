@@ -1,10 +1,12 @@
 """`drivetrain-sim tune`: recommend Cn, Jn, dn (paper's criterion, Den Hartog, optimised)."""
 
 import argparse
+import os
 import json
 import sys
 
-from ._sizing_options import add_sizing_options
+from . import _checks, _output
+from ._sizing_options import add_sizing_options, check_sizing_options
 
 
 def add_arguments(parser):
@@ -33,15 +35,20 @@ def add_arguments(parser):
                         help='progress bar on stderr (default: when stderr is a terminal)')
     parser.add_argument('--plot', metavar='DIR',
                         help='write tuning_response.png (and runup.png with --runup)')
+    _output.add_force(parser, 'the plots in --plot DIR')
 
 
 def main(args):
     """Run `drivetrain-sim tune`; return the exit code."""
     from ._json import finite_json
     from ._progress import Progress
-    from ._sizing_plots import plot_tuning
+    from ._sizing_plots import plot_tuning, tuning_files
     from ..files.config import read_config
     from ..sizing.recommend import progress_units, recommend
+    check(args)
+    if args.plot:
+        _output.refuse_existing([os.path.join(args.plot, f) for f in tuning_files(args.runup)],
+                                args.force)
     config = read_config(args.config, args.set)
     bar = Progress(progress_units(args.runup), 'tune', enabled=args.progress)
     recommendation = recommend(
@@ -59,6 +66,17 @@ def main(args):
         for path in plot_tuning(result, args.plot):
             print(f'wrote {path}', file=sys.stderr)
     return 0
+
+
+def check(args):
+    """Refuse an option's value that is not allowed, in the option's terms (one line)."""
+    check_sizing_options(args)
+    _checks.positive('--frequency', args.frequency, 'rad/s', '196')
+    _checks.increasing_pair('--speed-band', args.speed_band, 'km/h', '20 40')
+    _checks.positive('--max-inertia', args.max_inertia, 'kg*m^2', '0.01')
+    _checks.positive('--max-twist', args.max_twist, 'rad', '0.2')
+    _checks.positive('--runup-rate', args.runup_rate, 'rpm/s', '200')
+    _checks.positive('--runup-step', args.runup_step, 's', '5e-4')
 
 
 def text(result):

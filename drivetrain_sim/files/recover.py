@@ -143,8 +143,7 @@ def recover(src, dst=None, overwrite=False, compression='zstd', chunk_size=1024 
     if os.path.abspath(dst) == os.path.abspath(src):
         raise ValueError(f'{src}: recover into another file, not onto itself')
     if not overwrite and os.path.lexists(dst):
-        raise FileExistsError(errno.EEXIST, 'File exists (pass overwrite=True to replace it)',
-                              dst)
+        raise FileExistsError(errno.EEXIST, 'File exists', dst)
     if compression not in _COMPRESSION:
         raise ValueError(f'compression {compression!r}: use one of zstd, lz4, none')
     header, metadata, complete = _header_and_metadata(src)

@@ -65,8 +65,13 @@ def peaks(run):
     return tuple(out)
 
 
-def run_info(run, initial, changes):
-    """Summarize a Run with the parameters read_parameters() gave (initial, changes)."""
+def run_info(run, initial, changes, topics=None):
+    """
+    Summarize a Run with the parameters read_parameters() gave (initial, changes).
+
+    topics: {topic: messages} of every topic of the file (recording.topic_counts),
+    else the Run's own topics.
+    """
     defaults = P.defaults()
     parameters = {k: v for k, v in initial.items() if k in P.SPECS}
     non_default = {k: (v, defaults[k]) for k, v in parameters.items() if v != defaults[k]}
@@ -75,6 +80,7 @@ def run_info(run, initial, changes):
     timed = [((t - start) / 1e9 if start else (t - epoch) / 1e9, c) for t, c in changes]
     return RunInfo(path=run.path, namespace=run.namespace,
                    mode=str(initial.get('run.mode', 'unknown')), duration=run.duration,
-                   samples=len(run.engine_angle), topics=dict(run.topics),
+                   samples=len(run.engine_angle),
+                   topics=dict(run.topics if topics is None else topics),
                    parameters=parameters, non_default=non_default, changes=timed,
                    peaks=peaks(run))

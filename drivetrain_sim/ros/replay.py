@@ -84,6 +84,11 @@ def replay(path, namespace='', source_namespace=None, clock=False, rate=1.0,
         raise UserError(f'rate {rate!r} is not allowed: it must be a number > 0')
     rec = read_recording(path, source_namespace)
     schedule = _schedule(rec, clock, parameters)
+    if not schedule:
+        # "published 0 torque, 0 throttle" and exit 0 would look like a replay.
+        raise UserError(f'{path}: nothing to replay: it holds no engine/torque or '
+                        'engine/throttle message (a run on the node parameters alone)'
+                        + ('' if clock else '; --clock replays its ticks alone'))
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     # No rclpy signal handlers: Ctrl-C stays a KeyboardInterrupt (cli/main.py run: exit 130).

@@ -198,6 +198,28 @@ def from_recording(mcap_path, assignments=(), namespace=None, overrides=None, re
     return runtime, rec.ticks, events, rec.epoch_ns, (run.namespace, recorded)
 
 
+def _refuse_a_recording(source):
+    """Refuse an MCAP file under another name (NAME.mcap.part) as a scenario, in one line."""
+    from mcap.writer import MCAP0_MAGIC
+    from ..files.recording import check_recording
+    if str(source).endswith('.mcap.part'):
+        check_recording(source)         # points at `drivetrain-sim recover`
+    try:
+        with open(source, 'rb') as file:
+            head = file.read(len(MCAP0_MAGIC))
+    except OSError:
+        return                          # the scenario reader says what is wrong
+    if head == MCAP0_MAGIC:
+        raise UserError(f'{source}: an MCAP recording, not a scenario (YAML): give it a name '
+                        'ending in .mcap to simulate its inputs')
+
+
+def default_output(source):
+    """Return the output of simulate when none is given: SOURCE-simulated.mcap here."""
+    stem = os.path.splitext(os.path.basename(str(source)))[0]
+    return f'{stem}-simulated.mcap'
+
+
 def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     """
     Run `source` (a scenario .yaml or a recording .mcap); return the summary dict.
@@ -212,6 +234,8 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     short run never stands under the final name.
     """
     is_recording = str(source).endswith('.mcap')
+    if not is_recording:
+        _refuse_a_recording(source)
     if is_recording:
         runtime, ticks, events, epoch, recorded = from_recording(source, assignments,
                                                                  namespace)
@@ -220,8 +244,7 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
         runtime, ticks, events, epoch, recorded = from_scenario(source, assignments)
         ns = namespace or ''
     if out is None:
-        stem = os.path.splitext(os.path.basename(str(source)))[0]
-        out = f'{stem}-simulated.mcap'
+        out = default_output(source)
     start = runtime.sim.time
     sink = McapSink(out, runtime.values, ns, epoch)
     interrupted = None

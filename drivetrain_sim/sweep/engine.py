@@ -25,6 +25,7 @@ import hashlib
 import logging
 import os
 
+from ..core.errors import FAILED, UserError
 from .run import run
 
 #: Engine tasks in flight per worker thread: enough to keep each busy between round trips.
@@ -64,6 +65,18 @@ def local_cluster(workers=None):
                         silence_logs=logging.CRITICAL)
 
 
+def _kill_workers(cluster):
+    """SIGKILL the worker processes of our own LocalCluster (a stop within the second)."""
+    import signal
+    for nanny in list(cluster.workers.values()):
+        pid = getattr(nanny, 'pid', None)
+        if pid:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass                    # gone already
+
+
 def run_batch(tasks):
     """Run several tasks in one engine task; return their rows."""
     return [run(task) for task in tasks]
@@ -72,6 +85,32 @@ def run_batch(tasks):
 def batch_size(runs, threads):
     """Return the runs per engine task: 8+ tasks a worker thread, at most MAX_BATCH runs."""
     return max(1, min(MAX_BATCH, runs // (8 * max(threads, 1))))
+
+
+def check_reachable(address, timeout=3.0):
+    """
+    Fail (UserError, exit 1) at a scheduler address where nothing listens, within `timeout` s.
+
+    Dask's Client retries a refused connection until its own timeout (20 s
+    here) and then reports a timeout; a plain TCP connect says at once.
+    """
+    import socket
+    from urllib.parse import urlsplit
+    parts = urlsplit(address if '://' in address else f'tcp://{address}')
+    if parts.scheme not in ('tcp', 'tls') or parts.hostname is None:
+        return                  # inproc://, ucx://: Dask's own errors
+    try:
+        port = parts.port or 8786
+    except ValueError:
+        raise ValueError(f'scheduler {address}: not an address with a port, e.g. '
+                         'tcp://10.0.0.5:8786') from None
+    try:
+        socket.create_connection((parts.hostname, port), timeout=timeout).close()
+    except OSError as error:
+        reason = error.strerror or str(error) or type(error).__name__
+        raise UserError(f'no Dask scheduler at {address}: {reason} (start one with '
+                        '`dask scheduler`, or leave --scheduler out for a local cluster)',
+                        FAILED) from None
 
 
 def check_workers(client):
@@ -95,6 +134,8 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
     from dask.distributed import as_completed, Client
     own = own_client = None
     if client is None:
+        if scheduler is not None:
+            check_reachable(scheduler)
         if scheduler is None and cluster is None:
             own = cluster = local_cluster(workers)
         own_client = client = Client(scheduler if scheduler is not None else cluster,
@@ -134,6 +175,12 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
             submit(max(1, IN_FLIGHT * threads - window.count()))
         return Outcome(rows, lost, 'dask' if scheduler is None else f'dask at {scheduler}',
                        threads, reason[:300])
+    except BaseException:
+        if own is not None:
+            # Ctrl-C: the finished rows are written here, not by the workers, so their
+            # runs in flight are worth nothing; a graceful close waits ~2 s for them.
+            _kill_workers(own)
+        raise
     finally:
         if own_client is not None:
             own_client.close(timeout=10)

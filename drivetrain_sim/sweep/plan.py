@@ -14,7 +14,10 @@ import time
 from . import engine as sweep_engine
 from . import table as sweep_table
 from .metrics import METRICS
-from .run import file_sha256, Task
+from .run import file_sha256, run, Task
+
+#: Drives timed by seconds_per_run (the first ones of the spec).
+TIMED_DRIVES = 3
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,25 @@ def plan(spec, out):
                   for i, design in enumerate(spec.designs) for drive in spec.drives)
     done = sweep_table.existing_rows(out, sweep_table.schema(spec), {t.key for t in tasks})
     return Plan(tasks, done)
+
+
+def seconds_per_run(spec, drives=TIMED_DRIVES):
+    """
+    Time a run of the spec here: its first design on each of its first drives; return s.
+
+    Each is run twice and the second timed: the first also reads the drive (a
+    recording is read once per worker and content, run.py), which a sweep
+    pays once per drive, not per run. A drive that fails to run is not timed.
+    """
+    times = []
+    for drive in spec.drives[:drives]:
+        task = Task(0, spec.designs[0], spec.base, drive, file_sha256(drive), spec.metrics)
+        if run(task)['error'] is not None:
+            continue
+        start = time.perf_counter()
+        run(task)
+        times.append(time.perf_counter() - start)
+    return sum(times) / len(times) if times else 0.0
 
 
 @dataclass(frozen=True)

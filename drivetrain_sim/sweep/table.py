@@ -82,8 +82,39 @@ def check_out(out):
     except (OSError, pa.ArrowException):
         names = []
     if not {'key', 'design', 'drive', 'drive_sha256', 'error'} <= set(names):
-        raise ValueError(f'--out {out} exists and is not a sweep table: choose another '
-                         'name or remove it')
+        raise ValueError(f'--out {out} exists and is not a sweep table: give --force to '
+                         'replace it, or another name')
+
+
+def kept_keys(out, keys):
+    """Return the keys among `keys` with a row on disk (the key columns alone: fast)."""
+    found = set()
+    paths = ([out] if os.path.isfile(out) else []) + sorted(
+        glob.glob(os.path.join(parts_dir(out), 'part-*.parquet')))
+    for path in paths:
+        try:
+            found.update(pq.read_table(path, columns=['key']).column('key').to_pylist())
+        except (OSError, pa.ArrowException, KeyError):
+            continue
+    return found & set(keys)
+
+
+def foreign_rows(out, keys):
+    """Return how many rows of the table at `out` are not among `keys` (another spec's)."""
+    if not os.path.isfile(out):
+        return 0
+    try:
+        found = pq.read_table(out, columns=['key']).column('key').to_pylist()
+    except (OSError, pa.ArrowException, KeyError):
+        return 0
+    return sum(1 for key in found if key not in keys)
+
+
+def discard(out):
+    """Remove the table at `out` and its part files (sweep --force: start afresh)."""
+    if os.path.lexists(out) and not os.path.isdir(out):
+        os.remove(out)
+    shutil.rmtree(parts_dir(out), ignore_errors=True)
 
 
 def existing_rows(out, wanted, keys):

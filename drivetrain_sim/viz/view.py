@@ -22,6 +22,7 @@ nothing waits for a viewer: there is no spawn, and every flush is bounded.
 """
 
 from dataclasses import dataclass
+import errno
 import math
 import os
 import threading
@@ -285,13 +286,14 @@ def _quiet_disconnect(rec):
 
 
 def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0,
-         twist_scale=None, collapse_panels=False, recording_id=None):
+         twist_scale=None, collapse_panels=False, recording_id=None, overwrite=True):
     """
     Convert a recording to rerun: spawn a viewer where a display exists, else save an .rrd.
 
     save: write this .rrd (and spawn nothing). A viewer that does not come
     up, or does not take the data within VIEWER_FLUSH s, is given up and
-    the run saved instead. Returns a ViewResult.
+    the run saved instead. overwrite=False: an existing .rrd is refused
+    (FileExistsError) before anything is written. Returns a ViewResult.
     """
     run = read_run(mcap_path, namespace=namespace)
     bp = viz.blueprint(derived=True, collapse_panels=collapse_panels)
@@ -315,6 +317,8 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
         path = os.path.abspath(default_output(mcap_path))
         if not message:
             message = 'no display ($DISPLAY/$WAYLAND_DISPLAY unset); '
+    if not overwrite and os.path.isfile(path):      # a device (/dev/full) is written to
+        raise FileExistsError(errno.EEXIST, 'File exists', path)
     _check_writable(path)
     rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
     try:

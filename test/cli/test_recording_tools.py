@@ -87,6 +87,23 @@ def test_info_reports_duration_parameters_and_peaks(recording):
     assert 'shaft torque M, N*m' in tool('info', str(recording)).stdout
 
 
+def test_info_lists_every_topic_of_the_file_with_its_count(recording):
+    """/diagnostics and parameter_changes too: counted here by reading every message."""
+    from mcap.reader import make_reader
+    counts = {}
+    with open(recording, 'rb') as file:
+        reader = make_reader(file)
+        for channel in reader.get_summary().channels.values():
+            counts.setdefault(channel.topic, 0)
+        for _, channel, _ in reader.iter_messages():
+            counts[channel.topic] += 1
+    assert '/diagnostics' in counts and '/drivetrain_sim/parameter_changes' in counts
+    assert json.loads(tool('info', str(recording), '--json').stdout)['topics'] == counts
+    line = next(li for li in tool('info', str(recording)).stdout.splitlines()
+                if li.strip().startswith('topics:'))
+    assert line.strip() == 'topics: ' + ', '.join(f'{t} {n}' for t, n in sorted(counts.items()))
+
+
 def test_export_csv_and_parquet_hold_the_recorded_samples(recording, tmp_path):
     out_csv, out_pq = tmp_path / 'run.csv', tmp_path / 'run.parquet'
     got = tool('export', str(recording), '--csv', str(out_csv), '--parquet', str(out_pq))

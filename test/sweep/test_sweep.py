@@ -326,3 +326,65 @@ def test_runs_lost_with_a_worker_are_not_rows_and_a_rerun_computes_them(folder, 
     again = sweep('big.yaml', '--out', 'lost.parquet', '--serial', cwd=folder)
     assert f'{lost} computed' in again.stdout
     assert without_time(rows(folder / 'lost.parquet')) == without_time(interrupted[4])
+
+
+def test_the_plan_comes_first_with_an_estimate_from_a_measured_run(serial_small):
+    """Runs, rows on disk, where, and a time from a run measured before the start."""
+    done, _ = serial_small
+    first, *rest = done.stdout.splitlines()
+    match = re.fullmatch(r'sweep plan: 6 designs x 5 drives = 30 runs, 0 on disk, 30 to '
+                         r'compute in this process: about (\d+) s \(a run measured here: '
+                         r'([0-9.e-]+) s; .*', first)
+    assert match, first
+    assert rest[0].startswith('sweep: 6 designs x 5 drives = 30 runs: 30 computed'), rest
+    # The estimate is 30 runs at the measured time (printed to 3 digits), to the second.
+    assert abs(int(match.group(1)) - 30 * float(match.group(2))) <= 1.0, first
+
+
+def test_a_sweep_above_the_size_limit_asks_for_yes(folder):
+    """10^6 designs: the plan, then one line asking for --yes; nothing computed, no file."""
+    (folder / 'huge.yaml').write_text(
+        'axes:\n  absorber.stiffness: {grid: [150.0, 250.0], count: 1000}\n'
+        '  absorber.inertia: {grid: [0.004, 0.006], count: 1000}\ndrives: [longer.yaml]\n')
+    done = sweep('huge.yaml', '--out', 'huge.parquet', '--serial', cwd=folder, check=False,
+                 timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert done.stdout.startswith('sweep plan: 1000000 designs x 1 drives = 1000000 runs'), \
+        done.stdout
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'estimated above 30 min: give --yes' in lines[0], done.stderr
+    assert not glob.glob(str(folder / 'huge.parquet*'))
+
+
+def test_ctrl_c_stops_a_local_sweep_within_a_second(folder):
+    """SIGINT to the command alone (its workers busy): exit 130 within the second, measured."""
+    (folder / 'long.yaml').write_text(BIG_SPEC.replace('count: 40', 'count: 400'))
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'drivetrain_sim.cli.main', 'sweep', 'long.yaml', '--out',
+         'long.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, env=ENV)
+    _wait_for_parts(process, folder / 'long.parquet')
+    workers = psutil.Process(process.pid).children(recursive=True)
+    sent = time.monotonic()
+    process.send_signal(signal.SIGINT)
+    process.wait(timeout=60)
+    took = time.monotonic() - sent
+    out, err = process.communicate()
+    print(f'sweep stopped {took:.2f} s after SIGINT')
+    assert process.returncode == 130, err[-3000:]
+    # 1 s is the goal (0.2-0.6 s measured on an idle machine); 3 s guards a loaded one.
+    assert took < 3.0, f'{took:.2f} s'
+    assert len(err.strip().splitlines()) == 1 and 'interrupted' in err, err[-3000:]
+    psutil.wait_procs(workers, timeout=30)
+    assert not [p for p in workers if p.is_running()]
+
+
+def test_an_unreachable_scheduler_fails_at_once_in_one_line(folder):
+    started = time.monotonic()
+    done = sweep('small.yaml', '--out', 'nowhere.parquet', '--scheduler', 'tcp://127.0.0.1:1',
+                 cwd=folder, check=False)
+    assert done.returncode == 1, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'no Dask scheduler at tcp://127.0.0.1:1: Connection refused' \
+        in lines[0], done.stderr
+    assert time.monotonic() - started < 15, 'waited for a scheduler nobody runs'
