@@ -403,7 +403,7 @@ class RunUpCase:
     def _maps(self):
         """T_full(phi1') and Tload(phi2') in plain floats (independent of loads.py)."""
         v = self.values
-        speeds = [s * 2.0 * math.pi / 60.0 for s in v['engine.full_load.speeds']]
+        speeds = [float(s) for s in v['engine.full_load.shaft_speeds']]
         torques = [float(x) for x in v['engine.full_load.torques']]
         weight = v['load.vehicle_mass'] * 9.80665
         grade, f = v['load.grade'], v['load.rolling_resistance']

@@ -43,8 +43,15 @@ def suggest(name, known, prefix='did you mean '):
     return f' ({prefix}{" or ".join(close)}?)' if close else ''
 
 
+#: Names that were renamed: {old name: what to give instead}, said when the old one is
+#: used (core/parameters.py fills it).
+RENAMED = {}
+
+
 def unknown_name(name, known, what='parameter'):
     """Return the line that refuses an unknown name, with the closest known ones."""
+    if name in RENAMED:
+        return f'{what} {name!r} was renamed: {RENAMED[name]}'
     hint = suggest(name, known)
     if not hint:
         hint = f' (known: {", ".join(sorted(known))})'

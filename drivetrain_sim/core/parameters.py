@@ -9,11 +9,12 @@ and the CLI's ``--set name=value``. No ROS, no YAML here.
 from dataclasses import dataclass
 import math
 
-from .errors import unknown_name
+from .errors import RENAMED, unknown_name
 from .loads import EngineMap, IdleGovernor, RoadLoad
 from .model import Drivetrain, ParameterError
 
 NODE_NAME = 'drivetrain_sim'
+_RAD_S_PER_RPM = math.pi / 30.0
 
 
 @dataclass(frozen=True)
@@ -153,8 +154,10 @@ LOAD_AND_START = (
                   'final drive ratio i0 (shaft speed / wheel speed)', 0.1, 100.0),
     ParameterSpec('load.grade', None, _R.grade, 'rad', 'road grade α, uphill > 0',
                   -1.0, 1.0),
-    ParameterSpec('engine.full_load.speeds', None, list(_E.speeds_rpm), 'rpm',
-                  'engine speeds of the full-load torque table, increasing'),
+    ParameterSpec('engine.full_load.shaft_speeds', None,
+                  [rpm * _RAD_S_PER_RPM for rpm in _E.speeds_rpm], 'rad/s',
+                  "engine speeds φ1' of the full-load torque table, increasing "
+                  '(rpm × π/30)'),
     ParameterSpec('engine.full_load.torques', None, list(_E.torques), 'N·m',
                   'full-load torque at each speed (throttle 1), at the shaft'),
     ParameterSpec('engine.idle_speed', None, 0.0, 'rad/s',
@@ -274,10 +277,39 @@ def road_load(values: dict) -> RoadLoad:
                     final_drive_ratio=v['load.final_drive_ratio'], grade=v['load.grade'])
 
 
+#: The full-load speeds were in rpm under this name; REP 103 wants rad/s beside the rest.
+RPM_SPEEDS = 'engine.full_load.speeds'
+RENAMED[RPM_SPEEDS] = ('give engine.full_load.shaft_speeds, in rad/s (rpm × π/30: 600 rpm '
+                       '= 62.83 rad/s)')
+
+
+def upgrade(values: dict) -> dict:
+    """
+    Return a recording's parameter values in today's names and units.
+
+    A recording made before the rename holds engine.full_load.speeds in rpm:
+    it becomes engine.full_load.shaft_speeds in rad/s, so the run re-simulates
+    as recorded. Given as input (--set, a params file) the old name is refused.
+    """
+    if RPM_SPEEDS not in values:
+        return values
+    out = {k: v for k, v in values.items() if k != RPM_SPEEDS}
+    rpm = values[RPM_SPEEDS]
+    out.setdefault('engine.full_load.shaft_speeds',
+                   None if rpm is None else [float(n) * _RAD_S_PER_RPM for n in rpm])
+    return out
+
+
 def engine_map(values):
     """Build the EngineMap from engine.full_load.*, governed by engine.idle_speed if > 0."""
     v = dict(defaults(), **values)
-    table = EngineMap(speeds_rpm=tuple(v['engine.full_load.speeds']),
+    speeds = [float(w) for w in v['engine.full_load.shaft_speeds']]
+    if not all(math.isfinite(w) for w in speeds) or \
+            any(b <= a for a, b in zip(speeds, speeds[1:])):
+        # Said here in the parameter's own unit: EngineMap's check would say rpm.
+        raise ParameterError(f'engine.full_load.shaft_speeds {speeds} must be finite and '
+                             'strictly increasing (rad/s)')
+    table = EngineMap(speeds_rpm=tuple(w / _RAD_S_PER_RPM for w in speeds),
                       torques=tuple(v['engine.full_load.torques']))
     return IdleGovernor(table, v['engine.idle_speed']) if v['engine.idle_speed'] > 0 else table
 

@@ -131,6 +131,12 @@ def check_recording(path):
     if path.is_dir():
         raise UserError(f'{path}: is a directory (a rosbag2 bag?)'
                         f'{bag_hint(path) or ": give an .mcap file"}')
+    part = Path(f'{path}.part')
+    if not path.exists() and part.is_file():
+        # A recorder killed (SIGKILL, power) before it closed leaves only this.
+        raise UserError(f'{path}: no such file, but {part} is beside it (a recording cut '
+                        f'off or still being written): `drivetrain-sim recover {part}` '
+                        f'writes what it holds into {path}')
     if not path.exists():
         raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(path))
     if str(path).endswith('.mcap.part'):
@@ -342,6 +348,20 @@ def is_complete(path):
         return file.read() == MCAP0_MAGIC
 
 
+def topic_counts(path):
+    """Return {topic: messages} of every topic of a complete MCAP file (its statistics)."""
+    from mcap.reader import make_reader
+    with open(path, 'rb') as file:
+        summary = make_reader(file).get_summary()
+    if summary is None or summary.statistics is None:
+        return None
+    counts = summary.statistics.channel_message_counts
+    topics = {}
+    for channel_id, channel in summary.channels.items():
+        topics[channel.topic] = topics.get(channel.topic, 0) + counts.get(channel_id, 0)
+    return topics
+
+
 def read_records(path, wanted):
     """Return the metadata records and the (schema, channel, message)s whose topic is wanted."""
     from mcap.reader import make_reader, NonSeekingReader
@@ -380,4 +400,5 @@ def start_values(metadata):
     for record in metadata:
         if record.name == PARAMETERS_METADATA:
             values.update({name: json.loads(text) for name, text in record.metadata.items()})
-    return values
+    from ..core.parameters import upgrade
+    return upgrade(values)

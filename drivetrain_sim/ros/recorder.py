@@ -123,6 +123,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_parameter_events, QoSProfile
 from rclpy.serialization import serialize_message
 
+from ..core import parameters as P
 from ..core.errors import os_error_line
 from ..files.cdr import cdr_length
 from ..files.recording import PARAMETERS_METADATA, read_records, RECORDING_METADATA, \
@@ -762,6 +763,6 @@ def read_parameters(path):
             values[parameter.name] = list(value) if hasattr(value, 'typecode') else value
         for parameter in event.deleted_parameters:
             values[parameter.name] = None
-        changes.append((message.log_time, values))
+        changes.append((message.log_time, P.upgrade(values)))
     changes.sort(key=lambda change: change[0])
     return initial, changes

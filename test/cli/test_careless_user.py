@@ -147,7 +147,7 @@ def test_shipped_params_file_applies_under_a_namespace(tmp_path):
 def test_node_takes_a_whole_number_for_a_number_parameter(tmp_path):
     """A `1` (an integer to rcl, refused by rclpy for a double) is taken by the node."""
     path = tmp_path / 'one.mcap'
-    done = node('-p', 'absorber.inertia:=1', '-p', 'engine.full_load.speeds:=[1000, 6000]',
+    done = node('-p', 'absorber.inertia:=1', '-p', 'engine.full_load.shaft_speeds:=[100, 600]',
                 '-p', 'engine.full_load.torques:=[100, 120]', '-p', 'timing.mode:=fast',
                 '-p', 'timing.duration:=0.02', '-p', 'recording.enabled:=true',
                 '-p', f'recording.path:={path}')
@@ -156,7 +156,7 @@ def test_node_takes_a_whole_number_for_a_number_parameter(tmp_path):
         (record,) = [m for m in make_reader(file).iter_metadata()
                      if m.name == 'drivetrain_sim.parameters']
     assert json.loads(record.metadata['absorber.inertia']) == 1.0
-    assert json.loads(record.metadata['engine.full_load.speeds']) == [1000.0, 6000.0]
+    assert json.loads(record.metadata['engine.full_load.shaft_speeds']) == [100.0, 600.0]
 
 
 def test_exponent_and_bare_dot_numbers_are_numbers(tmp_path):
@@ -371,7 +371,9 @@ def copy_without(src, dst, drop):
 
 
 def resimulate(path, *more):
-    done = run(CLI, 'simulate', path, '--out', path.with_suffix('.re.mcap'), '--json', *more)
+    # The same scratch output for every re-run of a recording: replaced on purpose.
+    done = run(CLI, 'simulate', path, '--out', path.with_suffix('.re.mcap'), '--force',
+               '--json', *more)
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)['divergence']
 
@@ -493,3 +495,208 @@ def test_resimulation_refuses_a_duration_its_ticks_fix(recording, tmp_path):
                tmp_path / 'o.mcap')
     assert done.returncode == 2 and 'recorded ticks' in one_line(done)
     assert not (tmp_path / 'o.mcap').exists()
+
+
+# ------------------------------------------------------------------ options in their terms
+
+@pytest.mark.parametrize('command, args, says', [
+    ('tune', ['--max-inertia', '-1'],
+     '--max-inertia -1 is not allowed: it must be a number > 0 (kg*m^2)'),
+    ('tune', ['--speed-band', '40', '20'],
+     '--speed-band 40 20 is not allowed: LO must be below HI (km/h), e.g. --speed-band 20 40'),
+    ('tune', ['--speed-band', '0', '20'], '--speed-band 0 20 is not allowed: LO and HI must'),
+    ('tune', ['--speed-band', '30', '30'], '--speed-band 30 30 is not allowed: LO must be'),
+    ('tune', ['--frequency', '0'], '--frequency 0 is not allowed: it must be a number > 0'),
+    ('tune', ['--max-twist', '-0.1'], '--max-twist -0.1 is not allowed'),
+    ('tune', ['--runup', '--runup-rate', '0'], '--runup-rate 0 is not allowed'),
+    ('tune', ['--runup-step', 'nan'], '--runup-step nan is not allowed'),
+    ('tune', ['--order', '-2'], '--order -2 is not allowed'),
+    ('analyze', ['--damping-ratio', '-0.1'], '--damping-ratio -0.1 is not allowed'),
+    ('analyze', ['--rpm-range', '3000', '500'],
+     '--rpm-range 3000 500 is not allowed: LO must be below HI (engine rpm), e.g. '
+     '--rpm-range 500 3000'),
+])
+def test_a_sizing_option_is_refused_in_the_terms_typed(command, args, says):
+    """What the user typed and what is allowed, before any work; never swapped in silence."""
+    done = run(CLI, command, *args)
+    assert done.returncode == 2 and done.stdout == '', done.stderr
+    line = one_line(done)
+    assert says in line, line
+    assert 'mass ratio' not in line
+
+
+def test_a_speed_band_in_order_is_the_band_tuned():
+    done = run(CLI, 'tune', '--speed-band', '20', '40', '--json', timeout=120)
+    assert done.returncode == 0, done.stderr
+    low, high = json.loads(done.stdout)['band']['vehicle_speed_km_h']
+    assert abs(low - 20.0) < 1e-9 and abs(high - 40.0) < 1e-9, (low, high)
+
+
+# ------------------------------------------------------------------ one overwrite rule
+
+PNG, MCAP, PARQUET = b'\x89PNG', b'\x89MCAP0\r\n', b'PAR1'
+
+
+def _writers(tmp_path, recording):
+    """(name, command line, file it writes, how that file begins) of every writing command."""
+    rec = tmp_path / 'rec.mcap'
+    rec.write_bytes(recording.read_bytes())
+    part = tmp_path / 'cut.mcap.part'
+    part.write_bytes(recording.read_bytes()[:len(recording.read_bytes()) * 3 // 4])
+    short = scenario(tmp_path / 'short.yaml', SHORT)
+    spec = scenario(tmp_path / 'spec.yaml', 'axes:\n  absorber.inertia: [0.005]\n'
+                    f'drives: [{short}]\nmetrics: [shaft_torque_max]\n')
+    return [
+        ('export csv', [CLI, 'export', rec, '--csv', tmp_path / 'o.csv'], tmp_path / 'o.csv',
+         b'time'),
+        ('export parquet', [CLI, 'export', rec, '--parquet', tmp_path / 'o.parquet'],
+         tmp_path / 'o.parquet', PARQUET),
+        ('simulate --out', [CLI, 'simulate', short, '--out', tmp_path / 'o.mcap'],
+         tmp_path / 'o.mcap', MCAP),
+        ('simulate, default name', [CLI, 'simulate', short], tmp_path / 'short-simulated.mcap',
+         MCAP),
+        ('recover --out', [CLI, 'recover', part, '--out', tmp_path / 'r.mcap'],
+         tmp_path / 'r.mcap', MCAP),
+        ('recover, default name', [CLI, 'recover', part], tmp_path / 'cut.mcap', MCAP),
+        ('view --save', [CLI, 'view', rec, '--save', tmp_path / 'o.rrd'], tmp_path / 'o.rrd',
+         b'RR'),
+        ('view, no display', [CLI, 'view', rec], tmp_path / 'rec.rrd', b'RR'),
+        ('tune --plot', [CLI, 'tune', '--plot', tmp_path / 'p'],
+         tmp_path / 'p' / 'tuning_response.png', PNG),
+        ('analyze --plot', [CLI, 'analyze', '--plot', tmp_path / 'p'],
+         tmp_path / 'p' / 'response.png', PNG),
+        ('sweep --plot', [CLI, 'sweep', spec, '--serial', '--out', tmp_path / 's.parquet',
+                          '--plot', tmp_path / 'p'],
+         tmp_path / 'p' / 'sweep_shaft_torque_max.png', PNG),
+        ('sweep --out', [CLI, 'sweep', spec, '--serial', '--out', tmp_path / 't.parquet'],
+         tmp_path / 't.parquet', PARQUET),
+    ]
+
+
+@pytest.mark.parametrize('which', range(12))
+def test_no_command_replaces_a_file_without_force(recording, tmp_path, which):
+    """Refused before any work, one line naming the file and --force; with it, replaced."""
+    name, command, path, magic = _writers(tmp_path, recording)[which]
+    path.parent.mkdir(exist_ok=True)
+    path.write_bytes(b'old content')
+    env = {k: v for k, v in os.environ.items() if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
+    done = subprocess.run([str(a) for a in command], capture_output=True, text=True,
+                          timeout=180, cwd=tmp_path, env=env)
+    assert done.returncode == 2, (name, done.stderr)
+    line = one_line(done)
+    assert path.name in line and ' exists' in line and line.endswith(
+        ': give --force to replace it, or another name'), (name, line)
+    assert path.read_bytes() == b'old content', name
+    forced = subprocess.run([str(a) for a in command] + ['--force'], capture_output=True,
+                            text=True, timeout=180, cwd=tmp_path, env=env)
+    assert forced.returncode == 0, (name, forced.stderr)
+    assert path.read_bytes().startswith(magic), name
+
+
+def test_a_sweep_table_of_this_spec_is_completed_one_of_another_is_not_replaced(tmp_path):
+    """Resuming loses nothing, so it needs no --force; a table of other designs does."""
+    short = scenario(tmp_path / 'short.yaml', SHORT)
+    one = scenario(tmp_path / 'one.yaml', f'axes:\n  absorber.inertia: [0.005]\n'
+                   f'drives: [{short}]\nmetrics: [shaft_torque_max]\n')
+    two = scenario(tmp_path / 'two.yaml', f'axes:\n  absorber.inertia: [0.005, 0.006]\n'
+                   f'drives: [{short}]\nmetrics: [shaft_torque_max]\n')
+    other = scenario(tmp_path / 'other.yaml', f'axes:\n  absorber.inertia: [0.007]\n'
+                     f'drives: [{short}]\nmetrics: [shaft_torque_max]\n')
+    out = tmp_path / 't.parquet'
+    assert run(CLI, 'sweep', one, '--serial', '--out', out).returncode == 0
+    done = run(CLI, 'sweep', two, '--serial', '--out', out)
+    assert done.returncode == 0, done.stderr
+    assert '1 computed' in done.stdout and '1 already on disk' in done.stdout, done.stdout
+    before = out.read_bytes()
+    done = run(CLI, 'sweep', other, '--serial', '--out', out)
+    assert done.returncode == 2
+    assert f'{out} holds 2 rows of another sweep: give --force' in one_line(done)
+    assert out.read_bytes() == before
+
+
+WRITERS = ('export', 'simulate', 'recover', 'view', 'tune', 'analyze', 'sweep')
+
+
+@pytest.mark.parametrize('command', WRITERS + ('demo',))
+def test_every_writing_command_states_the_rule_in_its_help(command):
+    from drivetrain_sim.cli._output import RULE
+    done = run(CLI, command, '--help')
+    assert done.returncode == 0
+    text = ' '.join(done.stdout.split())
+    if command == 'demo':
+        assert 'never replaces a file' in text, text
+    elif command == 'sweep':
+        assert '--force' in text and 'an existing file is never replaced' in text, text
+    else:
+        assert '--force' in text and RULE in text, text
+
+
+def test_the_rule_is_in_the_usage_guide():
+    from drivetrain_sim.cli._output import RULE
+    usage = ' '.join((ROOT / 'docs' / 'usage.md').read_text().split())
+    assert RULE in usage
+    assert all(f'`{command}`' in usage.split(RULE)[1][:1500] for command in WRITERS)
+
+
+# ------------------------------------------------------------------ a recorder killed
+
+def test_info_and_simulate_point_at_recover_for_a_part_left_by_a_kill(recording, tmp_path):
+    """A SIGKILL leaves RUN.mcap.part and no RUN.mcap: both commands name `recover`."""
+    part = tmp_path / 'run.mcap.part'
+    part.write_bytes(recording.read_bytes()[:len(recording.read_bytes()) // 2])
+    done = run(CLI, 'info', tmp_path / 'run.mcap')
+    assert done.returncode == 2
+    line = one_line(done)
+    assert f'{part} is beside it' in line and f'`drivetrain-sim recover {part}`' in line, line
+    done = run(CLI, 'simulate', part, cwd=tmp_path)
+    assert done.returncode == 2
+    line = one_line(done)
+    assert f'drivetrain-sim recover {part}' in line and 'not a scenario' not in line, line
+    # Under a name of neither kind, an MCAP file is named as one, not as broken YAML.
+    other = tmp_path / 'run.bin'
+    other.write_bytes(recording.read_bytes())
+    done = run(CLI, 'simulate', other, cwd=tmp_path)
+    assert done.returncode == 2 and 'an MCAP recording, not a scenario' in one_line(done)
+    assert not list(tmp_path.glob('*simulated*'))
+
+
+def test_replay_of_a_recording_without_inputs_says_so(tmp_path):
+    """A node run on its parameters alone: nothing to replay, one line, exit 2, fast."""
+    path = tmp_path / 'alone.mcap'
+    done = run(NODE, '--ros-args', '-p', 'timing.mode:=fast', '-p', 'timing.duration:=0.2',
+               '-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert not messages(path, '/engine/throttle') and not messages(path, '/engine/torque')
+    started = time.monotonic()
+    done = run(CLI, 'replay', path)
+    assert done.returncode == 2 and done.stdout == ''
+    line = one_line(done)
+    assert 'nothing to replay' in line and '--clock replays its ticks alone' in line, line
+    assert time.monotonic() - started < 20       # no wait for a subscriber
+
+
+# ------------------------------------------------------------------ REP 103: rad/s
+
+def test_the_rpm_name_of_the_full_load_speeds_is_refused_with_its_new_name():
+    done = run(CLI, 'analyze', '--set', 'engine.full_load.speeds=[600, 4500]')
+    assert done.returncode == 2
+    line = one_line(done)
+    assert "'engine.full_load.speeds' was renamed: give engine.full_load.shaft_speeds, in " \
+           'rad/s' in line, line
+
+
+def test_a_recording_of_rpm_speeds_is_read_as_the_same_table_in_rad_s():
+    """A recording made before the rename runs on the same full-load curve."""
+    import math
+    from drivetrain_sim.core import parameters as P
+    from drivetrain_sim.core.loads import EngineMap
+    rpm = [500.0, 1500.0, 3000.0, 5000.0]
+    torques = [100.0, 160.0, 190.0, 140.0]
+    old = P.upgrade({'engine.full_load.speeds': rpm, 'engine.full_load.torques': torques})
+    assert 'engine.full_load.speeds' not in old
+    assert old['engine.full_load.shaft_speeds'] == pytest.approx(
+        [n * 2.0 * math.pi / 60.0 for n in rpm], rel=1e-15)
+    upgraded, reference = P.engine_map(old), EngineMap(speeds_rpm=tuple(rpm),
+                                                       torques=tuple(torques))
+    for w in (0.0, 40.0, 100.0, 157.08, 300.0, 600.0):
+        assert abs(upgraded.full_load_torque(w) - reference.full_load_torque(w)) < 1e-9, w

@@ -133,7 +133,7 @@ def test_live_absorber_change_is_continuous_and_takes_effect(harness):
     ('absorber.stiffness', 1e8, 'at most 2000 rad/s'),
     ('excitation.frequency', 2e4, 'at most 2000 rad/s'),
     ('load.model', 'ice', "'constant' or 'road'"),
-    ('engine.full_load.speeds', [4500.0, 3400.0, 2400.0, 1600.0, 1000.0, 600.0],
+    ('engine.full_load.shaft_speeds', [471.0, 356.0, 251.0, 168.0, 105.0, 63.0],
      'strictly increasing'),
     ('timing.step', 1e-3, 'read-only'),
 ])

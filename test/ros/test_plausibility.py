@@ -86,9 +86,9 @@ def test_stall_then_backwards_engine_and_vehicle_warn(harness):
 
 
 def full_load(w):
-    """T_full of the default table (np.interp over rpm, held beyond the ends)."""
+    """T_full of the default table (np.interp over rad/s, held beyond the ends)."""
     values = P.defaults()
-    return float(np.interp(abs(w) * 30.0 / math.pi, values['engine.full_load.speeds'],
+    return float(np.interp(abs(w), values['engine.full_load.shaft_speeds'],
                            values['engine.full_load.torques']))
 
 
