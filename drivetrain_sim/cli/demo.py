@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+
 from ..core import parameters as P
 from ..core.analysis import undamped_modes
 from ..core.drive_metrics import summarize
@@ -308,6 +310,17 @@ def ramp_window(run):
     return (t >= run.throttle.time[0]) & (t <= run.throttle.time[-1])
 
 
+def stall_note(stalled, stall):
+    """Return the lines that explain the nodes' stall WARNs: {case: (lowest φ1', at t)}."""
+    where = ', '.join(f'{n} {w:.1f} rad/s at t = {t:.1f} s' for n, (w, t) in stalled.items())
+    return (f"the engine speed fell below engine.stall_speed ({stall:g} rad/s): {where}.\n"
+            'Expected in this run-up, and what the nodes\' stall WARNs above say: at the '
+            'resonance the\nshaft torque swings the engine by more than its mean speed, and '
+            'the paper\'s model\n(eq. 1: no clutch, no stall, no idle control) lets it '
+            'turn slowly or backwards\nwhere a real engine would stall (docs/model.md, '
+            '"What the model does not include").')
+
+
 def report(paths, procs, duration):
     """Summarize each case from its recording and print it; return {case: DriveSummary}."""
     from ..files.recording import read_run
@@ -318,7 +331,7 @@ def report(paths, procs, duration):
     print()
     print(f'{"":18s} {"samples":>8s} {"peak M N*m":>11s} {"K (M/mean)":>11s} '
           f'{"max |M-mean|":>13s} {"at km/h":>8s}  predicted resonances, km/h')
-    received = {}
+    received, lowest = {}, {}
     for name, _ in CASES:
         try:
             run = read_run(paths[name])
@@ -330,6 +343,10 @@ def report(paths, procs, duration):
                       road.vehicle_speed(run.vehicle_speed.value[window]))
         summaries[name] = s
         received[name] = (run.throttle.value[0], run.throttle.value[-1])
+        speeds = run.engine_speed.value[window]
+        if len(speeds):
+            i = int(np.argmin(speeds))
+            lowest[name] = (float(speeds[i]), float(run.engine_speed.time[window][i]))
         print(f'{name:18s} {int(window.sum()):8d} {s.shaft_torque_max:11.1f} '
               f'{s.dynamic_factor:11.3f} {s.fluctuation_max:13.1f} '
               f'{s.speed_at_fluctuation_max:8.1f}  '
@@ -337,6 +354,10 @@ def report(paths, procs, duration):
     if received:
         print('throttle as the nodes received it: ' + ', '.join(
             f'{n} {a:.3f} -> {b:.3f}' for n, (a, b) in received.items()))
+    stall = P.defaults()['engine.stall_speed']
+    stalled = {n: v for n, v in lowest.items() if v[0] < stall}
+    if stalled:
+        print(stall_note(stalled, stall))
     print(f'\n(order {order:g} excitation; K is the peak over the moving mean of M; '
           f'{duration:g} s each, node exit codes '
           + ', '.join(f'{n}={p.returncode}' for n, p in procs.items()) + ')')
