@@ -58,6 +58,10 @@ def table(result):
     return '\n'.join(lines)
 
 
+#: The files plot() writes: Figure 5 (without the absorber) and Figure 6 (with).
+FILES = ('figure5.png', 'figure6.png')
+
+
 def plot(directory):
     """Write figure5.png (without absorber) and figure6.png (with), as in the paper."""
     import matplotlib
@@ -65,7 +69,7 @@ def plot(directory):
     from matplotlib import pyplot as plt
     os.makedirs(directory, exist_ok=True)
     paths = []
-    for name, with_absorber in (('figure5.png', False), ('figure6.png', True)):
+    for name, with_absorber in zip(FILES, (False, True)):
         u = run_program(with_absorber)
         o = exact_run(with_absorber)
         panels = [('M, shaft torque [N·m]', u[:, 0], PROGRAM['c'] * (u[:, 1] - u[:, 3])

@@ -44,9 +44,9 @@ def add_arguments(parser):
 
 def main(args):
     """Run `drivetrain-sim demo`; 0 when both nodes were summarized in every run, else 1."""
-    if not (args.duration > 0 and args.repeat >= 1):
+    if not (0 < args.duration < float('inf') and args.repeat >= 1):
         raise ValueError(f'--duration {args.duration:g} --repeat {args.repeat} is not allowed: '
-                         'the duration must be > 0 s and the repeat count >= 1')
+                         'the duration must be a finite number > 0 s and the repeat count >= 1')
     runs = run(args.duration, args.directory, repeat=args.repeat, view_files=args.view)
     return 0 if all(len(summaries) == 2 for summaries in runs) else 1
 

@@ -570,10 +570,12 @@ def _writers(tmp_path, recording):
          tmp_path / 'p' / 'sweep_shaft_torque_max.png', PNG),
         ('sweep --out', [CLI, 'sweep', spec, '--serial', '--out', tmp_path / 't.parquet'],
          tmp_path / 't.parquet', PARQUET),
+        ('paper --plot', [CLI, 'paper', '--plot', tmp_path / 'p'], tmp_path / 'p' / 'figure6.png',
+         PNG),
     ]
 
 
-@pytest.mark.parametrize('which', range(12))
+@pytest.mark.parametrize('which', range(13))
 def test_no_command_replaces_a_file_without_force(recording, tmp_path, which):
     """Refused before any work, one line naming the file and --force; with it, replaced."""
     name, command, path, magic = _writers(tmp_path, recording)[which]
@@ -614,7 +616,7 @@ def test_a_sweep_table_of_this_spec_is_completed_one_of_another_is_not_replaced(
     assert out.read_bytes() == before
 
 
-WRITERS = ('export', 'simulate', 'recover', 'view', 'tune', 'analyze', 'sweep')
+WRITERS = ('export', 'simulate', 'recover', 'view', 'tune', 'analyze', 'sweep', 'paper')
 
 
 @pytest.mark.parametrize('command', WRITERS + ('demo',))
