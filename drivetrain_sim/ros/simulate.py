@@ -225,7 +225,9 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     Run `source` (a scenario .yaml or a recording .mcap); return the summary dict.
 
     progress: None, or a callable(done, total) called with the ticks done
-    (the CLI draws its progress bar with it).
+    (the CLI draws its progress bar with it). An existing `out` is replaced
+    once the run is whole; the CLI refuses it before calling this, without
+    --force (cli/_output.py).
 
     Raises errors.UserError: refused before anything runs when the output
     cannot be written (code 2); after the run when the disk failed under it
