@@ -9,9 +9,12 @@ nothing of ROS, rerun, MCAP or YAML (test/house/test_layout.py).
 
 __all__ = [
     'analysis',
+    'chain_simulator',
+    'chain_step',
     'collocation',
     'divergence',
     'drive_metrics',
+    'elements',
     'errors',
     'inputs',
     'kernel',

@@ -85,16 +85,23 @@ def step_matrices(params: Drivetrain, h: float, frequency: float = 0.0) -> StepM
     nodes has α = Σ l0_j·u_j, β = Σ l1_j·u_j / h.
     """
     a, b = state_matrix(params)
-    m = np.zeros((10, 10))
-    m[:6, :6] = a
-    m[:6, 6:8] = b
-    m[6:8, 8:10] = np.eye(2)
+    return step_matrices_of(a, b, h, frequency)
+
+
+def step_matrices_of(a: np.ndarray, b: np.ndarray, h: float,
+                     frequency: float = 0.0) -> StepMatrices:
+    """Build the StepMatrices of x' = A·x + B·u, any size (n states, 2 inputs); see above."""
+    n = a.shape[0]
+    m = np.zeros((n + 4, n + 4))
+    m[:n, :n] = a
+    m[:n, n:n + 2] = b
+    m[n:n + 2, n + 2:n + 4] = np.eye(2)
     lines = _lagrange()
 
     def blocks(t):
         x = expm(m * t)
-        p0, p1 = x[:6, 6:8], x[:6, 8:10]
-        return x[:6, :6].copy(), np.array([p0 * l0 + p1 * (l1 / h) for l0, l1 in lines])
+        p0, p1 = x[:n, n:n + 2], x[:n, n + 2:n + 4]
+        return x[:n, :n].copy(), np.array([p0 * l0 + p1 * (l1 / h) for l0, l1 in lines])
 
     expm_h, weights = blocks(h)
     stages = [blocks(c * h) for c in NODES]

@@ -8,6 +8,7 @@ __all__ = [
     'cdr',
     'cdr_encode',
     'config',
+    'description',
     'msg_definitions',
     'output_encoding',
     'recording',

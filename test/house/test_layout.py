@@ -46,18 +46,32 @@ def _modules():
     return sorted(p for p in PACKAGE.rglob('*.py') if p.parent != PACKAGE)
 
 
+def _package(path):
+    """Return the module's package inside drivetrain_sim, e.g. ('core', 'elements')."""
+    try:
+        return path.relative_to(PACKAGE).parent.parts
+    except ValueError:                                 # a module outside the package
+        return (path.parent.name,)
+
+
+def _top(path):
+    """Return the subpackage a module belongs to (a nested package belongs to its top one)."""
+    try:
+        return path.relative_to(PACKAGE).parts[0]
+    except ValueError:                                 # a module outside the package
+        return path.parent.name
+
+
 def _imports(path):
     """Return (subpackages, third-party top-level names) a module imports."""
-    sub = path.parent.name
+    sub = _top(path)
+    package = _package(path)
     internal, external = set(), set()
     for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
         if isinstance(node, ast.ImportFrom) and node.level:
-            if node.level == 1:
-                internal.add(sub)
-            elif node.module:                          # from ..core.x import y
-                internal.add(node.module.split('.')[0])
-            else:                                      # from .. import single_threaded_blas
-                internal.add('')
+            base = package[:len(package) - node.level + 1]
+            target = base + tuple(node.module.split('.') if node.module else ())
+            internal.add(target[0] if target else '')
         elif isinstance(node, (ast.Import, ast.ImportFrom)):
             names = [node.module] if isinstance(node, ast.ImportFrom) else \
                 [a.name for a in node.names]
@@ -74,7 +88,7 @@ def test_every_module_lives_in_a_declared_subpackage():
     """The package's top level holds only __init__; every folder is in the table."""
     top = sorted(p.name for p in PACKAGE.glob('*.py'))
     assert top == ['__init__.py'], top
-    folders = {p.parent.name for p in _modules()}
+    folders = {_top(p) for p in _modules()}
     assert folders == set(ALLOWED), folders ^ set(ALLOWED)
 
 
@@ -82,7 +96,7 @@ def test_every_module_lives_in_a_declared_subpackage():
 def test_imports_follow_the_declared_direction(path):
     """A module imports only the subpackages and third-party packages its folder allows."""
     internal, external = _imports(path)
-    sub = path.parent.name
+    sub = _top(path)
     assert internal <= ALLOWED[sub], f'{sub}/{path.name} imports {internal - ALLOWED[sub]}'
     assert not external & FORBIDDEN[sub], f'{sub}/{path.name} imports ' \
         f'{external & FORBIDDEN[sub]}'
@@ -103,14 +117,15 @@ def test_each_subpackage_lists_its_public_modules(sub):
     namespace = {}
     exec(compile((PACKAGE / sub / '__init__.py').read_text(encoding='utf-8'), sub, 'exec'),
          namespace)
-    public = sorted(p.stem for p in (PACKAGE / sub).glob('*.py') if not p.stem.startswith('_'))
+    public = sorted([p.stem for p in (PACKAGE / sub).glob('*.py') if not p.stem.startswith('_')]
+                    + [p.parent.name for p in (PACKAGE / sub).glob('*/__init__.py')])
     assert sorted(namespace['__all__']) == public
 
 
 def test_the_pure_parts_load_without_ros_rerun_mcap_or_yaml():
     """Importing every module of core and sizing in a fresh interpreter loads none of them."""
-    names = [f'drivetrain_sim.{p.parent.name}.{p.stem}' for p in _modules()
-             if p.parent.name in ('core', 'sizing') and p.stem != '__init__']
+    names = ['.'.join(('drivetrain_sim',) + p.relative_to(PACKAGE).parent.parts + (p.stem,))
+             for p in _modules() if _top(p) in ('core', 'sizing') and p.stem != '__init__']
     code = ('import importlib, json, sys\n'
             f'for name in {names!r}:\n'
             '    importlib.import_module(name)\n'

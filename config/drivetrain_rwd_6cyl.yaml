@@ -1,0 +1,33 @@
+# A rear-wheel-drive car with a six-cylinder four-stroke engine, in 3rd gear
+# (docs/model.md, "Described drivetrains", for the sources of the numbers).
+# Physical values: each shaft's stiffness is its own, on its side of the gears.
+inertias:
+  - {name: engine, inertia: 0.14}          # crankshaft + primary flywheel, kg*m^2
+  - {name: flywheel, inertia: 0.10}        # secondary flywheel + clutch cover and disc
+  - {name: gearbox_in, inertia: 0.006}     # input shaft and its gears
+  - {name: gearbox_out, inertia: 0.010}    # output shaft and its gears
+  - {name: pinion, inertia: 0.004}         # propeller shaft's rear half, pinion
+  - {name: differential, inertia: 0.06}    # crown wheel and carrier
+  - {name: wheel_left, inertia: 1.2}       # wheel, tyre, brake disc
+  - {name: wheel_right, inertia: 1.2}
+  - {name: vehicle, inertia: 139.0}        # 1450 kg at r = 0.31 m: m*r^2
+couplings:
+  - {name: dual_mass_flywheel, between: [engine, flywheel], stiffness: 600.0, damping: 2.0}
+  - {name: input_shaft, between: [flywheel, gearbox_in], stiffness: 8000.0, damping: 0.5}
+  - {name: gearbox, kind: gear, between: [gearbox_in, gearbox_out], ratio: 1.36}
+  - {name: propshaft, between: [gearbox_out, pinion], stiffness: 12000.0, damping: 1.0}
+  - {name: final_drive, kind: gear, between: [pinion, differential], ratio: 3.9}
+  - {name: half_shaft_left, between: [differential, wheel_left], stiffness: 7000.0,
+     damping: 2.0}
+  - {name: half_shaft_right, between: [differential, wheel_right], stiffness: 7000.0,
+     damping: 2.0}
+  - {name: tyre_left, between: [wheel_left, vehicle], stiffness: 25000.0, damping: 40.0}
+  - {name: tyre_right, between: [wheel_right, vehicle], stiffness: 25000.0, damping: 40.0}
+excitation:
+  orders:          # amplitude + per_mean_torque * Mg, N*m, at the crank
+    - {order: 3.0, amplitude: 15.0, per_mean_torque: 0.6}    # firing order
+    - {order: 6.0, amplitude: 4.0, per_mean_torque: 0.2}
+    - {order: 9.0, amplitude: 1.5, per_mean_torque: 0.07}
+    - {order: 1.5, amplitude: 0.0, per_mean_torque: 0.03}    # cylinder-to-cylinder spread
+engine: engine
+load: vehicle      # the road load at wheel speed: set load.final_drive_ratio 1

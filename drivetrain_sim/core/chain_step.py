@@ -1,0 +1,69 @@
+"""
+One step of a described chain (elements.assembly) by exponential collocation.
+
+The chain x' = A·x + B·u(x), x = (q1, q1', …, qn, qn'), u = (Te, −Tload),
+steps as the paper's chain does in collocation.py (the same two Gauss
+points, Taylor prediction and ITERATIONS fixed-point passes, the same
+exact weights from step_matrices_of), with the engine torque of several
+orders (elements.excitation):
+
+    Te = Mg(ω) + Σ_k a_k(ω, Mg)·cos(k·(θ + θ0) + ψ_k)
+
+θ, ω the engine inertia's angle and speed, θ0 the crank offset (so θ + θ0
+is the crank angle, 0 at the start of the run). The state is augmented
+with Mg and Tload at the present state: z = (x, Mg, Tload). This module is
+the pure-Python reference of the compiled chain kernel (_kernel.c). No ROS.
+"""
+
+import math
+
+import numpy as np
+
+from .collocation import ITERATIONS, NODES
+
+
+class ChainTorques:
+    """u(x) of a chain: the engine model, the load model, the orders, where they act."""
+
+    def __init__(self, engine, load, orders, crank_offset, engine_at, load_at):
+        """engine_at, load_at: (coordinate, factor) of the engine's and the load's inertia."""
+        self.engine, self.load, self.orders = engine, load, tuple(orders)
+        self.crank_offset = crank_offset
+        self.engine_at, self.load_at = engine_at, load_at
+
+    def excitation(self, angle, speed, mean):
+        """Σ_k a_k(ω, Mg)·cos(k·(θ + θ0) + ψ_k) at engine angle θ, speed ω, Mg."""
+        crank = angle + self.crank_offset
+        return sum(o.amplitude_at(speed, mean) * math.cos(o.order * crank + o.phase)
+                   for o in self.orders)
+
+    def at(self, angle, engine_speed, load_speed):
+        """Return (Te, −Tload) at the engine's angle and speed and the load's speed."""
+        mean = self.engine.torque(engine_speed)
+        return (mean + self.excitation(angle, engine_speed, mean),
+                -self.load.torque(load_speed))
+
+
+def step(z: np.ndarray, m, torques: ChainTorques) -> np.ndarray:
+    """Return z one step of m.h on (m: collocation.StepMatrices of the chain)."""
+    n2 = len(z) - 2
+    x = z[:n2]
+    (ce, fe), (cl, fl) = torques.engine_at, torques.load_at
+    ie, il = 2 * ce, 2 * cl + 1
+    u0 = np.array([z[n2] + torques.excitation(fe * x[ie], fe * x[ie + 1], z[n2]), -z[n2 + 1]])
+    acc = m.a @ x + m.b @ u0
+    u = []
+    for c in NODES:
+        tau = c * m.h
+        u.append(torques.at(fe * (x[ie] + x[ie + 1] * tau + 0.5 * acc[ie + 1] * tau * tau),
+                            fe * (x[ie + 1] + acc[ie + 1] * tau), fl * (x[il] + acc[il] * tau)))
+    u = np.array(u)
+    for _ in range(ITERATIONS):
+        stages = [m.stage_expm[i] @ x + m.stage_weights[i, 0] @ u[0]
+                  + m.stage_weights[i, 1] @ u[1] for i in range(2)]
+        u = np.array([torques.at(fe * s[ie], fe * s[ie + 1], fl * s[il]) for s in stages])
+    out = np.empty(n2 + 2)
+    out[:n2] = m.expm_h @ x + m.weights[0] @ u[0] + m.weights[1] @ u[1]
+    out[n2] = torques.engine.torque(fe * out[ie + 1])
+    out[n2 + 1] = torques.load.torque(fl * out[il])
+    return out

@@ -1,0 +1,96 @@
+"""The interface every element has: a name, its quantities with units and ranges, its parts."""
+
+from dataclasses import dataclass, fields, replace
+import math
+from typing import ClassVar
+
+from ..model import ParameterError
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One physical quantity of an element kind: key, unit, range, meaning, default."""
+
+    key: str
+    unit: str
+    low: float
+    high: float
+    description: str
+    default: float = None
+
+    def check(self, element_name, value):
+        """Refuse a value that is not a finite number in [low, high]; return it as a float."""
+        if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or not math.isfinite(value) or not self.low <= value <= self.high):
+            raise ParameterError(
+                f'{element_name}.{self.key} = {value!r} is not allowed: it must be a number '
+                f'in [{self.low:g}, {self.high:g}] {self.unit}'.rstrip())
+        return float(value)
+
+
+@dataclass(frozen=True)
+class Spring:
+    """
+    A linear spring-damper between two inertias, as the assembly takes it.
+
+    twist = φ_a / ratio − φ_b: the spring sits behind an ideal gear of `ratio`
+    at a's side (ratio 1: none), so its stiffness and damping are those of
+    the physical shaft on b's side.
+    """
+
+    a: str
+    b: str
+    stiffness: float
+    damping: float
+    ratio: float = 1.0
+
+
+@dataclass(frozen=True)
+class Element:
+    """
+    Base of every element kind: name and the quantities of QUANTITIES as fields.
+
+    An element kind lists its quantities in QUANTITIES (their fields have the
+    same names) and overrides the parts it has: inertias() (new inertias, by
+    name), constraints() (rigid (a, b, ratio): φ_a = ratio·φ_b), springs().
+    """
+
+    KIND: ClassVar[str] = ''
+    QUANTITIES: ClassVar[tuple] = ()
+    name: str
+
+    def __post_init__(self):
+        """Check every quantity against its range; the error names element and key."""
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ParameterError(f'element name {self.name!r} is not allowed: it must be a '
+                                 'word of letters, digits and _ (it names parameters)')
+        for q in self.QUANTITIES:
+            object.__setattr__(self, q.key, q.check(self.name, getattr(self, q.key)))
+
+    def values(self):
+        """Return the quantities by key."""
+        return {q.key: getattr(self, q.key) for q in self.QUANTITIES}
+
+    def with_values(self, **values):
+        """Return a checked copy with some quantities changed."""
+        known = {f.name for f in fields(self)}
+        for key in values:
+            if key not in known:
+                raise ParameterError(f'{self.name}: unknown quantity {key!r}')
+        return replace(self, **values)
+
+    def inertias(self):
+        """Return the (name, inertia kg·m²) this element adds."""
+        return ()
+
+    def constraints(self):
+        """Return the rigid constraints it adds, (a, b, ratio) for φ_a = ratio·φ_b."""
+        return ()
+
+    def springs(self):
+        """Return the Springs it adds."""
+        return ()
+
+    def connects(self):
+        """Return the names of the inertias it attaches to (checked by the assembly)."""
+        return ()

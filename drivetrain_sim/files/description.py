@@ -1,0 +1,118 @@
+"""
+Reading a drivetrain description (YAML) into core.elements.assembly.Description.
+
+The format (docs/model.md, "Described drivetrains"), SI units::
+
+    inertias:  [{name: engine, inertia: 0.22}, …]          # from the engine to the road
+    couplings:                                              # spring_damper unless kind: gear
+      - {name: propshaft, between: [gearbox_out, pinion], stiffness: 12000.0, damping: 1.0}
+      - {name: final_drive, kind: gear, between: [pinion, differential], ratio: 3.9}
+    absorbers: [{name: absorber, on: engine, stiffness: 200.0, inertia: 0.005, damping: 0.05}]
+    excitation: {orders: [{order: 2.0, amplitude: 50.0, phase: 0.0}, …]}
+    engine: engine        # where the engine torque acts (default: the first inertia)
+    load: vehicle         # where the road load acts (default: the last inertia)
+
+A bad file is one line naming the element and the key (did-you-mean for
+unknown names). No ROS imports.
+"""
+
+from . import yamlfile
+from ..core.elements.absorber import SpringAbsorber
+from ..core.elements.assembly import assemble, Description
+from ..core.elements.excitation import default_name, Order
+from ..core.elements.gear import IdealGear
+from ..core.elements.inertia import Inertia
+from ..core.elements.spring_damper import SpringDamper
+from ..core.errors import suggest, UserError
+from ..core.model import ParameterError
+
+#: The element kinds a coupling may be, by the word of its `kind` key.
+COUPLINGS = {'spring_damper': SpringDamper, 'gear': IdealGear}
+#: The keys each kind takes besides its quantities.
+_LINKS = {Inertia: ('name',), SpringDamper: ('name', 'kind', 'between'),
+          IdealGear: ('name', 'kind', 'between'), SpringAbsorber: ('name', 'on'),
+          Order: ('name', 'speeds', 'scale')}
+_TOP = ('inertias', 'couplings', 'absorbers', 'excitation', 'engine', 'load')
+
+
+def load(path) -> Description:
+    """Read and check a description file (UserError, one line, naming the element and key)."""
+    tree = yamlfile.load(path, 'drivetrain description')
+    try:
+        return parse(tree)
+    except (ParameterError, UserError) as error:
+        raise UserError(f'{path}: {error}') from None
+
+
+def parse(tree) -> Description:
+    """Build and assemble a Description from the YAML tree (ParameterError if wrong)."""
+    if not isinstance(tree, dict):
+        raise ParameterError('a description is a mapping with inertias, couplings, …')
+    for key in tree:
+        if key not in _TOP:
+            raise ParameterError(f'unknown key {key!r}{_hint(key, _TOP)}')
+    inertias = tuple(_element(Inertia, e, 'inertias') for e in _list(tree, 'inertias'))
+    couplings = tuple(_coupling(e) for e in _list(tree, 'couplings'))
+    absorbers = tuple(_element(SpringAbsorber, e, 'absorbers')
+                      for e in _list(tree, 'absorbers'))
+    excitation = tree.get('excitation') or {}
+    if not isinstance(excitation, dict) or set(excitation) - {'orders'}:
+        raise ParameterError('excitation: a mapping with one key, orders (a list)')
+    orders = []
+    for e in excitation.get('orders') or []:
+        if isinstance(e, dict) and 'name' not in e and 'order' in e:
+            e = dict(e, name=default_name(e['order']))
+        orders.append(_element(Order, e, 'excitation.orders'))
+    d = Description(inertias=inertias, couplings=couplings, absorbers=absorbers,
+                    orders=tuple(orders), engine=str(tree.get('engine') or ''),
+                    load=str(tree.get('load') or ''))
+    assemble(d)
+    return d
+
+
+def _list(tree, key):
+    value = tree.get(key) or []
+    if not isinstance(value, list):
+        raise ParameterError(f'{key}: must be a list of elements')
+    return value
+
+
+def _hint(name, known):
+    return suggest(name, known) or f' (known: {", ".join(known)})'
+
+
+def _coupling(entry):
+    kind = entry.get('kind', 'spring_damper') if isinstance(entry, dict) else None
+    if kind not in COUPLINGS:
+        name = entry.get('name', '?') if isinstance(entry, dict) else '?'
+        raise ParameterError(f'{name}.kind = {kind!r} is not allowed{_hint(kind, COUPLINGS)}')
+    return _element(COUPLINGS[kind], entry, 'couplings')
+
+
+def _element(cls, entry, where):
+    """One element of kind cls from its mapping; errors name the element and the key."""
+    if not isinstance(entry, dict) or 'name' not in entry:
+        raise ParameterError(f'{where}: each entry is a mapping with a name, got {entry!r}')
+    # YAML 1.1 (PyYAML) reads a bare key `on` as true: take it back as the word.
+    entry = {('on' if k is True else k): v for k, v in entry.items()}
+    name = entry['name']
+    keys = _LINKS[cls] + tuple(q.key for q in cls.QUANTITIES)
+    for key in entry:
+        if key not in keys:
+            raise ParameterError(f'{name}: unknown key {key!r}{_hint(key, keys)}')
+    required = [q.key for q in cls.QUANTITIES if q.default is None]
+    required += [k for k in ('between', 'on') if k in _LINKS[cls]]
+    for key in required:
+        if key not in entry:
+            raise ParameterError(f'{name}: missing key {key!r}')
+    values = {k: v for k, v in entry.items() if k != 'kind'}
+    if 'between' in values:
+        between = values['between']
+        if not isinstance(between, list) or len(between) != 2:
+            raise ParameterError(f'{name}.between = {between!r} is not allowed: '
+                                 'a list of two inertia names')
+        values['between'] = tuple(str(b) for b in between)
+    for key in ('speeds', 'scale'):
+        if key in values:
+            values[key] = tuple(values[key] or ())
+    return cls(**values)
