@@ -379,8 +379,339 @@ done:
     return result;
 }
 
+
+/* ---------------------------------------------------------------------------
+ * A described chain (chain_step.py): any number of coordinates up to
+ * CHAIN_MAX_STATES / 2, the engine's orders, the same collocation. The
+ * scalars buffer is the paper's layout (engine and load models) followed by
+ * the CS_* entries; the orders buffer holds O_STRIDE numbers an order, then
+ * the orders' speed tables (speeds, scale, slopes).
+ */
+enum {
+    CS_STATES = S_SIZE, CS_ENGINE_INDEX, CS_ENGINE_FACTOR, CS_LOAD_INDEX, CS_LOAD_FACTOR,
+    CS_CRANK_OFFSET, CS_ORDERS, CS_MAX_MULTIPLE, CS_UNIT, CS_SIZE
+};
+enum {
+    O_ORDER, O_AMPLITUDE, O_PHASE, O_COS_PHASE, O_SIN_PHASE, O_PER_MEAN, O_MULTIPLE,
+    O_POINTS, O_TABLE, O_STRIDE
+};
+#define CHAIN_MAX_STATES 64     /* 32 coordinates */
+#define CHAIN_MAX_MULTIPLE 64   /* orders up to 32 by the half-order recurrence */
+
+typedef struct {
+    Kernel base;                /* z, scalars, out, engine map, schedule */
+    const double *orders;
+    int n2;                     /* states 2n; z holds n2 + 2 */
+    int ie, il;                 /* the engine's angle and the load's speed in z */
+    double fe, fl;
+} Chain;
+
+/*
+ * cos and sin of unit·crank (the orders' common unit: their largest common
+ * divisor among the multiples of 1/2) at a stage, turned from where they were
+ * by the series phase_at uses (the same bounds), or computed afresh.
+ */
+static inline void unit_crank_at(Phase *p, double angle, double offset, double unit)
+{
+    double d = unit * (angle - p->angle);
+    if (!(fabs(d) <= 0.5)) {
+        double theta = unit * (angle + offset);
+        p->c = cos(theta);
+        p->s = sin(theta);
+    } else {
+        double q = d * d, cd, sd;
+        if (q < 1e-6) {
+            cd = 1.0 - q * (0.5 - q * (1.0 / 24.0));
+            sd = d * (1.0 - q * ((1.0 / 6.0) - q * (1.0 / 120.0)));
+        } else {
+            cd = 1.0 - q * (1.0 / 2.0) * (1.0 - q * (1.0 / 12.0) * (1.0 - q * (1.0 / 30.0) * (
+                1.0 - q * (1.0 / 56.0) * (1.0 - q * (1.0 / 90.0) * (1.0 - q * (1.0 / 132.0) * (
+                    1.0 - q * (1.0 / 182.0)))))));
+            sd = d * (1.0 - q * (1.0 / 6.0) * (1.0 - q * (1.0 / 20.0) * (1.0 - q * (1.0 / 42.0) * (
+                1.0 - q * (1.0 / 72.0) * (1.0 - q * (1.0 / 110.0) * (1.0 - q * (1.0 / 156.0) * (
+                    1.0 - q * (1.0 / 210.0))))))));
+        }
+        double c = p->c * cd - p->s * sd;
+        p->s = p->s * cd + p->c * sd;
+        p->c = c;
+    }
+    p->angle = angle;
+}
+
+/*
+ * Σ_k a_k(ω, Mg)·cos(k·crank + ψ_k) (chain_step.ChainTorques.excitation). The
+ * orders that are multiples of 1/2 take their cos and sin from those of
+ * unit·crank (*half, turned to `angle`) by angle addition, the m-th multiple
+ * in m - 1 products (a four-cylinder's 1, 2, 4, 6: unit 1, six products);
+ * the others a cos each.
+ */
+static double excitation(const Chain *k, Phase *half, double angle, double speed, double mean)
+{
+    const double *s = k->base.s, *o = k->orders;
+    int count = (int)s[CS_ORDERS], top = (int)s[CS_MAX_MULTIPLE];
+    double crank = angle + s[CS_CRANK_OFFSET];
+    double cm[CHAIN_MAX_MULTIPLE + 1], sm[CHAIN_MAX_MULTIPLE + 1];
+    if (top > 0) {
+        unit_crank_at(half, angle, s[CS_CRANK_OFFSET], s[CS_UNIT]);
+        cm[0] = 1.0;
+        sm[0] = 0.0;
+        cm[1] = half->c;
+        sm[1] = half->s;
+        for (int m = 2; m <= top; m++) {
+            cm[m] = cm[m - 1] * cm[1] - sm[m - 1] * sm[1];
+            sm[m] = sm[m - 1] * cm[1] + cm[m - 1] * sm[1];
+        }
+    }
+    double total = 0.0;
+    for (int i = 0; i < count; i++, o += O_STRIDE) {
+        double a = o[O_AMPLITUDE] + o[O_PER_MEAN] * mean;
+        Py_ssize_t points = (Py_ssize_t)o[O_POINTS];
+        if (points > 0) {
+            const double *t = k->orders + (Py_ssize_t)o[O_TABLE];
+            a *= interp(speed, t, t + points, t + 2 * points, points);
+        }
+        int m = (int)o[O_MULTIPLE];
+        double c = m > 0 ? cm[m] * o[O_COS_PHASE] - sm[m] * o[O_SIN_PHASE]
+            : cos(o[O_ORDER] * crank + o[O_PHASE]);
+        total += a * c;
+    }
+    return total;
+}
+
+/* chain_step.ChainTorques.at: u = (Te, -Tload). */
+static inline void chain_torques(const Chain *k, Phase *half, double angle,
+                                 double engine_speed, double load_speed, double u[2])
+{
+    double mean = engine_torque(&k->base, engine_speed);
+    u[0] = mean + excitation(k, half, angle, engine_speed, mean);
+    u[1] = -load_torque(k->base.s, load_speed);
+}
+
+/* Row r of an n2 x n2 matrix times x plus two n2 x 2 matrices times u0, u1. */
+static inline double chain_row(const double *e, const double *w0, const double *w1, int n2,
+                               int r, const double *x, const double u0[2], const double u1[2])
+{
+    const double *er = e + (Py_ssize_t)n2 * r;
+    double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
+    int j = 0;
+    for (; j + 3 < n2; j += 4) {
+        a0 += er[j] * x[j];
+        a1 += er[j + 1] * x[j + 1];
+        a2 += er[j + 2] * x[j + 2];
+        a3 += er[j + 3] * x[j + 3];
+    }
+    for (; j < n2; j++)
+        a0 += er[j] * x[j];
+    return ((a0 + a1) + (a2 + a3)) + ((w0[2 * r] * u0[0] + w0[2 * r + 1] * u0[1])
+                        + (w1[2 * r] * u1[0] + w1[2 * r + 1] * u1[1]));
+}
+
+/* One step of chain_step.step. */
+static void chain_step(Chain *k)
+{
+    double *z = k->base.z;
+    const double *m = k->base.m;
+    int n2 = k->n2, ie = k->ie, il = k->il;
+    Py_ssize_t q = (Py_ssize_t)n2 * n2;
+    const double *expm = m, *weights = m + q, *stage_expm = weights + 4 * n2;
+    const double *stage_weights = stage_expm + 2 * q, *a = stage_weights + 8 * n2;
+    const double *b = a + q, *tau = b + 2 * n2;
+    (void)expm;
+    double x[CHAIN_MAX_STATES], u[2][2], u0[2];
+    double fe = k->fe, fl = k->fl;
+    memcpy(x, z, n2 * sizeof(double));
+    /* unit·crank at the start, computed afresh; the stages turn it. */
+    double start = fe * x[ie];
+    double unit = k->base.s[CS_UNIT], theta = unit * (start + k->base.s[CS_CRANK_OFFSET]);
+    Phase at_start = {start, cos(theta), sin(theta)};
+    Phase half[2] = {at_start, at_start};
+    u0[0] = z[n2] + excitation(k, &at_start, start, fe * x[ie + 1], z[n2]);
+    u0[1] = -z[n2 + 1];
+    double acc_e = 0.0, acc_l = 0.0;
+    for (int j = 0; j < n2; j++) {
+        acc_e += a[(Py_ssize_t)n2 * (ie + 1) + j] * x[j];
+        acc_l += a[(Py_ssize_t)n2 * il + j] * x[j];
+    }
+    acc_e += b[2 * (ie + 1)] * u0[0] + b[2 * (ie + 1) + 1] * u0[1];
+    acc_l += b[2 * il] * u0[0] + b[2 * il + 1] * u0[1];
+    for (int i = 0; i < 2; i++) {
+        double t = tau[i];
+        chain_torques(k, &half[i], fe * (x[ie] + x[ie + 1] * t + 0.5 * acc_e * t * t),
+                      fe * (x[ie + 1] + acc_e * t), fl * (x[il] + acc_l * t), u[i]);
+    }
+    /*
+     * The free motion's part of the stage states, e^{A c_i h}·x, is the same
+     * in every iteration: it is summed once, the torques' part each time.
+     */
+    static const double zero[2] = {0.0, 0.0};
+    const int rows[3] = {ie, ie + 1, il};
+    double free[2][3];
+    for (int i = 0; i < 2; i++)
+        for (int r = 0; r < 3; r++)
+            free[i][r] = chain_row(stage_expm + q * i, zero, zero, n2, rows[r], x, zero, zero);
+    for (int it = 0; it < ITERATIONS; it++) {
+        double stage[2][3];
+        for (int i = 0; i < 2; i++) {
+            const double *w0 = stage_weights + 4 * n2 * i, *w1 = w0 + 2 * n2;
+            for (int r = 0; r < 3; r++) {
+                int j = rows[r];
+                stage[i][r] = free[i][r] + ((w0[2 * j] * u[0][0] + w0[2 * j + 1] * u[0][1])
+                                            + (w1[2 * j] * u[1][0] + w1[2 * j + 1] * u[1][1]));
+            }
+        }
+        for (int i = 0; i < 2; i++)
+            chain_torques(k, &half[i], fe * stage[i][0], fe * stage[i][1], fl * stage[i][2],
+                          u[i]);
+    }
+    /*
+     * The new state, E·x + W0·u0 + W1·u1, column by column of E (packed
+     * transposed after the matrices): the rows' sums are independent, so the
+     * loop over them runs vectorized and pipelined.
+     */
+    const double *expm_t = tau + 2, *w0 = weights, *w1 = weights + 2 * n2;
+    double sum[CHAIN_MAX_STATES];
+    for (int r = 0; r < n2; r++)
+        sum[r] = (w0[2 * r] * u[0][0] + w0[2 * r + 1] * u[0][1])
+            + (w1[2 * r] * u[1][0] + w1[2 * r + 1] * u[1][1]);
+    for (int j = 0; j < n2; j++) {
+        const double *column = expm_t + (Py_ssize_t)n2 * j;
+        double xj = x[j];
+        for (int r = 0; r < n2; r++)
+            sum[r] += column[r] * xj;
+    }
+    memcpy(z, sum, n2 * sizeof(double));
+    z[n2] = engine_torque(&k->base, fe * z[ie + 1]);
+    z[n2 + 1] = load_torque(k->base.s, fl * z[il]);
+}
+
+static int chain_finite(const double *z, int size)
+{
+    for (int i = 0; i < size; i++)
+        if (!isfinite(z[i]))
+            return 0;
+    return 1;
+}
+
+/* run() for a chain: the same cycles, rows and fault. */
+static Py_ssize_t chain_run(Chain *k, const long long *ends, Py_ssize_t cycles,
+                            Py_ssize_t every)
+{
+    Kernel *b = &k->base;
+    double *s = b->s;
+    int size = k->n2 + 2;
+    long long i = 0;
+    Py_ssize_t to_row = every, row_index = 0;
+    for (Py_ssize_t c = 0; c < cycles; c++) {
+        s[S_ENGINE_KIND] = b->modes[c];
+        s[S_ENGINE_VALUE] = b->values[c];
+        b->z[k->n2] = engine_torque(b, k->fe * b->z[k->ie + 1]);
+        for (; i < ends[c]; i++) {
+            chain_step(k);
+            if (every > 0 && --to_row == 0) {
+                to_row = every;
+                if (b->out != NULL && row_index < b->rows)
+                    memcpy(b->out + size * row_index, b->z, size * sizeof(double));
+                row_index++;
+            }
+        }
+        if (every == 0 && b->out != NULL && c < b->rows)
+            memcpy(b->out + size * c, b->z, size * sizeof(double));
+        if (!chain_finite(b->z, size)) {
+            s[S_FAULT] = 1.0;
+            return c + 1;
+        }
+    }
+    return cycles;
+}
+
+PyDoc_STRVAR(advance_chain_doc,
+"advance_chain(z, matrices, scalars, engine_map, orders, modes, values, ends, out, every)\n\n"
+"advance() for a described chain (chain_step.py): z holds 2n states, Mg and Tload;\n"
+"matrices the chain's StepMatrices packed by kernel.pack_chain; scalars the CS_*\n"
+"layout. Returns the cycles done.");
+
+static PyObject *advance_chain(PyObject *self, PyObject *args)
+{
+    PyObject *oz, *omats, *oscalars, *omap, *oorders, *omodes, *ovalues, *oends, *oout;
+    Py_ssize_t every;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOn", &oz, &omats, &oscalars, &omap, &oorders,
+                          &omodes, &ovalues, &oends, &oout, &every))
+        return NULL;
+    Buffer b[9];
+    memset(b, 0, sizeof(b));
+    Chain k;
+    memset(&k, 0, sizeof(k));
+    PyObject *result = NULL;
+    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d"))
+        goto done;
+    k.base.s = b[2].view.buf;
+    k.n2 = (int)k.base.s[CS_STATES];
+    k.ie = 2 * (int)k.base.s[CS_ENGINE_INDEX];
+    k.il = 2 * (int)k.base.s[CS_LOAD_INDEX] + 1;
+    k.fe = k.base.s[CS_ENGINE_FACTOR];
+    k.fl = k.base.s[CS_LOAD_FACTOR];
+    int count = (int)k.base.s[CS_ORDERS];
+    if (k.n2 < 2 || k.n2 > CHAIN_MAX_STATES || k.n2 % 2 || k.ie >= k.n2 || k.il >= k.n2
+        || k.ie < 0 || k.il < 0 || count < 0
+        || k.base.s[CS_MAX_MULTIPLE] < 0 || k.base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE) {
+        PyErr_SetString(PyExc_ValueError, "scalars: a chain of 1 to 32 coordinates");
+        goto done;
+    }
+    Py_ssize_t n2 = k.n2;
+    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
+        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
+        || !get(omap, &b[3], 5, 0, "engine_map", "d")
+        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
+        || !get(omodes, &b[5], 0, 0, "modes", "b")
+        || !get(ovalues, &b[6], 0, 0, "values", "d")
+        || !get(oends, &b[7], 0, 0, "ends", "q"))
+        goto done;
+    k.base.z = b[0].view.buf;
+    k.base.m = b[1].view.buf;
+    k.base.map = b[3].view.buf;
+    k.base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
+    k.orders = b[4].view.buf;
+    k.base.modes = b[5].view.buf;
+    k.base.values = b[6].view.buf;
+    Py_ssize_t cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
+    const long long *ends = b[7].view.buf;
+    if (every < 0) {
+        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
+        goto done;
+    }
+    if (b[5].view.len < cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < cycles) {
+        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
+        goto done;
+    }
+    for (Py_ssize_t c = 0; c < cycles; c++)
+        if (ends[c] < (c ? ends[c - 1] : 0)) {
+            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
+            goto done;
+        }
+    if (oout != Py_None) {
+        if (!get(oout, &b[8], 0, 1, "out", "d"))
+            goto done;
+        k.base.out = b[8].view.buf;
+        k.base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (n2 + 2);
+    }
+    k.base.s[S_FAULT] = 0.0;
+    Py_ssize_t cycles_done;
+    if (cycles && ends[cycles - 1] >= RELEASE_GIL_STEPS) {
+        Py_BEGIN_ALLOW_THREADS
+        cycles_done = chain_run(&k, ends, cycles, every);
+        Py_END_ALLOW_THREADS
+    } else {
+        cycles_done = chain_run(&k, ends, cycles, every);
+    }
+    result = PyLong_FromSsize_t(cycles_done);
+done:
+    release(b, 9);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"advance", advance, METH_VARARGS, advance_doc},
+    {"advance_chain", advance_chain, METH_VARARGS, advance_chain_doc},
     {NULL, NULL, 0, NULL}
 };
 
@@ -394,7 +725,10 @@ PyMODINIT_FUNC PyInit__kernel(void)
     PyObject *m = PyModule_Create(&module);
     if (m != NULL && (PyModule_AddIntConstant(m, "SCALARS", S_SIZE) < 0
                       || PyModule_AddIntConstant(m, "MATRICES", M_SIZE) < 0
-                      || PyModule_AddIntConstant(m, "ITERATIONS", ITERATIONS) < 0)) {
+                      || PyModule_AddIntConstant(m, "ITERATIONS", ITERATIONS) < 0
+                      || PyModule_AddIntConstant(m, "CHAIN_SCALARS", CS_SIZE) < 0
+                      || PyModule_AddIntConstant(m, "CHAIN_MAX_STATES", CHAIN_MAX_STATES) < 0
+                      || PyModule_AddIntConstant(m, "ORDER_STRIDE", O_STRIDE) < 0)) {
         Py_DECREF(m);
         return NULL;
     }

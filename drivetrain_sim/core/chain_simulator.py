@@ -191,7 +191,13 @@ class ChainSimulator:
     @property
     def compiled(self) -> bool:
         """Tell whether the chain steps in the compiled kernel now."""
-        return self._kernel is not None and self._kernel.supports(self.engine, self.load)
+        return self._fits and self._kernel.supports(self.engine, self.load)
+
+    @property
+    def _fits(self):
+        """The kernel is there and takes a chain this long (else: Python steps it)."""
+        return (self._kernel is not None
+                and len(self.z) - 2 <= _compiled.CHAIN_MAX_STATES)
 
     def step(self):
         """Advance one physics step h in Python (the reference)."""
@@ -248,7 +254,7 @@ class ChainSimulator:
         start = self._steps
         is_throttle = ~np.isnan(throttle)
         zs = np.empty((cycles, len(self.z)))
-        if self._kernel is not None and _compiled.Kernel.supports_map(engine_map, self.load):
+        if self._fits and _compiled.Kernel.supports_map(engine_map, self.load):
             self._kernel.set_map(engine_map)
             done = self._run_compiled(ends, zs, 0, is_throttle.astype(np.int8),
                                       np.where(is_throttle, throttle, torque))

@@ -161,3 +161,87 @@ class Kernel:
         done = _kernel.advance(z, self._packed, s, self.engine_map, modes, values, ends, out,
                                every)
         return done, bool(s[S_FAULT])
+
+
+# Layout of a chain's scalars (the paper's, then CS_* in _kernel.c) and of its orders.
+(CS_STATES, CS_ENGINE_INDEX, CS_ENGINE_FACTOR, CS_LOAD_INDEX, CS_LOAD_FACTOR, CS_CRANK_OFFSET,
+ CS_ORDERS, CS_MAX_MULTIPLE, CS_UNIT, CS_SIZE) = range(S_SIZE, S_SIZE + 10)
+(O_ORDER, O_AMPLITUDE, O_PHASE, O_COS_PHASE, O_SIN_PHASE, O_PER_MEAN, O_MULTIPLE, O_POINTS,
+ O_TABLE, O_STRIDE) = range(10)
+#: The most states (2 a coordinate) and the highest multiple of 1/2 the kernel takes.
+CHAIN_MAX_STATES, CHAIN_MAX_MULTIPLE = 64, 64
+
+if _kernel is not None and (getattr(_kernel, 'CHAIN_SCALARS', None), _kernel.CHAIN_MAX_STATES,
+                            _kernel.ORDER_STRIDE) != (CS_SIZE, CHAIN_MAX_STATES, O_STRIDE):
+    _kernel, _MISSING = None, 'the compiled kernel is stale: rebuild the package'
+
+
+def pack_chain(m):
+    """Pack a chain's StepMatrices in the layout advance_chain reads, one float64 array."""
+    return np.ascontiguousarray(np.concatenate([
+        m.expm_h.ravel(), m.weights.ravel(), m.stage_expm.ravel(), m.stage_weights.ravel(),
+        m.a.ravel(), m.b.ravel(), [c * m.h for c in NODES], m.expm_h.T.ravel()]))
+
+
+def pack_orders(orders):
+    """
+    Pack elements.excitation.Order rows (O_* in _kernel.c), then their speed tables.
+
+    Return (buffer, highest multiple, unit): an order that is a multiple of
+    1/2 is evaluated as a multiple (up to CHAIN_MAX_MULTIPLE) of the orders'
+    unit, their largest common divisor among the multiples of 1/2.
+    """
+    rows = np.zeros((len(orders), O_STRIDE))
+    tables = []
+    offset = len(orders) * O_STRIDE
+    halves = [int(2.0 * o.order) for o in orders if 2.0 * o.order == int(2.0 * o.order)]
+    unit_halves = math.gcd(*halves) if halves else 1
+    top = 0
+    for row, o in zip(rows, orders):
+        twice = 2.0 * o.order
+        multiple = (int(twice) // unit_halves if twice == int(twice)
+                    and int(twice) // unit_halves <= CHAIN_MAX_MULTIPLE else 0)
+        top = max(top, multiple)
+        row[:O_POINTS] = (o.order, o.amplitude, o.phase, math.cos(o.phase), math.sin(o.phase),
+                          o.per_mean_torque, multiple)
+        if o.speeds:
+            speeds, scale = np.asarray(o.speeds), np.asarray(o.scale)
+            slopes = (scale[1:] - scale[:-1]) / (speeds[1:] - speeds[:-1])
+            row[O_POINTS], row[O_TABLE] = len(speeds), offset
+            tables.append(np.concatenate([speeds, scale, slopes]))
+            offset += len(tables[-1])
+    buffer = np.ascontiguousarray(np.concatenate([rows.ravel()] + tables + [[0.0]]))
+    return buffer, top, 0.5 * unit_halves
+
+
+class ChainKernel(Kernel):
+    """The kernel's buffers for one ChainSimulator (the paper's, plus the chain's)."""
+
+    def __init__(self):
+        """Start with empty buffers, the chain's scalars included."""
+        super().__init__()
+        self.scalars = np.zeros(CS_SIZE)
+        self._orders_of = None
+        self._orders = None
+
+    def advance_chain(self, z, matrices, orders, crank_offset, engine_at, load_at, ends, out,
+                      every, modes, values):
+        """Run cycles of a chain on z in place; return (cycles done, fault); see advance()."""
+        if matrices is not self._matrices_of:
+            self._packed, self._matrices_of = pack_chain(matrices), matrices
+        if orders is not self._orders_of:
+            self._orders, top, unit = pack_orders(orders)
+            self._orders_of = orders
+            s = self.scalars
+            s[CS_ORDERS], s[CS_MAX_MULTIPLE], s[CS_UNIT] = len(orders), top, unit
+        if (modes is not self.mode and self.engine_map is _NO_MAP
+                and np.any(modes == ENGINE_THROTTLE)):
+            raise ValueError('a throttle schedule needs an engine map (set_map)')
+        s = self.scalars
+        s[CS_STATES] = len(z) - 2
+        s[CS_ENGINE_INDEX], s[CS_ENGINE_FACTOR] = engine_at
+        s[CS_LOAD_INDEX], s[CS_LOAD_FACTOR] = load_at
+        s[CS_CRANK_OFFSET] = crank_offset
+        done = _kernel.advance_chain(z, self._packed, s, self.engine_map, self._orders, modes,
+                                     values, ends, out, every)
+        return done, bool(s[S_FAULT])
