@@ -195,7 +195,7 @@ class ChainSimulator:
 
     @property
     def _fits(self):
-        """The kernel is there and takes a chain this long (else: Python steps it)."""
+        """Tell whether the kernel is there and takes a chain this long (else: Python)."""
         return (self._kernel is not None
                 and len(self.z) - 2 <= _compiled.CHAIN_MAX_STATES)
 

@@ -6,8 +6,8 @@ order tables (half orders, an order that is no multiple of 1/2, a speed
 table, load dependence), constant or road loads, a throttle through the
 engine map: the states of the two paths agree to 1e-12 of each one's scale
 over 0.1-s drives (the rounding floor test_kernel.py explains; floor() below
-says what a state's scale is where a stiff, light part cancels terms), and a drive in bulk is the drive cycle by
-cycle, bit for bit.
+says what a state's scale is where a stiff, light part cancels terms), and a
+drive in bulk is the drive cycle by cycle, bit for bit.
 """
 
 import numpy as np
@@ -28,7 +28,7 @@ RELATIVE = 1e-12
 
 
 def random_chain(rng, inertias):
-    """A serial chain of `inertias` with a gear or two, a branch at the end and absorbers."""
+    """Draw a serial chain of `inertias` with a gear or two, a branch and absorbers."""
     names = [f'j{i}' for i in range(inertias)]
     elements = [Inertia(n, rng.uniform(0.01, 2.0)) for n in names]
     couplings = []
