@@ -235,7 +235,19 @@ NODE = (
                   'default (0.005 s), in fast mode 0.0001 s', 0.0, 0.1, live=False),
 )
 
-SPECS = {s.name: s for s in DRIVETRAIN + LOAD_AND_START + NODE}
+#: Which drivetrain: the paper's three masses (the default) or one described in a file.
+MODEL = (
+    ParameterSpec('model.file', None, '', '',
+                  "drivetrain description (YAML: inertias, couplings, absorbers, orders; "
+                  "docs/model.md); its elements' quantities become parameters named "
+                  "after them (propshaft.stiffness); empty: the paper's three-mass car",
+                  live=False),
+    ParameterSpec('model.description', None, '', '',
+                  "the description's text (filled from model.file when a run starts, so a "
+                  'recording carries it; given, it is used instead of the file)', live=False),
+)
+
+SPECS = {s.name: s for s in DRIVETRAIN + LOAD_AND_START + NODE + MODEL}
 #: Allowed words of the string parameters.
 CHOICES = {'load.model': ('constant', 'road'),
            'timing.mode': ('realtime', 'fast', 'external'),
@@ -292,3 +304,33 @@ def flatten(tree: dict, prefix: str = '') -> dict:
         else:
             flat[name] = value
     return flat
+
+
+def element_specs(description) -> dict:
+    """
+    Return the ParameterSpecs of a described drivetrain's elements, by ROS name.
+
+    Each quantity of each element (core.elements) is a parameter named
+    element.key with its unit and range, its default the description's value
+    (propshaft.stiffness, absorber.inertia, order_2.amplitude).
+    """
+    specs = {}
+    for e in description.elements:
+        for q in e.QUANTITIES:
+            name = f'{e.name}.{q.key}'
+            specs[name] = ParameterSpec(name, None, getattr(e, q.key), q.unit,
+                                        f'{e.KIND} {e.name}: {q.description}', q.low, q.high)
+    return specs
+
+
+def model_specs(description) -> dict:
+    """Return every parameter of a run of this description (None: the paper's car)."""
+    if description is None:
+        return SPECS
+    return dict(SPECS, **element_specs(description))
+
+
+def described(description, values: dict):
+    """Return the description with the element quantities among values applied."""
+    changes = {k: v for k, v in values.items() if k in element_specs(description)}
+    return description.with_values(changes) if changes else description

@@ -104,6 +104,13 @@ class Runtime:
         merged = P.defaults()
         merged.update(values or {})
         self.values = P.check_values(merged)
+        if self.values['model.file'] or self.values['model.description']:
+            # A described chain steps in chain_simulator; the Runtime (the node's
+            # cycle, simulate, replay, sweep) does not drive one yet: say so, once.
+            raise ParameterError(
+                f"model.file = {self.values['model.file'] or '(inline description)'!r}: "
+                'this tool runs the paper\'s three-mass car only; a described drivetrain '
+                'runs in `drivetrain-sim analyze` (modes, Campbell diagram) for now')
         self.components = build(self.values)
         self.cycle_steps = steps_per_cycle(self.values)
         self.fast_batch = fast_batch(self.values)

@@ -29,7 +29,9 @@ def recorded_start_values(path):
     if not values:
         raise ValueError(f'{path}: no {PARAMETERS_METADATA} metadata record: not a '
                          'drivetrain_node recording')
-    return {name: value for name, value in values.items() if name in P.SPECS}
+    from .description import from_values
+    known = P.model_specs(from_values(values))
+    return {name: value for name, value in values.items() if name in known}
 
 
 def load_values(path):
@@ -101,6 +103,8 @@ class Config:
     path: str
     params: object
     values: dict
+    #: The described drivetrain (model.file), its quantities applied; None: the paper's car.
+    description: object = None
 
 
 def read_config(path=None, assignments=()):
@@ -114,5 +118,11 @@ def read_config(path=None, assignments=()):
     for text in assignments:
         name, value = parse_assignment(text)
         flat[name] = value
-    checked = check_values(flat)
-    return Config(path=path, params=drivetrain(checked), values=checked)
+    from .description import from_values
+    description = from_values(flat)
+    checked = check_values(flat, P.model_specs(description))
+    if description is not None:
+        description = P.described(description, checked)
+    paper = {k: v for k, v in checked.items() if k in P.SPECS}
+    return Config(path=path, params=drivetrain(paper), values=checked,
+                  description=description)

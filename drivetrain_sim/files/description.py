@@ -44,6 +44,37 @@ def load(path) -> Description:
         raise UserError(f'{path}: {error}') from None
 
 
+def from_values(values: dict) -> Description | None:
+    """
+    Return the Description a run's values name (model.description, else model.file), or None.
+
+    None is the paper's three-mass car. The element quantities among the
+    values (propshaft.stiffness=…) are not applied here: core.parameters.
+    described() does that once they are checked against element_specs.
+    """
+    text = values.get('model.description') or ''
+    if text:
+        try:
+            return parse(yamlfile.loads(text, source='model.description'))
+        except ParameterError as error:
+            raise UserError(f'model.description: {error}') from None
+    path = values.get('model.file') or ''
+    if not path:
+        return None
+    try:
+        return load(path)
+    except OSError as error:
+        raise UserError(f'model.file: {path}: {error.strerror}') from None
+
+
+def with_text(values: dict) -> dict:
+    """Return values with model.description holding model.file's text (what a run records)."""
+    if values.get('model.file') and not values.get('model.description'):
+        with open(values['model.file'], encoding='utf-8') as stream:
+            return dict(values, **{'model.description': stream.read()})
+    return values
+
+
 def parse(tree) -> Description:
     """Build and assemble a Description from the YAML tree (ParameterError if wrong)."""
     if not isinstance(tree, dict):
