@@ -22,6 +22,8 @@ def main(args):
     from ..files.config import read_config
     from ..sizing.analyze import analyze
     config = read_config(args.config, args.set)
+    if config.description is not None:
+        return _main_chain(args, config)
     analysis = analyze(config.params, config.values, order=args.order,
                        damping_ratio=args.damping_ratio, rpm_range=args.rpm_range)
     # ignored_parameters stays in the JSON for its readers: empty, unknown names are refused.
@@ -32,6 +34,46 @@ def main(args):
         for path in plot_analysis(result, args.plot):
             print(f'wrote {path}', file=sys.stderr)
     return 0
+
+
+def _main_chain(args, config):
+    """`analyze` of a described drivetrain (model.file): modes and the Campbell diagram."""
+    from ._campbell_plot import plot_chain
+    from ._json import finite_json
+    from ..sizing.chain_report import analyze_chain
+    analysis = analyze_chain(config.description, rpm_range=args.rpm_range)
+    result = finite_json({'command': 'analyze', 'config': args.config,
+                          'model_file': config.values.get('model.file', ''),
+                          **analysis.as_json()})
+    print(json.dumps(result, indent=2) if args.json else chain_text(result))
+    if args.plot:
+        for path in plot_chain(result, args.plot):
+            print(f'wrote {path}', file=sys.stderr)
+    return 0
+
+
+def chain_text(result):
+    """Return the analysis of a described drivetrain as readable text."""
+    lines = [f"drivetrain-sim analyze: {result['model_file'] or result['config']} "
+             f"({len(result['inertias'])} inertias, {len(result['coordinates'])} "
+             'coordinates once the gears are eliminated)', '',
+             'Natural frequencies (undamped) and mode shapes (angle at each inertia, '
+             'largest 1):',
+             '  mode     rad/s      Hz  shape (' + ', '.join(result['inertias']) + ')']
+    for m in result['modes']:
+        lines.append('  %4d %9.2f %7.2f  (%s)' % (
+            m['mode'], m['frequency_rad_s'], m['frequency_hz'],
+            ', '.join('%.3g' % v for v in m['shape'].values())))
+    c = result['campbell']
+    lines += ['', 'Campbell diagram, %.0f..%.0f rpm: engine speeds where an order crosses a '
+              'natural frequency:' % (c['engine_rpm'][0], c['engine_rpm'][-1]),
+              '  order  mode  engine rpm      Hz']
+    for x in c['crossings']:
+        lines.append('  %5g %5d %11.0f %7.2f' % (x['order'], x['mode'], x['engine_rpm'],
+                                                 x['frequency_hz']))
+    if not c['crossings']:
+        lines.append('  (none in the range)')
+    return '\n'.join(lines)
 
 
 def text(result, rows=16):

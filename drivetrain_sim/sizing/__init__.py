@@ -7,6 +7,7 @@ core only.
 
 __all__ = [
     'analyze',
+    'chain_report',
     'frequency_response',
     'paper',
     'recommend',
