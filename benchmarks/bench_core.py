@@ -23,6 +23,13 @@ B  a throttle run-up of the node's built-in car (Runtime() defaults: engine
    a node receives), Tload = road load(phi2'). The project: Simulator.drive()
    (the whole drive in one kernel call) and Runtime.cycle() in a loop.
 
+D  a described rear-wheel-drive car (config/drivetrain_rwd.yaml: 9 inertias, 7
+   coordinates once its gears are eliminated, orders 2, 4, 6 and 1), throttle
+   held through the engine map, road load at the wheels, 10 s (1 s with
+   --quick). Reference: DOP853 at 1e-12 of the assembled equations. The
+   project: ChainSimulator.drive() (the chain kernel); the peer: DOP853 on a
+   ladder of tolerances.
+
 Peers, each on a ladder of settings, cheapest first, stopping at the first
 rung that is at least as accurate as the project in every error metric
 (max angle error, rad, and max shaft-torque error, N·m) or when the ladder's
@@ -75,11 +82,11 @@ GOAL_ACCURACY = 1e-3      # case B: max shaft-torque error / peak |shaft torque|
 GOAL_SIMULATE = 200.0     # case C: simulated s per wall s of a longer drive
 #: Durations (s simulated), ladder budgets (s wall) and profiled cycles of each size.
 SIZES = {'full': dict(a=10.0, b=60.0, budget_a=15.0, budget_b=60.0, simulate=(20.0, 120.0),
-                      cycles=2000),
+                      cycles=2000, rwd=10.0),
          'quick': dict(a=1.0, b=2.0, budget_a=4.0, budget_b=6.0, simulate=(5.0, 20.0),
-                       cycles=300),
+                       cycles=300, rwd=1.0),
          'smoke': dict(a=0.2, b=0.2, budget_a=0.3, budget_b=0.3, simulate=(1.0, 2.0),
-                       cycles=50)}
+                       cycles=50, rwd=0.1)}
 STALL = 1.25               # progress a rung must make on the best torque error
 
 
@@ -851,6 +858,131 @@ def case_c(size):
                 peer_rate=short / peer, peer_wall=peer)
 
 
+# --------------------------------------------------------------------------------------
+# Case D: a described rear-wheel-drive car (config/drivetrain_rwd.yaml)
+# --------------------------------------------------------------------------------------
+
+RWD_FILE = os.path.join(REPO, 'config', 'drivetrain_rwd.yaml')
+RWD_THROTTLE = 0.6         # held: the car accelerates through the map, orders sweep
+RWD_START = 110.0          # engine speed at the start, rad/s
+GOAL_RWD_RATE = 500.0
+
+
+class RwdCase:
+    """
+    The 7-coordinate RWD car with its four orders, a road load, a held throttle.
+
+    Reference: DOP853 at rtol = atol = 1e-12 of the assembled equations,
+    x' = (v, M^-1·(T_e·Te(x) − T_l·Tload − K·q − C·v)), written here from the
+    Assembly's matrices (test/core/test_chain.py holds them against
+    openTorsion), the orders summed with math.cos. Errors: the largest over
+    every spring of |torque error|, against the largest |spring torque|.
+    """
+
+    def __init__(self, duration):
+        """Read the description; build the load and the engine."""
+        from drivetrain_sim.files import description
+        self.description = description.load(RWD_FILE)
+        self.duration = duration
+        self.load = RoadLoad(mass=1450.0, wheel_radius=0.31, final_drive_ratio=1.0)
+        self.engine_map = EngineMap()
+        self.times = SAMPLE * np.arange(1, int(round(duration / SAMPLE)) + 1)
+
+    def started(self, compiled=None):
+        """A ChainSimulator at the start: rigid rotation, twisted by Mg."""
+        from drivetrain_sim.core.chain_simulator import ChainSimulator
+        from drivetrain_sim.core.loads import ThrottleTorque
+        sim = ChainSimulator(self.description, step=STEP, load=self.load, compiled=compiled)
+        sim.set_engine(ThrottleTorque(RWD_THROTTLE, self.engine_map))
+        sim.steady_start(RWD_START)
+        return sim
+
+    def rhs(self):
+        """Return f(t, x) of the assembled equations (see the class docstring)."""
+        from drivetrain_sim.core.loads import ThrottleTorque
+        sim = self.started(compiled=False)
+        a = sim.assembly
+        n = a.size
+        minv = 1.0 / np.diag(a.mass)
+        te, tl = a.transform[a.engine], a.transform[a.load]
+        orders = [(o.order, o.amplitude, o.per_mean_torque, o.phase)
+                  for o in self.description.orders]
+        offset = sim.crank_offset
+        engine = ThrottleTorque(RWD_THROTTLE, self.engine_map)
+        k, c = a.stiffness, a.damping
+
+        def f(_, x):
+            q, v = x[:n], x[n:]
+            theta, omega = te @ q, te @ v
+            mean = engine.torque(omega)
+            crank = theta + offset
+            torque = mean + sum((amp + per * mean) * math.cos(order * crank + phase)
+                                for order, amp, per, phase in orders)
+            force = te * torque - tl * self.load.torque(tl @ v) - k @ q - c @ v
+            return np.concatenate([v, minv * force])
+        x0 = np.concatenate([sim.z[0:-2:2], sim.z[1:-2:2]])
+        return f, x0, a
+
+    def torques(self, a, q, v):
+        """Spring torques (samples, springs) of coordinates and speeds."""
+        return (q @ a.twists.T) * a.spring_stiffness + (v @ a.twists.T) * a.spring_damping
+
+    def dop853(self, tol):
+        """DOP853 at rtol = atol = tol; (spring torques, wall s, f-evals)."""
+        f, x0, a = self.rhs()
+        start = time.perf_counter()
+        sol = solve_ivp(f, (0.0, self.times[-1]), x0, method='DOP853', t_eval=self.times,
+                        rtol=tol, atol=tol)
+        wall = time.perf_counter() - start
+        n = a.size
+        return self.torques(a, sol.y[:n].T, sol.y[n:].T), wall, sol.nfev
+
+    def project_run(self):
+        """ChainSimulator.drive, one call, 1-ms cycles; (spring torques, best wall s of 3)."""
+        cycles = len(self.times)
+        steps = round(SAMPLE / STEP)
+        best = math.inf
+        for _ in range(3):
+            sim = self.started()
+            sim.step_matrices()                  # built once a parameter set, not a run
+            start = time.perf_counter()
+            out, _ = sim.drive(steps, np.full(cycles, RWD_THROTTLE), np.zeros(cycles),
+                               self.engine_map)
+            best = min(best, time.perf_counter() - start)
+        return out.torques, best
+
+
+def case_d(duration):
+    """The RWD car: the project, the reference, DOP853 on a ladder of tolerances."""
+    log(f'case D: the described RWD car, {duration:g} s')
+    case = RwdCase(duration)
+    reference, ref_wall, ref_nfev = case.dop853(1e-12)
+    peak = float(np.max(np.abs(reference)))
+    torques, wall = case.project_run()
+    error = float(np.max(np.abs(torques - reference)))
+    log(f'  project    drive() {wall:.3f} s  torque {error:.2e} N·m = {error / peak:.1e} of '
+        'the peak')
+    rungs, chosen = [], None
+    spent = 0.0
+    for tol in tolerance_ladder(1e-3, 1e-12):
+        got, peer_wall, nfev = case.dop853(tol)
+        peer_error = float(np.max(np.abs(got - reference)))
+        rungs.append((tol, peer_wall, peer_error, nfev))
+        spent += peer_wall
+        log(f'  DOP853     {tol:.0e} {peer_wall:8.3f} s  torque {peer_error:.2e}')
+        if peer_error <= error:
+            chosen = rungs[-1]
+            break
+        if spent > 4.0 * max(ref_wall, 1.0):
+            break
+    reached = chosen is not None
+    chosen = chosen or min(rungs, key=lambda r: r[2])
+    return dict(duration=duration, wall=wall, rate=duration / wall, error=error, peak=peak,
+                ref_wall=ref_wall, ref_nfev=ref_nfev, rungs=rungs, chosen=chosen,
+                reached=reached, ratio=chosen[1] / wall,
+                speeds=(RWD_START, float(case.started().assembly.size)))
+
+
 def print_ladders(ladders):
     print('  ladders (each rung one run, in the order tried; the chosen rung is re-timed):')
     for method, rungs in ladders.items():
@@ -877,6 +1009,7 @@ def main(argv=None):
     a_case, a_project, a_coarse, a_chosen, a_ladders, a_best = case_a(duration_a, size)
     b = case_b(duration_b, size)
     c = case_c(size)
+    d = case_d(SIZES[size]['rwd'])
     per_cycle, top, files, calls = profile_cycles(SIZES[size]['cycles'])
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
@@ -955,6 +1088,19 @@ def main(argv=None):
           f'serialize_message, mcap Writer.add_message): {c["peer_rate"]:.1f} simulated s '
           f'per wall s -> {c["marginal"] / c["peer_rate"]:.0f}x')
     print()
+    print(f'D. The described rear-wheel-drive car (config/drivetrain_rwd.yaml: 9 inertias, '
+          f'7 coordinates once its gears are eliminated, orders 2, 4, 6 and 1), throttle '
+          f'{RWD_THROTTLE:g} held through the engine map, road load at the wheels, '
+          f'{d["duration"]:g} s from {RWD_START:g} rad/s, outputs at 1 kHz.')
+    print(f'   Reference: DOP853 rtol=atol=1e-12 of the assembled equations: '
+          f'{d["ref_wall"]:.2f} s, {d["ref_nfev"]} f-evals; |spring torque| up to '
+          f'{d["peak"]:.0f} N·m.')
+    print(f'   project ChainSimulator.drive() h={STEP * 1e3:g} ms: {d["wall"]:.3f} s, '
+          f'{d["rate"]:.0f} simulated s per wall s, torque error {d["error"]:.2e} N·m = '
+          f'{d["error"] / d["peak"]:.1e} of the peak')
+    for tol, wall, error, nfev in d['rungs']:
+        print(f'    DOP853 {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m  {nfev} f-evals')
+    print()
     print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
           f'{per_cycle * 1e6:.0f} us a cycle '
           f'without the profiler, {calls:.0f} Python-level calls a cycle.')
@@ -984,6 +1130,15 @@ def main(argv=None):
         ('B: max shaft-torque error at the 1-kHz samples / peak, at the shipped step',
          f'{bp.torque_error / b["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
          bp.torque_error / b['peak'] <= GOAL_ACCURACY),
+        ('D: RWD car, simulated s per wall s at the shipped step (ChainSimulator.drive())',
+         f'{d["rate"]:.0f}', f'>= {GOAL_RWD_RATE:g}', d['rate'] >= GOAL_RWD_RATE),
+        ('D: RWD car, max spring-torque error at the 1-kHz samples / peak',
+         f'{d["error"] / d["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         d['error'] / d['peak'] <= GOAL_ACCURACY),
+        ('D: RWD car, faster than DOP853 at equal accuracy',
+         f'{d["ratio"]:.1f}x vs DOP853 {d["chosen"][0]:.0e}'
+         + ('' if d['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', d['ratio'] >= GOAL_RATIO),
         ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
          f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
          f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic']))

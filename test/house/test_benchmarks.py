@@ -83,11 +83,11 @@ def test_performance_doc_table_is_generated_from_the_committed_results():
 
 
 def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
-    """Cases A, B and C, the convergence and the profile: a verdict for each goal of issue 11."""
+    """Cases A to D, the convergence and the profile: a verdict for each goal."""
     out, doc = smoke('bench_core.py', tmp_path)
-    assert len(doc['goals']) == 6
+    assert len(doc['goals']) == 9
     for heading in ('A. Paper case', 'B. Throttle run-up', 'C. drivetrain-sim simulate',
-                    'convergence:', 'Goals (issue 11)'):
+                    'D. The described rear-wheel-drive car', 'convergence:', 'Goals (issue 11)'):
         assert heading in out, heading
     # The simulated file of case C holds every output at every tick.
     line = next(line for line in out.splitlines() if 'messages per topic' in line)
