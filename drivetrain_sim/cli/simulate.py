@@ -36,5 +36,9 @@ def main(args):
     finally:
         if bar is not None:
             bar.close()
+    if result.get('model') == 'described':
+        from ..ros.simulate_chain import text as chain_text
+        print(dumps(result) if args.json else chain_text(result))
+        return 0
     print(dumps(result) if args.json else text(result))
     return 0 if result['recorder']['state'] == 'closed' else 1

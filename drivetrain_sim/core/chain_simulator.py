@@ -30,7 +30,8 @@ class ChainOutputs:
     Every inertia's angle and speed, every spring's torque, the engine and load torques.
 
     angles, speeds: (…, inertias) in Assembly.names order, rad and rad/s;
-    torques: (…, springs) in Assembly.spring_names order, N·m.
+    torques, twists, twist_rates: (…, springs) in Assembly.spring_names
+    order, N·m, rad, rad/s (twist = φ_a/ratio − φ_b).
     """
 
     time: np.ndarray
@@ -41,6 +42,8 @@ class ChainOutputs:
     torques: np.ndarray
     engine_torque: np.ndarray
     load_torque: np.ndarray
+    twists: np.ndarray
+    twist_rates: np.ndarray
 
     def angle(self, name):
         """Return the angle of the inertia `name`."""
@@ -301,7 +304,8 @@ class ChainSimulator:
         z = np.asarray(z)
         q, v = z[..., 0:-2:2], z[..., 1:-2:2]
         angles, speeds = q @ a.transform.T, v @ a.transform.T
-        torques = (q @ a.twists.T) * a.spring_stiffness + (v @ a.twists.T) * a.spring_damping
+        twists, rates = q @ a.twists.T, v @ a.twists.T
+        torques = twists * a.spring_stiffness + rates * a.spring_damping
         mean = z[..., -2]
         engine_angle, engine_speed = angles[..., a.engine], speeds[..., a.engine]
         t = self.torques()
@@ -309,7 +313,7 @@ class ChainSimulator:
         return ChainOutputs(time=np.asarray(time, float), names=a.names,
                             spring_names=a.spring_names, angles=angles, speeds=speeds,
                             torques=torques, engine_torque=mean + excitation,
-                            load_torque=z[..., -1])
+                            load_torque=z[..., -1], twists=twists, twist_rates=rates)
 
 
 def _rigid_mode(a: Assembly) -> np.ndarray:

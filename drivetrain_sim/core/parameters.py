@@ -330,6 +330,14 @@ def model_specs(description) -> dict:
     return dict(SPECS, **element_specs(description))
 
 
+def model_defaults(description) -> dict:
+    """Every parameter at its default for this description (its elements' values win)."""
+    values = defaults()
+    if description is not None:
+        values.update({name: spec.default for name, spec in element_specs(description).items()})
+    return values
+
+
 def described(description, values: dict):
     """Return the description with the element quantities among values applied."""
     changes = {k: v for k, v in values.items() if k in element_specs(description)}

@@ -198,6 +198,28 @@ def from_recording(mcap_path, assignments=(), namespace=None, overrides=None, re
     return runtime, rec.ticks, events, rec.epoch_ns, (run.namespace, recorded)
 
 
+def _described(source, is_recording, assignments):
+    """Return the scenario when it (or --set) names a described drivetrain, else None."""
+    named = any(a.split('=', 1)[0].strip() in ('model.file', 'model.description')
+                for a in assignments)
+    if is_recording:
+        from .recorder import read_parameters
+        try:
+            recorded = read_parameters(source)[0].get('model.description')
+        except Exception:  # noqa: B902 - a bad file is for from_recording to describe
+            recorded = None
+        if named or recorded:
+            raise UserError(f'{source}: re-running a recording of a described drivetrain '
+                            '(model.file) is not done yet; simulate its scenario')
+        return None
+    from ..files.scenario import load
+    scenario = load(source)
+    if named or scenario.parameters.get('model.file') or scenario.parameters.get(
+            'model.description'):
+        return scenario
+    return None
+
+
 def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     """
     Run `source` (a scenario .yaml or a recording .mcap); return the summary dict.
@@ -212,6 +234,10 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     short run never stands under the final name.
     """
     is_recording = str(source).endswith('.mcap')
+    chain = _described(source, is_recording, assignments)
+    if chain is not None:
+        from .simulate_chain import simulate_chain
+        return simulate_chain(source, chain, assignments, out=out, namespace=namespace or '')
     if is_recording:
         runtime, ticks, events, epoch, recorded = from_recording(source, assignments,
                                                                  namespace)

@@ -1,0 +1,146 @@
+"""
+`drivetrain-sim simulate` of a described drivetrain (model.file): a scenario to MCAP.
+
+The scenario's input (throttle through the engine map, or a torque) is taken
+one a publish period, held over it, as the node takes its inputs; the chain
+steps in one ChainSimulator.drive() (the compiled chain kernel). Written, one
+message a tick on the node's topics:
+
+- drivetrain/joint_states (sensor_msgs/JointState): every inertia by name,
+  its angle (rad) and speed (rad/s); effort: the external torque on it
+  (the engine torque on the engine's inertia, minus the road load on the
+  load's, 0 elsewhere), N·m;
+- drivetrain/spring_torques (JointState): every spring by its element's
+  name, twist (rad), twist rate (rad/s) and torque (N·m);
+- drivetrain/shaft_torque, drivetrain/absorber_torque (Float64) where the
+  description has a spring named shaft or absorber (the paper's roles);
+- the input topic, as received.
+
+The recording's parameters hold model.description (the description's text)
+and the element quantities, so `analyze --config REC.mcap` needs no other
+file. Re-running a recording of a described chain is not done yet.
+"""
+
+import os
+
+import numpy as np
+
+from ..core import parameters as P
+from ..core.chain_simulator import ChainSimulator
+from ..core.errors import UserError
+from ..core.inputs import THROTTLE
+from ..core.loads import ConstantTorque, ThrottleTorque
+from ..core.runtime import steps_per_cycle
+from ..files import cdr_encode
+from ..files import description as D
+
+_NS = 1_000_000_000
+
+
+def run_values(scenario, assignments):
+    """Return the checked values of a scenario and --set over it, with its Description."""
+    from ..files.config import parse_assignment
+    flat = dict(scenario.parameters)
+    flat.update(dict(parse_assignment(a) for a in assignments))
+    flat = D.with_text(flat)
+    description = D.from_values(flat)
+    values = dict(P.model_defaults(description),
+                  **P.check_values(flat, P.model_specs(description)))
+    return values, P.described(description, values)
+
+
+def simulate_chain(source, scenario, assignments=(), out=None, namespace=''):
+    """Run a scenario on the described chain its parameters name; return the summary dict."""
+    from .recorder import Recorder
+    values, description = run_values(scenario, assignments)
+    step = values['timing.step']
+    cycle_steps = steps_per_cycle(values)
+    period = cycle_steps * step
+    duration = values.get('timing.duration') or scenario.duration
+    ticks = round(duration / period)
+    if ticks < 2:
+        raise UserError(f'{source}: fewer than two ticks to simulate')
+    starts = period * np.arange(ticks)
+    inputs = scenario.values_at(starts)
+    engine_map = P.engine_map(values)
+    load = (ConstantTorque(values['load.torque']) if values['load.model'] == 'constant'
+            else P.road_load(values))
+    sim = ChainSimulator(description, step=step, load=load)
+    if scenario.topic == THROTTLE:
+        throttle, torque = inputs, np.zeros(ticks)
+        sim.set_engine(ThrottleTorque(float(inputs[0]), engine_map))
+    else:
+        throttle, torque = np.full(ticks, np.nan), inputs
+        sim.set_mean_torque(float(inputs[0]))
+    sim.steady_start(values['initial.speed'])
+    outputs, done = sim.drive(cycle_steps, throttle, torque, engine_map)
+    if out is None:
+        out = f'{os.path.splitext(os.path.basename(str(source)))[0]}-simulated.mcap'
+    ns = namespace.rstrip('/')
+    recorder = Recorder(out, parameters=dict(values, **{'run.mode': 'offline'}),
+                        node_name=f'{ns}/drivetrain_sim', overwrite=True, blocking=True)
+    try:
+        status = recorder.status()
+        if status['error']:
+            raise UserError(f"cannot write the output: {status['error']}")
+        topics, datas = _messages(sim, outputs, scenario.topic, inputs[:done], ns)
+        for topic, type_name in topics:
+            recorder.add_topic(topic, type_name)
+        stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
+        recorder.write_block([t for t, _ in topics], stamps, datas)
+    finally:
+        status = recorder.close()
+    if status['state'] != 'closed':
+        raise UserError(f"writing the output failed: {status['error']}")
+    peaks = np.max(np.abs(outputs.torques), axis=0)
+    return {'source': str(source), 'output': status['path'], 'recorder': status,
+            'ticks': int(done), 'model': 'described', 'inertias': list(outputs.names),
+            'springs': list(outputs.spring_names),
+            'parameters': {k: v for k, v in values.items() if k != 'model.description'},
+            'summary': {'duration': float(outputs.time[-1]),
+                        'spring_torque_peak': dict(zip(outputs.spring_names,
+                                                       map(float, peaks))),
+                        'engine_speed_range': [float(outputs.speeds[:, 0].min()),
+                                               float(outputs.speeds[:, 0].max())]}}
+
+
+def _messages(sim, outputs, input_topic, inputs, ns):
+    """Return [(topic, type)] and the (ticks, size) byte arrays of their messages."""
+    a = sim.assembly
+    n = len(outputs.time)
+    stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
+    sec, nanosec = np.divmod(stamps, _NS)
+    effort = np.zeros((n, len(a.names)))
+    effort[:, a.engine] += outputs.engine_torque
+    effort[:, a.load] -= outputs.load_torque
+    joints = cdr_encode.joint_state_layout(a.names).encode_many(
+        n, sec=sec, nanosec=nanosec, position=outputs.angles, velocity=outputs.speeds,
+        effort=effort)
+    springs = cdr_encode.joint_state_layout(a.spring_names).encode_many(
+        n, sec=sec, nanosec=nanosec, position=outputs.twists, velocity=outputs.twist_rates,
+        effort=outputs.torques)
+    topics = [(f'{ns}/drivetrain/joint_states', 'sensor_msgs/msg/JointState'),
+              (f'{ns}/drivetrain/spring_torques', 'sensor_msgs/msg/JointState')]
+    datas = [joints, springs]
+    float64 = cdr_encode.float64_layout()
+    for role in ('shaft', 'absorber'):
+        if role in a.spring_names:
+            topics.append((f'{ns}/drivetrain/{role}_torque', 'std_msgs/msg/Float64'))
+            datas.append(float64.encode_many(n, data=outputs.torque(role)))
+    topics.append((f'{ns}/{input_topic}', 'std_msgs/msg/Float64'))
+    datas.append(float64.encode_many(n, data=np.asarray(inputs, float)))
+    return topics, datas
+
+
+def text(result):
+    """Format the summary for a person."""
+    s = result['summary']
+    lines = [f"simulated {s['duration']:.3f} s ({result['ticks']} ticks) of the described "
+             f"drivetrain ({len(result['inertias'])} inertias) from {result['source']}",
+             f"  engine speed {s['engine_speed_range'][0]:.1f} .. "
+             f"{s['engine_speed_range'][1]:.1f} rad/s",
+             '  peak |spring torque|: ' + ', '.join(
+                 f'{k} {v:.1f} N*m' for k, v in s['spring_torque_peak'].items()),
+             f"  wrote {result['output']} ({result['recorder']['written']} messages, "
+             f"{result['recorder']['dropped']} dropped)"]
+    return '\n'.join(lines)

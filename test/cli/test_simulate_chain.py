@@ -1,0 +1,114 @@
+"""
+`drivetrain-sim simulate` of a described drivetrain, end to end through the real commands.
+
+A scenario naming config/drivetrain_rwd.yaml runs to MCAP; the file is read
+back with mcap's reader and rclpy's deserialize_message (not our encoder):
+every inertia by name in drivetrain/joint_states, every spring in
+drivetrain/spring_torques, the last tick equal to the same drive stepped
+here in Python (ChainSimulator, compiled=False), and `analyze --config
+REC.mcap` gives what `analyze --set model.file=…` gives, with no other file.
+The paper's car as a description keeps its shaft_torque/absorber_torque topics.
+"""
+
+import json
+import subprocess
+import sys
+
+from mcap.reader import make_reader
+import numpy as np
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from drivetrain_sim.core import parameters as P
+from drivetrain_sim.core.chain_simulator import ChainSimulator
+from drivetrain_sim.core.loads import ThrottleTorque
+from drivetrain_sim.files import description
+
+SCENARIO = '''duration: 2.0
+interpolation: linear
+parameters:
+  model: {{file: {model}}}
+  load: {{final_drive_ratio: 1.0, wheel_radius: 0.31}}
+  initial: {{speed: 100.0}}
+points:
+  - {{time: 0.0, throttle: 0.3}}
+  - {{time: 2.0, throttle: 0.9}}
+'''
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, '-m', 'drivetrain_sim.cli.main', *args],
+                          capture_output=True, text=True, timeout=180)
+
+
+def _messages(path):
+    out = {}
+    with open(path, 'rb') as stream:
+        for _, channel, message in make_reader(stream).iter_messages():
+            out.setdefault(channel.topic, []).append(message.data)
+    return out
+
+
+def test_a_described_chain_runs_to_mcap_and_analyzes_from_the_recording(tmp_path):
+    scenario = tmp_path / 'rwd.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_rwd.yaml'))
+    rec = tmp_path / 'rwd.mcap'
+    done = _run('simulate', str(scenario), '--out', str(rec), '--set',
+                'propshaft.stiffness=9000', '--json')
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result['ticks'] == 2000 and result['recorder']['dropped'] == 0
+    topics = _messages(rec)
+    joints = [deserialize_message(m, JointState) for m in topics['/drivetrain/joint_states']]
+    springs = [deserialize_message(m, JointState)
+               for m in topics['/drivetrain/spring_torques']]
+    assert len(joints) == len(springs) == 2000
+    assert list(joints[0].name) == ['engine', 'flywheel', 'gearbox_in', 'gearbox_out', 'pinion',
+                                    'differential', 'wheel_left', 'wheel_right', 'vehicle']
+    assert 'propshaft' in springs[0].name and 'tyre_right' in springs[0].name
+    # The same drive, stepped here in Python: one throttle a 1-ms tick, held.
+    d = description.load('config/drivetrain_rwd.yaml').with_values(
+        {'propshaft.stiffness': 9000.0})
+    values = dict(P.defaults(), **{'load.final_drive_ratio': 1.0, 'load.wheel_radius': 0.31})
+    engine_map = P.engine_map(values)
+    sim = ChainSimulator(d, step=5e-4, load=P.road_load(values), compiled=False)
+    sim.set_engine(ThrottleTorque(0.3, engine_map))
+    sim.steady_start(100.0)
+    pedal = np.interp(1e-3 * np.arange(2000), [0.0, 2.0], [0.3, 0.9])
+    out, _ = sim.drive(2, pedal[:1000], np.zeros(1000), engine_map)
+    tick = joints[999]
+    assert np.allclose(tick.position, out.angles[-1], rtol=1e-9, atol=1e-9)
+    assert np.allclose(tick.velocity, out.speeds[-1], rtol=1e-9, atol=1e-9)
+    assert np.allclose(springs[999].effort, out.torques[-1], rtol=1e-7, atol=1e-7)
+    # analyze from the recording alone: the description and the override travel with it.
+    from_rec = _run('analyze', '--config', str(rec), '--json')
+    from_file = _run('analyze', '--set', 'model.file=config/drivetrain_rwd.yaml', '--set',
+                     'propshaft.stiffness=9000', '--json')
+    assert from_rec.returncode == 0, from_rec.stderr
+    a, b = json.loads(from_rec.stdout), json.loads(from_file.stdout)
+    assert a['modes'] == b['modes'] and a['campbell']['crossings'] == b['campbell']['crossings']
+
+
+def test_the_paper_car_as_a_description_keeps_its_three_mass_topics(tmp_path):
+    scenario = tmp_path / 'paper.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_paper.yaml'))
+    rec = tmp_path / 'paper.mcap'
+    done = _run('simulate', str(scenario), '--out', str(rec))
+    assert done.returncode == 0, done.stderr
+    topics = _messages(rec)
+    shaft = [deserialize_message(m, Float64).data for m in topics['/drivetrain/shaft_torque']]
+    springs = [deserialize_message(m, JointState) for m in topics['/drivetrain/spring_torques']]
+    assert len(shaft) == 2000 and list(springs[0].name) == ['shaft', 'absorber']
+    assert [s.effort[0] for s in springs] == shaft
+    assert '/drivetrain/absorber_torque' in topics
+
+
+def test_rerunning_a_described_recording_is_refused_in_one_line(tmp_path):
+    scenario = tmp_path / 'paper.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_paper.yaml'))
+    rec = tmp_path / 'paper.mcap'
+    assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
+    again = _run('simulate', str(rec), '--out', str(tmp_path / 'again.mcap'))
+    assert again.returncode == 2 and len(again.stderr.strip().splitlines()) == 1
+    assert 'not done yet' in again.stderr
