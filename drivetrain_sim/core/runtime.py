@@ -109,8 +109,9 @@ class Runtime:
             # cycle, simulate, replay, sweep) does not drive one yet: say so, once.
             raise ParameterError(
                 f"model.file = {self.values['model.file'] or '(inline description)'!r}: "
-                'this tool runs the paper\'s three-mass car only; a described drivetrain '
-                'runs in `drivetrain-sim analyze` (modes, Campbell diagram) for now')
+                "this tool runs the paper's three-mass car only; a described drivetrain runs "
+                'in `drivetrain-sim simulate SCENARIO` and `analyze` (the node, replay and '
+                'sweep do not run one yet)')
         self.components = build(self.values)
         self.cycle_steps = steps_per_cycle(self.values)
         self.fast_batch = fast_batch(self.values)
