@@ -24,13 +24,22 @@ def text(info, every=False):
     lines.append(f'  {title} ({len(shown)} of {len(info.parameters)}):')
     for name in sorted(shown):
         default = info.non_default.get(name, (None, None))[1]
-        lines.append(f'    {name} = {shown[name]!r}'
-                     + (f'  (default {default!r})' if name in info.non_default else ''))
+        value = shown[name]
+        if name == 'model.description' and value:
+            value = f'<the description, {len(value.splitlines())} lines of YAML>'
+            default = None
+        lines.append(f'    {name} = {value!r}'.replace("'<", '<').replace(">'", '>')
+                     + (f'  (default {default!r})' if default is not None else ''))
     if info.changes:
         lines.append(f'  parameter changes ({len(info.changes)}):')
         for t, change in info.changes:
             items = ', '.join(f'{k}={v!r}' for k, v in change.items())
             lines.append(f'    t = {t:.6f} s: {items}')
+    if info.parameters.get('model.description'):
+        lines.append('  a described drivetrain: drivetrain/joint_states carries every inertia '
+                     'and drivetrain/spring_torques every spring, by name; the three-mass '
+                     'peaks do not apply (simulate --json gives its spring peaks)')
+        return '\n'.join(lines)
     lines.append('  peaks:                          lowest        at s        highest      at s')
     for p in info.peaks:
         label = f'{p.quantity}' + (f', {p.unit}' if p.unit else '')
@@ -48,5 +57,8 @@ def main(args):
     run = read_run(args.file, args.namespace)
     initial, changes = read_parameters(args.file)
     info = run_info(run, initial, changes)
+    if info.parameters.get('model.description'):
+        # Its joint_states are not the three masses: their peaks would mislead.
+        info = dataclasses.replace(info, peaks=())
     print(dumps(dataclasses.asdict(info)) if args.json else text(info, every=args.all))
     return 0

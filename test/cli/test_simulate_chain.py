@@ -88,6 +88,10 @@ def test_a_described_chain_runs_to_mcap_and_analyzes_from_the_recording(tmp_path
     assert from_rec.returncode == 0, from_rec.stderr
     a, b = json.loads(from_rec.stdout), json.loads(from_file.stdout)
     assert a['modes'] == b['modes'] and a['campbell']['crossings'] == b['campbell']['crossings']
+    # info says what the file is and prints no three-mass peaks for it.
+    info = _run('info', str(rec))
+    assert info.returncode == 0, info.stderr
+    assert 'a described drivetrain' in info.stdout and 'peaks:' not in info.stdout
 
 
 def test_the_paper_car_as_a_description_keeps_its_three_mass_topics(tmp_path):

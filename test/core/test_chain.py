@@ -164,3 +164,21 @@ def test_campbell_crossings_of_two_inertias_are_the_closed_form():
     assert [(kk, m) for kk, m, _ in c.crossings] == [(2.0, 0), (1.5, 0)]
     for kk, _, speed in c.crossings:
         assert speed == pytest.approx(omega_n / kk, rel=1e-12)
+
+
+def test_a_quantity_changes_while_running_and_the_motion_stays_continuous(rwd):
+    """set_description: new matrices from the next step, the state as it was; not new elements."""
+    sim = _started(rwd, ConstantTorque(100.0), RoadLoad(final_drive_ratio=1.0))
+    sim.run(200)
+    before = sim.z.copy()
+    stiffer = rwd.with_values({'propshaft.stiffness': 24000.0})
+    sim.set_description(stiffer)
+    assert np.array_equal(sim.z[:-2], before[:-2])
+    assert sim.assembly.stiffness[2, 3] != assemble(rwd).stiffness[2, 3]
+    fresh = ChainSimulator(stiffer, step=5e-4, load=RoadLoad(final_drive_ratio=1.0),
+                           compiled=False)
+    fresh.set_engine(ConstantTorque(100.0))
+    fresh.set_state(before[:-2], crank_angle=sim.crank_offset + before[0])
+    assert np.allclose(sim.run(50).torques, fresh.run(50).torques, rtol=1e-12, atol=1e-9)
+    with pytest.raises(ValueError, match='the elements must stay the same'):
+        sim.set_description(Description(inertias=rwd.inertias[:2], couplings=rwd.couplings[:1]))

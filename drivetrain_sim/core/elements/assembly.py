@@ -177,6 +177,9 @@ def assemble(d: Description) -> Assembly:
             if other not in names or other in {a.name for a in d.absorbers}:
                 raise ParameterError(f'{e.name}: ' + unknown_name(
                     other, [i.name for i in d.inertias], 'inertia'))
+        if e.torque() is not None:
+            raise ParameterError(f'{e.name}: a {e.KIND} adds a state-dependent torque, '
+                                 'which the steppers do not take yet')
         if isinstance(e, SpringDamper) and len(set(e.between)) != 2:
             raise ParameterError(f'{e.name}.between = {list(e.between)!r} is not allowed: '
                                  'two different inertias')

@@ -94,3 +94,16 @@ class Element:
     def connects(self):
         """Return the names of the inertias it attaches to (checked by the assembly)."""
         return ()
+
+    def torque(self):
+        """
+        Return the state-dependent torque this element adds, or None (every linear kind).
+
+        The place of the kinds the matrices cannot hold (a clutch's friction,
+        backlash, a pendulum absorber's own states): an object giving the
+        torque between its inertias from their angles and speeds (and, with
+        states of its own, their derivatives), which the steppers add to u(x)
+        as they add the engine's orders. No kind has one yet; the assembly
+        refuses an element that does until the steppers take it.
+        """
+        return None
