@@ -33,6 +33,13 @@ def add_arguments(parser):
                         help='progress bar on stderr (default: when stderr is a terminal)')
     parser.add_argument('--plot', metavar='DIR',
                         help='write tuning_response.png (and runup.png with --runup)')
+    chain = parser.add_argument_group('a described drivetrain (model.file)')
+    chain.add_argument('--absorber', metavar='NAME', default='',
+                       help='the absorber element to tune (default: the only one)')
+    chain.add_argument('--spring', metavar='NAME', default='',
+                       help="the spring whose worst torque is minimised (default: the first)")
+    chain.add_argument('--rpm-band', type=float, nargs=2, metavar=('LO', 'HI'),
+                       help='engine speeds, rpm, of the minimax (default 800 3000)')
 
 
 def main(args):
@@ -43,6 +50,8 @@ def main(args):
     from ..files.config import read_config
     from ..sizing.recommend import progress_units, recommend
     config = read_config(args.config, args.set)
+    if config.description is not None or args.absorber or args.spring or args.rpm_band:
+        return _main_chain(args, config)
     bar = Progress(progress_units(args.runup), 'tune', enabled=args.progress)
     recommendation = recommend(
         config.params, config.values, frequency=args.frequency, speed_band=args.speed_band,
@@ -120,3 +129,39 @@ def text(result):
                 c['peak_at']['vehicle_speed_km_h'],
                 '-' if c['peak_twist_rad'] is None else '%.4g' % c['peak_twist_rad']))
     return '\n'.join(lines)
+
+
+def _main_chain(args, config):
+    """`tune` of an absorber of a described drivetrain against one order (sizing.chain_tuning)."""
+    from ._json import finite_json
+    from ..core.errors import UserError
+    from ..sizing.chain_tuning import tune_chain
+    if config.description is None:
+        raise UserError('--absorber, --spring and --rpm-band tune a described drivetrain: '
+                        'give model.file (--set model.file=FILE.yaml)')
+    paper_only = [name for name, given in (
+        ('--frequency', args.frequency), ('--speed-band', args.speed_band),
+        ('--max-inertia', args.max_inertia), ('--max-twist', args.max_twist),
+        ('--runup', args.runup), ('--plot', args.plot)) if given]
+    if paper_only:
+        raise UserError(f"{', '.join(paper_only)}: for the paper's car; a described "
+                        'drivetrain takes --absorber, --spring, --order and --rpm-band')
+    orders = [o.order for o in config.description.orders]
+    order = args.order or (orders[0] if orders else 2.0)
+    tuning = tune_chain(config.description, order, args.rpm_band or (800.0, 3000.0),
+                        absorber=args.absorber, spring=args.spring)
+    result = finite_json({'command': 'tune', 'config': args.config, **tuning.as_json()})
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    w = result['worst_torque_per_nm']
+    lines = [f"drivetrain-sim tune: absorber {result['absorber']} against order "
+             f"{result['order']:g}, the worst torque in {result['spring']} over "
+             f"{result['rpm_band'][0]:g}..{result['rpm_band'][1]:g} rpm", '  recommended: '
+             + ', '.join(f'{k} = {v:.6g}' for k, v in result['recommended'].items())
+             + f" (sqrt(k/J) = {result['absorber_frequency_rad_s']:.2f} rad/s)",
+             f"  worst torque per N*m of excitation: without the absorber "
+             f"{w['without_absorber']:.4g}, as described {w['description']:.4g}, "
+             f"recommended {w['recommended']:.4g}"]
+    print('\n'.join(lines))
+    return 0

@@ -14,5 +14,6 @@ __all__ = [
     'recorder',
     'replay',
     'simulate',
+    'simulate_chain',
     'take',
 ]

@@ -8,6 +8,7 @@ core only.
 __all__ = [
     'analyze',
     'chain_report',
+    'chain_tuning',
     'frequency_response',
     'paper',
     'recommend',
