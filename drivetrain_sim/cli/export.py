@@ -47,6 +47,8 @@ def _write(write, table, path):
 
 def main(args):
     """Run `drivetrain-sim export`; return the exit code."""
+    from ..files.description import refuse_described
+    refuse_described(args.file, 'export')
     if not (args.csv or args.parquet):
         raise ValueError('nothing to write: give --csv OUT.csv and/or --parquet OUT.parquet')
     from ..files.recording import read_run

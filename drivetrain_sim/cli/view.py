@@ -10,6 +10,8 @@ def add_arguments(parser):
 
 def main(args):
     """Run `drivetrain-sim view`; return the exit code."""
+    from ..files.description import refuse_described
+    refuse_described(args.file, 'view')
     from ..viz.view import view
     result = view(args.file, save=args.save, namespace=args.namespace)
     print(result.message)

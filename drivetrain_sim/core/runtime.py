@@ -110,8 +110,8 @@ class Runtime:
             raise ParameterError(
                 f"model.file = {self.values['model.file'] or '(inline description)'!r}: "
                 "this tool runs the paper's three-mass car only; a described drivetrain runs "
-                'in `drivetrain-sim simulate SCENARIO` and `analyze` (the node, replay and '
-                'sweep do not run one yet)')
+                'in `drivetrain-sim simulate SCENARIO`, `analyze` and `tune` (the node, '
+                'replay and sweep do not run one yet)')
         self.components = build(self.values)
         self.cycle_steps = steps_per_cycle(self.values)
         self.fast_batch = fast_batch(self.values)

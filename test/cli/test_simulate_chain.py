@@ -108,7 +108,7 @@ def test_the_paper_car_as_a_description_keeps_its_three_mass_topics(tmp_path):
     assert '/drivetrain/absorber_torque' in topics
 
 
-def test_rerunning_a_described_recording_is_refused_in_one_line(tmp_path):
+def test_rerun_export_and_view_of_a_described_recording_are_refused_in_one_line(tmp_path):
     scenario = tmp_path / 'paper.yaml'
     scenario.write_text(SCENARIO.format(model='config/drivetrain_paper.yaml'))
     rec = tmp_path / 'paper.mcap'
@@ -116,3 +116,9 @@ def test_rerunning_a_described_recording_is_refused_in_one_line(tmp_path):
     again = _run('simulate', str(rec), '--out', str(tmp_path / 'again.mcap'))
     assert again.returncode == 2 and len(again.stderr.strip().splitlines()) == 1
     assert 'not done yet' in again.stderr
+    for args in (('export', str(rec), '--csv', str(tmp_path / 'x.csv')),
+                 ('view', str(rec), '--save', str(tmp_path / 'x.rrd'))):
+        refused = _run(*args)
+        assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+        assert 'a recording of a described drivetrain' in refused.stderr
+        assert not (tmp_path / 'x.csv').exists() and not (tmp_path / 'x.rrd').exists()
