@@ -309,7 +309,7 @@ class ChainSimulator:
         mean = z[..., -2]
         engine_angle, engine_speed = angles[..., a.engine], speeds[..., a.engine]
         t = self.torques()
-        excitation = np.vectorize(t.excitation)(engine_angle, engine_speed, mean)
+        excitation = t.excitation_many(engine_angle, engine_speed, mean)
         return ChainOutputs(time=np.asarray(time, float), names=a.names,
                             spring_names=a.spring_names, angles=angles, speeds=speeds,
                             torques=torques, engine_torque=mean + excitation,

@@ -37,6 +37,18 @@ class ChainTorques:
         return sum(o.amplitude_at(speed, mean) * math.cos(o.order * crank + o.phase)
                    for o in self.orders)
 
+    def excitation_many(self, angle, speed, mean):
+        """excitation() of arrays of angles, speeds and Mg (numpy, for many outputs at once)."""
+        crank = np.asarray(angle, float) + self.crank_offset
+        speed, mean = np.asarray(speed, float), np.asarray(mean, float)
+        total = np.zeros(np.broadcast(crank, speed, mean).shape)
+        for o in self.orders:
+            a = o.amplitude + o.per_mean_torque * mean
+            if o.speeds:
+                a = a * np.interp(speed, o.speeds, o.scale)
+            total = total + a * np.cos(o.order * crank + o.phase)
+        return total
+
     def at(self, angle, engine_speed, load_speed):
         """Return (Te, −Tload) at the engine's angle and speed and the load's speed."""
         mean = self.engine.torque(engine_speed)
