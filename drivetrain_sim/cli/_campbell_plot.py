@@ -13,14 +13,22 @@ def plot_chain(result, directory):
     c = result['campbell']
     rpm = np.array(c['engine_rpm'])
     fig, ax = plt.subplots(figsize=(9, 6))
-    top = 0.0
+    top = max([k * rpm[-1] / 60.0 for k in c['orders']] or [1.0])
+    top = max(top, 1.1 * max([m['frequency_hz'] for m in result['modes']] or [0.0]))
+    # Labels of modes closer than 3 % of the height share one line (they would overlap).
+    labels, last = [], -1.0
     for r, m in enumerate(result['modes'], 1):
         ax.axhline(m['frequency_hz'], color='tab:blue', lw=1.0)
-        ax.annotate(f"mode {r}: {m['frequency_hz']:.1f} Hz", (rpm[0], m['frequency_hz']),
-                    xytext=(2, 2), textcoords='offset points', fontsize=8, color='tab:blue')
+        if labels and m['frequency_hz'] - last < 0.03 * top:
+            labels[-1][0].append(f"{r}: {m['frequency_hz']:.1f}")
+        else:
+            labels.append(([f"mode {r}: {m['frequency_hz']:.1f}"], m['frequency_hz']))
+            last = m['frequency_hz']
+    for texts, height in labels:
+        ax.annotate(', '.join(texts) + ' Hz', (rpm[0], height), xytext=(2, 2),
+                    textcoords='offset points', fontsize=8, color='tab:blue')
     for k in c['orders']:
         line = k * rpm / 60.0
-        top = max(top, line[-1])
         ax.plot(rpm, line, color='tab:gray', lw=0.8)
         ax.annotate(f'{k:g}', (rpm[-1], line[-1]), fontsize=8, color='tab:gray')
     for x in c['crossings']:
