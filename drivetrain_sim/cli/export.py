@@ -50,6 +50,8 @@ def _write(write, table, path):
 
 def main(args):
     """Run `drivetrain-sim export`; return the exit code."""
+    from ..files.description import refuse_described
+    refuse_described(args.file, 'export')
     if not (args.csv or args.parquet):
         raise ValueError('nothing to write: give --csv OUT.csv and/or --parquet OUT.parquet')
     _output.refuse_existing([args.csv, args.parquet], args.force)

@@ -9,9 +9,13 @@ nothing of ROS, rerun, MCAP or YAML (test/house/test_layout.py).
 
 __all__ = [
     'analysis',
+    'chain_analysis',
+    'chain_simulator',
+    'chain_step',
     'collocation',
     'divergence',
     'drive_metrics',
+    'elements',
     'errors',
     'inputs',
     'kernel',

@@ -7,6 +7,8 @@ core only.
 
 __all__ = [
     'analyze',
+    'chain_report',
+    'chain_tuning',
     'frequency_response',
     'paper',
     'recommend',
