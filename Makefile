@@ -10,6 +10,9 @@ VENV_PY := $(VENV)/bin/python
 # Two stamps: the pinned requirements, and the editable install of this package.
 REQS_STAMP := $(VENV)/.requirements.stamp
 PKG_STAMP := $(VENV)/.package.stamp
+# The interface packages of interfaces/, built with CMake into the venv (docs/environment.md).
+IFACE_STAMP := $(VENV)/.interfaces.stamp
+IFACE_SOURCES := $(shell find interfaces -type f -not -name '*~')
 
 # --- Environment of every recipe -------------------------------------------------
 # DDS traffic must stay on loopback: mandatory, not overridable from the environment.
@@ -28,7 +31,7 @@ unexport PYTHONPATH
 
 .PHONY: venv test test-core run lint bench soak clean distclean
 
-venv: $(PKG_STAMP)
+venv: $(PKG_STAMP) $(IFACE_STAMP)
 
 $(VENV_PY):
 	$(PYTHON) -m venv $(VENV)
@@ -53,6 +56,15 @@ $(PKG_STAMP): $(REQS_STAMP) setup.py setup.cfg drivetrain_sim/core/_kernel.c
 	ln -sfn $(CURDIR)/package.xml $(VENV)/share/drivetrain_sim/package.xml
 	ln -sfn $(CURDIR)/config $(VENV)/share/drivetrain_sim/config
 	ln -sfn $(CURDIR)/launch $(VENV)/share/drivetrain_sim/launch
+	touch $@
+
+# tools/build_interfaces.py first mends the message wheels' exported CMake targets (they name
+# the wheels' build machine's Python and numpy include directories), then builds
+# simulation_interfaces (the part the node serves) and drivetrain_sim_interfaces with CMake
+# and installs them into the venv: AMENT_PREFIX_PATH and the venv's lib/ find them as they
+# find the wheels. A new requirements.txt may reinstall a wheel, so it is mended again.
+$(IFACE_STAMP): $(REQS_STAMP) tools/build_interfaces.py $(IFACE_SOURCES)
+	$(VENV_PY) tools/build_interfaces.py
 	touch $@
 
 test: venv

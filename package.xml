@@ -19,20 +19,30 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
+  <!-- interfaces/: built before this package (their build and exec dependencies are in
+       their own package.xml); an apt ROS install's simulation_interfaces serves too -->
+  <depend>drivetrain_sim_interfaces</depend>
+  <depend>simulation_interfaces</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-threadpoolctl</exec_depend>
+  <!-- the sweep (docs/sweep.md) and the Parquet tables of export and sweep -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
   <!--
-    mcap (Python) and rerun-sdk come from pip. The rosdep database (ros/rosdistro
-    rosdep/python.yaml, as checked) has no key for either yet; these two follow its
-    naming pattern for pip-only packages (python3-<pypi-name>-pip) and need a local
-    rosdep source or an upstream key before `rosdep install` can resolve them.
+    mcap (Python), rerun-sdk, rosbags and pyarrow come from pip. The rosdep database
+    (ros/rosdistro rosdep/python.yaml) had no key for mcap or rerun-sdk when checked
+    (rosbags and pyarrow were not looked up); these follow its naming pattern for pip-only
+    packages (python3-<pypi-name>-pip) and need a local rosdep source or an upstream key
+    before `rosdep install` can resolve them. dask and distributed are Debian's names.
   -->
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rerun-sdk-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-pyarrow-pip</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -4,6 +4,11 @@ Build the package with colcon, as a ROS 2 user would, and check what it installs
 The sources are copied into a throw-away workspace under pytest's tmp_path and
 colcon runs there, so no build/, install/ or log/ ever appears in the checkout.
 The colcon used is the one beside the interpreter running the tests (the venv's).
+The command is the README's: drivetrain_sim and its interface packages (interfaces/,
+which colcon does not crawl into by itself: it stops at the first package.xml, the
+checkout's root). simulation_interfaces is left out (--packages-ignore), as the README
+says to where one is installed already: the venv has it (make venv built it), as an apt
+ROS install would.
 """
 
 import ast
@@ -22,7 +27,7 @@ COLCON = Path(sys.executable).parent / 'colcon'
 NOT_SOURCES = shutil.ignore_patterns(
     '.git', '.venv', 'build', 'install', 'log', 'runs', '__pycache__', '*.egg-info',
     '.pytest_cache', '.hypothesis', '*.so')
-TIMEOUT_S = 60
+TIMEOUT_S = 120
 
 
 def _run(cmd, cwd, env):
@@ -45,11 +50,13 @@ def colcon_workspace(tmp_path_factory):
     cmd = [
         str(COLCON), '--log-base', str(ws / 'log'), 'build',
         # The README's command: needs colcon-package-selection (requirements.txt).
-        '--packages-select', PACKAGE,
-        '--base-paths', str(ws / 'src'),
+        '--base-paths', str(ws / 'src' / PACKAGE), str(ws / 'src' / PACKAGE / 'interfaces'),
+        '--packages-up-to', PACKAGE, '--packages-ignore', 'simulation_interfaces',
         '--build-base', str(ws / 'build'),
         '--install-base', str(ws / 'install'),
         '--event-handlers', 'console_direct+',
+        # The venv's Python (and its numpy) for the rosidl generators, not a system one.
+        '--cmake-args', f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF',
     ]
     result = _run(cmd, cwd=ws, env=env)
     assert result.returncode == 0, f'colcon build failed:\n{result.stdout}'
@@ -119,3 +126,21 @@ def test_launch_file_installed_and_parses(colcon_workspace):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert module.generate_launch_description().entities
+
+
+def test_interface_package_built_and_found_after_sourcing(colcon_workspace):
+    """drivetrain_sim_interfaces is built by the same command and imports from the install."""
+    setup_bash = colcon_workspace / 'install' / 'setup.bash'
+    probe = ('import drivetrain_sim_interfaces.msg as m; '
+             'from ament_index_python.packages import get_package_share_directory as s; '
+             "print(m.__file__); print(s('drivetrain_sim_interfaces')); "
+             'print(m.DrivetrainState().inertia_names)')
+    script = f'source "{setup_bash}" && "{sys.executable}" -c "{probe}"'
+    result = _run(['bash', '-c', script], cwd=colcon_workspace, env=dict(os.environ))
+    assert result.returncode == 0, result.stdout
+    module, share, names = result.stdout.strip().splitlines()[-3:]
+    install = (colcon_workspace / 'install').resolve()
+    assert Path(module).resolve().is_relative_to(install), module
+    assert Path(share).resolve() == install / 'drivetrain_sim_interfaces' / 'share' / \
+        'drivetrain_sim_interfaces'
+    assert names == '[]'

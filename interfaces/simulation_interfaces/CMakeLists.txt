@@ -1,0 +1,22 @@
+cmake_minimum_required(VERSION 3.16)
+project(simulation_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(action_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/Result.msg"
+  "msg/SimulationState.msg"
+  "msg/SimulatorFeatures.msg"
+  "srv/GetSimulationState.srv"
+  "srv/GetSimulatorFeatures.srv"
+  "srv/ResetSimulation.srv"
+  "srv/SetSimulationState.srv"
+  "srv/StepSimulation.srv"
+  "action/SimulateSteps.action"
+  DEPENDENCIES action_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
