@@ -22,7 +22,10 @@ first, and this script does both (docs/environment.md):
 - `ament_package` is a wheel of its own (requirements.txt pins it).
 
 Each package is then configured, built and installed with plain CMake
-(Ninja when it is there) into the prefix, as `colcon build --merge-install`
+(Ninja when it is there) into the prefix, its C and Python code only
+(`-DPYTHON_ONLY=ON`: the CMakeLists.txt drop the C++ generators, which
+rclpy does not use and which took half the compile time; --with-cpp keeps
+them), as `colcon build --merge-install`
 would: its Python modules land in the prefix's site-packages, its libraries
 in `lib/` (the ROS wheels' start-up hook puts the venv's `lib/` on the
 library path) and its ament index entry in `share/`, so with
@@ -109,8 +112,8 @@ def registered_elsewhere(package, prefix):
     return None
 
 
-def build(package, prefix, build_base, jobs):
-    """Configure, build and install one package of interfaces/ with CMake."""
+def build(package, prefix, build_base, jobs, python_only=True):
+    """Configure, build and install one package of interfaces/ with CMake (C and Python)."""
     source = INTERFACES / package
     build_dir = Path(build_base) / package
     cmake = shutil.which('cmake')
@@ -120,7 +123,7 @@ def build(package, prefix, build_base, jobs):
     configure = [cmake, '-S', str(source), '-B', str(build_dir),
                  f'-DCMAKE_INSTALL_PREFIX={prefix}', f'-DCMAKE_PREFIX_PATH={prefix}',
                  f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF',
-                 '-DCMAKE_BUILD_TYPE=Release']
+                 '-DCMAKE_BUILD_TYPE=Release', f'-DPYTHON_ONLY={"ON" if python_only else "OFF"}']
     if shutil.which('ninja') and not (build_dir / 'Makefile').exists():
         configure += ['-G', 'Ninja']
     env = dict(os.environ)
@@ -148,6 +151,9 @@ def main(argv=None):
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1)
     parser.add_argument('--mend-only', action='store_true',
                         help='only point the wheels\' exports at this Python and numpy')
+    parser.add_argument('--with-cpp', action='store_true',
+                        help='generate the C++ code too (rclpy needs only C and Python; '
+                             'C++ doubles the compile time)')
     parser.add_argument('--force', action='store_true',
                         help='build a package even when another ament prefix has it')
     args = parser.parse_args(argv)
@@ -163,7 +169,7 @@ def main(argv=None):
             print(f'{package}: found in {other}; using it (--force builds this one too)')
             continue
         start = time.monotonic()
-        build(package, prefix, build_base, args.jobs)
+        build(package, prefix, build_base, args.jobs, python_only=not args.with_cpp)
         print(f'{package}: built and installed into {prefix} in '
               f'{time.monotonic() - start:.1f} s')
     return 0

@@ -14,5 +14,6 @@ __all__ = [
     'recorder',
     'replay',
     'simulate',
+    'simulation_services',
     'take',
 ]

@@ -67,6 +67,7 @@ from .take import clock_ns, float64, Taker
 from ..core.inputs import STALE, THROTTLE, TORQUE
 from ..core.model import ParameterError
 from .recorder import default_path, Recorder
+from .simulation_services import SimulationServices
 from ..core.runtime import Runtime
 from ..core.timing import Pacer
 
@@ -186,6 +187,7 @@ class DrivetrainNode(Node):
         self.create_service(Trigger, 'drivetrain/step', self._on_step)
         self.create_service(Trigger, 'drivetrain/get_state', self._on_get_state)
         self.create_service(Trigger, 'drivetrain/get_features', self._on_get_features)
+        self.simulation = SimulationServices(self)      # simulation_interfaces' own types
         self._recording_open = True
         self.recorder = self._start_recorder(values) if values['recording.enabled'] else None
         self.viewer = self._start_viewer(values) if values['rerun.mode'] != 'off' else None
