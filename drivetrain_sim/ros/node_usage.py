@@ -9,7 +9,11 @@ The drivetrain_sim node: the three-mass drivetrain of eq. (1) streaming over
 ROS 2 (docs/interface.md). Subscribes engine/torque, engine/throttle (and
 /clock in external mode); publishes drivetrain/joint_states, shaft_torque,
 absorber_torque, absorber_state, vehicle_speed and /diagnostics; serves
-drivetrain/reset. Stops on SIGINT, SIGTERM or timing.duration.
+drivetrain/reset, pause, resume, step, get_state, get_features (std_srvs/Trigger)
+and simulation_interfaces' ~/get_simulator_features, ~/get_simulation_state,
+~/set_simulation_state, ~/step_simulation, ~/reset_simulation and the action
+~/simulate_steps (~ is the node, /drivetrain_sim). Stops on SIGINT, SIGTERM or
+timing.duration.
 
 examples:
   drivetrain_node --ros-args --params-file config/gaz_paper.yaml
