@@ -55,8 +55,10 @@ def colcon_workspace(tmp_path_factory):
         '--build-base', str(ws / 'build'),
         '--install-base', str(ws / 'install'),
         '--event-handlers', 'console_direct+',
-        # The venv's Python (and its numpy) for the rosidl generators, not a system one.
+        # The venv's Python (and its numpy) for the rosidl generators, not a system one;
+        # C and Python code only (the README's option): rclpy needs no more.
         '--cmake-args', f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF',
+        '-DPYTHON_ONLY=ON',
     ]
     result = _run(cmd, cwd=ws, env=env)
     assert result.returncode == 0, f'colcon build failed:\n{result.stdout}'
