@@ -8,6 +8,7 @@ and report features, refuse with the standard's result codes, and run the
 SimulateSteps action with feedback after every step, never ahead of /clock in lockstep.
 """
 
+import os
 import time
 
 from builtin_interfaces.msg import Time
@@ -21,7 +22,7 @@ from simulation_interfaces.msg import Result, SimulationState, SimulatorFeatures
 from simulation_interfaces.srv import (GetSimulationState, GetSimulatorFeatures,
                                        ResetSimulation, SetSimulationState, StepSimulation)
 
-from ros_harness import Spinner, to_ns
+from ros_harness import node_process, Spinner, to_ns
 from test_interfaces import UPSTREAM_HASHES
 
 pytestmark = pytest.mark.usefixtures('ros')
@@ -213,3 +214,26 @@ def test_the_node_advertises_upstreams_type_hashes(harness, action_client):
     assert info.topic_type == 'simulation_interfaces/action/SimulateSteps_FeedbackMessage'
     assert str(info.topic_type_hash) == \
         UPSTREAM_HASHES[info.topic_type]
+
+
+def test_quitting_ends_the_node_process_cleanly():
+    """SetSimulationState QUITTING: the reply comes, then drivetrain_node exits 0."""
+    ns = f'/simulation_quit_{os.getpid()}'
+    proc = node_process(ns)
+    probe = rclpy.create_node('quit_probe', namespace=ns)
+    client = probe.create_client(SetSimulationState, f'{ns}/drivetrain_sim/set_simulation_state')
+    try:
+        assert client.wait_for_service(timeout_sec=30.0), 'the node never served the state'
+        future = client.call_async(SetSimulationState.Request(
+            state=SimulationState(state=SimulationState.STATE_QUITTING)))
+        rclpy.spin_until_future_complete(probe, future, timeout_sec=10.0)
+        assert future.done(), 'no reply to QUITTING'
+        assert future.result().result.result == Result.RESULT_OK
+        out, err = proc.communicate(timeout=10.0)
+    finally:
+        probe.destroy_node()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert 'QUITTING' in err and 'Traceback' not in err + out
