@@ -217,7 +217,7 @@ def test_the_node_advertises_upstreams_type_hashes(harness, action_client):
 
 
 def test_quitting_ends_the_node_process_cleanly():
-    """SetSimulationState QUITTING: the reply comes, then drivetrain_node exits 0."""
+    """Quit through SetSimulationState QUITTING: the reply comes, then the process exits 0."""
     ns = f'/simulation_quit_{os.getpid()}'
     proc = node_process(ns)
     probe = rclpy.create_node('quit_probe', namespace=ns)
