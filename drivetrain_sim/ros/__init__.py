@@ -15,5 +15,6 @@ __all__ = [
     'replay',
     'simulate',
     'simulate_chain',
+    'simulation_services',
     'take',
 ]
