@@ -7,7 +7,8 @@ named 'NODE: part' with NODE the node's full name less its leading slash
 ('drivetrain_sim: timing' in the root namespace, 'rig1/drivetrain_sim: timing'
 under /rig1) and hardware_id the full name, so a monitor tells two nodes
 apart on the global /diagnostics; values are strings, as the message has
-them. Levels: timing WARN when cycles were late since the last report, inputs
+them. Levels: timing WARN when cycles were late or publishes failed since the
+last report, inputs
 WARN while stale, simulation ERROR for FAULT_HOLD s after a non-finite reset,
 recorder ERROR when it failed (WARN when it dropped), rerun WARN on trouble,
 plausibility WARN when the engine turned backwards or below its stall speed,
@@ -22,9 +23,16 @@ from ..core.inputs import STALE
 FAULT_HOLD = 5.0
 
 
-def timing_status(mode, rate, published, pacer=None, late_before=0):
-    """Return the timing part; pacer: the realtime loop's timing.Pacer, or None."""
-    values = {'mode': mode, 'publish_rate_hz': f'{rate:.1f}', 'published': published}
+def timing_status(mode, rate, published, pacer=None, late_before=0, publish_failures=0,
+                  failures_before=0, publish_error=''):
+    """
+    Return the timing part; pacer: the realtime loop's timing.Pacer, or None.
+
+    publish_failures: messages a publisher refused so far (WARN when the count
+    grew since the last report, failures_before), publish_error the latest reason.
+    """
+    values = {'mode': mode, 'publish_rate_hz': f'{rate:.1f}', 'published': published,
+              'publish_failures': publish_failures, 'last_publish_error': publish_error or '-'}
     level, message = M.OK, 'on time'
     if pacer is not None:
         values.update(late_cycles=pacer.late, resyncs=pacer.resyncs,
@@ -37,6 +45,11 @@ def timing_status(mode, rate, published, pacer=None, late_before=0):
         if pacer.late > late_before:
             level = M.WARN
             message = f'{pacer.late - late_before} late cycles since the last report'
+    if publish_failures > failures_before:
+        lost = f'{publish_failures - failures_before} messages not published since the ' \
+               f'last report ({publish_error})'
+        message = lost if level == M.OK else f'{message}; {lost}'
+        level = M.WARN
     return 'timing', level, message, values
 
 

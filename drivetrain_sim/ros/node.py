@@ -32,7 +32,6 @@ callbacks and the loop thread from touching the Runtime at once.
 """
 
 import array
-import contextlib
 import math
 import os
 import signal
@@ -45,7 +44,9 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import InvalidHandle, InvalidParameterTypeException, \
+    InvalidParameterValueException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -78,6 +79,11 @@ CATCH_UP_CHUNK = 200
 STEP_CHUNK = 1000
 #: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
 WAIT_SLICE = 0.1
+#: What a failed publish raises: rcl's error ('Failed to publish: cannot publish data',
+#: seen under load as a subscriber joined) or a publisher no longer there.
+PUBLISH_ERRORS = (_rclpy.RCLError, InvalidHandle)
+#: Shortest time between two WARNs of failed publishes, s (each is counted).
+PUBLISH_WARN_PERIOD = 5.0
 #: Python's thread switch interval in fast mode when realtime.switch_interval is 0, s.
 #: At the default 5 ms the flat-out loop starved the executor thread: a get_state call
 #: took 35-190 ms at p50 and up to 5 s; at 0.1 ms it is answered in about 1 ms, at no
@@ -155,7 +161,9 @@ class DrivetrainNode(Node):
         self._clock_now = None       # the latest /clock time in external mode, s
         self._fault_time = None
         self._published = 0
-        self._last_diag = (time.monotonic(), 0, 0)    # wall time, published, late
+        self.publish_failures = 0     # messages a publisher refused (each one counted)
+        self._publish_error = ''      # the latest refusal: 'topic: error'
+        self._last_diag = (time.monotonic(), 0, 0, 0)  # wall time, published, late, failures
         self.pacer = None
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -201,6 +209,7 @@ class DrivetrainNode(Node):
         self._row_publishers = ((self.pub_clock,) if self.pub_clock is not None else ()) \
             + self._outputs
         self._row_topics = [p.topic_name for p in self._row_publishers]
+        self._topic_of = {p: p.topic_name for p in self._row_publishers + (self.pub_diag,)}
         self.get_logger().info(
             f'{self.mode} mode, step {self.runtime.step:g} s, '
             f'{1.0 / self.runtime.period:g} Hz publishing, load {values["load.model"]}')
@@ -646,14 +655,18 @@ class DrivetrainNode(Node):
         speeds = self.runtime.vehicle_speed(out.vehicle_speed)
         rows = self._rows.encode(out, stamps, speeds)
         blob, width = rows.tobytes(), rows.shape[1]
-        with contextlib.ExitStack() as held:
-            handles = [p.handle for p in self._row_publishers]
-            for handle in handles:
-                held.enter_context(handle)
-            calls = [handle.publish_raw for handle in handles]
-            for base in range(0, len(blob), width):
-                for publish, (start, end) in zip(calls, self._rows.parts):
-                    publish(blob[base + start:base + end])
+        for publisher, (start, end) in zip(self._row_publishers, self._rows.parts):
+            try:
+                handle = publisher.handle
+                with handle:
+                    publish = handle.publish_raw
+                    for base in range(0, len(blob), width):
+                        try:
+                            publish(blob[base + start:base + end])
+                        except _rclpy.RCLError as error:
+                            self._publish_failed(publisher, error)
+            except InvalidHandle as error:
+                self._publish_failed(publisher, error, len(stamps))
         if self.recorder is not None and self._recording_open:
             self.recorder.write_block(self._row_topics, stamps,
                                       [rows[:, a:b] for a, b in self._rows.parts])
@@ -693,10 +706,10 @@ class DrivetrainNode(Node):
         speed = self.runtime.vehicle_speed(out.vehicle_speed)
         if self.pub_clock is not None:
             clock = E.clock(stamp_ns)
-            self.pub_clock.publish(clock)
+            self._send(self.pub_clock, clock)
             self._record(self.pub_clock, clock, stamp_ns)
         for publisher, data in zip(self._outputs, E.cycle(out, stamp_ns, speed)):
-            publisher.publish(data)
+            self._send(publisher, data)
             self._record(publisher, data, stamp_ns)
         self._published += 1
         if self.viewer is not None:
@@ -704,6 +717,27 @@ class DrivetrainNode(Node):
             self.viewer.add(out.time, out, vehicle_speed_mps=speed,
                             throttle=inputs.throttle if inputs.throttle is not None else 0.0,
                             torque_input=self.runtime.sim.mean_torque)
+
+    def _send(self, publisher, data):
+        """Publish one message; a refusal is counted and reported, never raised."""
+        try:
+            publisher.publish(data)
+        except PUBLISH_ERRORS as error:
+            self._publish_failed(publisher, error)
+
+    def _publish_failed(self, publisher, error, count=1):
+        """
+        Count `count` messages a publisher refused; WARN at most every PUBLISH_WARN_PERIOD s.
+
+        One lost message must not end a run: the loop goes on, /diagnostics
+        says how many were lost and the latest reason (timing part), and the
+        recording still holds the message (it is the run's outputs).
+        """
+        self.publish_failures += count
+        self._publish_error = f'{self._topic_of.get(publisher, "?")}: {_rcl_error_text(error)}'
+        self.get_logger().warning(
+            f'publishing failed ({self._publish_error}); {self.publish_failures} messages '
+            'lost so far; the simulation goes on', throttle_duration_sec=PUBLISH_WARN_PERIOD)
 
     # -- inputs, parameters, services ---------------------------------------
     def _input_time(self):
@@ -824,8 +858,10 @@ class DrivetrainNode(Node):
         wall, count = time.monotonic(), self._published
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
         late = self.pacer.late if self.pacer is not None else 0
-        timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2])
-        self._last_diag = (wall, count, late)
+        failures = self.publish_failures
+        timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2],
+                                 failures, self._last_diag[3], self._publish_error)
+        self._last_diag = (wall, count, late, failures)
         control = D.control_status(self._paused, self.mode, self.clock_jumps,
                                    self.clock_silences, self._clock_silent,
                                    None if self._clock_wall is None
@@ -837,7 +873,7 @@ class DrivetrainNode(Node):
             self.get_logger().warning('; '.join(verdict.warnings), throttle_duration_sec=10.0)
         statuses = D.array_of(self.get_fully_qualified_name(), parts)
         array = M.diagnostic_array(self.get_clock().now().to_msg(), statuses)
-        self.pub_diag.publish(array)
+        self._send(self.pub_diag, array)
         self._record(self.pub_diag, array, self._stamp_ns())
 
 
@@ -902,7 +938,6 @@ def main(args=None):
     if text is not None:
         print(text)
         return 0
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from ..core.errors import UserError
     single_threaded_blas()
     argv = sys.argv if args is None else args
