@@ -11,6 +11,9 @@ than the timeout. When no input is fresh:
 
 Times are in seconds of whatever clock the caller uses (the steady clock in
 real time, simulation time in lockstep), so lockstep stays deterministic.
+In lockstep an input's age is the simulated time the model ran since it
+arrived: where the clock moves without the model running (a jump, a clock
+gone back), the caller shifts the inputs' times with it (shift()).
 """
 
 from dataclasses import dataclass
@@ -210,6 +213,12 @@ class InputArbiter:
                 latest = self._torque if name == TORQUE else self._throttle
                 latest.value, latest.time = float(values[mask][-1]), float(times[mask][-1])
         return accepted, reasons, taken
+
+    def shift(self, seconds: float) -> None:
+        """Move the inputs' arrival times by `seconds`: time the model did not run ages none."""
+        for latest in (self._torque, self._throttle):
+            if latest.time is not None:
+                latest.time += float(seconds)
 
     def age(self, now: float) -> float | None:
         """Seconds since the newest input, or None if none arrived."""

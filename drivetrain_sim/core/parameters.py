@@ -60,13 +60,29 @@ class ParameterSpec:
         value = number(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f'{self.name} = {value!r} is not allowed: '
-                                 f'it must be a number in {self.range_text()}')
+                                 f'it must be a {self.kind} in {self.range_text()}')
+        if isinstance(self.default, int):
+            if not (math.isfinite(value) and value == int(value)):
+                raise ParameterError(f'{self.name} = {value!r} is not allowed: '
+                                     f'it must be a whole number in {self.range_text()}')
+            value = int(value)
+            if (self.low is not None and value < self.low) or (
+                    self.high is not None and value > self.high):
+                raise ParameterError(f'{self.name} = {value!r} is not allowed: '
+                                     f'it must be in {self.range_text()}')
+            return value
         value = float(value)
         if not math.isfinite(value) or (self.low is not None and value < self.low) or (
                 self.high is not None and value > self.high):
             raise ParameterError(f'{self.name} = {value!r} {self.unit} is not allowed: '
                                  f'it must be in {self.range_text()}')
         return value
+
+    @property
+    def kind(self):
+        """'whole number' for an integer parameter, else 'number'."""
+        return 'whole number' if isinstance(self.default, int) and \
+            not isinstance(self.default, bool) else 'number'
 
     def range_text(self):
         """Return the allowed range, e.g. '[1e-06, 10000] kg·m²' (bounds as one can type them)."""
@@ -179,9 +195,9 @@ NODE = (
     ParameterSpec('timing.duration', None, 0.0, 's',
                   'simulated time after which the node stops by itself; 0: never',
                   0.0, 1e7, live=False),
-    ParameterSpec('timing.fast_batch', None, 20.0, '',
+    ParameterSpec('timing.fast_batch', None, 20, '',
                   'fast mode: publish periods run between two takes of the inputs '
-                  '(a whole number; 1: every period, as in real time)', 1.0, 1000.0,
+                  '(a whole number; 1: every period, as in real time)', 1, 1000,
                   live=False),
     ParameterSpec('publish_rate', None, 1000.0, 'Hz',
                   'output rate (a whole number of physics steps per period)', 1.0, 10000.0,
@@ -214,18 +230,19 @@ NODE = (
     ParameterSpec('simulation.start_paused', None, False, '',
                   'start paused: nothing but /diagnostics until drivetrain/resume or '
                   'drivetrain/step', live=False),
-    ParameterSpec('simulation.step_cycles', None, 1.0, '',
+    ParameterSpec('simulation.step_cycles', None, 1, '',
                   'publish periods one drivetrain/step call runs (a whole number)',
-                  1.0, 1e6),
+                  1, 1000000),
     ParameterSpec('node.allow_duplicate_name', None, False, '',
                   'start even when a node of the same fully qualified name is in the graph',
                   live=False),
     ParameterSpec('node.discovery_wait', None, 1.0, 's',
                   'how long discovery is given to show a node of the same name before the '
                   'first cycle', 0.0, 60.0, live=False),
-    ParameterSpec('realtime.priority', None, 0.0, '',
-                  'SCHED_FIFO priority of the loop thread, 1 to 99; 0: the normal scheduler',
-                  0.0, 99.0, live=False),
+    ParameterSpec('realtime.priority', None, 50, '',
+                  'SCHED_FIFO priority of the realtime loop thread, 1 to 99, tried by default '
+                  '(one WARN and the normal scheduler where the system refuses it); '
+                  '0: the normal scheduler', 0, 99, live=False),
     ParameterSpec('realtime.cpu_affinity', None, '', '',
                   "CPUs the loop thread runs on, e.g. '1' or '0,1'; empty: any", live=False),
     ParameterSpec('realtime.lock_memory', None, False, '',

@@ -57,7 +57,8 @@ def control_status(paused, mode, clock_jumps, clock_silences, clock_silent, cloc
     """
     Return the control part: playing or paused, and in lockstep /clock's jumps and silences.
 
-    WARN while /clock is silent; clock_age: s since the latest /clock, or None.
+    WARN while /clock is silent or none came yet; clock_age: s since the latest /clock,
+    or None.
     """
     values = {'state': 'paused' if paused else 'playing'}
     if mode == 'external':
@@ -67,7 +68,8 @@ def control_status(paused, mode, clock_jumps, clock_silences, clock_silent, cloc
     if clock_jumps:
         message += f'; /clock jumped {clock_jumps} times'
     if clock_silent:
-        return 'control', M.WARN, message + '; /clock silent', values
+        silence = '; /clock silent' if clock_age is not None else '; waiting for a first /clock'
+        return 'control', M.WARN, message + silence, values
     return 'control', M.OK, message, values
 
 

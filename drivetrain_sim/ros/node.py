@@ -42,13 +42,15 @@ import time
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.exceptions import InvalidHandle, InvalidParameterTypeException, \
     InvalidParameterValueException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -79,6 +81,8 @@ CATCH_UP_CHUNK = 200
 STEP_CHUNK = 1000
 #: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
 WAIT_SLICE = 0.1
+#: A lockstep node with no /clock yet says so again every this many timing.clock_timeout.
+CLOCK_WAIT_REPEAT = 10
 #: What a failed publish raises: rcl's error ('Failed to publish: cannot publish data',
 #: seen under load as a subscriber joined) or a publisher no longer there.
 PUBLISH_ERRORS = (_rclpy.RCLError, InvalidHandle)
@@ -107,6 +111,9 @@ def descriptor(spec):
     if spec.low is not None and isinstance(spec.default, float):
         d.floating_point_range = [FloatingPointRange(
             from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif spec.low is not None and spec.kind == 'whole number':
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                        step=1)]
     if spec.name in P.CHOICES:
         d.additional_constraints = 'one of: ' + ', '.join(P.CHOICES[spec.name])
     if spec.name == 'realtime.cpu_affinity':
@@ -120,6 +127,30 @@ def descriptor(spec):
 
 def _plain(value):
     return list(value) if isinstance(value, (array.array, tuple)) else value
+
+
+#: Parameters whose type follows the value given (descriptor's dynamic_typing).
+DYNAMIC = ('realtime.cpu_affinity',)
+
+
+def as_declared(name, parameter):
+    """
+    Return `parameter` with the type its spec declares, or raise ParameterError (one line).
+
+    A number is a number (docs/usage.md): 1 for a double is 1.0, 5.0 for a
+    whole number is 5; anything else of another type (2.5 for a whole number,
+    a string for a number) is refused in the spec's own words, not rclpy's
+    "expected '3' got '4'". Parameters without a spec are returned as they are.
+    """
+    spec = P.SPECS.get(name)
+    if spec is None or name in DYNAMIC:
+        return parameter
+    declared = Parameter.Type.from_parameter_value(spec.default)
+    if parameter.type_ == declared:
+        return parameter
+    value = spec.check(None if parameter.type_ == Parameter.Type.NOT_SET
+                       else _plain(parameter.value))
+    return Parameter(name, declared, value)
 
 
 class DrivetrainNode(Node):
@@ -137,8 +168,7 @@ class DrivetrainNode(Node):
         if isinstance(values['realtime.cpu_affinity'], int):
             values['realtime.cpu_affinity'] = str(values['realtime.cpu_affinity'])
         self.runtime = Runtime(values)
-        self.mode = 'external' if self.get_parameter('use_sim_time').value \
-            else values['timing.mode']
+        self.mode = self._mode(values['timing.mode'])
         self.duration = values['timing.duration']
         self.lock = threading.Lock()
         try:
@@ -154,10 +184,16 @@ class DrivetrainNode(Node):
         self._clock_started = False
         self._clock_wall = None       # steady time of the latest /clock, s
         self._clock_silent = False
+        # Steady time silence is counted from: the start, the latest /clock or resume.
+        self._silence_from = time.monotonic()
+        self._waiting_note = None     # steady time of the latest 'waiting for /clock' WARN
         self.clock_jumps = 0
         self.clock_silences = 0
         self.realtime_results = []
+        # Realtime stamps are epoch + simulated time; the epoch is set again at the
+        # first cycle (_anchor), so that the first output carries the wall clock.
         self._epoch_ns = self.get_clock().now().nanoseconds if self.mode == 'realtime' else 0
+        self._anchored = self.mode != 'realtime'
         self._clock_now = None       # the latest /clock time in external mode, s
         self._fault_time = None
         self._published = 0
@@ -220,24 +256,53 @@ class DrivetrainNode(Node):
 
     def _widen_integer_overrides(self):
         """
-        Take a whole number for a number parameter: `-p absorber.inertia:=1` is 1.0.
+        Give each start value its declared type: `-p absorber.inertia:=1` is 1.0.
 
         rcl types `1` as INTEGER and rclpy would refuse it for a DOUBLE
-        parameter; a number is a number (docs/usage.md), so the start value is
-        made the DOUBLE (or DOUBLE_ARRAY) it means before it is declared.
+        parameter (and 5.0 for an INTEGER one); a number is a number
+        (docs/usage.md), so the start value is made the type it means before
+        it is declared, and one of the wrong kind is refused in our words.
         """
-        from rclpy.parameter import Parameter
         for name, override in list(self._parameter_overrides.items()):
-            spec = P.SPECS.get(name)
-            if spec is None or isinstance(spec.default, bool):
-                continue
-            if isinstance(spec.default, float) and override.type_ == Parameter.Type.INTEGER:
-                self._parameter_overrides[name] = Parameter(
-                    name, Parameter.Type.DOUBLE, float(override.value))
-            elif isinstance(spec.default, list) and \
-                    override.type_ == Parameter.Type.INTEGER_ARRAY:
-                self._parameter_overrides[name] = Parameter(
-                    name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in override.value])
+            self._parameter_overrides[name] = as_declared(name, override)
+
+    def _mode(self, mode):
+        """
+        Return the timing mode, with use_sim_time never in silent conflict with it.
+
+        use_sim_time:=true means following /clock: it implies external mode
+        when timing.mode is not given, and is refused beside a timing.mode
+        of realtime or fast (which own their time).
+        """
+        if not self.get_parameter('use_sim_time').value:
+            return mode
+        if mode != 'external' and 'timing.mode' in self._parameter_overrides:
+            raise ParameterError(
+                f"use_sim_time:=true with timing.mode = '{mode}' is not allowed: use_sim_time "
+                "follows /clock, which is timing.mode 'external' (lockstep); drop one of them")
+        if mode != 'external':
+            self.get_logger().info("use_sim_time:=true: timing.mode 'external' (lockstep with "
+                                   '/clock)')
+        return 'external'
+
+    def _anchor(self):
+        """
+        Realtime: set the epoch so that the simulated time now is the ROS time now.
+
+        Called as the pacer's schedule starts, before the first cycle (or the
+        first drivetrain/step of a node started paused): each output is then
+        stamped with the ROS time of its cycle's deadline, from the first on
+        (the duplicate-name wait and the start of the threads are not in the
+        stamps), and the recording is told the epoch. Time paused later is not
+        simulated and not stamped: after a resume the stamps go on from where
+        they stood.
+        """
+        self._anchored = True
+        rt = self.runtime
+        self._epoch_ns = self.get_clock().now().nanoseconds - round(rt.sim.time * 1e9)
+        if self.recorder is not None:
+            self.recorder.parameter_change({'run.epoch_ns': self._epoch_ns},
+                                           self._epoch_ns + round(rt.sim.time * 1e9))
 
     def _refuse_unknown_overrides(self):
         """
@@ -363,8 +428,11 @@ class DrivetrainNode(Node):
         v = self.runtime.values
         switch_interval = v['realtime.switch_interval']
         implied = not switch_interval and self.mode == 'fast'
+        # A SCHED_FIFO thread that never sleeps (fast, or a lockstep catch-up) would
+        # starve the machine: the priority is for the paced realtime loop only.
+        priority = v['realtime.priority'] if self.mode == 'realtime' else 0
         self.realtime_results = realtime_settings.apply(
-            v['realtime.priority'], self._cpus, v['realtime.lock_memory'],
+            priority, self._cpus, v['realtime.lock_memory'],
             FAST_SWITCH_INTERVAL if implied else switch_interval)
         if implied:
             name, applied, text = self.realtime_results.pop()
@@ -386,6 +454,9 @@ class DrivetrainNode(Node):
                 # Paused time is not owed: the schedule restarts from now (no burst).
                 self._resumed = False
                 self.pacer.reanchor()
+            if not self._anchored:
+                self.pacer.reanchor()
+                self._anchor()
             self.pacer.wait()
             now = time.monotonic()
             self._take_inputs(now)
@@ -499,10 +570,29 @@ class DrivetrainNode(Node):
         self._clock_wall = wall
 
     def _check_clock_silence(self):
-        if self._clock_wall is None or self._clock_silent or self._paused:
+        """
+        WARN once when /clock stops (after timing.clock_timeout), or while none came yet.
+
+        Paused time is not silence: it is counted from the resume on. Before a
+        first /clock the node says what it waits for after clock_timeout and
+        again every CLOCK_WAIT_REPEAT timeouts, since nothing else shows it is alive.
+        """
+        if self._clock_silent or self._paused:
             return
         timeout = self.runtime.values['timing.clock_timeout']
-        silent = time.monotonic() - self._clock_wall
+        now = time.monotonic()
+        silent = now - max(self._silence_from, self._clock_wall or 0.0)
+        if self._clock_wall is None:
+            if silent > timeout and (self._waiting_note is None or
+                                     now - self._waiting_note > CLOCK_WAIT_REPEAT * timeout):
+                self._waiting_note = now
+                self.get_logger().warning(
+                    f'waiting for /clock: none came in {silent:.1f} s '
+                    f'({self.count_publishers("/clock")} publishers of it seen); in '
+                    'lockstep (use_sim_time or timing.mode external) the simulation '
+                    'runs only as /clock moves: start the clock (a simulator, '
+                    '`drivetrain-sim replay --clock`) or set timing.mode realtime')
+            return
         if silent > timeout:
             self._clock_silent = True
             self.clock_silences += 1
@@ -528,6 +618,8 @@ class DrivetrainNode(Node):
                     self.get_logger().warning(
                         f'/clock went back from {sim.time:.6f} s to {t:.6f} s: '
                         'resetting the simulation to its initial state')
+                if went_back:
+                    rt.inputs.shift(t - sim.time)   # their age is simulated time run
                 self._clock_now = t
                 self._start_clock(t)
                 cycle = rt.advance(0, t)
@@ -568,6 +660,8 @@ class DrivetrainNode(Node):
         sim = self.runtime.sim
         before = sim.time
         sim.set_state(sim.y, phase=sim.phase, time=t)
+        # Not run, so not aged: an input that came before the jump is as fresh after it.
+        self.runtime.inputs.shift(t - before)
         self.clock_jumps += 1
         self.get_logger().warning(
             f'/clock jumped {t - before:.6g} s ahead (from {before:.6f} s to {t:.6f} s), '
@@ -596,6 +690,8 @@ class DrivetrainNode(Node):
                 return 0
             count = min(count, max(0, math.floor(
                 (self._clock_now - rt.sim.time) / rt.period + 1e-6)))
+        if not self._anchored:
+            self._anchor()          # realtime started paused: its first outputs are these
         epoch = self._epoch_ns
         done = 0
         while done < count and not self.stop_event.is_set():
@@ -743,6 +839,51 @@ class DrivetrainNode(Node):
     def _input_time(self):
         return self._clock_now if self.mode == 'external' else time.monotonic()
 
+    def set_parameters(self, parameter_list):
+        """Set each parameter on its own (set_parameters_atomically): a result each, no raise."""
+        return [self.set_parameters_atomically([p]) for p in parameter_list]
+
+    def set_parameters_atomically(self, parameter_list):
+        """
+        Set parameters at runtime, refusing in one line what rclpy would refuse in its own.
+
+        An unknown name (with did-you-mean), a value of the wrong type or out
+        of range, a read-only parameter and use_sim_time are refused here,
+        before rclpy's checks and callbacks (its TimeSource would switch the
+        clock on use_sim_time before any callback could refuse it); the rest
+        goes on to rclpy and _on_set_parameters, which checks the whole model.
+        """
+        checked = []
+        try:
+            for parameter in parameter_list:
+                checked.append(self._checked(parameter))
+        except ParameterError as error:
+            self.get_logger().warning(f'refused parameters: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+        return super().set_parameters_atomically(checked)
+
+    def _checked(self, parameter):
+        """Return a runtime parameter in its declared type; raise ParameterError if refused."""
+        name = parameter.name
+        if not self.has_parameter(name):
+            raise ParameterError(unknown_name(name, P.SPECS))
+        if name == 'use_sim_time':
+            if parameter.value != self.get_parameter(name).value:
+                raise ParameterError(
+                    f'use_sim_time = {parameter.value!r} cannot change while the node runs '
+                    f'(it runs in {self.mode} mode): set it at start (--ros-args -p '
+                    'use_sim_time:=true for lockstep with /clock)')
+            return parameter
+        parameter = as_declared(name, parameter)
+        spec = P.SPECS.get(name)
+        if spec is not None:
+            value = spec.check(_plain(parameter.value)) if name not in DYNAMIC else \
+                _plain(parameter.value)
+            if not spec.live and value != _plain(self.get_parameter(name).value):
+                raise ParameterError(f'{name} cannot change while the node runs: set it at '
+                                     'start (--ros-args -p NAME:=VALUE or a params file)')
+        return parameter
+
     def _on_set_parameters(self, params):
         changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
         try:
@@ -781,6 +922,7 @@ class DrivetrainNode(Node):
         was = self._paused
         if was:
             self._resumed = True
+            self._silence_from = time.monotonic()    # paused time is not /clock's silence
         self._paused = False
         self._wake.set()
         self.taker.wake()
@@ -862,8 +1004,9 @@ class DrivetrainNode(Node):
         timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2],
                                  failures, self._last_diag[3], self._publish_error)
         self._last_diag = (wall, count, late, failures)
+        waiting = self.mode == 'external' and self._clock_wall is None and not self._paused
         control = D.control_status(self._paused, self.mode, self.clock_jumps,
-                                   self.clock_silences, self._clock_silent,
+                                   self.clock_silences, self._clock_silent or waiting,
                                    None if self._clock_wall is None
                                    else time.monotonic() - self._clock_wall)
         parts = [timing, control, inputs, simulation, plausibility,
@@ -872,9 +1015,11 @@ class DrivetrainNode(Node):
         if verdict.warnings:
             self.get_logger().warning('; '.join(verdict.warnings), throttle_duration_sec=10.0)
         statuses = D.array_of(self.get_fully_qualified_name(), parts)
-        array = M.diagnostic_array(self.get_clock().now().to_msg(), statuses)
+        # In the outputs' time base (_stamp_ns), in every mode: a reader lines them up.
+        stamp_ns = self._stamp_ns()
+        array = M.diagnostic_array(M.stamp(stamp_ns), statuses)
         self._send(self.pub_diag, array)
-        self._record(self.pub_diag, array, self._stamp_ns())
+        self._record(self.pub_diag, array, stamp_ns)
 
 
 def duplicate_of(node, stop):

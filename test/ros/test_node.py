@@ -127,15 +127,16 @@ def test_live_absorber_change_is_continuous_and_takes_effect(harness):
 
 
 @pytest.mark.parametrize('name, value, reason', [
-    ('absorber.inertia', -1.0, 'out of range'),
-    ('absorber.inertia', 0.0, 'out of range'),
-    ('absorber.stiffness', 'stiff', 'Wrong parameter type'),
+    ('absorber.inertia', -1.0, 'it must be in [1e-06, 10000] kg·m²'),
+    ('absorber.inertia', 0.0, 'it must be in [1e-06, 10000] kg·m²'),
+    ('absorber.stiffness', 'stiff', "absorber.stiffness = 'stiff' is not allowed: it must be "
+                                    'a number in ['),
     ('absorber.stiffness', 1e8, 'at most 2000 rad/s'),
     ('excitation.frequency', 2e4, 'at most 2000 rad/s'),
     ('load.model', 'ice', "'constant' or 'road'"),
     ('engine.full_load.speeds', [4500.0, 3400.0, 2400.0, 1600.0, 1000.0, 600.0],
      'strictly increasing'),
-    ('timing.step', 1e-3, 'read-only'),
+    ('timing.step', 1e-3, 'timing.step cannot change while the node runs'),
 ])
 def test_refused_parameter_leaves_everything_as_it_was(harness, name, value, reason):
     """A refused value: successful=False, a reason naming the bound, no effect on the motion."""

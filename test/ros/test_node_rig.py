@@ -8,11 +8,18 @@ input's freshness survives a /clock jump; a lockstep node with no /clock says
 what it waits for.
 """
 
+import os
+import time
+
 import pytest
 from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from ros_harness import node_process, to_ns
 
 OK, WARN = 0, 1
 MS = 1_000_000
+SECOND = 1_000_000_000
 
 pytestmark = pytest.mark.usefixtures('ros')
 
@@ -27,7 +34,7 @@ def test_a_publish_that_fails_is_counted_reported_and_survived(harness, mode):
     """
     A publisher gone under the loop: each message it refuses is counted, the loop goes on.
 
-    The vehicle_speed publisher is destroyed while the node runs, so every
+    The vehicle_speed publisher's rcl handle is destroyed while the node runs, so every
     publish on it really fails in rclpy (fast mode publishes a batch through
     the raw handles, realtime message by message): the other outputs keep
     coming, the node has not failed, and /diagnostics' timing part is WARN
@@ -35,7 +42,8 @@ def test_a_publish_that_fails_is_counted_reported_and_survived(harness, mode):
     """
     h = harness([Parameter('timing.mode', value=mode)])
     h.wait_for(lambda: len(h.shaft) > 200, 20.0, 'outputs')
-    h.node.destroy_publisher(h.node.pub_speed)
+    # Its handle only: the node keeps the publisher (and its QoS events the executor waits on).
+    h.node.pub_speed.handle.destroy_when_not_in_use()
     before = len(h.shaft)
     h.wait_for(lambda: h.node.publish_failures > 100, 20.0, 'failed publishes counted')
     since = len(h.diagnostics)
@@ -47,3 +55,241 @@ def test_a_publish_that_fails_is_counted_reported_and_survived(harness, mode):
     assert values['last_publish_error'].startswith(f'{h.ns}/drivetrain/vehicle_speed: ')
     # The latest report may be the first with no new failure only if none happened: they do.
     assert level == WARN and 'not published since the last report' in message, message
+
+
+# -- an input across a /clock jump ------------------------------------------------
+
+def test_a_throttle_sent_just_before_a_clock_jump_drives_the_tick_after_it(harness):
+    """
+    In lockstep an input's age is the simulated time the model ran since it came.
+
+    A throttle published after the tick at 0.12 s and before a /clock that
+    jumps to 5.0 s (beyond timing.max_catch_up, so the state is held): the
+    jump's own output already has the throttle's torque (Te = Mg > 0 with
+    no excitation), it stays fresh for input_timeout (0.5 s) of ticks after
+    the jump and goes stale only then (Te = 0).
+    """
+    h = harness([Parameter('use_sim_time', value=True),
+                 Parameter('excitation.amplitude', value=0.0)])
+    h.wait_connected()
+    for k in range(1, 25):
+        h.tick(k * 5 * MS)                  # up to 0.12 s, no input: Te is the parameter, 0
+    h.publish('engine/throttle', 0.5)
+    h.wait_for(lambda: h.node.runtime.inputs.received == 1, 5.0, 'the throttle taken')
+    jumped = h.tick(5 * SECOND)
+    assert h.node.clock_jumps == 1
+    assert jumped.effort[0] > 10.0, jumped.effort    # N·m: the map's torque at 0.5
+    fresh = h.tick(5 * SECOND + 450 * MS)            # 0.45 s run since: fresh
+    assert fresh.effort[0] > 10.0
+    stale = h.tick(5 * SECOND + 550 * MS)            # 0.55 s: stale, zero torque
+    assert stale.effort[0] == 0.0
+    assert h.node.runtime.inputs.stale_events == 1
+
+
+# -- stamps and time bases ----------------------------------------------------------
+
+def test_realtime_stamps_are_the_wall_clock_from_the_first_output(harness):
+    """
+    A node started 1 s after it was made (as the duplicate-name wait does): no 1-s lag.
+
+    The first output's stamp is at most the wall time it was seen at, and
+    a few ms before it; /diagnostics carries the same time base.
+    """
+    h = harness(start=False)
+    time.sleep(1.0)
+    h.node.start()
+    h.wait_for(lambda: h.joints, 10.0, 'the first output')
+    seen = time.time_ns()
+    first = to_ns(h.joints[0].header.stamp)
+    lag = (seen - first) / 1e6
+    print(f'\nfirst output stamped {lag:.3f} ms before it was seen here')
+    assert 0.0 <= lag < 50.0, lag       # it trailed by the 1-s wait before
+    since = len(h.diagnostics)
+    h.wait_for(lambda: len(h.diagnostics) > since, 5.0, 'a report')
+    seen = time.time_ns()
+    report = to_ns(h.diagnostics[-1].header.stamp)
+    assert 0 <= (seen - report) / 1e6 < 1000.0 + 50.0
+
+
+def test_diagnostics_share_the_outputs_time_base_in_fast_mode(harness):
+    """Fast: simulated time from 0, not the wall clock."""
+    fast = harness([Parameter('timing.mode', value='fast')])
+    fast.wait_for(lambda: len(fast.diagnostics) >= 2, 10.0, 'two fast reports')
+    stamps = [to_ns(a.header.stamp) for a in list(fast.diagnostics)]
+    now = round(fast.node.runtime.sim.time * 1e9)
+    # Simulated time, as the outputs: well under the wall clock's 1.7e18 ns, and behind now.
+    assert 0 < stamps[0] < stamps[-1] <= now < 10_000 * SECOND, (stamps, now)
+
+
+def test_diagnostics_share_the_outputs_time_base_in_external_mode(harness):
+    """External mode without use_sim_time: the latest /clock, not the wall clock."""
+    lockstep = harness([Parameter('timing.mode', value='external')])
+    lockstep.wait_connected()
+    for k in range(1, 11):
+        lockstep.tick(k * 20 * MS)
+    since = len(lockstep.diagnostics)
+    lockstep.wait_for(lambda: len(lockstep.diagnostics) > since, 5.0, 'a report')
+    assert to_ns(lockstep.diagnostics[-1].header.stamp) == 200 * MS
+
+
+def test_use_sim_time_and_timing_mode_never_conflict_in_silence(harness):
+    """Refused beside timing.mode fast at start; refused when changed while running."""
+    proc = node_process(f'/rig_test_{os.getpid()}', 'use_sim_time:=true', 'timing.mode:=fast')
+    out, err = proc.communicate(timeout=60)
+    lines = [line for line in err.splitlines() if line.strip() and '[INFO]' not in line]
+    assert proc.returncode == 2, err
+    assert len(lines) == 1 and 'use_sim_time' in lines[0] and "'external'" in lines[0], err
+    h = harness()
+    h.wait_for(lambda: len(h.joints) > 10, 10.0, 'outputs')
+    (result,) = h.set_parameters(use_sim_time=True)
+    assert not result.successful
+    assert 'use_sim_time' in result.reason and 'cannot change' in result.reason
+    assert h.get_parameter('use_sim_time') is False
+    assert not h.node.get_clock().ros_time_is_active
+    count = len(h.joints)
+    h.wait_for(lambda: len(h.joints) > count + 100, 10.0, 'outputs go on in real time')
+
+
+# -- parameters at runtime ------------------------------------------------------------
+
+def test_runtime_parameter_errors_are_one_line_of_ours(harness):
+    """A string for a number, an unknown name, 2.5 for a whole number: our line, no rclpy text."""
+    h = harness(start=False)
+    (wrong,) = h.set_parameters(absorber__inertia='heavy')
+    assert not wrong.successful
+    assert wrong.reason.startswith("absorber.inertia = 'heavy' is not allowed: it must be a "
+                                   'number in ['), wrong.reason
+    (unknown,) = h.set_parameters(absorber__inertai=0.01)
+    assert not unknown.successful
+    assert unknown.reason.startswith("unknown parameter 'absorber.inertai' (did you mean "
+                                     'absorber.inertia'), unknown.reason
+    (half,) = h.set_parameters(simulation__step_cycles=2.5)
+    assert not half.successful and 'whole number' in half.reason, half.reason
+    (far,) = h.set_parameters(input_timeout=1e9)
+    assert not far.successful and far.reason.startswith('input_timeout = '), far.reason
+    (fixed,) = h.set_parameters(timing__step=1e-3)
+    assert not fixed.successful and 'cannot change while the node runs' in fixed.reason
+    for result in (wrong, unknown, half, far, fixed):
+        assert '\n' not in result.reason and 'expected' not in result.reason
+
+
+def test_whole_number_parameters_are_integers(harness):
+    """step_cycles, fast_batch, priority: INTEGER with a range; 5 and 5.0 taken, 2.5 refused."""
+    from rcl_interfaces.msg import ParameterType
+    h = harness([Parameter('timing.fast_batch', value=10.0)], start=False)
+    assert h.get_parameter('timing.fast_batch') == 10
+    for name in ('simulation.step_cycles', 'timing.fast_batch', 'realtime.priority'):
+        d = h.describe(name)
+        assert d.type == ParameterType.PARAMETER_INTEGER, name
+        assert len(d.integer_range) == 1 and d.integer_range[0].step == 1, name
+    (five,) = h.set_parameters(simulation__step_cycles=5)
+    (six,) = h.set_parameters(simulation__step_cycles=6.0)
+    assert five.successful and six.successful
+    assert h.get_parameter('simulation.step_cycles') == 6
+    # A double given as an integer at runtime is a double, as at start.
+    (one,) = h.set_parameters(input_timeout=1)
+    assert one.successful and h.get_parameter('input_timeout') == 1.0
+    from drivetrain_sim.core.model import ParameterError
+    with pytest.raises(ParameterError, match=r'^simulation.step_cycles = 2.5 is not allowed: '
+                                             r'it must be a whole number in \[1, 1e\+06\]$'):
+        harness([Parameter('simulation.step_cycles', value=2.5)], start=False)
+
+
+# -- a real-time priority by default ---------------------------------------------------
+
+def _fifo_allowed(prefix=()):
+    """Ask, in a fresh interpreter (under `prefix`), whether SCHED_FIFO 50 is granted."""
+    import subprocess
+    import sys
+    code = ('import os\ntry:\n    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))'
+            '\nexcept OSError:\n    raise SystemExit(1)')
+    return subprocess.run([*prefix, sys.executable, '-c', code]).returncode == 0
+
+
+def _priority_lines(*params, prefix=()):
+    import subprocess
+    from ros_harness import NODE
+    args = [*prefix, str(NODE), '--ros-args', '-r', f'__ns:=/rig_prio_{os.getpid()}']
+    for param in ('timing.duration:=0.3',) + params:
+        args += ['-p', param]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    return [line for line in proc.stderr.splitlines() if 'realtime.priority' in line]
+
+
+def test_realtime_mode_tries_a_fifo_priority_by_default_with_one_warning_if_refused():
+    """Default realtime start: SCHED_FIFO 50 where granted (INFO), one WARN where not."""
+    lines = _priority_lines()
+    assert len(lines) == 1, lines
+    if _fifo_allowed():
+        assert '[INFO]' in lines[0] and 'SCHED_FIFO priority 50' in lines[0], lines
+    else:
+        assert '[WARN]' in lines[0] and 'refused' in lines[0], lines
+    assert _priority_lines('timing.mode:=fast') == []
+    # Without CAP_SYS_NICE (setpriv drops it from root's bounding set): refused, one WARN.
+    drop = ('setpriv', '--bounding-set', '-sys_nice', '--inh-caps', '-sys_nice')
+    if os.geteuid() == 0 and not _fifo_allowed(drop):
+        (line,) = _priority_lines(prefix=drop)
+        assert '[WARN]' in line and 'SCHED_FIFO priority 50 refused' in line \
+            and 'the normal scheduler stays' in line, line
+
+
+# -- a lockstep node without /clock -------------------------------------------------
+
+def _stderr_lines(proc):
+    """Collect a process's stderr lines with the steady time each was read, on a thread."""
+    import threading
+    lines = []
+
+    def read():
+        for line in proc.stderr:
+            lines.append((time.monotonic(), line.rstrip('\n')))
+    threading.Thread(target=read, daemon=True).start()
+    return lines
+
+
+def test_a_lockstep_node_without_clock_says_what_it_waits_for_and_again_later():
+    """
+    use_sim_time and no /clock: a WARN within 2 s of its start line, and again after.
+
+    At timing.clock_timeout 0.2 s the first comes after 0.2 s and the next
+    CLOCK_WAIT_REPEAT (10) timeouts later; the default 1 s gives 1 s and 10 s.
+    """
+    import signal
+    from drivetrain_sim.ros.node import CLOCK_WAIT_REPEAT
+    proc = node_process(f'/rig_wait_{os.getpid()}', 'use_sim_time:=true',
+                        'timing.clock_timeout:=0.2')
+    lines = _stderr_lines(proc)
+    try:
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and \
+                sum('waiting for /clock' in text for _, text in lines) < 2:
+            time.sleep(0.05)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+    started = next(t for t, text in lines if 'external mode' in text)
+    waits = [t for t, text in lines if 'waiting for /clock' in text]
+    assert len(waits) >= 2, lines
+    assert '[WARN]' in next(text for _, text in lines if 'waiting for /clock' in text)
+    print(f'\nfirst "waiting for /clock" {waits[0] - started:.3f} s after the start line, '
+          f'the next {waits[1] - waits[0]:.3f} s later')
+    assert waits[0] - started < 2.0
+    assert 0.9 * CLOCK_WAIT_REPEAT * 0.2 < waits[1] - waits[0] < CLOCK_WAIT_REPEAT * 0.2 + 2.0
+    assert proc.returncode == 0
+
+
+def test_time_paused_is_not_counted_as_clock_silence(harness):
+    """Paused 1.5 s with /clock quiet (clock_timeout 1 s): no silence at the resume, one later."""
+    h = harness([Parameter('use_sim_time', value=True)])
+    h.wait_connected()
+    for k in range(1, 11):
+        h.tick(k * MS)
+    assert h._call(Trigger, f'{h.ns}/drivetrain/pause', Trigger.Request()).success
+    time.sleep(1.5)
+    assert h._call(Trigger, f'{h.ns}/drivetrain/resume', Trigger.Request()).success
+    resumed = time.monotonic()
+    time.sleep(0.5)
+    assert h.node.clock_silences == 0        # it was 1 at once: 1.5 s paused counted
+    h.wait_for(lambda: h.node.clock_silences == 1, 5.0, 'the silence after the resume')
+    assert time.monotonic() - resumed > 1.0
