@@ -53,20 +53,24 @@ def timing_status(mode, rate, published, pacer=None, late_before=0, publish_fail
     return 'timing', level, message, values
 
 
-def control_status(paused, mode, clock_jumps, clock_silences, clock_silent, clock_age):
+def control_status(paused, mode, clock_jumps, clock_silences, clock_silent, clock_age,
+                   duplicates=0):
     """
     Return the control part: playing or paused, and in lockstep /clock's jumps and silences.
 
     WARN while /clock is silent or none came yet; clock_age: s since the latest /clock,
-    or None.
+    or None. ERROR while `duplicates` other nodes of the same full name run.
     """
-    values = {'state': 'paused' if paused else 'playing'}
+    values = {'state': 'paused' if paused else 'playing', 'duplicate_names': duplicates}
     if mode == 'external':
         values.update(clock_jumps=clock_jumps, clock_silences=clock_silences,
                       clock_age_s='none' if clock_age is None else f'{clock_age:.3f}')
     message = values['state']
     if clock_jumps:
         message += f'; /clock jumped {clock_jumps} times'
+    if duplicates:
+        return ('control', M.ERROR, message + f'; {duplicates} other nodes of this name '
+                'running', values)
     if clock_silent:
         silence = '; /clock silent' if clock_age is not None else '; waiting for a first /clock'
         return 'control', M.WARN, message + silence, values

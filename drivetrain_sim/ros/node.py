@@ -81,6 +81,8 @@ CATCH_UP_CHUNK = 200
 STEP_CHUNK = 1000
 #: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
 WAIT_SLICE = 0.1
+#: Longest the executor thread waits before it looks at the stop flag, s.
+SPIN_SLICE = 0.05
 #: A lockstep node with no /clock yet says so again every this many timing.clock_timeout.
 CLOCK_WAIT_REPEAT = 10
 #: What a failed publish raises: rcl's error ('Failed to publish: cannot publish data',
@@ -201,6 +203,7 @@ class DrivetrainNode(Node):
         self._publish_error = ''      # the latest refusal: 'topic: error'
         self._last_diag = (time.monotonic(), 0, 0, 0)  # wall time, published, late, failures
         self.pacer = None
+        self.duplicates = 0     # other nodes of this full name in the graph, at the last look
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
@@ -988,7 +991,33 @@ class DrivetrainNode(Node):
         return response
 
     # -- diagnostics ---------------------------------------------------------
+    def _check_duplicates(self):
+        """
+        Look again for another node of this name (each report): discovery can be slow.
+
+        The start check waits node.discovery_wait; under load discovery took
+        over 3 s, and a node started after that wait missed its twin. Both
+        then say so here, once (ERROR), and /diagnostics' control part stays
+        ERROR while both run: a rig must not talk to the wrong car unawares.
+        """
+        if self.runtime.values['node.allow_duplicate_name']:
+            return
+        name, namespace = self.get_name(), self.get_namespace()
+        others = sum(1 for n, ns in self.get_node_names_and_namespaces()
+                     if n == name and ns == namespace) - 1
+        if others > 0 and not self.duplicates:
+            self.get_logger().error(
+                f'another node named {self.get_fully_qualified_name()} is running on '
+                f'ROS_DOMAIN_ID {self.context.get_domain_id()} (seen after this one started: '
+                'discovery was slow): services, parameters and inputs by this name may reach '
+                'either; stop one of them')
+        elif self.duplicates and others <= 0:
+            self.get_logger().info(f'the other node named {self.get_fully_qualified_name()} '
+                                   'is gone')
+        self.duplicates = max(others, 0)
+
     def _publish_diagnostics(self):
+        self._check_duplicates()
         with self.lock:
             rt = self.runtime
             inputs = D.inputs_status(rt.inputs, self._input_time() or 0.0, rt.sim.mean_torque)
@@ -1008,7 +1037,7 @@ class DrivetrainNode(Node):
         control = D.control_status(self._paused, self.mode, self.clock_jumps,
                                    self.clock_silences, self._clock_silent or waiting,
                                    None if self._clock_wall is None
-                                   else time.monotonic() - self._clock_wall)
+                                   else time.monotonic() - self._clock_wall, self.duplicates)
         parts = [timing, control, inputs, simulation, plausibility,
                  D.recorder_status(self.recorder.status() if self.recorder else None),
                  D.viewer_status(self.viewer.status() if self.viewer else None)]
@@ -1076,6 +1105,12 @@ def _rcl_error_text(error):
     return str(error).split(', at /')[0]
 
 
+def _spin(executor, spinning):
+    """Spin `executor` in slices of SPIN_SLICE s while `spinning` is set."""
+    while spinning.is_set():
+        executor.spin_once(timeout_sec=SPIN_SLICE)
+
+
 def main(args=None):
     """Run the node until SIGINT, SIGTERM or timing.duration: 0 on a clean stop, 1 on a fault."""
     from .node_usage import early_exit
@@ -1084,6 +1119,10 @@ def main(args=None):
         print(text)
         return 0
     from ..core.errors import UserError
+    # First: a SIGINT during the start (rclpy, the node, the duplicate wait) stops it too.
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     single_threaded_blas()
     argv = sys.argv if args is None else args
     try:
@@ -1095,9 +1134,6 @@ def main(args=None):
     except _rclpy.RCLError as error:
         print(f'drivetrain_node: refused arguments: {_rcl_error_text(error)}', file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
     try:
         node = DrivetrainNode(stop_event=stop)
     except (ParameterError, InvalidParameterValueException,
@@ -1119,18 +1155,33 @@ def main(args=None):
             return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, name='drivetrain_executor', daemon=True)
+    spinning = threading.Event()
+    spinning.set()
+    spinner = threading.Thread(target=_spin, args=(executor, spinning),
+                               name='drivetrain_executor', daemon=True)
     spinner.start()
     node.start()
     while not stop.wait(0.1):
         pass
     node.stop()
-    executor.shutdown()
-    spinner.join()
+    # The spinner ends first, then the executor: shutdown() under a spin() still in
+    # its wait destroyed the guard condition it waited on, and left the process hanging
+    # for over 20 s in about one stop in 20 (tools/stop_cycles.py counts them).
+    spinning.clear()
+    spinner.join(SPIN_SLICE + 1.0)
+    executor.shutdown(timeout_sec=1.0)
     failed = node.failed
     node.destroy_node()
     rclpy.try_shutdown()
-    return 1 if failed is not None else 0
+    code = 1 if failed is not None else 0
+    if args is None:
+        # The run is closed (recording, viewer, rclpy): the interpreter's own teardown
+        # (numpy, scipy, Fast DDS's globals) took 0.3 s idle and over 1 s under load,
+        # beyond the 1 s a stop may take. A caller passing args gets the code back.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 if __name__ == '__main__':

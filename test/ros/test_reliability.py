@@ -365,6 +365,7 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
     """
     ns = namespace()
     nodes = [node_process(ns)]
+    refused = None          # the second node: stopped in `finally` whatever it did
     probe = Probe(ns)
 
     def streams():
@@ -410,6 +411,8 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
         alive = [proc.poll() is None for proc in nodes]
     finally:
         probe.close()
+        if refused is not None:
+            stop_process(refused)
         results = [stop_process(proc) for proc in nodes]
     assert alive == [True, True]
     for code, out, err in results:

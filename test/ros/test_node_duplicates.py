@@ -1,0 +1,94 @@
+"""
+The duplicate-name check when discovery is slow, with real node processes over loopback DDS.
+
+Discovery is delayed for real: the first node's process is stopped (SIGSTOP)
+while the second starts, so it answers no discovery until it is continued.
+"""
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from ros_harness import node_process
+
+pytestmark = pytest.mark.usefixtures('ros')
+
+
+def _collect(proc):
+    """Collect a process's stderr lines on a thread; return the list it fills."""
+    lines = []
+
+    def read():
+        for line in proc.stderr:
+            lines.append(line.rstrip('\n'))
+    threading.Thread(target=read, daemon=True).start()
+    return lines
+
+
+def _wait(predicate, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+
+def _stop(proc):
+    """SIGINT (a stopped process is continued first), then SIGKILL if it does not end."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGCONT)
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        except Exception:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def test_a_duplicate_is_refused_or_noticed_when_discovery_is_slow():
+    """
+    Discovery delayed 2 s: refused with node.discovery_wait 5 s; with 1 s, noticed after.
+
+    A node that started before it could see its twin says so once (ERROR)
+    as soon as discovery shows it, and so does the twin; both keep running.
+    """
+    ns = f'/duplicates_{os.getpid()}'
+    first = node_process(ns)
+    procs = [first]
+    first_err = _collect(first)
+    try:
+        _wait(lambda: any('kernel' in line for line in first_err), 30.0, 'the first node')
+        time.sleep(1.5)                       # its discovery wait is over: it runs
+        first.send_signal(signal.SIGSTOP)
+        waited = node_process(ns, 'node.discovery_wait:=5.0')
+        procs.append(waited)
+        time.sleep(2.0)
+        first.send_signal(signal.SIGCONT)
+        _, refusal = waited.communicate(timeout=30)
+        lines = [line for line in refusal.splitlines() if line.strip() and '[INFO]' not in line]
+        assert waited.returncode == 2, refusal
+        assert len(lines) == 1 and 'already running' in lines[0], refusal
+
+        first.send_signal(signal.SIGSTOP)
+        late = node_process(ns)               # node.discovery_wait 1 s: it misses the first
+        procs.append(late)
+        late_err = _collect(late)
+        _wait(lambda: any('kernel' in line for line in late_err), 30.0, 'the late node')
+        time.sleep(2.0)
+        first.send_signal(signal.SIGCONT)
+        assert late.poll() is None, late_err
+        for err in (late_err, first_err):
+            _wait(lambda: any('another node named' in line for line in err), 20.0,
+                  'the duplicate noticed')
+            noticed = [line for line in err if 'another node named' in line]
+            assert len(noticed) == 1 and '[ERROR]' in noticed[0] \
+                and f'{ns}/drivetrain_sim' in noticed[0], noticed
+        assert first.poll() is None and late.poll() is None
+    finally:
+        codes = [_stop(proc) for proc in procs]
+    assert codes[0] == 0 and codes[2] == 0, codes
