@@ -1100,6 +1100,35 @@ def check_params_files(argv):
             raise UserError(f'--params-file {os_error_text(error, path)}') from None
 
 
+def params_file_refusal(node, argv):
+    """
+    Return the line refusing a --params-file of which nothing applies to `node`, or None.
+
+    rcl hands a node only the sections that match it (its name, its full
+    name, '/**' and other wildcards) and drops the rest without a word: a
+    file for `my_drivetrain:` would leave this node on its defaults. A file
+    with sections for several nodes is fine as long as one of them matched;
+    rcl matched none when no name of the file is among the node's overrides.
+    """
+    from ..files.yamlfile import load
+    for path in params_files(argv):
+        tree = load(path, 'ROS 2 parameter file')
+        if not isinstance(tree, dict):
+            continue
+        sections = {key: value['ros__parameters'] for key, value in tree.items()
+                    if isinstance(value, dict) and isinstance(value.get('ros__parameters'),
+                                                              dict)}
+        names = set()
+        for values in sections.values():
+            names.update(P.flatten(values))
+        if sections and names and not names & set(node._parameter_overrides):
+            full = node.get_fully_qualified_name()
+            return (f'--params-file {path}: nothing in it applies to this node {full}: its '
+                    f'sections are {", ".join(repr(str(k)) for k in sections)}; name the '
+                    f"node ('{node.get_name()}:' or '{full}:') or use '/**:'")
+    return None
+
+
 def _rcl_error_text(error):
     """Return the message of an RCLError without its C source locations."""
     return str(error).split(', at /')[0]
@@ -1139,6 +1168,13 @@ def main(args=None):
     except (ParameterError, InvalidParameterValueException,
             InvalidParameterTypeException) as error:
         print(f'drivetrain_node: refused parameters: {error}; nothing ran', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    refusal = params_file_refusal(node, argv)
+    if refusal:
+        print(f'drivetrain_node: refused parameters: {refusal}; nothing ran', file=sys.stderr)
+        node.stop()
+        node.destroy_node()
         rclpy.try_shutdown()
         return 2
     # Before the executor spins: a refused node answers no service and reports nothing.

@@ -293,3 +293,39 @@ def test_time_paused_is_not_counted_as_clock_silence(harness):
     assert h.node.clock_silences == 0        # it was 1 at once: 1.5 s paused counted
     h.wait_for(lambda: h.node.clock_silences == 1, 5.0, 'the silence after the resume')
     assert time.monotonic() - resumed > 1.0
+
+
+# -- a params file for another node -------------------------------------------------------
+
+def _run_node(*args, timeout=60):
+    import subprocess
+    from ros_harness import NODE
+    return subprocess.run([str(NODE), *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_a_params_file_for_another_node_is_refused_and_one_for_several_works(tmp_path):
+    """Only `my_drivetrain:`: one line, exit 2; beside a `drivetrain_sim:` section: it runs."""
+    foreign = tmp_path / 'foreign.yaml'
+    foreign.write_text('my_drivetrain:\n  ros__parameters:\n    absorber:\n'
+                       '      inertia: 0.006\n')
+    done = _run_node('--ros-args', '-r', f'__ns:=/rig_params_{os.getpid()}',
+                     '--params-file', str(foreign))
+    lines = [line for line in done.stderr.splitlines() if line.strip() and '[INFO]' not in line]
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and "'my_drivetrain'" in lines[0] and 'nothing in it applies' \
+        in lines[0] and 'drivetrain_sim' in lines[0], done.stderr
+    several = tmp_path / 'several.yaml'
+    # Under a namespace, `drivetrain_sim:` is /drivetrain_sim: the section names the full name.
+    several.write_text('my_drivetrain:\n  ros__parameters:\n    speed: 3\n'
+                       f'/rig_params_{os.getpid()}/drivetrain_sim:\n  ros__parameters:\n'
+                       '    absorber:\n'
+                       '      inertia: 0.006\n    timing:\n      duration: 0.2\n')
+    done = _run_node('--ros-args', '-r', f'__ns:=/rig_params_{os.getpid()}',
+                     '--params-file', str(several))
+    assert done.returncode == 0, done.stderr
+    assert 'timing.duration 0.2 s reached' in done.stderr
+    wildcard = tmp_path / 'wildcard.yaml'
+    wildcard.write_text("/**:\n  ros__parameters:\n    timing:\n      duration: 0.2\n")
+    done = _run_node('--ros-args', '--params-file', str(wildcard), '-r',
+                     f'__ns:=/rig_params_{os.getpid()}')
+    assert done.returncode == 0 and 'timing.duration 0.2 s reached' in done.stderr, done.stderr
