@@ -7,8 +7,8 @@ named 'NODE: part' with NODE the node's full name less its leading slash
 ('drivetrain_sim: timing' in the root namespace, 'rig1/drivetrain_sim: timing'
 under /rig1) and hardware_id the full name, so a monitor tells two nodes
 apart on the global /diagnostics; values are strings, as the message has
-them. Levels: timing WARN when cycles were late or publishes failed since the
-last report, inputs
+them. Levels: timing WARN when over 1 % of the cycles were late or publishes
+failed since the last report, inputs
 WARN while stale, simulation ERROR for FAULT_HOLD s after a non-finite reset,
 recorder ERROR when it failed (WARN when it dropped), rerun WARN on trouble,
 plausibility WARN when the engine turned backwards or below its stall speed,
@@ -21,12 +21,18 @@ from ..core.inputs import STALE
 
 #: How long the simulation status stays ERROR after a non-finite reset, s.
 FAULT_HOLD = 5.0
+#: Share of late cycles between two reports above which timing is WARN (1 %: 10 a second).
+LATE_WARN_SHARE = 0.01
 
 
 def timing_status(mode, rate, published, pacer=None, late_before=0, publish_failures=0,
-                  failures_before=0, publish_error=''):
+                  failures_before=0, publish_error='', cycles_before=0):
     """
     Return the timing part; pacer: the realtime loop's timing.Pacer, or None.
+
+    WARN when more than LATE_WARN_SHARE of the cycles since the last report
+    (pacer.cycles less cycles_before) were late: a loaded desktop makes a
+    few late cycles a second, which is no fault of the run.
 
     publish_failures: messages a publisher refused so far (WARN when the count
     grew since the last report, failures_before), publish_error the latest reason.
@@ -42,9 +48,13 @@ def timing_status(mode, rate, published, pacer=None, late_before=0, publish_fail
             values.update(period_p50_ms=f'{stats[0] * 1e3:.3f}',
                           period_p99_ms=f'{stats[1] * 1e3:.3f}',
                           period_max_ms=f'{stats[2] * 1e3:.3f}')
-        if pacer.late > late_before:
+        late, cycles = pacer.late - late_before, pacer.cycles - cycles_before
+        if late > LATE_WARN_SHARE * max(cycles, 1):
             level = M.WARN
-            message = f'{pacer.late - late_before} late cycles since the last report'
+            message = f'{late} late cycles of {cycles} since the last report'
+        elif late:
+            message = f'on time ({late} late cycles of {cycles} since the last report, ' \
+                      f'within the {LATE_WARN_SHARE:.0%} allowed)'
     if publish_failures > failures_before:
         lost = f'{publish_failures - failures_before} messages not published since the ' \
                f'last report ({publish_error})'

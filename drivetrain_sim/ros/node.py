@@ -201,7 +201,8 @@ class DrivetrainNode(Node):
         self._published = 0
         self.publish_failures = 0     # messages a publisher refused (each one counted)
         self._publish_error = ''      # the latest refusal: 'topic: error'
-        self._last_diag = (time.monotonic(), 0, 0, 0)  # wall time, published, late, failures
+        # wall time, published, late, failures, pacer cycles: at the last report
+        self._last_diag = (time.monotonic(), 0, 0, 0, 0)
         self.pacer = None
         self.duplicates = 0     # other nodes of this full name in the graph, at the last look
 
@@ -252,6 +253,10 @@ class DrivetrainNode(Node):
         self.get_logger().info(
             f'{self.mode} mode, step {self.runtime.step:g} s, '
             f'{1.0 / self.runtime.period:g} Hz publishing, load {values["load.model"]}')
+        defaults = P.defaults()
+        self.get_logger().debug('parameters other than the defaults: ' + (', '.join(
+            f'{k}={v}' for k, v in self.runtime.values.items() if v != defaults.get(k))
+            or 'none'))
         if kernel.available():
             self.get_logger().info(kernel.status())
         else:
@@ -521,6 +526,8 @@ class DrivetrainNode(Node):
                                               throttle_duration_sec=1.0)
                 # Refused inputs are recorded too: the file says what arrived.
                 self._record(sub, data, stamp_ns)
+        self.get_logger().debug(f'inputs taken: {count}, the latest {topic} = {value}',
+                                throttle_duration_sec=1.0)
 
     # -- lockstep -----------------------------------------------------------
     def _external_loop(self):
@@ -613,6 +620,8 @@ class DrivetrainNode(Node):
         t = t_ns / 1e9
         rt = self.runtime
         jumped, cycle = False, None
+        self.get_logger().debug(f'/clock {t:.6f} s (the model at {rt.sim.time:.6f} s)',
+                                throttle_duration_sec=1.0)
         with self.lock:
             sim = rt.sim
             went_back = self._clock_started and t < sim.time - 0.5 * rt.step
@@ -1030,9 +1039,11 @@ class DrivetrainNode(Node):
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
         late = self.pacer.late if self.pacer is not None else 0
         failures = self.publish_failures
+        cycles = self.pacer.cycles if self.pacer is not None else 0
         timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2],
-                                 failures, self._last_diag[3], self._publish_error)
-        self._last_diag = (wall, count, late, failures)
+                                 failures, self._last_diag[3], self._publish_error,
+                                 self._last_diag[4])
+        self._last_diag = (wall, count, late, failures, cycles)
         waiting = self.mode == 'external' and self._clock_wall is None and not self._paused
         control = D.control_status(self._paused, self.mode, self.clock_jumps,
                                    self.clock_silences, self._clock_silent or waiting,
@@ -1043,6 +1054,10 @@ class DrivetrainNode(Node):
                  D.viewer_status(self.viewer.status() if self.viewer else None)]
         if verdict.warnings:
             self.get_logger().warning('; '.join(verdict.warnings), throttle_duration_sec=10.0)
+        self.get_logger().debug(
+            f'report: t = {rt.sim.time:.3f} s, {count} published ({rate:.1f} Hz), '
+            f'{late} late cycles, {failures} failed publishes, inputs {inputs[2]}, '
+            f'{"paused" if self._paused else "playing"}')
         statuses = D.array_of(self.get_fully_qualified_name(), parts)
         # In the outputs' time base (_stamp_ns), in every mode: a reader lines them up.
         stamp_ns = self._stamp_ns()

@@ -6,14 +6,30 @@ USAGE = """usage: drivetrain_node [--help] [--version] [--ros-args -p NAME:=VALU
                         --params-file FILE -r __ns:=/NAMESPACE ...]
 
 The drivetrain_sim node: the three-mass drivetrain of eq. (1) streaming over
-ROS 2 (docs/interface.md). Subscribes engine/torque, engine/throttle (and
-/clock in external mode); publishes drivetrain/joint_states, shaft_torque,
-absorber_torque, absorber_state, vehicle_speed and /diagnostics; serves
-drivetrain/reset. Stops on SIGINT, SIGTERM or timing.duration.
+ROS 2 (docs/interface.md). Stops on SIGINT, SIGTERM or timing.duration.
+
+subscribes (relative names are under the node's namespace):
+  engine/torque       std_msgs/Float64       mean engine torque, N·m
+  engine/throttle     std_msgs/Float64       pedal 0..1 (the latest fresh input wins)
+  /clock              rosgraph_msgs/Clock    external mode (use_sim_time) only
+publishes:
+  drivetrain/joint_states     sensor_msgs/JointState   engine, vehicle, absorber
+  drivetrain/shaft_torque     std_msgs/Float64         N·m
+  drivetrain/absorber_torque  std_msgs/Float64         N·m
+  drivetrain/absorber_state   sensor_msgs/JointState   absorber_twist
+  drivetrain/vehicle_speed    std_msgs/Float64         m/s
+  /diagnostics                diagnostic_msgs/DiagnosticArray   once a second
+  /clock                      rosgraph_msgs/Clock      fast mode only
+services (std_srvs/Trigger):
+  drivetrain/reset, drivetrain/pause, drivetrain/resume, drivetrain/step,
+  drivetrain/get_state, drivetrain/get_features
+  and rclpy's parameter services (drivetrain_sim/set_parameters, ...)
 
 examples:
   drivetrain_node --ros-args --params-file config/gaz_paper.yaml
   drivetrain_node --ros-args -r __ns:=/rig1 -p timing.mode:=fast -p timing.duration:=10
+  drivetrain_node --ros-args -p use_sim_time:=true       # lockstep with /clock
+  drivetrain_node --ros-args --log-level debug            # the node's reports too
 
 parameters (NAME  default  [range unit]  meaning; * read-only while running):"""
 
@@ -31,7 +47,12 @@ def _default(spec):
 
 def usage():
     """Return the help text: usage, examples and one line per parameter."""
-    lines = [USAGE]
+    import textwrap
+    groups = sorted({name.split('.')[0] for name in P.SPECS if '.' in name})
+    summary = textwrap.fill(
+        'parameter groups: ' + ', '.join(groups) + '; and ' +
+        ', '.join(n for n in P.SPECS if '.' not in n) + ', use_sim_time (ROS)', width=79)
+    lines = [USAGE.replace('parameters (NAME', summary + '\n\nparameters (NAME')]
     for spec in P.SPECS.values():
         limits = f'  {spec.range_text()}' if spec.low is not None else \
             (f'  [{spec.unit}]' if spec.unit else '')

@@ -329,3 +329,67 @@ def test_a_params_file_for_another_node_is_refused_and_one_for_several_works(tmp
     done = _run_node('--ros-args', '--params-file', str(wildcard), '-r',
                      f'__ns:=/rig_params_{os.getpid()}')
     assert done.returncode == 0 and 'timing.duration 0.2 s reached' in done.stderr, done.stderr
+
+
+# -- the timing status on a loaded machine --------------------------------------------------
+
+def test_timing_is_warn_only_above_one_percent_late_cycles():
+    """A real Pacer on a driven clock: 5 late of 1000 is OK (and said), 20 of 1000 is WARN."""
+    from drivetrain_sim.core.timing import Pacer
+    from drivetrain_sim.ros import messages as M
+    from drivetrain_sim.ros.diagnostics import LATE_WARN_SHARE, timing_status
+    assert LATE_WARN_SHARE == 0.01
+    now = [0]
+    pacer = Pacer(1e-3, clock=lambda: now[0])
+
+    def run(cycles, late):
+        for k in range(cycles):
+            now[0] = pacer.deadline_ns + (800_000 if k < late else 0)   # 0.8 ms: late
+            pacer.wait()
+    run(1000, 5)
+    level, message, values = timing_status('realtime', 1000.0, 1000, pacer)[1:]
+    assert level == M.OK and '5 late cycles of 1000' in message and values['late_cycles'] == 5
+    before = (pacer.late, pacer.cycles)
+    run(1000, 20)
+    level, message, _ = timing_status('realtime', 1000.0, 2000, pacer, before[0],
+                                      cycles_before=before[1])[1:]
+    assert level == M.WARN and message == '20 late cycles of 1000 since the last report'
+
+
+# -- what a user reads and sees --------------------------------------------------------------
+
+def test_help_lists_every_topic_service_and_parameter_group_of_the_running_node(harness):
+    """Each publisher, subscription and drivetrain service of a running node is in --help."""
+    from drivetrain_sim.core import parameters as P
+    from drivetrain_sim.ros.node_usage import usage
+    text = usage()
+    for mode in ('fast', 'external'):
+        h = harness([Parameter('timing.mode', value=mode)], start=False)
+        name, ns = h.node.get_name(), h.node.get_namespace()
+        topics = [t for t, _ in h.node.get_publisher_names_and_types_by_node(name, ns)] + \
+            [t for t, _ in h.node.get_subscriber_names_and_types_by_node(name, ns)]
+        services = [s for s, _ in h.node.get_service_names_and_types_by_node(name, ns)]
+        for topic in topics:
+            if topic in ('/rosout', '/parameter_events'):
+                continue
+            short = topic if topic in ('/clock', '/diagnostics') else topic[len(ns) + 1:]
+            assert f'  {short} ' in text, short
+        for service in services:
+            short = service[len(ns) + 1:]
+            if short.startswith('drivetrain/'):
+                assert short in text, short
+    groups = {n.split('.')[0] for n in P.SPECS if '.' in n}
+    listed = text.split('parameter groups: ')[1].split('\n\n')[0]
+    assert all(group in listed for group in groups)
+
+
+def test_log_level_debug_shows_the_nodes_own_reports():
+    """--log-level debug: the parameters other than the defaults, and a line each report."""
+    done = _run_node('--ros-args', '-r', f'__ns:=/rig_debug_{os.getpid()}', '--log-level',
+                     'debug', '-p', 'timing.duration:=2.5', '-p', 'input_timeout:=2.0')
+    assert done.returncode == 0, done.stderr[-2000:]
+    own = [line for line in done.stderr.splitlines()
+           if line.startswith('[DEBUG]') and f'rig_debug_{os.getpid()}.drivetrain_sim]' in line]
+    assert any('parameters other than the defaults: ' in line and 'input_timeout=2.0' in line
+               for line in own), own
+    assert sum('report: t = ' in line for line in own) >= 2, own
