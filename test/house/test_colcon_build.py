@@ -107,6 +107,9 @@ def test_launch_file_installed_and_parses(colcon_workspace):
     calls = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call)
              and isinstance(n.func, ast.Name)}
     assert {'Node', 'DeclareLaunchArgument', 'LaunchDescription'} <= calls
+    declared = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call)
+                and isinstance(n.func, ast.Name) and n.func.id == 'DeclareLaunchArgument'}
+    assert declared == {'namespace', 'node_name', 'params_file', 'use_sim_time', 'log_level'}
     try:
         # Not in the PyPI wheels, only on a ROS installation (this checkout's launch/
         # folder is no package: it imports as an empty namespace).
