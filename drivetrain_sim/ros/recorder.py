@@ -746,8 +746,10 @@ def read_parameters(path):
     ``initial`` is the ``{name: value}`` dict the run started with (the
     ``drivetrain_sim.parameters`` metadata record); ``changes`` is
     ``[(time_ns, {name: value}), ...]`` in time order, from the
-    ``.../parameter_changes`` topic (any namespace). Works on a complete file and
-    on a truncated ``.part`` (up to its last complete chunk).
+    ``.../parameter_changes`` topic (any namespace); a ``run.*`` entry there
+    (``run.epoch_ns``, set at a realtime node's first output) updates ``initial``.
+    Works on a complete file and on a truncated ``.part`` (up to its last complete
+    chunk).
     """
     from rclpy.parameter import parameter_value_to_python
     from rclpy.serialization import deserialize_message
@@ -764,4 +766,12 @@ def read_parameters(path):
             values[parameter.name] = None
         changes.append((message.log_time, values))
     changes.sort(key=lambda change: change[0])
-    return initial, changes
+    # What describes the run (run.*: a realtime node's epoch, set at its first output) is
+    # the run's, not a change of a parameter: it goes to `initial`, the latest winning.
+    kept = []
+    for time_ns, values in changes:
+        initial.update({k: v for k, v in values.items() if k.startswith('run.')})
+        values = {k: v for k, v in values.items() if not k.startswith('run.')}
+        if values:
+            kept.append((time_ns, values))
+    return initial, kept

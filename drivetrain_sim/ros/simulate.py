@@ -159,14 +159,7 @@ def read_recording(mcap_path, namespace=None):
     from .recorder import read_parameters
     run = read_run(mcap_path, namespace)     # check_recording first: one line if not whole
     initial, changes = read_parameters(mcap_path)
-    epoch = int(initial.get('run.epoch_ns', 0) or 0)
-    # A realtime node sets its epoch again at its first cycle, and records it as a change
-    # (of the run, not of a parameter: not in the changes).
-    for _, change in changes:
-        epoch = int(change.get('run.epoch_ns', epoch) or 0)
-    changes = [(t, kept) for t, kept in (
-        (t, {k: v for k, v in change.items() if not k.startswith('run.')})
-        for t, change in changes) if kept]
+    epoch = int(initial.get('run.epoch_ns', 0) or 0)     # read_parameters: the latest
     base = (run.start_ns - epoch) / 1e9
     inputs = [Inputs(TORQUE, base + np.asarray(run.torque_input.time, dtype=float),
                      np.asarray(run.torque_input.value, dtype=float)),

@@ -81,10 +81,13 @@ def test_a_duplicate_is_refused_or_noticed_when_discovery_is_slow():
         _wait(lambda: any('kernel' in line for line in late_err), 30.0, 'the late node')
         time.sleep(2.0)
         first.send_signal(signal.SIGCONT)
+        continued = time.monotonic()
         assert late.poll() is None, late_err
         for err in (late_err, first_err):
             _wait(lambda: any('another node named' in line for line in err), 20.0,
                   'the duplicate noticed')
+            print(f'\nnoticed {time.monotonic() - continued:.2f} s after discovery could '
+                  'go on')
             noticed = [line for line in err if 'another node named' in line]
             assert len(noticed) == 1 and '[ERROR]' in noticed[0] \
                 and f'{ns}/drivetrain_sim' in noticed[0], noticed

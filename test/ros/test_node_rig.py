@@ -88,14 +88,19 @@ def test_a_throttle_sent_just_before_a_clock_jump_drives_the_tick_after_it(harne
 
 # -- stamps and time bases ----------------------------------------------------------
 
-def test_realtime_stamps_are_the_wall_clock_from_the_first_output(harness):
+def test_realtime_stamps_are_the_wall_clock_from_the_first_output(harness, tmp_path):
     """
     A node started 1 s after it was made (as the duplicate-name wait does): no 1-s lag.
 
     The first output's stamp is at most the wall time it was seen at, and
-    a few ms before it; /diagnostics carries the same time base.
+    a few ms before it; /diagnostics carries the same time base; the
+    recording's epoch is the one the stamps were made with (stamp = epoch +
+    simulated time: the first output, 1 ms in, is epoch + 1 ms, not + 1 s).
     """
-    h = harness(start=False)
+    from drivetrain_sim.ros.recorder import read_parameters
+    path = tmp_path / 'run.mcap'
+    h = harness([Parameter('recording.enabled', value=True),
+                 Parameter('recording.path', value=str(path))], start=False)
     time.sleep(1.0)
     h.node.start()
     h.wait_for(lambda: h.joints, 10.0, 'the first output')
@@ -109,6 +114,12 @@ def test_realtime_stamps_are_the_wall_clock_from_the_first_output(harness):
     seen = time.time_ns()
     report = to_ns(h.diagnostics[-1].header.stamp)
     assert 0 <= (seen - report) / 1e6 < 1000.0 + 50.0
+    time.sleep(1.5)                     # the recorder flushes once a second
+    initial, changes = read_parameters(f'{path}.part')
+    since = first - int(initial['run.epoch_ns'])
+    # The first one seen: the first output (1 ms) unless the loopback lost it.
+    assert since % MS == 0 and 0 < since <= 10 * MS, since
+    assert all(not name.startswith('run.') for _, change in changes for name in change)
 
 
 def test_diagnostics_share_the_outputs_time_base_in_fast_mode(harness):
