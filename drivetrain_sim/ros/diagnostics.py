@@ -7,7 +7,8 @@ named 'NODE: part' with NODE the node's full name less its leading slash
 ('drivetrain_sim: timing' in the root namespace, 'rig1/drivetrain_sim: timing'
 under /rig1) and hardware_id the full name, so a monitor tells two nodes
 apart on the global /diagnostics; values are strings, as the message has
-them. Levels: timing WARN when cycles were late since the last report, inputs
+them. Levels: timing WARN when over 1 % of the cycles were late or publishes
+failed since the last report, inputs
 WARN while stale, simulation ERROR for FAULT_HOLD s after a non-finite reset,
 recorder ERROR when it failed (WARN when it dropped), rerun WARN on trouble,
 plausibility WARN when the engine turned backwards or below its stall speed,
@@ -20,11 +21,24 @@ from ..core.inputs import STALE
 
 #: How long the simulation status stays ERROR after a non-finite reset, s.
 FAULT_HOLD = 5.0
+#: Share of late cycles between two reports above which timing is WARN (1 %: 10 a second).
+LATE_WARN_SHARE = 0.01
 
 
-def timing_status(mode, rate, published, pacer=None, late_before=0):
-    """Return the timing part; pacer: the realtime loop's timing.Pacer, or None."""
-    values = {'mode': mode, 'publish_rate_hz': f'{rate:.1f}', 'published': published}
+def timing_status(mode, rate, published, pacer=None, late_before=0, publish_failures=0,
+                  failures_before=0, publish_error='', cycles_before=0):
+    """
+    Return the timing part; pacer: the realtime loop's timing.Pacer, or None.
+
+    WARN when more than LATE_WARN_SHARE of the cycles since the last report
+    (pacer.cycles less cycles_before) were late: a loaded desktop makes a
+    few late cycles a second, which is no fault of the run.
+
+    publish_failures: messages a publisher refused so far (WARN when the count
+    grew since the last report, failures_before), publish_error the latest reason.
+    """
+    values = {'mode': mode, 'publish_rate_hz': f'{rate:.1f}', 'published': published,
+              'publish_failures': publish_failures, 'last_publish_error': publish_error or '-'}
     level, message = M.OK, 'on time'
     if pacer is not None:
         values.update(late_cycles=pacer.late, resyncs=pacer.resyncs,
@@ -34,27 +48,42 @@ def timing_status(mode, rate, published, pacer=None, late_before=0):
             values.update(period_p50_ms=f'{stats[0] * 1e3:.3f}',
                           period_p99_ms=f'{stats[1] * 1e3:.3f}',
                           period_max_ms=f'{stats[2] * 1e3:.3f}')
-        if pacer.late > late_before:
+        late, cycles = pacer.late - late_before, pacer.cycles - cycles_before
+        if late > LATE_WARN_SHARE * max(cycles, 1):
             level = M.WARN
-            message = f'{pacer.late - late_before} late cycles since the last report'
+            message = f'{late} late cycles of {cycles} since the last report'
+        elif late:
+            message = f'on time ({late} late cycles of {cycles} since the last report, ' \
+                      f'within the {LATE_WARN_SHARE:.0%} allowed)'
+    if publish_failures > failures_before:
+        lost = f'{publish_failures - failures_before} messages not published since the ' \
+               f'last report ({publish_error})'
+        message = lost if level == M.OK else f'{message}; {lost}'
+        level = M.WARN
     return 'timing', level, message, values
 
 
-def control_status(paused, mode, clock_jumps, clock_silences, clock_silent, clock_age):
+def control_status(paused, mode, clock_jumps, clock_silences, clock_silent, clock_age,
+                   duplicates=0):
     """
     Return the control part: playing or paused, and in lockstep /clock's jumps and silences.
 
-    WARN while /clock is silent; clock_age: s since the latest /clock, or None.
+    WARN while /clock is silent or none came yet; clock_age: s since the latest /clock,
+    or None. ERROR while `duplicates` other nodes of the same full name run.
     """
-    values = {'state': 'paused' if paused else 'playing'}
+    values = {'state': 'paused' if paused else 'playing', 'duplicate_names': duplicates}
     if mode == 'external':
         values.update(clock_jumps=clock_jumps, clock_silences=clock_silences,
                       clock_age_s='none' if clock_age is None else f'{clock_age:.3f}')
     message = values['state']
     if clock_jumps:
         message += f'; /clock jumped {clock_jumps} times'
+    if duplicates:
+        return ('control', M.ERROR, message + f'; {duplicates} other nodes of this name '
+                'running', values)
     if clock_silent:
-        return 'control', M.WARN, message + '; /clock silent', values
+        silence = '; /clock silent' if clock_age is not None else '; waiting for a first /clock'
+        return 'control', M.WARN, message + silence, values
     return 'control', M.OK, message, values
 
 

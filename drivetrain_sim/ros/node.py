@@ -32,7 +32,6 @@ callbacks and the loop thread from touching the Runtime at once.
 """
 
 import array
-import contextlib
 import math
 import os
 import signal
@@ -43,11 +42,15 @@ import time
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import InvalidHandle, InvalidParameterTypeException, \
+    InvalidParameterValueException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -79,6 +82,15 @@ CATCH_UP_CHUNK = 200
 STEP_CHUNK = 1000
 #: Longest the lockstep loop blocks without looking at the stop flag and /clock's age, s.
 WAIT_SLICE = 0.1
+#: Longest the executor thread waits before it looks at the stop flag, s.
+SPIN_SLICE = 0.05
+#: A lockstep node with no /clock yet says so again every this many timing.clock_timeout.
+CLOCK_WAIT_REPEAT = 10
+#: What a failed publish raises: rcl's error ('Failed to publish: cannot publish data',
+#: seen under load as a subscriber joined) or a publisher no longer there.
+PUBLISH_ERRORS = (_rclpy.RCLError, InvalidHandle)
+#: Shortest time between two WARNs of failed publishes, s (each is counted).
+PUBLISH_WARN_PERIOD = 5.0
 #: Python's thread switch interval in fast mode when realtime.switch_interval is 0, s.
 #: At the default 5 ms the flat-out loop starved the executor thread: a get_state call
 #: took 35-190 ms at p50 and up to 5 s; at 0.1 ms it is answered in about 1 ms, at no
@@ -102,6 +114,9 @@ def descriptor(spec):
     if spec.low is not None and isinstance(spec.default, float):
         d.floating_point_range = [FloatingPointRange(
             from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif spec.low is not None and spec.kind == 'whole number':
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                        step=1)]
     if spec.name in P.CHOICES:
         d.additional_constraints = 'one of: ' + ', '.join(P.CHOICES[spec.name])
     if spec.name == 'realtime.cpu_affinity':
@@ -115,6 +130,30 @@ def descriptor(spec):
 
 def _plain(value):
     return list(value) if isinstance(value, (array.array, tuple)) else value
+
+
+#: Parameters whose type follows the value given (descriptor's dynamic_typing).
+DYNAMIC = ('realtime.cpu_affinity',)
+
+
+def as_declared(name, parameter):
+    """
+    Return `parameter` with the type its spec declares, or raise ParameterError (one line).
+
+    A number is a number (docs/usage.md): 1 for a double is 1.0, 5.0 for a
+    whole number is 5; anything else of another type (2.5 for a whole number,
+    a string for a number) is refused in the spec's own words, not rclpy's
+    "expected '3' got '4'". Parameters without a spec are returned as they are.
+    """
+    spec = P.SPECS.get(name)
+    if spec is None or name in DYNAMIC:
+        return parameter
+    declared = Parameter.Type.from_parameter_value(spec.default)
+    if parameter.type_ == declared:
+        return parameter
+    value = spec.check(None if parameter.type_ == Parameter.Type.NOT_SET
+                       else _plain(parameter.value))
+    return Parameter(name, declared, value)
 
 
 class DrivetrainNode(Node):
@@ -132,8 +171,7 @@ class DrivetrainNode(Node):
         if isinstance(values['realtime.cpu_affinity'], int):
             values['realtime.cpu_affinity'] = str(values['realtime.cpu_affinity'])
         self.runtime = Runtime(values)
-        self.mode = 'external' if self.get_parameter('use_sim_time').value \
-            else values['timing.mode']
+        self.mode = self._mode(values['timing.mode'])
         self.duration = values['timing.duration']
         self.lock = threading.Lock()
         try:
@@ -149,15 +187,25 @@ class DrivetrainNode(Node):
         self._clock_started = False
         self._clock_wall = None       # steady time of the latest /clock, s
         self._clock_silent = False
+        # Steady time silence is counted from: the start, the latest /clock or resume.
+        self._silence_from = time.monotonic()
+        self._waiting_note = None     # steady time of the latest 'waiting for /clock' WARN
         self.clock_jumps = 0
         self.clock_silences = 0
         self.realtime_results = []
+        # Realtime stamps are epoch + simulated time; the epoch is set again at the
+        # first cycle (_anchor), so that the first output carries the wall clock.
         self._epoch_ns = self.get_clock().now().nanoseconds if self.mode == 'realtime' else 0
+        self._anchored = self.mode != 'realtime'
         self._clock_now = None       # the latest /clock time in external mode, s
         self._fault_time = None
         self._published = 0
-        self._last_diag = (time.monotonic(), 0, 0)    # wall time, published, late
+        self.publish_failures = 0     # messages a publisher refused (each one counted)
+        self._publish_error = ''      # the latest refusal: 'topic: error'
+        # wall time, published, late, failures, pacer cycles: at the last report
+        self._last_diag = (time.monotonic(), 0, 0, 0, 0)
         self.pacer = None
+        self.duplicates = 0     # other nodes of this full name in the graph, at the last look
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
@@ -203,9 +251,14 @@ class DrivetrainNode(Node):
         self._row_publishers = ((self.pub_clock,) if self.pub_clock is not None else ()) \
             + self._outputs
         self._row_topics = [p.topic_name for p in self._row_publishers]
+        self._topic_of = {p: p.topic_name for p in self._row_publishers + (self.pub_diag,)}
         self.get_logger().info(
             f'{self.mode} mode, step {self.runtime.step:g} s, '
             f'{1.0 / self.runtime.period:g} Hz publishing, load {values["load.model"]}')
+        defaults = P.defaults()
+        self.get_logger().debug('parameters other than the defaults: ' + (', '.join(
+            f'{k}={v}' for k, v in self.runtime.values.items() if v != defaults.get(k))
+            or 'none'))
         if kernel.available():
             self.get_logger().info(kernel.status())
         else:
@@ -213,24 +266,53 @@ class DrivetrainNode(Node):
 
     def _widen_integer_overrides(self):
         """
-        Take a whole number for a number parameter: `-p absorber.inertia:=1` is 1.0.
+        Give each start value its declared type: `-p absorber.inertia:=1` is 1.0.
 
         rcl types `1` as INTEGER and rclpy would refuse it for a DOUBLE
-        parameter; a number is a number (docs/usage.md), so the start value is
-        made the DOUBLE (or DOUBLE_ARRAY) it means before it is declared.
+        parameter (and 5.0 for an INTEGER one); a number is a number
+        (docs/usage.md), so the start value is made the type it means before
+        it is declared, and one of the wrong kind is refused in our words.
         """
-        from rclpy.parameter import Parameter
         for name, override in list(self._parameter_overrides.items()):
-            spec = P.SPECS.get(name)
-            if spec is None or isinstance(spec.default, bool):
-                continue
-            if isinstance(spec.default, float) and override.type_ == Parameter.Type.INTEGER:
-                self._parameter_overrides[name] = Parameter(
-                    name, Parameter.Type.DOUBLE, float(override.value))
-            elif isinstance(spec.default, list) and \
-                    override.type_ == Parameter.Type.INTEGER_ARRAY:
-                self._parameter_overrides[name] = Parameter(
-                    name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in override.value])
+            self._parameter_overrides[name] = as_declared(name, override)
+
+    def _mode(self, mode):
+        """
+        Return the timing mode, with use_sim_time never in silent conflict with it.
+
+        use_sim_time:=true means following /clock: it implies external mode
+        when timing.mode is not given, and is refused beside a timing.mode
+        of realtime or fast (which own their time).
+        """
+        if not self.get_parameter('use_sim_time').value:
+            return mode
+        if mode != 'external' and 'timing.mode' in self._parameter_overrides:
+            raise ParameterError(
+                f"use_sim_time:=true with timing.mode = '{mode}' is not allowed: use_sim_time "
+                "follows /clock, which is timing.mode 'external' (lockstep); drop one of them")
+        if mode != 'external':
+            self.get_logger().info("use_sim_time:=true: timing.mode 'external' (lockstep with "
+                                   '/clock)')
+        return 'external'
+
+    def _anchor(self):
+        """
+        Realtime: set the epoch so that the simulated time now is the ROS time now.
+
+        Called as the pacer's schedule starts, before the first cycle (or the
+        first drivetrain/step of a node started paused): each output is then
+        stamped with the ROS time of its cycle's deadline, from the first on
+        (the duplicate-name wait and the start of the threads are not in the
+        stamps), and the recording is told the epoch. Time paused later is not
+        simulated and not stamped: after a resume the stamps go on from where
+        they stood.
+        """
+        self._anchored = True
+        rt = self.runtime
+        self._epoch_ns = self.get_clock().now().nanoseconds - round(rt.sim.time * 1e9)
+        if self.recorder is not None:
+            self.recorder.parameter_change({'run.epoch_ns': self._epoch_ns},
+                                           self._epoch_ns + round(rt.sim.time * 1e9))
 
     def _refuse_unknown_overrides(self):
         """
@@ -356,8 +438,11 @@ class DrivetrainNode(Node):
         v = self.runtime.values
         switch_interval = v['realtime.switch_interval']
         implied = not switch_interval and self.mode == 'fast'
+        # A SCHED_FIFO thread that never sleeps (fast, or a lockstep catch-up) would
+        # starve the machine: the priority is for the paced realtime loop only.
+        priority = v['realtime.priority'] if self.mode == 'realtime' else 0
         self.realtime_results = realtime_settings.apply(
-            v['realtime.priority'], self._cpus, v['realtime.lock_memory'],
+            priority, self._cpus, v['realtime.lock_memory'],
             FAST_SWITCH_INTERVAL if implied else switch_interval)
         if implied:
             name, applied, text = self.realtime_results.pop()
@@ -379,6 +464,9 @@ class DrivetrainNode(Node):
                 # Paused time is not owed: the schedule restarts from now (no burst).
                 self._resumed = False
                 self.pacer.reanchor()
+            if not self._anchored:
+                self.pacer.reanchor()
+                self._anchor()
             self.pacer.wait()
             now = time.monotonic()
             self._take_inputs(now)
@@ -440,6 +528,8 @@ class DrivetrainNode(Node):
                                               throttle_duration_sec=1.0)
                 # Refused inputs are recorded too: the file says what arrived.
                 self._record(sub, data, stamp_ns)
+        self.get_logger().debug(f'inputs taken: {count}, the latest {topic} = {value}',
+                                throttle_duration_sec=1.0)
 
     # -- lockstep -----------------------------------------------------------
     def _external_loop(self):
@@ -492,10 +582,29 @@ class DrivetrainNode(Node):
         self._clock_wall = wall
 
     def _check_clock_silence(self):
-        if self._clock_wall is None or self._clock_silent or self._paused:
+        """
+        WARN once when /clock stops (after timing.clock_timeout), or while none came yet.
+
+        Paused time is not silence: it is counted from the resume on. Before a
+        first /clock the node says what it waits for after clock_timeout and
+        again every CLOCK_WAIT_REPEAT timeouts, since nothing else shows it is alive.
+        """
+        if self._clock_silent or self._paused:
             return
         timeout = self.runtime.values['timing.clock_timeout']
-        silent = time.monotonic() - self._clock_wall
+        now = time.monotonic()
+        silent = now - max(self._silence_from, self._clock_wall or 0.0)
+        if self._clock_wall is None:
+            if silent > timeout and (self._waiting_note is None or
+                                     now - self._waiting_note > CLOCK_WAIT_REPEAT * timeout):
+                self._waiting_note = now
+                self.get_logger().warning(
+                    f'waiting for /clock: none came in {silent:.1f} s '
+                    f'({self.count_publishers("/clock")} publishers of it seen); in '
+                    'lockstep (use_sim_time or timing.mode external) the simulation '
+                    'runs only as /clock moves: start the clock (a simulator, '
+                    '`drivetrain-sim replay --clock`) or set timing.mode realtime')
+            return
         if silent > timeout:
             self._clock_silent = True
             self.clock_silences += 1
@@ -513,6 +622,8 @@ class DrivetrainNode(Node):
         t = t_ns / 1e9
         rt = self.runtime
         jumped, cycle = False, None
+        self.get_logger().debug(f'/clock {t:.6f} s (the model at {rt.sim.time:.6f} s)',
+                                throttle_duration_sec=1.0)
         with self.lock:
             sim = rt.sim
             went_back = self._clock_started and t < sim.time - 0.5 * rt.step
@@ -521,6 +632,8 @@ class DrivetrainNode(Node):
                     self.get_logger().warning(
                         f'/clock went back from {sim.time:.6f} s to {t:.6f} s: '
                         'resetting the simulation to its initial state')
+                if went_back:
+                    rt.inputs.shift(t - sim.time)   # their age is simulated time run
                 self._clock_now = t
                 self._start_clock(t)
                 cycle = rt.advance(0, t)
@@ -561,6 +674,8 @@ class DrivetrainNode(Node):
         sim = self.runtime.sim
         before = sim.time
         sim.set_state(sim.y, phase=sim.phase, time=t)
+        # Not run, so not aged: an input that came before the jump is as fresh after it.
+        self.runtime.inputs.shift(t - before)
         self.clock_jumps += 1
         self.get_logger().warning(
             f'/clock jumped {t - before:.6g} s ahead (from {before:.6f} s to {t:.6f} s), '
@@ -589,6 +704,8 @@ class DrivetrainNode(Node):
                 return 0
             count = min(count, max(0, math.floor(
                 (self._clock_now - rt.sim.time) / rt.period + 1e-6)))
+        if not self._anchored:
+            self._anchor()          # realtime started paused: its first outputs are these
         epoch = self._epoch_ns
         done = 0
         while done < count and not self.stop_event.is_set():
@@ -648,14 +765,18 @@ class DrivetrainNode(Node):
         speeds = self.runtime.vehicle_speed(out.vehicle_speed)
         rows = self._rows.encode(out, stamps, speeds)
         blob, width = rows.tobytes(), rows.shape[1]
-        with contextlib.ExitStack() as held:
-            handles = [p.handle for p in self._row_publishers]
-            for handle in handles:
-                held.enter_context(handle)
-            calls = [handle.publish_raw for handle in handles]
-            for base in range(0, len(blob), width):
-                for publish, (start, end) in zip(calls, self._rows.parts):
-                    publish(blob[base + start:base + end])
+        for publisher, (start, end) in zip(self._row_publishers, self._rows.parts):
+            try:
+                handle = publisher.handle
+                with handle:
+                    publish = handle.publish_raw
+                    for base in range(0, len(blob), width):
+                        try:
+                            publish(blob[base + start:base + end])
+                        except _rclpy.RCLError as error:
+                            self._publish_failed(publisher, error)
+            except InvalidHandle as error:
+                self._publish_failed(publisher, error, len(stamps))
         if self.recorder is not None and self._recording_open:
             self.recorder.write_block(self._row_topics, stamps,
                                       [rows[:, a:b] for a, b in self._rows.parts])
@@ -695,10 +816,10 @@ class DrivetrainNode(Node):
         speed = self.runtime.vehicle_speed(out.vehicle_speed)
         if self.pub_clock is not None:
             clock = E.clock(stamp_ns)
-            self.pub_clock.publish(clock)
+            self._send(self.pub_clock, clock)
             self._record(self.pub_clock, clock, stamp_ns)
         for publisher, data in zip(self._outputs, E.cycle(out, stamp_ns, speed)):
-            publisher.publish(data)
+            self._send(publisher, data)
             self._record(publisher, data, stamp_ns)
         self._published += 1
         if self.viewer is not None:
@@ -707,9 +828,75 @@ class DrivetrainNode(Node):
                             throttle=inputs.throttle if inputs.throttle is not None else 0.0,
                             torque_input=self.runtime.sim.mean_torque)
 
+    def _send(self, publisher, data):
+        """Publish one message; a refusal is counted and reported, never raised."""
+        try:
+            publisher.publish(data)
+        except PUBLISH_ERRORS as error:
+            self._publish_failed(publisher, error)
+
+    def _publish_failed(self, publisher, error, count=1):
+        """
+        Count `count` messages a publisher refused; WARN at most every PUBLISH_WARN_PERIOD s.
+
+        One lost message must not end a run: the loop goes on, /diagnostics
+        says how many were lost and the latest reason (timing part), and the
+        recording still holds the message (it is the run's outputs).
+        """
+        self.publish_failures += count
+        self._publish_error = f'{self._topic_of.get(publisher, "?")}: {_rcl_error_text(error)}'
+        self.get_logger().warning(
+            f'publishing failed ({self._publish_error}); {self.publish_failures} messages '
+            'lost so far; the simulation goes on', throttle_duration_sec=PUBLISH_WARN_PERIOD)
+
     # -- inputs, parameters, services ---------------------------------------
     def _input_time(self):
         return self._clock_now if self.mode == 'external' else time.monotonic()
+
+    def set_parameters(self, parameter_list):
+        """Set each parameter on its own (set_parameters_atomically): a result each, no raise."""
+        return [self.set_parameters_atomically([p]) for p in parameter_list]
+
+    def set_parameters_atomically(self, parameter_list):
+        """
+        Set parameters at runtime, refusing in one line what rclpy would refuse in its own.
+
+        An unknown name (with did-you-mean), a value of the wrong type or out
+        of range, a read-only parameter and use_sim_time are refused here,
+        before rclpy's checks and callbacks (its TimeSource would switch the
+        clock on use_sim_time before any callback could refuse it); the rest
+        goes on to rclpy and _on_set_parameters, which checks the whole model.
+        """
+        checked = []
+        try:
+            for parameter in parameter_list:
+                checked.append(self._checked(parameter))
+        except ParameterError as error:
+            self.get_logger().warning(f'refused parameters: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+        return super().set_parameters_atomically(checked)
+
+    def _checked(self, parameter):
+        """Return a runtime parameter in its declared type; raise ParameterError if refused."""
+        name = parameter.name
+        if not self.has_parameter(name):
+            raise ParameterError(unknown_name(name, P.SPECS))
+        if name == 'use_sim_time':
+            if parameter.value != self.get_parameter(name).value:
+                raise ParameterError(
+                    f'use_sim_time = {parameter.value!r} cannot change while the node runs '
+                    f'(it runs in {self.mode} mode): set it at start (--ros-args -p '
+                    'use_sim_time:=true for lockstep with /clock)')
+            return parameter
+        parameter = as_declared(name, parameter)
+        spec = P.SPECS.get(name)
+        if spec is not None:
+            value = spec.check(_plain(parameter.value)) if name not in DYNAMIC else \
+                _plain(parameter.value)
+            if not spec.live and value != _plain(self.get_parameter(name).value):
+                raise ParameterError(f'{name} cannot change while the node runs: set it at '
+                                     'start (--ros-args -p NAME:=VALUE or a params file)')
+        return parameter
 
     def _on_set_parameters(self, params):
         changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
@@ -749,6 +936,7 @@ class DrivetrainNode(Node):
         was = self._paused
         if was:
             self._resumed = True
+            self._silence_from = time.monotonic()    # paused time is not /clock's silence
         self._paused = False
         self._wake.set()
         self.taker.wake()
@@ -814,7 +1002,33 @@ class DrivetrainNode(Node):
         return response
 
     # -- diagnostics ---------------------------------------------------------
+    def _check_duplicates(self):
+        """
+        Look again for another node of this name (each report): discovery can be slow.
+
+        The start check waits node.discovery_wait; under load discovery took
+        over 3 s, and a node started after that wait missed its twin. Both
+        then say so here, once (ERROR), and /diagnostics' control part stays
+        ERROR while both run: a rig must not talk to the wrong car unawares.
+        """
+        if self.runtime.values['node.allow_duplicate_name']:
+            return
+        name, namespace = self.get_name(), self.get_namespace()
+        others = sum(1 for n, ns in self.get_node_names_and_namespaces()
+                     if n == name and ns == namespace) - 1
+        if others > 0 and not self.duplicates:
+            self.get_logger().error(
+                f'another node named {self.get_fully_qualified_name()} is running on '
+                f'ROS_DOMAIN_ID {self.context.get_domain_id()} (seen after this one started: '
+                'discovery was slow): services, parameters and inputs by this name may reach '
+                'either; stop one of them')
+        elif self.duplicates and others <= 0:
+            self.get_logger().info(f'the other node named {self.get_fully_qualified_name()} '
+                                   'is gone')
+        self.duplicates = max(others, 0)
+
     def _publish_diagnostics(self):
+        self._check_duplicates()
         with self.lock:
             rt = self.runtime
             inputs = D.inputs_status(rt.inputs, self._input_time() or 0.0, rt.sim.mean_torque)
@@ -826,21 +1040,32 @@ class DrivetrainNode(Node):
         wall, count = time.monotonic(), self._published
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
         late = self.pacer.late if self.pacer is not None else 0
-        timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2])
-        self._last_diag = (wall, count, late)
+        failures = self.publish_failures
+        cycles = self.pacer.cycles if self.pacer is not None else 0
+        timing = D.timing_status(self.mode, rate, count, self.pacer, self._last_diag[2],
+                                 failures, self._last_diag[3], self._publish_error,
+                                 self._last_diag[4])
+        self._last_diag = (wall, count, late, failures, cycles)
+        waiting = self.mode == 'external' and self._clock_wall is None and not self._paused
         control = D.control_status(self._paused, self.mode, self.clock_jumps,
-                                   self.clock_silences, self._clock_silent,
+                                   self.clock_silences, self._clock_silent or waiting,
                                    None if self._clock_wall is None
-                                   else time.monotonic() - self._clock_wall)
+                                   else time.monotonic() - self._clock_wall, self.duplicates)
         parts = [timing, control, inputs, simulation, plausibility,
                  D.recorder_status(self.recorder.status() if self.recorder else None),
                  D.viewer_status(self.viewer.status() if self.viewer else None)]
         if verdict.warnings:
             self.get_logger().warning('; '.join(verdict.warnings), throttle_duration_sec=10.0)
+        self.get_logger().debug(
+            f'report: t = {rt.sim.time:.3f} s, {count} published ({rate:.1f} Hz), '
+            f'{late} late cycles, {failures} failed publishes, inputs {inputs[2]}, '
+            f'{"paused" if self._paused else "playing"}')
         statuses = D.array_of(self.get_fully_qualified_name(), parts)
-        array = M.diagnostic_array(self.get_clock().now().to_msg(), statuses)
-        self.pub_diag.publish(array)
-        self._record(self.pub_diag, array, self._stamp_ns())
+        # In the outputs' time base (_stamp_ns), in every mode: a reader lines them up.
+        stamp_ns = self._stamp_ns()
+        array = M.diagnostic_array(M.stamp(stamp_ns), statuses)
+        self._send(self.pub_diag, array)
+        self._record(self.pub_diag, array, stamp_ns)
 
 
 def duplicate_of(node, stop):
@@ -892,9 +1117,44 @@ def check_params_files(argv):
             raise UserError(f'--params-file {os_error_text(error, path)}') from None
 
 
+def params_file_refusal(node, argv):
+    """
+    Return the line refusing a --params-file of which nothing applies to `node`, or None.
+
+    rcl hands a node only the sections that match it (its name, its full
+    name, '/**' and other wildcards) and drops the rest without a word: a
+    file for `my_drivetrain:` would leave this node on its defaults. A file
+    with sections for several nodes is fine as long as one of them matched;
+    rcl matched none when no name of the file is among the node's overrides.
+    """
+    from ..files.yamlfile import load
+    for path in params_files(argv):
+        tree = load(path, 'ROS 2 parameter file')
+        if not isinstance(tree, dict):
+            continue
+        sections = {key: value['ros__parameters'] for key, value in tree.items()
+                    if isinstance(value, dict) and isinstance(value.get('ros__parameters'),
+                                                              dict)}
+        names = set()
+        for values in sections.values():
+            names.update(P.flatten(values))
+        if sections and names and not names & set(node._parameter_overrides):
+            full = node.get_fully_qualified_name()
+            return (f'--params-file {path}: nothing in it applies to this node {full}: its '
+                    f'sections are {", ".join(repr(str(k)) for k in sections)}; name the '
+                    f"node ('{node.get_name()}:' or '{full}:') or use '/**:'")
+    return None
+
+
 def _rcl_error_text(error):
     """Return the message of an RCLError without its C source locations."""
     return str(error).split(', at /')[0]
+
+
+def _spin(executor, spinning):
+    """Spin `executor` in slices of SPIN_SLICE s while `spinning` is set."""
+    while spinning.is_set():
+        executor.spin_once(timeout_sec=SPIN_SLICE)
 
 
 def main(args=None):
@@ -904,8 +1164,11 @@ def main(args=None):
     if text is not None:
         print(text)
         return 0
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from ..core.errors import UserError
+    # First: a SIGINT during the start (rclpy, the node, the duplicate wait) stops it too.
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     single_threaded_blas()
     argv = sys.argv if args is None else args
     try:
@@ -917,14 +1180,18 @@ def main(args=None):
     except _rclpy.RCLError as error:
         print(f'drivetrain_node: refused arguments: {_rcl_error_text(error)}', file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
     try:
         node = DrivetrainNode(stop_event=stop)
     except (ParameterError, InvalidParameterValueException,
             InvalidParameterTypeException) as error:
         print(f'drivetrain_node: refused parameters: {error}; nothing ran', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    refusal = params_file_refusal(node, argv)
+    if refusal:
+        print(f'drivetrain_node: refused parameters: {refusal}; nothing ran', file=sys.stderr)
+        node.stop()
+        node.destroy_node()
         rclpy.try_shutdown()
         return 2
     # Before the executor spins: a refused node answers no service and reports nothing.
@@ -941,18 +1208,33 @@ def main(args=None):
             return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, name='drivetrain_executor', daemon=True)
+    spinning = threading.Event()
+    spinning.set()
+    spinner = threading.Thread(target=_spin, args=(executor, spinning),
+                               name='drivetrain_executor', daemon=True)
     spinner.start()
     node.start()
     while not stop.wait(0.1):
         pass
     node.stop()
-    executor.shutdown()
-    spinner.join()
+    # The spinner ends first, then the executor: shutdown() under a spin() still in
+    # its wait destroyed the guard condition it waited on, and left the process hanging
+    # for over 20 s in about one stop in 20 (tools/stop_cycles.py counts them).
+    spinning.clear()
+    spinner.join(SPIN_SLICE + 1.0)
+    executor.shutdown(timeout_sec=1.0)
     failed = node.failed
     node.destroy_node()
     rclpy.try_shutdown()
-    return 1 if failed is not None else 0
+    code = 1 if failed is not None else 0
+    if args is None:
+        # The run is closed (recording, viewer, rclpy): the interpreter's own teardown
+        # (numpy, scipy, Fast DDS's globals) took 0.3 s idle and over 1 s under load,
+        # beyond the 1 s a stop may take. A caller passing args gets the code back.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 if __name__ == '__main__':
