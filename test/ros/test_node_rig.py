@@ -381,14 +381,23 @@ def test_help_lists_every_topic_service_and_parameter_group_of_the_running_node(
             [t for t, _ in h.node.get_subscriber_names_and_types_by_node(name, ns)]
         services = [s for s, _ in h.node.get_service_names_and_types_by_node(name, ns)]
         for topic in topics:
-            if topic in ('/rosout', '/parameter_events'):
+            # An action's own topics are hidden (a part named _action): its name is listed.
+            if topic in ('/rosout', '/parameter_events') or '/_' in topic:
                 continue
             short = topic if topic in ('/clock', '/diagnostics') else topic[len(ns) + 1:]
             assert f'  {short} ' in text, short
+        private = f'{name}/'
+        parameter_services = {'describe_parameters', 'get_parameter_types', 'get_parameters',
+                              'get_type_description', 'list_parameters', 'set_parameters',
+                              'set_parameters_atomically'}
         for service in services:
             short = service[len(ns) + 1:]
             if short.startswith('drivetrain/'):
                 assert short in text, short
+            elif (short.startswith(private) and '/_' not in short
+                  and short[len(private):] not in parameter_services):
+                assert f'~/{short[len(private):]}' in text, short
+        assert '~/simulate_steps' in text
     groups = {n.split('.')[0] for n in P.SPECS if '.' in n}
     listed = text.split('parameter groups: ')[1].split('\n\n')[0]
     assert all(group in listed for group in groups)
