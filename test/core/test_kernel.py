@@ -255,3 +255,41 @@ def test_a_drive_in_bulk_is_the_drive_cycle_by_cycle(changes):
         one = loop.sim.advance(loop.cycle_steps)
         assert one.shaft_torque == out.shaft_torque[c] and one.time == out.time[c]
     np.testing.assert_array_equal(bulk.sim.z, loop.sim.z)
+
+
+#: The corners the random cases never reach: (drivetrain changes, load, start speed, throttle).
+EDGES = {
+    'rolling backwards': ({}, RoadLoad(grade=-0.05), -150.0, 0.4),
+    'backwards, no rolling resistance': ({}, RoadLoad(rolling_resistance=0.0), -300.0, 0.0),
+    'standstill, pedal up': ({}, RoadLoad(), 0.0, 0.0),
+    'standstill, pedal down': ({}, RoadLoad(grade=0.1), 0.0, 1.0),
+    'below the map': ({}, RoadLoad(), 20.0, 0.8),
+    'beyond the map': ({}, RoadLoad(), 600.0, 0.8),
+    'no drag, steep grade': ({}, RoadLoad(drag_area=0.0, grade=1.2), 50.0, 1.0),
+    'no absorber': ({'absorber_enabled': False}, RoadLoad(), 100.0, 0.5),
+    'no excitation': ({'excitation_amplitude': 0.0}, RoadLoad(), 100.0, 0.5),
+    'stiff and heavily damped': ({'shaft_stiffness': 5e4, 'shaft_damping': 50.0,
+                                  'absorber_damping': 5.0}, RoadLoad(), 100.0, 0.5),
+    'tiny absorber': ({'absorber_inertia': 1e-4, 'absorber_stiffness': 4.0},
+                      RoadLoad(), 100.0, 0.5),
+    'high order': ({'excitation_order': 8.0}, RoadLoad(), 300.0, 0.5),
+}
+
+
+@pytest.mark.parametrize('name', EDGES)
+def test_kernel_equals_the_python_path_at_the_edges(name):
+    """Reversed motion, standstill, the map's ends and parameter limits: the same states."""
+    changes, load, speed, pedal = EDGES[name]
+    params = Drivetrain(excitation_order=2.0, **changes) if 'excitation_order' not in changes \
+        else Drivetrain(**changes)
+    engine_map = EngineMap()
+    runs = []
+    for compiled in (True, False):
+        sim = Simulator(params, step=1e-4, load=load, compiled=compiled)
+        sim.set_state([0.0, speed, 0.0, speed, 0.0, speed])
+        out, done = sim.drive(10, np.full(40, pedal), np.zeros(40), engine_map)
+        assert done == 40 and sim.compiled == compiled
+        runs.append(np.column_stack([out.engine_angle, out.engine_speed, out.vehicle_angle,
+                                     out.vehicle_speed, out.absorber_angle, out.absorber_speed,
+                                     out.engine_torque, out.load_torque]))
+    assert_same(runs[0], runs[1])
