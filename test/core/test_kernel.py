@@ -293,3 +293,22 @@ def test_kernel_equals_the_python_path_at_the_edges(name):
                                      out.vehicle_speed, out.absorber_angle, out.absorber_speed,
                                      out.engine_torque, out.load_torque]))
     assert_same(runs[0], runs[1])
+
+
+def test_the_kernel_reports_a_fault_with_the_cycle_it_stopped_at():
+    """Kernel.advance's (cycles done, fault): (all, False) on a clean drive, (1, True) on NaN."""
+    params = Drivetrain(excitation_order=2.0)
+    sim = Simulator(params, step=1e-4, load=RoadLoad(), compiled=True)
+    sim.set_state([0.0, 100.0, 0.0, 100.0, 0.0, 100.0])
+    k = sim._kernel
+    k.set_engine(ConstantTorque(50.0))
+    k.set_load(sim.load)
+    ends = np.array([10, 20, 30], dtype=np.int64)
+    modes, values = np.zeros(3, dtype=np.int8), np.full(3, 50.0)
+
+    def advance():
+        return k.advance(sim.z, sim.step_matrices(), 2.0, params.excitation_amplitude, 0.0,
+                         True, 0, ends, None, 0, modes, values)
+    assert advance() == (3, False)
+    sim.z[3] = np.nan
+    assert advance() == (1, True)

@@ -1,0 +1,288 @@
+#!/usr/bin/env python3
+"""
+Mutation testing of the core, the encoders, the sweep's table and the C kernel (`make mutate`).
+
+Usage (from the checkout, with the venv's Python)::
+
+    .venv/bin/python tools/mutate.py                     # every module, every mutant
+    .venv/bin/python tools/mutate.py --sample 40         # 40 mutants a module (seeded)
+    .venv/bin/python tools/mutate.py --modules drivetrain_sim/core/loads.py --no-kernel
+    .venv/bin/python tools/mutate.py --smoke             # seconds: what the suite runs
+
+Python modules are mutated by cosmic-ray (requirements.txt says why it, not
+mutmut), each against the fast tests that exercise it (MODULES: no DDS, most
+telling first, `-x`): a mutant is killed when those tests fail or time out,
+survives when they pass. The C kernel has no mutation tool here: KERNEL_MUTANTS
+are hand-written edits of _kernel.c, each compiled in turn (setup.py build_ext)
+and run against the kernel's tests.
+
+Everything happens in a scratch copy of the checkout's tracked files (cosmic-ray
+edits the files it mutates in place; a mutant left behind by a kill must not be
+the checkout's), which the tests import first (`python -m pytest` from there).
+It prints one line per module with its kill rate, every survivor's diff, and the
+total; --json writes the same as a file. Survivors are killed by a new test or
+listed as equivalent, with the reason, in docs/development.md.
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import random
+import shlex
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+
+REPO = Path(__file__).resolve().parents[1]
+PYTEST = [sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider', '-m', 'not ros']
+
+#: Each mutated module and the fast tests that must catch a change of it.
+MODULES = {
+    'drivetrain_sim/core/model.py': ['test/core/test_model.py', 'test/core/test_outputs.py',
+                                     'test/core/test_simulator.py',
+                                     'test/core/test_analysis.py'],
+    'drivetrain_sim/core/simulator.py': ['test/core/test_outputs.py',
+                                         'test/core/test_simulator.py',
+                                         'test/core/test_kernel.py',
+                                         'test/core/test_properties.py'],
+    'drivetrain_sim/core/collocation.py': ['test/core/test_outputs.py',
+                                           'test/core/test_simulator.py',
+                                           'test/core/test_kernel.py'],
+    'drivetrain_sim/core/inputs.py': ['test/core/test_inputs.py', 'test/files/test_scenario.py'],
+    'drivetrain_sim/core/loads.py': ['test/core/test_outputs.py', 'test/core/test_kernel.py'],
+    'drivetrain_sim/core/runtime.py': ['test/core/test_kernel.py', 'test/files/test_scenario.py',
+                                       'test/files/test_output_encoding.py'],
+    'drivetrain_sim/core/offline.py': ['test/files/test_scenario.py'],
+    'drivetrain_sim/files/cdr_encode.py': ['test/files/test_output_encoding.py'],
+    'drivetrain_sim/files/output_encoding.py': ['test/files/test_output_encoding.py'],
+    'drivetrain_sim/sweep/table.py': ['test/sweep/test_sweep_table.py'],
+}
+
+KERNEL = 'drivetrain_sim/core/_kernel.c'
+KERNEL_TESTS = ['test/core/test_outputs.py', 'test/core/test_kernel.py']
+#: (name, text of _kernel.c, its replacement): each text occurs once in the file.
+KERNEL_MUTANTS = [
+    ('aero drag v*v', 's[S_AERO] * v * fabs(v)', 's[S_AERO] * v * v'),
+    ('rolling without tanh', 's[S_ROLLING] * tanh(v / s[S_RAMP])', 's[S_ROLLING] * (v / s[S_RAMP])'),
+    ('climbing force dropped', '\n        + s[S_CLIMBING];', ';'),
+    ('load torque not through the ratio', 'return force * s[S_RATIO];', 'return force;'),
+    ('rpm of the signed speed', 'double rpm = fabs(speed)', 'double rpm = (speed)'),
+    ('map held at the first point beyond the end',
+     'if (x >= xp[n - 1])\n        return fp[n - 1];', 'if (x >= xp[n - 1])\n        return fp[0];'),
+    ('map slope from the upper point', 'return slopes[lo] * (x - xp[lo]) + fp[lo];',
+     'return slopes[lo] * (x - xp[lo + 1]) + fp[lo];'),
+    ('excitation sign', 'u[0] = engine_torque(k, engine_speed) + s[S_AMPLITUDE] * cos_phase;',
+     'u[0] = engine_torque(k, engine_speed) - s[S_AMPLITUDE] * cos_phase;'),
+    ('one iteration fewer', 'it < ITERATIONS; it++', 'it < ITERATIONS - 1; it++'),
+    ('absorber not held when disabled', 'if (s[S_ABSORBER] == 0.0) {', 'if (s[S_ABSORBER] == 2.0) {'),
+    ('no phase offset', 's[S_ORDER] * z[0] + s[S_PHASE_OFFSET];', 's[S_ORDER] * z[0];'),
+    ('fault not flagged', 's[S_FAULT] = 1.0;', 's[S_FAULT] = 0.0;'),
+    ('last row not written', 'if (every == 0 && k->out != NULL && c < k->rows)',
+     'if (every == 0 && k->out != NULL && c + 1 < k->rows)'),
+]
+
+SMOKE_MODULE = 'drivetrain_sim/core/loads.py'
+SMOKE_TESTS = ['test/core/test_outputs.py']
+
+
+def scratch_copy():
+    """Copy the checkout's tracked files and its built kernel into a fresh folder."""
+    root = Path(tempfile.mkdtemp(prefix='drivetrain-mutate-'))
+    files = subprocess.run(['git', 'ls-files', '-z'], cwd=REPO, capture_output=True,
+                           check=True).stdout.decode().split('\0')
+    for name in filter(None, files):
+        source = REPO / name
+        if source.is_file():
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, root / name)
+    suffix = sysconfig.get_config_var('EXT_SUFFIX')
+    built = REPO / 'drivetrain_sim' / 'core' / f'_kernel{suffix}'
+    if built.exists():
+        shutil.copy2(built, root / 'drivetrain_sim' / 'core' / built.name)
+    return root
+
+
+def environment():
+    """The tests' environment: the scratch copy on the path first, no stray PYTHONPATH."""
+    env = dict(os.environ)
+    env.pop('PYTHONPATH', None)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return env
+
+
+def cosmic_ray(*args, cwd):
+    """Run a cosmic-ray command of the venv (its console script next to this Python)."""
+    tool = Path(sys.executable).with_name('cosmic-ray')
+    return subprocess.run([str(tool), *args], cwd=cwd, capture_output=True, text=True,
+                          env=environment())
+
+
+def keep_sample(session, count, seed):
+    """Mark all but `count` seeded-random mutants of a session as skipped."""
+    from cosmic_ray.work_db import use_db, WorkDB
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        ids = sorted(item.job_id for item in db.pending_work_items)
+        random.Random(seed).shuffle(ids)
+        skipped = ids[count:]
+        if skipped:
+            db.set_multiple_results(skipped, WorkResult(worker_outcome=WorkerOutcome.SKIPPED))
+
+
+def outcomes(session):
+    """(killed, survived, incompetent, survivors' diffs) of a finished session."""
+    from cosmic_ray.work_db import use_db, WorkDB
+    from cosmic_ray.work_item import TestOutcome, WorkerOutcome
+    killed = survived = incompetent = 0
+    diffs = []
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        for item, result in db.completed_work_items:
+            if result.worker_outcome == WorkerOutcome.SKIPPED:
+                continue
+            if result.worker_outcome != WorkerOutcome.NORMAL \
+                    or result.test_outcome == TestOutcome.INCOMPETENT:
+                incompetent += 1
+            elif result.test_outcome == TestOutcome.SURVIVED:
+                survived += 1
+                diffs.append(result.diff or str(item))
+            else:
+                killed += 1
+    return killed, survived, incompetent, diffs
+
+
+def mutate_module(root, module, tests, sample, seed, timeout):
+    """Run one module's mutants in the scratch copy; return its result dict."""
+    tests = [t for t in tests if (root / t).exists()]
+    command = ' '.join(shlex.quote(word) for word in PYTEST + tests)
+    stem = module.replace('/', '_').removesuffix('.py')
+    config = root / f'{stem}.toml'
+    config.write_text(
+        '[cosmic-ray]\n'
+        f'module-path = {json.dumps(module)}\n'
+        f'timeout = {timeout}\n'
+        'excluded-modules = []\n'
+        f'test-command = {json.dumps(command)}\n'
+        '[cosmic-ray.distributor]\nname = "local"\n')
+    session = root / f'{stem}.sqlite'
+    done = cosmic_ray('init', str(config), str(session), cwd=root)
+    if done.returncode:
+        raise SystemExit(f'cosmic-ray init failed for {module}: {done.stderr.strip()}')
+    if sample:
+        keep_sample(session, sample, seed)
+    start = time.monotonic()
+    done = cosmic_ray('exec', str(config), str(session), cwd=root)
+    if done.returncode:
+        raise SystemExit(f'cosmic-ray exec failed for {module}: {done.stderr.strip()[-2000:]}')
+    killed, survived, incompetent, diffs = outcomes(session)
+    return dict(module=module, tests=tests, killed=killed, survived=survived,
+                incompetent=incompetent, seconds=round(time.monotonic() - start, 1),
+                survivors=diffs)
+
+
+def build_kernel(root):
+    """Compile the scratch copy's _kernel.c in place; return (ok, compiler output)."""
+    done = subprocess.run([sys.executable, 'setup.py', '-q', 'build_ext', '--inplace', '--force'],
+                          cwd=root, capture_output=True, text=True, env=environment())
+    return done.returncode == 0, done.stdout + done.stderr
+
+
+def mutate_kernel(root, mutants, tests, timeout):
+    """Build and test each hand-listed mutant of _kernel.c in turn; return the result dict."""
+    path = root / KERNEL
+    original = path.read_text()
+    killed, survivors, incompetent = 0, [], 0
+    start = time.monotonic()
+    try:
+        for name, old, new in mutants:
+            if original.count(old) != 1:
+                raise SystemExit(f'kernel mutant {name!r}: its text is not once in {KERNEL}')
+            path.write_text(original.replace(old, new))
+            ok, log = build_kernel(root)
+            if not ok:
+                incompetent += 1
+                continue
+            try:
+                done = subprocess.run(PYTEST + tests, cwd=root, capture_output=True,
+                                      env=environment(), timeout=timeout)
+                caught = done.returncode != 0
+            except subprocess.TimeoutExpired:
+                caught = True
+            if caught:
+                killed += 1
+            else:
+                survivors.append(name)
+    finally:
+        path.write_text(original)
+        build_kernel(root)
+    return dict(module=KERNEL, tests=tests, killed=killed, survived=len(survivors),
+                incompetent=incompetent, seconds=round(time.monotonic() - start, 1),
+                survivors=survivors)
+
+
+def rate(result):
+    """Killed share of the mutants that ran (incompetent ones, which do not build, aside)."""
+    ran = result['killed'] + result['survived']
+    return result['killed'] / ran if ran else float('nan')
+
+
+def main(argv=None):
+    """Run the mutants; print the kill rates; exit 0 (the rate is a report, not a gate)."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--modules', nargs='+', choices=list(MODULES), default=list(MODULES),
+                        metavar='MODULE', help='modules to mutate (default: all of MODULES)')
+    parser.add_argument('--sample', type=int, default=0,
+                        help='mutants a module, drawn by --seed (default 0: all)')
+    parser.add_argument('--seed', type=int, default=1, help='seed of --sample (default 1)')
+    parser.add_argument('--timeout', type=float, default=120.0,
+                        help='seconds a mutant\'s tests may take before it counts as killed')
+    parser.add_argument('--no-kernel', action='store_true', help='skip the C kernel mutants')
+    parser.add_argument('--kernel-only', action='store_true', help='only the C kernel mutants')
+    parser.add_argument('--smoke', action='store_true',
+                        help='seconds: two mutants of loads.py and one of the kernel')
+    parser.add_argument('--json', help='also write the results to this file')
+    args = parser.parse_args(argv)
+    root = scratch_copy()
+    results = []
+    try:
+        if args.smoke:
+            results.append(mutate_module(root, SMOKE_MODULE, SMOKE_TESTS, 2, args.seed,
+                                         args.timeout))
+            results.append(mutate_kernel(root, KERNEL_MUTANTS[:1], SMOKE_TESTS, args.timeout))
+        else:
+            if not args.kernel_only:
+                for module in args.modules:
+                    results.append(mutate_module(root, module, MODULES[module], args.sample,
+                                                 args.seed, args.timeout))
+                    print_result(results[-1])
+            if not args.no_kernel:
+                results.append(mutate_kernel(root, KERNEL_MUTANTS, KERNEL_TESTS, args.timeout))
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    if args.smoke:
+        for result in results:
+            print_result(result)
+    elif not args.no_kernel:
+        print_result(results[-1])
+    killed = sum(r['killed'] for r in results)
+    ran = killed + sum(r['survived'] for r in results)
+    print(f'total: {killed}/{ran} killed ({100.0 * killed / max(ran, 1):.1f} %)')
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1) + '\n')
+    return 0
+
+
+def print_result(result):
+    """One line of kill rate, then each survivor."""
+    print(f"{result['module']}: {result['killed']}/{result['killed'] + result['survived']} "
+          f"killed ({100.0 * rate(result):.1f} %), {result['incompetent']} incompetent, "
+          f"{result['seconds']} s", flush=True)
+    for survivor in result['survivors']:
+        print('  survived:', survivor.strip().replace('\n', '\n    '), flush=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
