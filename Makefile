@@ -26,7 +26,7 @@ export PATH := $(VENV)/bin:$(PATH)
 export AMENT_PREFIX_PATH := $(VENV)
 unexport PYTHONPATH
 
-.PHONY: venv test test-core run lint bench soak clean distclean
+.PHONY: venv test test-core run lint bench soak mutate clean distclean
 
 venv: $(PKG_STAMP)
 
@@ -80,6 +80,11 @@ bench: venv
 # An hour of simulated drive in fast mode and 10 minutes in real time, with recording.
 soak: venv
 	$(VENV_PY) tools/soak.py $(SOAK_ARGS)
+
+# Mutation testing (not in CI: hours in full): the kill rate of the core, the encoders,
+# the sweep's table and hand-listed _kernel.c mutants; e.g. MUTATE_ARGS='--sample 30'.
+mutate: venv
+	$(VENV_PY) tools/mutate.py $(MUTATE_ARGS)
 
 clean:
 	rm -rf build install log .pytest_cache .hypothesis *.egg-info
