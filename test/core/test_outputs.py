@@ -39,7 +39,7 @@ def accelerations(speeds, step):
 
 
 def per_cycle(sim, steps):
-    """Outputs of the present state after each single step (the node's path), as arrays."""
+    """Return the Outputs of the present state after each step (the node's path), as arrays."""
     rows = [sim.advance(1) for _ in range(steps)]
     return {name: np.array([getattr(r, name) for r in rows])
             for name in ('engine_speed', 'vehicle_speed', 'absorber_speed', 'shaft_torque',
@@ -47,7 +47,7 @@ def per_cycle(sim, steps):
 
 
 def bulk(sim, steps):
-    """Outputs of a block of states (run: the offline path), as arrays."""
+    """Return the Outputs of a block of states (run: the offline path), as arrays."""
     out = sim.run(steps, every=1)
     return {name: np.asarray(getattr(out, name))
             for name in ('engine_speed', 'vehicle_speed', 'absorber_speed', 'shaft_torque',
@@ -55,7 +55,7 @@ def bulk(sim, steps):
 
 
 def assert_momentum_balances(params, out, step):
-    """The three balances of eq. (1), each to 1e-5 of the torque's own amplitude."""
+    """Check the three balances of eq. (1), each to 1e-5 of the torque's own amplitude."""
     inner = slice(1, -1)
     absorber = params.absorber_inertia * accelerations(out['absorber_speed'], step)
     vehicle = params.vehicle_inertia * accelerations(out['vehicle_speed'], step)
@@ -163,6 +163,6 @@ def test_engine_torque_is_the_throttle_times_the_table(speed, compiled):
 
 
 def test_vehicle_speed_in_metres_per_second_is_the_shaft_speed_through_the_final_drive():
-    """v = φ2'·r/i0: 100 rad/s at 0.34 m and 4.1 is 8.2927 m/s."""
+    """Vehicle speed v = φ2'·r/i0: 100 rad/s at 0.34 m and 4.1 is 8.2927 m/s."""
     assert RoadLoad().vehicle_speed(100.0) == pytest.approx(100.0 * 0.34 / 4.1, rel=1e-15)
     assert RoadLoad().shaft_speed(100.0 * 0.34 / 4.1) == pytest.approx(100.0, rel=1e-15)
