@@ -126,6 +126,12 @@ class Harness:
             time.sleep(0.002)
         raise AssertionError(f'timed out after {timeout} s waiting for {what}')
 
+    def wait_inputs(self, count, timeout=10.0):
+        """Wait until the node has taken `count` inputs (accepted or refused) in all."""
+        inputs = self.node.runtime.inputs
+        self.wait_for(lambda: inputs.received + inputs.refused >= count, timeout,
+                      f'{count} inputs taken by the node')
+
     def wait_connected(self, count=1):
         """Wait until the node's inputs see the probe's publishers."""
         self.wait_for(lambda: self.torque_pub.get_subscription_count() >= count

@@ -88,19 +88,30 @@ def test_paper_mode_equals_the_core_exact_solution(harness):
                                rtol=0, atol=1e-9)
 
 
-def test_realtime_paper_run_delivers_every_message_in_order(harness):
-    """Realtime at 1 kHz: a deep best-effort subscriber gets every sample, 1 ms apart."""
+def test_realtime_paper_run_delivers_its_messages_in_order_with_the_run_s_values(harness):
+    """
+    Realtime at 1 kHz: every sample received is on the 1-ms grid, in order, the run's value.
+
+    Best effort may lose a sample on a loaded machine; what must hold is that
+    each one received carries the stamp of its cycle and the value the exact
+    solution has at that cycle (so a lost sample cannot shift the others).
+    """
     h = harness(PAPER)
-    h.wait_for(lambda: len(h.joints) >= 1500, 20.0, '1.5 s of joint_states')
-    stamps = np.array([to_ns(m.header.stamp) for m in h.joints[:1500]])
-    assert np.all(np.diff(stamps) == MS)
-    values = np.array([m.effort[1] for m in h.joints[:1500]])
+    h.wait_for(lambda: len(h.joints) >= 1500, 60.0, '1500 joint_states')
+    received = h.joints[:1500]
+    stamps = np.array([to_ns(m.header.stamp) for m in received])
+    steps = np.diff(stamps)
+    assert np.all(steps > 0) and np.all(steps % MS == 0), np.unique(steps)
+    index = (stamps - stamps[0]) // MS
+    values = np.array([m.effort[1] for m in received])
     core = core_runtime()
-    reference = core.sim.run(3000 * core.cycle_steps, every=core.cycle_steps).shaft_torque
-    # The first received sample fixes where in the run the probe joined.
-    k0 = int(np.argmin([np.max(np.abs(reference[k:k + 50] - values[:50]))
+    reference = core.sim.run((1500 + int(index[-1]) + 1) * core.cycle_steps,
+                             every=core.cycle_steps).shaft_torque
+    # The first received samples fix where in the run the probe joined.
+    k0 = int(np.argmin([np.max(np.abs(reference[k + index[:50]] - values[:50]))
                         for k in range(1500)]))
-    np.testing.assert_allclose(values, reference[k0:k0 + 1500], rtol=0, atol=1e-9 * 150.0)
+    np.testing.assert_allclose(values, reference[k0 + index], rtol=0, atol=1e-9 * 150.0)
+    print(f'\n{int(index[-1]) + 1 - len(received)} of {int(index[-1]) + 1} samples lost')
 
 
 def test_live_absorber_change_is_continuous_and_takes_effect(harness):

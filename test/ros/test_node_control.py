@@ -90,8 +90,9 @@ def test_pause_step_resume(harness, mode):
     h.wait_connected()
     if mode == 'external':
         h.clock_pub.publish(clock(5 * MS))      # the start, then held: paused
-        time.sleep(0.05)
-        h.clock_pub.publish(clock(10 * MS))
+        h.clock_pub.publish(clock(10 * MS))     # one publisher, reliable: taken in order
+        h.wait_for(lambda: getattr(h.node, '_clock_now', None) == 0.01, 10.0,
+                   'the node holding /clock at 10 ms')
     time.sleep(0.3)
     h.wait_for(lambda: h.diagnostic('drivetrain_sim: control') is not None, 5.0,
                'a /diagnostics report')
@@ -100,9 +101,9 @@ def test_pause_step_resume(harness, mode):
     assert values['state'] == 'paused' and message.startswith('paused')
     assert call(h, 'get_state').message.startswith('paused')
     assert 'step' in call(h, 'get_features').message
-    for value in (150.0, 250.0):               # taken while paused, the latest wins
+    for k, value in enumerate((150.0, 250.0), start=1):   # taken while paused, latest wins
         h.publish('engine/torque', value)
-        time.sleep(0.05)
+        h.wait_inputs(k)
 
     reply = step(h, 3)
     assert reply.success, reply.message
