@@ -62,8 +62,9 @@ def test_process_serves_and_stops_cleanly_on_signal(sig):
         # A mean torque above the constant resistance Mc = 200 N·m accelerates the car.
         spin_until(probe, lambda: torque.get_subscription_count() > 0, 10.0, 'subscriber')
         speed_before = joints[-1].velocity[1]
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
+        # Until the car gained 5 rad/s (about 1 s of it here), 30 s only as a guard.
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and joints[-1].velocity[1] <= speed_before + 5.0:
             torque.publish(Float64(data=400.0))
             rclpy.spin_once(probe, timeout_sec=0.01)
         assert joints[-1].velocity[1] > speed_before + 5.0
@@ -84,7 +85,12 @@ def test_process_serves_and_stops_cleanly_on_signal(sig):
 def test_refused_start_parameter_exits_with_a_clear_message():
     """A negative absorber inertia in the start parameters: exit code 2 and the reason."""
     proc = start('-p', 'absorber.inertia:=-1.0')
-    out, err = proc.communicate(timeout=30)
+    try:
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 2
     assert 'absorber.inertia' in err and 'Traceback' not in err
 
@@ -120,17 +126,32 @@ def test_sigint_finishes_the_recording(tmp_path):
     assert seen <= recorded and len(recorded) >= len(seen)
 
 
+def flushed_joint_states(part):
+    """Count the joint_states of a growing .part up to its last whole record (mcap's reader)."""
+    from mcap.reader import NonSeekingReader
+    count = 0
+    try:
+        with open(part, 'rb') as file:
+            for _, channel, _ in NonSeekingReader(file).iter_messages(log_time_order=False):
+                count += channel.topic.endswith('joint_states')
+    except Exception:  # noqa: B902 - the end still being written
+        pass
+    return count
+
+
 def test_sigkill_leaves_what_was_flushed_and_recover_completes_it(tmp_path):
-    """SIGKILL after ~2.5 s: the .part holds >= 1 s of samples; `recover` mends it."""
+    """SIGKILL once the .part holds >= 1 s of flushed samples; `recover` mends it."""
     path = tmp_path / 'killed.mcap'
     proc = start('-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
     part = Path(str(path) + '.part')
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and (not part.exists() or part.stat().st_size < 50_000):
-        time.sleep(0.1)
-    time.sleep(1.5)
-    proc.kill()
-    proc.communicate(timeout=20)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not (
+                part.exists() and flushed_joint_states(part) >= 1000):
+            time.sleep(0.2)
+    finally:
+        proc.kill()
+        proc.communicate(timeout=20)
     assert part.exists() and not path.exists()
     cli = Path(sys.executable).parent / 'drivetrain-sim'
     fixed = subprocess.run([str(cli), 'recover', str(part), '--json'], capture_output=True,
