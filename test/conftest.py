@@ -19,8 +19,9 @@ os.environ['MPLBACKEND'] = 'Agg'
 # Without a sourced ROS, the venv holding the ROS wheels is the ament prefix.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
-# The folders mirror the package; a few helpers are shared across them by module name
-# (ros_harness, test_view's rrd reader, test_visualization's rerun server).
+# The folders mirror the package; the helpers shared across them are modules on the path
+# by name (test/helpers/testkit.py, test/helpers/rerun_kit.py, test/ros/ros_harness.py):
+# a test module never imports another.
 sys.path[:0] = sorted(str(p) for p in Path(__file__).parent.iterdir()
                       if p.is_dir() and not p.name.startswith(('.', '_')))
 

@@ -10,8 +10,8 @@ from rclpy.parameter import Parameter
 
 from drivetrain_sim.viz import live as viz
 from ros_harness import Harness, params_from_file, to_ns
-from test_node import CONFIG
-from test_view import read_rrd, verify
+from rerun_kit import read_rrd, verify
+from testkit import PAPER_CONFIG as CONFIG
 
 MS = 1_000_000
 _names = itertools.count()

@@ -36,8 +36,8 @@ from drivetrain_sim.ros.diagnostics import named
 from drivetrain_sim.core.loads import EngineMap
 from drivetrain_sim.files.recover import recover
 from ros_harness import Harness, node_process, Spinner, to_ns
-from test_node_process import joint_states_in
-from test_visualization import _server as rerun_server, free_port
+from rerun_kit import free_port, rerun_server
+from testkit import joint_states_in, stop_process, wait_for
 
 MS = 1_000_000
 OK, WARN, ERROR = 0, 1, 2
@@ -125,19 +125,6 @@ def wait_started(proc):
                                      else '')
 
 
-def stop_process(proc, sig=signal.SIGINT, timeout=20):
-    """Send sig, wait; return (returncode, stdout, stderr); SIGKILL it if it hangs."""
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        return None, out, err
-    return proc.returncode, out, err
-
-
 def newest_status(arrays, node, part):
     """
     Return the newest status PART of node NODE (its full name) as (level, msg, values, array).
@@ -153,16 +140,6 @@ def newest_status(arrays, node, part):
                 return (level, status.message, {kv.key: kv.value for kv in status.values},
                         array)
     return None
-
-
-def wait_for(predicate, timeout, what):
-    """Poll predicate until true; fail with `what` after timeout seconds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.005)
-    raise AssertionError(f'timed out after {timeout} s waiting for {what}')
 
 
 class Probe:

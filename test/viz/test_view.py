@@ -9,22 +9,17 @@ viewer is spawned, and every subprocess is time-bounded.
 """
 
 import os
-from pathlib import Path
-import subprocess
-import sys
 
 from drivetrain_sim.files import recording as mcap_input
 from drivetrain_sim.viz import view
 from drivetrain_sim.viz import live as viz
-from drivetrain_sim.core.model import Drivetrain
 from drivetrain_sim.core.order_map import order_map
-from drivetrain_sim.core.simulator import ConstantTorque, Simulator
 from mcap.writer import Writer
 import numpy as np
 import pyarrow as pa
 import pytest
+from rerun_kit import read_rrd, runup, verify
 
-RERUN = str(Path(sys.executable).with_name('rerun'))
 HEADLESS = {'PATH': os.environ.get('PATH', '')}
 
 # Minimal definitions, used only if msg_definitions (ament index) cannot give the full text.
@@ -46,18 +41,6 @@ def definition(type_name):
         return message_definition(type_name)
     except Exception:  # msg_definitions missing or the ament index not found
         return _FALLBACK[type_name]
-
-
-def runup(seconds=3.0, start=60.0, rate=20.0, every=2, step=5e-4, absorber=True):
-    """Simulate an engine-order-2 run-up; return Outputs sampled every `every` steps."""
-    params = Drivetrain().with_changes(excitation_order=2.0, mean_torque=200.0,
-                                       absorber_enabled=absorber, shaft_damping=0.35,
-                                       absorber_damping=0.05)
-    inertia = params.engine_inertia + params.vehicle_inertia + params.absorber_inertia
-    sim = Simulator(params, step, ConstantTorque(200.0 - rate * inertia))
-    sim.steady_start(start)
-    steps = int(round(seconds / step))
-    return sim.run(steps - steps % every, every)
 
 
 def write_mcap(path, out, namespace='/car', start_ns=1_000_000_000, throttle=None):
@@ -113,39 +96,6 @@ def write_mcap(path, out, namespace='/car', start_ns=1_000_000_000, throttle=Non
                 put('engine/throttle', Float64(data=float(throttle[k])), stamp)
         writer.finish()
     return stamps
-
-
-def read_rrd(path):
-    """Return {entity path: (sim_time ns array, first-scalar array)} and the static paths."""
-    from rerun.chunk import RrdReader
-    store = RrdReader(path).store()
-    temporal, static = {}, set()
-    for chunk in store.stream():
-        if chunk.is_static:
-            static.add(chunk.entity_path)
-            continue
-        batch = chunk.to_record_batch()
-        names = batch.schema.names
-        if 'Scalars:scalars' not in names or viz.SIM_TIME not in names:
-            temporal.setdefault(chunk.entity_path, None)
-            continue
-        t = batch.column(viz.SIM_TIME).cast(pa.int64()).to_numpy()
-        v = np.array([row[0] for row in batch.column('Scalars:scalars').to_pylist()])
-        old = temporal.get(chunk.entity_path)
-        if old is not None:
-            t, v = np.concatenate([old[0], t]), np.concatenate([old[1], v])
-        temporal[chunk.entity_path] = (t, v)
-    for key, value in temporal.items():
-        if value is not None:
-            order = np.argsort(value[0], kind='stable')
-            temporal[key] = (value[0][order], value[1][order])
-    return temporal, static
-
-
-def verify(path):
-    """Run `rerun rrd verify` on a file (bounded); return the completed process."""
-    return subprocess.run([RERUN, 'rrd', 'verify', str(path)], capture_output=True,
-                          text=True, timeout=60, env={**os.environ, 'RERUN_ANALYTICS': 'off'})
 
 
 @pytest.fixture(scope='module')
