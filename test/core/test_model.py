@@ -98,3 +98,13 @@ def test_state_matrix_reproduces_figure4_program():
 def test_absorber_frequency_is_the_tuning_of_section_2():
     """ω = √(Cn/Jn) = √(200/0.005) = 200 rad/s for the program's absorber."""
     assert Drivetrain().absorber_frequency == pytest.approx(200.0, rel=1e-15)
+
+
+def test_the_defaults_are_the_figure_4_programs_data():
+    """m, q, r, c, k, A, w, p of the paper's program (docs/model.md), undamped, order 0."""
+    p = Drivetrain()
+    assert (p.engine_inertia, p.vehicle_inertia, p.absorber_inertia) == (0.03, 15.5, 0.005)
+    assert (p.shaft_stiffness, p.absorber_stiffness) == (1160.0, 200.0)
+    assert (p.excitation_amplitude, p.excitation_frequency, p.mean_torque) == (50.0, 196.0, 200.0)
+    assert (p.shaft_damping, p.absorber_damping, p.excitation_order) == (0.0, 0.0, 0.0)
+    assert p.absorber_enabled is True

@@ -166,3 +166,60 @@ def test_vehicle_speed_in_metres_per_second_is_the_shaft_speed_through_the_final
     """Vehicle speed v = φ2'·r/i0: 100 rad/s at 0.34 m and 4.1 is 8.2927 m/s."""
     assert RoadLoad().vehicle_speed(100.0) == pytest.approx(100.0 * 0.34 / 4.1, rel=1e-15)
     assert RoadLoad().shaft_speed(100.0 * 0.34 / 4.1) == pytest.approx(100.0, rel=1e-15)
+
+
+@pytest.mark.parametrize('compiled', [True, False])
+def test_the_outputs_of_a_state_just_set_hold_its_load_and_engine_torque(compiled):
+    """set_state: load and Mg at the new speeds at once (before any step), by hand."""
+    from drivetrain_sim.core import kernel
+    if compiled and not kernel.available():
+        pytest.skip(kernel.status())
+    sim = Simulator(Drivetrain(excitation_order=2.0, excitation_amplitude=0.0), step=1e-4,
+                    load=RoadLoad(), compiled=compiled)
+    sim.set_engine(ThrottleTorque(0.5, EngineMap()))
+    sim.set_state([0.0, 250.0, 0.0, 120.0, 0.3, 240.0])
+    out = sim.outputs()
+    assert out.load_torque == pytest.approx(float(road_load_by_hand(120.0)), rel=1e-13)
+    rpm = 250.0 * 60.0 / (2.0 * math.pi)
+    assert out.engine_torque == pytest.approx(
+        0.5 * float(np.interp(rpm, EngineMap().speeds_rpm, EngineMap().torques)), rel=1e-13)
+
+
+@pytest.mark.parametrize('compiled', [True, False])
+def test_the_times_of_a_run_are_its_step_counts_times_the_step(compiled):
+    """A run after earlier steps from a set start time, every 3rd step: t0 + h·(n0 + 3k)."""
+    from drivetrain_sim.core import kernel
+    if compiled and not kernel.available():
+        pytest.skip(kernel.status())
+    sim = Simulator(Drivetrain(excitation_order=2.0), step=2e-4, load=RoadLoad(),
+                    compiled=compiled)
+    sim.set_state([0.0, 100.0, 0.0, 100.0, 0.0, 100.0], time=1.25)
+    sim.advance(7)
+    out = sim.run(30, every=3)
+    assert sim.compiled == compiled
+    np.testing.assert_allclose(out.time, 1.25 + 2e-4 * (7 + 3 * np.arange(1, 11)),
+                               rtol=0, atol=1e-15)
+    assert sim.time == pytest.approx(1.25 + 2e-4 * 37, abs=1e-15)
+
+
+@pytest.mark.parametrize('compiled', [True, False])
+def test_a_bulk_drive_reports_every_third_cycle_at_its_end(compiled):
+    """drive(every=3): the outputs of cycles 3, 6, 9, … equal those of a drive cycle by cycle."""
+    from drivetrain_sim.core import kernel
+    if compiled and not kernel.available():
+        pytest.skip(kernel.status())
+    params = Drivetrain(excitation_order=2.0)
+    throttle = np.linspace(0.2, 0.9, 12)
+    bulk = Simulator(params, step=1e-4, load=RoadLoad(), compiled=compiled)
+    bulk.set_state([0.0, 150.0, 0.0, 150.0, 0.0, 150.0])
+    out, done = bulk.drive(5, throttle, np.zeros(12), EngineMap(), every=3)
+    loop = Simulator(params, step=1e-4, load=RoadLoad(), compiled=compiled)
+    loop.set_state([0.0, 150.0, 0.0, 150.0, 0.0, 150.0])
+    ends = []
+    for c in range(12):
+        loop.set_engine(ThrottleTorque(float(throttle[c]), EngineMap()))
+        ends.append(loop.advance(5))
+    assert done == 12 and len(out.time) == 4
+    np.testing.assert_allclose(out.time, 1e-4 * 5 * np.array([3, 6, 9, 12]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out.shaft_torque, [ends[c].shaft_torque for c in (2, 5, 8, 11)],
+                               rtol=1e-12)
