@@ -20,6 +20,7 @@ from mcap.writer import Writer
 import pytest
 
 from drivetrain_sim.core.parameters import SPECS
+from testkit import stop_process, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'gaz_paper.yaml'
@@ -334,13 +335,23 @@ def test_replay_to_nobody_says_so_and_fails(recording, clock):
 
 
 @pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_replay_stopped_by_a_signal_is_one_line(recording, sig, code):
-    proc = subprocess.Popen([str(CLI), 'replay', str(recording), '--namespace', '/nobody'],
+def test_replay_stopped_by_a_signal_is_one_line(recording, sig, code, ros):
+    import rclpy
+    namespace = f'/nobody_{os.getpid()}_{sig.value}'
+    proc = subprocess.Popen([str(CLI), 'replay', str(recording), '--namespace', namespace],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.0)                # waiting for a subscriber
-    proc.send_signal(sig)
-    _, stderr = proc.communicate(timeout=30)
-    assert proc.returncode == code, stderr
+    probe = rclpy.create_node('replay_watcher')
+    try:
+        # Signalled while it waits for a subscriber: once its publishers are in the graph
+        # (its handlers are set before, in cli/main.py), 60 s only as a guard.
+        wait_for(lambda: sum(probe.count_publishers(f'{namespace}/engine/{topic}')
+                             for topic in ('throttle', 'torque')) > 0, 60.0,
+                 "the replay's publishers", interval=0.05)
+        assert proc.poll() is None, proc.communicate()[1]
+    finally:
+        probe.destroy_node()
+        code_got, _, stderr = stop_process(proc, sig, timeout=30)
+    assert code_got == code, stderr
     assert 'Traceback' not in stderr and len(stderr.strip().splitlines()) == 1, stderr
 
 
