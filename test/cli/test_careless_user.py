@@ -300,14 +300,13 @@ def test_ctrl_c_in_simulate_keeps_the_part_never_the_final_name(tmp_path):
     proc = subprocess.Popen([str(CLI), 'simulate', str(SCENARIO), '--set',
                              'timing.duration=1000', '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 30
-    # Interrupted once a first chunk of outputs is in the file (1 MiB chunks).
-    while time.monotonic() < deadline and not (part.exists() and
-                                               part.stat().st_size > 100_000):
-        time.sleep(0.01)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+    try:
+        # Interrupted once a first chunk of outputs is in the file (1 MiB chunks).
+        wait_for(lambda: part.exists() and part.stat().st_size > 100_000, 60.0,
+                 'a first chunk in the .part', interval=0.01)
+    finally:
+        code, _, stderr = stop_process(proc, signal.SIGINT, timeout=60)
+    assert code == 130, stderr
     assert 'Traceback' not in stderr and 'interrupted at t =' in stderr, stderr
     assert not out.exists()
     kept = messages(part, '')                 # a whole MCAP, read back by mcap
@@ -459,8 +458,7 @@ def test_replay_says_it_left_parameter_changes_out(recording, tmp_path):
     try:
         done = run(CLI, 'replay', changed, '--namespace', '/rp1', '--rate', '4')
     finally:
-        node.send_signal(signal.SIGINT)
-        node.communicate(timeout=30)
+        stop_process(node, timeout=30)
     assert done.returncode == 0, done.stderr
     assert '1 recorded parameter changes were not replayed (--parameters replays them)' \
         in done.stderr
@@ -487,8 +485,7 @@ def test_replay_parameters_reproduces_a_change_in_lockstep(recording, tmp_path):
         done = run(CLI, 'replay', source, '--namespace', '/rp2', '--clock', '--parameters',
                    '--rate', '4', timeout=120)
     finally:
-        node.send_signal(signal.SIGINT)
-        node.communicate(timeout=30)
+        stop_process(node, timeout=30)
     assert done.returncode == 0, done.stderr
     assert '1 parameter changes' in done.stdout and 'not replayed' not in done.stderr
     assert [t for t, _ in messages(recorded, '/rp2/drivetrain_sim/parameter_changes')] == \

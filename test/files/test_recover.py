@@ -89,14 +89,15 @@ def test_sigkill_everything_up_to_the_last_flush_is_recovered(tmp_path):
             assert line, 'the recording child ended by itself'
             started = started or time.monotonic()     # it is recording
             flushed, flushes = int(line), flushes + 1
-            if time.monotonic() - started > 2.5:
+            # Killed once five flushes and a second of samples are out (60 s: a guard).
+            if (flushes >= 5 and flushed > 1000) or time.monotonic() - started > 60.0:
                 break
     finally:
         child.send_signal(signal.SIGKILL)
         child.wait(10)
         child.stdout.close()
     assert child.returncode == -signal.SIGKILL
-    assert flushes >= 5 and flushed > 1000          # 0.5-s flushes over 2.5 s at ~1 kHz
+    assert flushes >= 5 and flushed > 1000          # 0.5-s flushes at ~1 kHz
     part = Path(str(path) + '.part')
     assert part.exists() and not path.exists()
     # What was flushed is readable as it is, in order, without gaps.

@@ -15,8 +15,8 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from ros_harness import DEEP_BEST_EFFORT
+from testkit import joint_states_in, PAPER_CONFIG as CONFIG, spin_until, stop_process
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 NODE = Path(sys.executable).parent / 'drivetrain_node'
 
 
@@ -33,16 +33,6 @@ def start(*ros_args):
     return subprocess.Popen(
         [str(NODE), '--ros-args', '--params-file', str(CONFIG), *ros_args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ.copy())
-
-
-def spin_until(node, predicate, timeout, what):
-    """Spin node until predicate() is true; fail after timeout seconds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.01)
-        if predicate():
-            return
-    raise AssertionError(f'timed out waiting for {what}')
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
@@ -76,9 +66,8 @@ def test_process_serves_and_stops_cleanly_on_signal(sig):
         assert future.result().success
     finally:
         probe.destroy_node()
-        proc.send_signal(sig)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
+        code, out, err = stop_process(proc, sig, timeout=20)
+    assert code == 0, err
     assert 'Traceback' not in err and 'Traceback' not in out
 
 
@@ -95,16 +84,6 @@ def test_refused_start_parameter_exits_with_a_clear_message():
     assert 'absorber.inertia' in err and 'Traceback' not in err
 
 
-def joint_states_in(path):
-    """Count drivetrain/joint_states in an MCAP with rosbags (an independent reader)."""
-    from rosbags.highlevel import AnyReader
-    with AnyReader([Path(path)]) as reader:
-        connections = [c for c in reader.connections if c.topic.endswith('joint_states')]
-        stamps = [reader.deserialize(raw, c.msgtype).header.stamp
-                  for c, _, raw in reader.messages(connections=connections)]
-    return [s.sec * 1_000_000_000 + s.nanosec for s in stamps]
-
-
 def test_sigint_finishes_the_recording(tmp_path):
     """SIGINT mid-recording: exit 0, NAME.mcap complete, holding every sample the probe saw."""
     path = tmp_path / 'run.mcap'
@@ -117,9 +96,8 @@ def test_sigint_finishes_the_recording(tmp_path):
         spin_until(probe, lambda: len(joints) > 1500, 30.0, 'joint_states')
     finally:
         probe.destroy_node()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
+        code, out, err = stop_process(proc, signal.SIGINT, timeout=20)
+    assert code == 0, err
     assert path.exists() and not Path(str(path) + '.part').exists()
     recorded = set(joint_states_in(path))
     seen = {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in joints}
