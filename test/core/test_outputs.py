@@ -18,6 +18,7 @@ and the full-load table written out here by hand, the car rolling backwards
 and standing still included, and the map's ends.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -223,3 +224,39 @@ def test_a_bulk_drive_reports_every_third_cycle_at_its_end(compiled):
     np.testing.assert_allclose(out.time, 1e-4 * 5 * np.array([3, 6, 9, 12]), rtol=0, atol=1e-15)
     np.testing.assert_allclose(out.shaft_torque, [ends[c].shaft_torque for c in (2, 5, 8, 11)],
                                rtol=1e-12)
+
+
+Y0 = (0.02, 120.0, 0.0, 120.0, -0.01, 121.0)
+
+
+@functools.cache
+def fixed_frequency_reference():
+    """DOP853 of eq. (1): Te = 150 + 50·cos(196·t + 0.3), the road load on J2, 0.3 s."""
+    from scipy.integrate import solve_ivp
+    from drivetrain_sim.core.model import matrices
+    mass, damp, stiff = matrices(DAMPED)
+
+    def rhs(t, x):
+        q, v = x[:3], x[3:]
+        force = np.array([150.0 + 50.0 * math.cos(196.0 * t + 0.3),
+                          -float(road_load_by_hand(v[1])), 0.0])
+        return np.concatenate([v, np.linalg.solve(mass, force - damp @ v - stiff @ q)])
+    x0 = [Y0[0], Y0[2], Y0[4], Y0[1], Y0[3], Y0[5]]
+    return solve_ivp(rhs, (0.0, 0.3), x0, method='DOP853', rtol=1e-12, atol=1e-12).y[:, -1]
+
+
+@pytest.mark.parametrize('compiled', [True, False])
+def test_a_fixed_excitation_frequency_with_a_road_load_is_the_ode_solution(compiled):
+    """ωe fixed (order 0) but a speed-dependent load: collocation against DOP853 of eq. (1)."""
+    from drivetrain_sim.core import kernel
+    if compiled and not kernel.available():
+        pytest.skip(kernel.status())
+    ref = fixed_frequency_reference()
+    sim = Simulator(DAMPED.with_changes(mean_torque=150.0), step=1e-4, load=RoadLoad(),
+                    compiled=compiled)
+    sim.set_state(list(Y0), phase=0.3)
+    sim.run(3000, every=100)
+    assert sim.compiled == compiled
+    assert abs((sim.y[0] - sim.y[2]) - (ref[0] - ref[1])) < 1e-7 * 0.2   # twist ~0.2 rad
+    assert abs((sim.y[0] - sim.y[4]) - (ref[0] - ref[2])) < 1e-7 * 0.2
+    assert abs(sim.y[3] - ref[4]) < 1e-8 * abs(ref[4])
