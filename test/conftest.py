@@ -31,6 +31,20 @@ import pytest  # noqa: E402
 
 single_threaded_blas()
 
+# Hypothesis draws the same examples on every run (seeded from each test), so a failure
+# in CI is replayed by running the suite again, and prints the blob that reproduces it.
+# DRIVETRAIN_SIM_HYPOTHESIS=explore draws fresh examples (and keeps failures in .hypothesis/).
+try:
+    from hypothesis import settings as _hypothesis_settings
+except ImportError:          # the pure tests run without it too
+    _hypothesis_settings = None
+if _hypothesis_settings is not None:
+    _hypothesis_settings.register_profile('repeatable', derandomize=True, print_blob=True,
+                                          database=None)
+    _hypothesis_settings.register_profile('explore', print_blob=True)
+    _hypothesis_settings.load_profile(
+        'explore' if os.environ.get('DRIVETRAIN_SIM_HYPOTHESIS') == 'explore' else 'repeatable')
+
 
 def pytest_collection_modifyitems(config, items):
     """Mark the tests that need rclpy over DDS: test/ros/ and any using the ros fixture."""
