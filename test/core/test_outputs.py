@@ -260,3 +260,34 @@ def test_a_fixed_excitation_frequency_with_a_road_load_is_the_ode_solution(compi
     assert abs((sim.y[0] - sim.y[2]) - (ref[0] - ref[1])) < 1e-7 * 0.2   # twist ~0.2 rad
     assert abs((sim.y[0] - sim.y[4]) - (ref[0] - ref[2])) < 1e-7 * 0.2
     assert abs(sim.y[3] - ref[4]) < 1e-8 * abs(ref[4])
+
+
+@pytest.mark.parametrize('speed, governor', [(100.0, 0.0), (80.0, 0.0), (78.0, 0.25),
+                                             (75.0, 5.0 / 8.0), (72.0, 1.0),
+                                             (10.0, 1.0), (-5.0, 1.0)])
+def test_the_idle_governor_opens_the_throttle_linearly_below_idle(speed, governor):
+    """Idle 80 rad/s, band 8 rad/s: g = clamp((80 − φ1')/8, 0, 1), Mg = max(u, g)·T_full."""
+    from drivetrain_sim.core.loads import IdleGovernor
+    engine_map = EngineMap()
+    idle = IdleGovernor(engine_map, 80.0)
+    assert idle.governor(speed) == pytest.approx(governor, abs=1e-12)
+    full = float(np.interp(abs(speed) * 60.0 / (2.0 * math.pi), engine_map.speeds_rpm,
+                           engine_map.torques))
+    assert idle.full_load_torque(speed) == pytest.approx(full, rel=1e-13)
+    for pedal in (0.0, 0.3, 1.0):
+        assert idle.mean_torque(pedal, speed) == pytest.approx(max(pedal, governor) * full,
+                                                               rel=1e-12)
+
+
+@pytest.mark.parametrize('speeds, torques, says', [
+    ((600.0,), (110.0,), 'at least 2 points'),
+    ((600.0, 1000.0), (110.0,), 'equally long'),
+    (((600.0, 1000.0),), ((110.0, 150.0),), 'two equally long lists'),
+    ((600.0, 600.0), (110.0, 150.0), 'strictly increasing'),
+    ((600.0, float('nan')), (110.0, 150.0), 'finite'),
+    ((600.0, 1000.0), (110.0, -1.0), '>= 0')])
+def test_a_bad_full_load_table_is_refused_saying_what_is_allowed(speeds, torques, says):
+    """Each way an engine table can be wrong: one line naming it."""
+    from drivetrain_sim.core.model import ParameterError
+    with pytest.raises(ParameterError, match=says):
+        EngineMap(speeds_rpm=speeds, torques=torques)
