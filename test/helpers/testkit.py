@@ -73,7 +73,7 @@ def read_back(path, typestore=None):
 
 
 def topic_ending(messages, suffix):
-    """The [(log_time, msg)] of the one topic of read_back()'s result ending in suffix."""
+    """Return the [(log_time, msg)] of the one topic of read_back()'s result ending in suffix."""
     found = [rows for topic, rows in messages.items() if topic.endswith(suffix)]
     assert len(found) <= 1, f'more than one topic ends in {suffix}'
     return found[0] if found else []
