@@ -16,7 +16,7 @@ MS = 1_000_000
 
 
 def scripted(*times_ns):
-    """A steady clock returning these ns values in turn (the pacer's two reads a cycle)."""
+    """Return a steady clock giving these ns values in turn (the pacer reads two a cycle)."""
     values = iter(times_ns)
     return lambda: next(values)
 
