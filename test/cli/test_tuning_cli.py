@@ -9,15 +9,14 @@ itself (read with yaml, not with the package).
 import json
 import math
 import os
-from pathlib import Path
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 import yaml
+from testkit import PAPER_CONFIG as CONFIG
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 # RoadLoad's defaults (the paper's file names no wheel radius nor final drive).
 WHEEL_RADIUS, FINAL_DRIVE = 0.34, 4.1
 

@@ -1,7 +1,6 @@
 """The drivetrain_sim node through its real ROS 2 interface (rclpy over Fast DDS, loopback)."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +11,8 @@ from drivetrain_sim.core.inputs import THROTTLE, TORQUE
 from drivetrain_sim.core.runtime import Runtime
 from drivetrain_sim.files.config import load_parameter_file
 from ros_harness import params_from_file, to_ns
+from testkit import PAPER_CONFIG as CONFIG
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 PAPER = params_from_file(CONFIG)
 PAPER_VALUES = load_parameter_file(CONFIG)
 MS = 1_000_000

@@ -8,7 +8,6 @@ fallback (subprocesses where a signal or a start matters).
 
 import itertools
 import os
-from pathlib import Path
 import signal
 import sys
 import threading
@@ -24,8 +23,8 @@ from std_srvs.srv import Trigger
 
 from drivetrain_sim.ros.node import FAST_SWITCH_INTERVAL
 from ros_harness import node_process, params_from_file, to_ns
+from testkit import PAPER_CONFIG as CONFIG
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 PAPER = params_from_file(CONFIG)
 MS = 1_000_000
 _names = itertools.count()

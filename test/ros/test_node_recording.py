@@ -10,14 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from rosbags.highlevel import AnyReader
 
 from drivetrain_sim.core.inputs import THROTTLE, TORQUE
 from drivetrain_sim.ros.recorder import read_parameters
 from drivetrain_sim.ros.simulate import simulate
 from ros_harness import Harness, params_from_file, to_ns
+from testkit import PAPER_CONFIG as CONFIG, read_back
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 RERUN = Path(sys.executable).parent / 'rerun'
 MS = 1_000_000
 _names = itertools.count()
@@ -34,16 +33,6 @@ def recording_node(path, *extra, paper=True, lockstep=True):
     if lockstep:
         params.append(Parameter('use_sim_time', value=True))
     return Harness(f'/rec_test_{os.getpid()}_{next(_names)}', params)
-
-
-def read_back(path):
-    """Every message of the file by topic: [(log_time_ns, decoded message)]."""
-    out = {}
-    with AnyReader([Path(path)]) as reader:
-        for connection, log_time, raw in reader.messages():
-            out.setdefault(connection.topic, []).append(
-                (log_time, reader.deserialize(raw, connection.msgtype)))
-    return out
 
 
 def lockstep_drive(h, ticks=200):
