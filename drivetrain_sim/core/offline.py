@@ -228,6 +228,8 @@ def drive(runtime, ticks, events, sink, progress=None):
         # Before tick k: the inputs stamped before the change, then the change itself.
         for index in range(j, end):
             topic, value, time = in_topics[index], in_values[index], float(in_times[index])
+            # A plain number, so a refusal names it as written (3.0, not np.float64(3.0)).
+            value = value.item() if isinstance(value, np.generic) else value
             try:
                 runtime.offer(topic, value, time)
                 ok, reason = True, ''

@@ -143,3 +143,25 @@ def test_bulk_drive_equals_the_tick_by_tick_loop_on_random_inputs(seed):
         (b.received, b.refused, b.stale_events, b.stale, b.last_refusal)
     assert b.stale_events > 0
     assert (a.torque, a.throttle, a.age(0.6)) == (b.torque, b.throttle, b.age(0.6))
+
+
+def test_inputs_stamped_with_a_parameter_change_apply_before_it_counted_and_reported():
+    """An accepted and a refused input at the change's own time, listed first: offered first."""
+    period = 1e-3
+    events = [Event(0.02, INPUT, THROTTLE, 0.3),
+              Event(0.05, INPUT, THROTTLE, 0.8), Event(0.05, INPUT, THROTTLE, 3.0),
+              Event(0.05, PARAMETERS, '', {'absorber.inertia': 0.006})]
+    sink = Keep()
+    applied, refused = drive(Runtime(), ticks_of(0.08, period), events, sink)
+    assert (applied, refused) == (3, 1)
+    assert sink.refused == ['throttle = 3.0 is not allowed: it must be in [0, 1]']
+    rt = Runtime()
+    manual = []
+    for k in range(1, 81):
+        if k == 21:
+            rt.offer(THROTTLE, 0.3, 0.02)
+        if k == 51:
+            rt.offer(THROTTLE, 0.8, 0.05)
+            rt.apply({'absorber.inertia': 0.006})
+        manual.append(float(rt.cycle(k * period).outputs.shaft_torque))
+    assert [v for _, v in sink.outputs] == manual
