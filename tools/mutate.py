@@ -126,11 +126,18 @@ def cosmic_ray(*args, cwd):
 
 
 def keep_sample(session, count, seed):
-    """Mark all but `count` seeded-random mutants of a session as skipped."""
+    """
+    Mark all but `count` seeded-random mutants of a session as skipped.
+
+    Drawn from the mutants in the order of their operator and occurrence (the job
+    ids are random), so a seed draws the same mutants of an unchanged module.
+    """
     from cosmic_ray.work_db import use_db, WorkDB
     from cosmic_ray.work_item import WorkerOutcome, WorkResult
     with use_db(str(session), WorkDB.Mode.open) as db:
-        ids = sorted(item.job_id for item in db.pending_work_items)
+        items = sorted(db.pending_work_items, key=lambda item: [
+            (m.operator_name, m.occurrence) for m in item.mutations])
+        ids = [item.job_id for item in items]
         random.Random(seed).shuffle(ids)
         skipped = ids[count:]
         if skipped:
