@@ -180,3 +180,16 @@ def test_a_recorded_block_reads_back_with_rosbags(tmp_path):
     speed = by_topic['/ns/drivetrain/vehicle_speed']
     assert np.array_equal([m.data for _, m in speed], speeds)
     assert not math.isnan(speed[-1][1].data)
+
+
+def test_a_concatenated_layout_keeps_each_part_s_padding_at_its_place():
+    """Float64 then JointState side by side: padding and parts shifted by the first's size."""
+    from drivetrain_sim.files import cdr_encode as C
+    first = C.float64_layout()
+    second = C.joint_state_layout(['engine', 'vehicle', 'absorber'])
+    both = C.concatenate([first, second], ['a.', 'b.'])
+    size = first.size
+    assert both.parts == [(0, size), (size, size + second.size)]
+    assert both.padding == first.padding + [(size + a, size + b) for a, b in second.padding]
+    assert second.padding, 'the JointState layout has padding to check'
+    assert both.template == first.template + second.template
