@@ -35,10 +35,15 @@ def test_the_mutated_modules_their_tests_and_the_kernel_mutants_exist():
         assert source.count(old) == 1 and old != new, name
 
 
+def sources(tool):
+    """The bytes of every file the tool mutates, by path."""
+    return {path: (REPO / path).read_bytes() for path in [*tool.MODULES, tool.KERNEL]}
+
+
 def test_a_smoke_run_reports_its_kill_rate(tmp_path):
     """Two Python mutants ran, the kernel's v·v drag was killed, the checkout left untouched."""
-    before = subprocess.run(['git', 'status', '--porcelain'], cwd=REPO, capture_output=True,
-                            text=True).stdout
+    tool = load_tool()
+    before = sources(tool)
     report = tmp_path / 'mutate.json'
     done = subprocess.run([sys.executable, str(TOOL), '--smoke', '--json', str(report)],
                           cwd=REPO, capture_output=True, text=True, timeout=300)
@@ -48,6 +53,4 @@ def test_a_smoke_run_reports_its_kill_rate(tmp_path):
     assert loads['killed'] + loads['survived'] + loads['incompetent'] == 2
     assert (kernel['killed'], kernel['survived']) == (1, 0)
     assert 'drivetrain_sim/core/_kernel.c: 1/1 killed (100.0 %)' in done.stdout
-    after = subprocess.run(['git', 'status', '--porcelain'], cwd=REPO, capture_output=True,
-                           text=True).stdout
-    assert after == before
+    assert sources(tool) == before

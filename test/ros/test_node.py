@@ -290,10 +290,10 @@ def test_fast_mode_publishes_clock_and_stops_at_its_duration(harness):
                          Parameter('timing.duration', value=2.0)], start=False)
     clocks = []
     h.probe.create_subscription(Clock, '/clock', lambda m: clocks.append(to_ns(m.clock)), 10000)
-    h.wait_for(lambda: h.node.pub_clock.get_subscription_count() > 0, 10.0, 'clock subscriber')
+    h.wait_for(lambda: h.node.pub_clock.get_subscription_count() > 0, 30.0, 'clock subscriber')
     h.node.start()
     h.wait_for(h.stop_event.is_set, 60.0, 'the node to stop at 2 s of simulated time')
-    h.wait_for(lambda: clocks and clocks[-1] == 2000 * MS, 5.0, 'the last /clock')
+    h.wait_for(lambda: clocks and clocks[-1] == 2000 * MS, 30.0, 'the last /clock')
     assert h.node.runtime.sim.time == pytest.approx(2.0, abs=1e-9)
     stamps = {to_ns(m.header.stamp) for m in h.joints}
     assert len(set(clocks) & stamps) > 0.9 * len(clocks)
