@@ -36,7 +36,7 @@ def test_the_mutated_modules_their_tests_and_the_kernel_mutants_exist():
 
 
 def sources(tool):
-    """The bytes of every file the tool mutates, by path."""
+    """Return the bytes of every file the tool mutates, by path."""
     return {path: (REPO / path).read_bytes() for path in [*tool.MODULES, tool.KERNEL]}
 
 
