@@ -291,3 +291,15 @@ def test_a_bad_full_load_table_is_refused_saying_what_is_allowed(speeds, torques
     from drivetrain_sim.core.model import ParameterError
     with pytest.raises(ParameterError, match=says):
         EngineMap(speeds_rpm=speeds, torques=torques)
+
+
+def test_the_steady_start_at_rest_is_the_twist_of_the_mean_torque():
+    """steady_start(): at rest, the shaft and absorber twisted by Mg/C, t = 0, φe = 0."""
+    sim = Simulator(Drivetrain(mean_torque=232.0), step=1e-4)
+    sim.run(10)
+    sim.steady_start()
+    twist = 232.0 / 1160.0
+    np.testing.assert_array_equal(sim.y, [twist, 0.0, 0.0, 0.0, twist, 0.0])
+    out = sim.outputs()
+    assert (out.time, sim.phase) == (0.0, 0.0)
+    assert out.shaft_torque == pytest.approx(232.0, rel=1e-15) and out.absorber_torque == 0.0
