@@ -90,7 +90,12 @@ KERNEL_MUTANTS = [
 ]
 
 SMOKE_MODULE = 'drivetrain_sim/core/loads.py'
-SMOKE_TESTS = ['test/core/test_outputs.py']
+#: The smoke run's tests: the hand-made load and engine laws alone (seconds).
+SMOKE_TESTS = ['test/core/test_outputs.py::'
+               'test_road_load_by_hand_forwards_backwards_and_at_standstill',
+               'test/core/test_outputs.py::'
+               'test_the_load_torque_of_a_car_rolling_backwards_is_the_road_load_law',
+               'test/core/test_outputs.py::test_engine_torque_is_the_throttle_times_the_table']
 
 
 def scratch_copy():
@@ -167,7 +172,7 @@ def outcomes(session):
 
 def mutate_module(root, module, tests, sample, seed, timeout):
     """Run one module's mutants in the scratch copy; return its result dict."""
-    tests = [t for t in tests if (root / t).exists()]
+    tests = [t for t in tests if (root / t.split('::')[0]).exists()]
     command = ' '.join(shlex.quote(word) for word in PYTEST + tests)
     stem = module.replace('/', '_').removesuffix('.py')
     config = root / f'{stem}.toml'
