@@ -9,11 +9,10 @@ compared run to run.
 
 import glob
 import os
-from pathlib import Path
 import subprocess
 import sys
 
-from rosbags.highlevel import AnyReader
+from testkit import read_back, topic_ending
 
 #: The agreement docs/examples.md states for the peak shaft torque of a 2-s run-up with the
 #: offline run of its ramp: its peak is a crest near the ramp's steep end, where a late
@@ -27,13 +26,9 @@ def ramp_peak(path, after=0.0):
 
     after: leave out the first `after` s of the ramp.
     """
-    throttle, torque = [], []
-    with AnyReader([Path(path)]) as reader:
-        for connection, log_time, raw in reader.messages():
-            topic = connection.topic
-            if topic.endswith('/engine/throttle') or topic.endswith('/drivetrain/shaft_torque'):
-                value = reader.deserialize(raw, connection.msgtype).data
-                (throttle if 'throttle' in topic else torque).append((log_time, value))
+    messages = read_back(path)
+    throttle = [(t, m.data) for t, m in topic_ending(messages, '/engine/throttle')]
+    torque = [(t, m.data) for t, m in topic_ending(messages, '/drivetrain/shaft_torque')]
     throttle.sort()
     start, end = throttle[0][0], throttle[-1][0]
     peak = max(v for t, v in torque if start + after * 1e9 <= t <= end)

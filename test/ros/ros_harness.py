@@ -11,7 +11,6 @@ from pathlib import Path
 import subprocess
 import sys
 import threading
-import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
@@ -29,6 +28,7 @@ from std_srvs.srv import Trigger
 from drivetrain_sim.ros.diagnostics import named
 from drivetrain_sim.ros.node import DrivetrainNode
 from drivetrain_sim.files.config import load_parameter_file
+from testkit import wait_for
 
 #: The installed node script of this venv.
 NODE = Path(sys.executable).parent / 'drivetrain_node'
@@ -118,13 +118,8 @@ class Harness:
 
     # -- waiting -------------------------------------------------------------
     def wait_for(self, predicate, timeout=10.0, what='condition'):
-        """Poll predicate until true; fail with `what` after timeout seconds."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return
-            time.sleep(0.002)
-        raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+        """Poll predicate until true; fail with `what` after timeout seconds (testkit's)."""
+        wait_for(predicate, timeout, what)
 
     def wait_inputs(self, count, timeout=10.0):
         """Wait until the node has taken `count` inputs (accepted or refused) in all."""

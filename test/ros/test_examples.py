@@ -17,9 +17,9 @@ import sys
 
 from mcap.reader import make_reader
 import pytest
-from rosbags.highlevel import AnyReader
 
 from drivetrain_sim.ros.recorder import read_parameters
+from testkit import read_back, topic_ending
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = REPO / 'examples'
@@ -96,12 +96,7 @@ def live_run(tmp_path_factory):
 
 def recorded(path, suffix):
     """Values of the recording's topic ending in suffix (Float64), in log-time order."""
-    rows = []
-    with AnyReader([Path(path)]) as reader:
-        for connection, log_time, raw in reader.messages():
-            if connection.topic.endswith(suffix):
-                rows.append((log_time, reader.deserialize(raw, connection.msgtype).data))
-    return [v for _, v in sorted(rows)]
+    return [m.data for _, m in topic_ending(read_back(path), suffix)]
 
 
 def test_set_parameter_applies_and_reports_refusals(live_run):
