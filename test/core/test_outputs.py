@@ -303,3 +303,21 @@ def test_the_steady_start_at_rest_is_the_twist_of_the_mean_torque():
     out = sim.outputs()
     assert (out.time, sim.phase) == (0.0, 0.0)
     assert out.shaft_torque == pytest.approx(232.0, rel=1e-15) and out.absorber_torque == 0.0
+
+
+def test_the_default_engine_table_by_hand_between_its_points():
+    """ZMZ-24D-like: 130 N·m at 800 rpm (110 → 150 over 600–1000), 186 at its 2400-rpm peak."""
+    table = EngineMap()
+    rad_s = 2.0 * math.pi / 60.0
+    assert table.full_load_torque(800.0 * rad_s) == pytest.approx(130.0, rel=1e-12)
+    assert table.full_load_torque(2400.0 * rad_s) == pytest.approx(186.0, rel=1e-12)
+    assert table.full_load_torque(3950.0 * rad_s) == pytest.approx(164.0, rel=1e-12)
+
+
+@pytest.mark.parametrize('grade', [math.pi / 2, -1.6, 2.0, 3.0])
+def test_a_grade_of_a_right_angle_or_more_is_refused(grade):
+    """A road steeper than vertical is no road: (−π/2, π/2) only, said in one line."""
+    from drivetrain_sim.core.model import ParameterError
+    with pytest.raises(ParameterError, match=r'must be in \(-pi/2, pi/2\)'):
+        RoadLoad(grade=grade)
+    RoadLoad(grade=1.5)
