@@ -76,3 +76,20 @@ def test_a_drive_that_turns_non_finite_keeps_only_the_good_cycles():
     out, done, fault = runtime.drive(runtime.cycle_steps, np.full(5, 0.5), np.zeros(5))
     assert fault and done == 1 and len(out.time) == 0
     assert runtime.faults == 1 and runtime.sim.is_finite()
+
+
+def test_the_load_model_is_the_one_named():
+    """load.model road: the road-load law at the vehicle's speed; constant: load.torque."""
+    road = Runtime({'initial.speed': 100.0})
+    v = 100.0 * 0.34 / 4.1
+    force = 1420.0 * 9.80665 * 0.015 * math.tanh(v / 0.5) + 0.5 * 1.2 * 0.9 * v * v
+    assert road.sim.outputs().load_torque == pytest.approx(force * 0.34 / 4.1, rel=1e-12)
+    constant = Runtime({'load.model': 'constant', 'load.torque': 150.0})
+    assert constant.cycle(0.0).outputs.load_torque == 150.0
+
+
+def test_a_publish_period_of_one_physics_step_is_allowed():
+    """1 kHz publishing with a 1-ms step: one step a cycle; 0.3 of a step is refused."""
+    assert Runtime({'timing.step': 1e-3}).cycle_steps == 1
+    with pytest.raises(ParameterError, match='whole number of steps'):
+        Runtime({'timing.step': 1e-4, 'publish_rate': 300.0})
