@@ -165,3 +165,25 @@ def test_inputs_stamped_with_a_parameter_change_apply_before_it_counted_and_repo
             rt.apply({'absorber.inertia': 0.006})
         manual.append(float(rt.cycle(k * period).outputs.shaft_torque))
     assert [v for _, v in sink.outputs] == manual
+
+
+def test_inputs_listed_before_a_change_at_its_time_are_reported_before_it():
+    """The sink hears the two inputs stamped 0.05 s, then the change of the same time."""
+    class Order(Sink):
+        """Keep every event reported, in order."""
+
+        def __init__(self):
+            """Start empty."""
+            self.events = []
+
+        def on_event(self, event, accepted, reason):
+            """Keep the event's kind and value."""
+            self.events.append((event.kind, event.value, accepted))
+
+    events = [Event(0.05, INPUT, THROTTLE, 0.8), Event(0.05, INPUT, THROTTLE, 3.0),
+              Event(0.05, PARAMETERS, '', {'absorber.inertia': 0.006}),
+              Event(0.05, INPUT, THROTTLE, 0.4)]
+    sink = Order()
+    drive(Runtime(), ticks_of(0.06, 1e-3), events, sink)
+    assert sink.events == [(INPUT, 0.8, True), (INPUT, 3.0, False),
+                           (PARAMETERS, {'absorber.inertia': 0.006}, True), (INPUT, 0.4, True)]
