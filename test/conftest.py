@@ -19,8 +19,9 @@ os.environ['MPLBACKEND'] = 'Agg'
 # Without a sourced ROS, the venv holding the ROS wheels is the ament prefix.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
-# The folders mirror the package; a few helpers are shared across them by module name
-# (ros_harness, test_view's rrd reader, test_visualization's rerun server).
+# The folders mirror the package; the helpers shared across them are modules on the path
+# by name (test/helpers/testkit.py, test/helpers/rerun_kit.py, test/ros/ros_harness.py):
+# a test module never imports another.
 sys.path[:0] = sorted(str(p) for p in Path(__file__).parent.iterdir()
                       if p.is_dir() and not p.name.startswith(('.', '_')))
 
@@ -29,6 +30,20 @@ from drivetrain_sim import single_threaded_blas  # noqa: E402
 import pytest  # noqa: E402
 
 single_threaded_blas()
+
+# Hypothesis draws the same examples on every run (seeded from each test), so a failure
+# in CI is replayed by running the suite again, and prints the blob that reproduces it.
+# DRIVETRAIN_SIM_HYPOTHESIS=explore draws fresh examples (and keeps failures in .hypothesis/).
+try:
+    from hypothesis import settings as _hypothesis_settings
+except ImportError:          # the pure tests run without it too
+    _hypothesis_settings = None
+if _hypothesis_settings is not None:
+    _hypothesis_settings.register_profile('repeatable', derandomize=True, print_blob=True,
+                                          database=None)
+    _hypothesis_settings.register_profile('explore', print_blob=True)
+    _hypothesis_settings.load_profile(
+        'explore' if os.environ.get('DRIVETRAIN_SIM_HYPOTHESIS') == 'explore' else 'repeatable')
 
 
 def pytest_collection_modifyitems(config, items):

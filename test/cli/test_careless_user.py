@@ -20,6 +20,7 @@ from mcap.writer import Writer
 import pytest
 
 from drivetrain_sim.core.parameters import SPECS
+from testkit import stop_process, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'gaz_paper.yaml'
@@ -299,14 +300,13 @@ def test_ctrl_c_in_simulate_keeps_the_part_never_the_final_name(tmp_path):
     proc = subprocess.Popen([str(CLI), 'simulate', str(SCENARIO), '--set',
                              'timing.duration=1000', '--out', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 30
-    # Interrupted once a first chunk of outputs is in the file (1 MiB chunks).
-    while time.monotonic() < deadline and not (part.exists() and
-                                               part.stat().st_size > 100_000):
-        time.sleep(0.01)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+    try:
+        # Interrupted once a first chunk of outputs is in the file (1 MiB chunks).
+        wait_for(lambda: part.exists() and part.stat().st_size > 100_000, 60.0,
+                 'a first chunk in the .part', interval=0.01)
+    finally:
+        code, _, stderr = stop_process(proc, signal.SIGINT, timeout=60)
+    assert code == 130, stderr
     assert 'Traceback' not in stderr and 'interrupted at t =' in stderr, stderr
     assert not out.exists()
     kept = messages(part, '')                 # a whole MCAP, read back by mcap
@@ -334,13 +334,23 @@ def test_replay_to_nobody_says_so_and_fails(recording, clock):
 
 
 @pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_replay_stopped_by_a_signal_is_one_line(recording, sig, code):
-    proc = subprocess.Popen([str(CLI), 'replay', str(recording), '--namespace', '/nobody'],
+def test_replay_stopped_by_a_signal_is_one_line(recording, sig, code, ros):
+    import rclpy
+    namespace = f'/nobody_{os.getpid()}_{sig.value}'
+    proc = subprocess.Popen([str(CLI), 'replay', str(recording), '--namespace', namespace],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.0)                # waiting for a subscriber
-    proc.send_signal(sig)
-    _, stderr = proc.communicate(timeout=30)
-    assert proc.returncode == code, stderr
+    probe = rclpy.create_node('replay_watcher')
+    try:
+        # Signalled while it waits for a subscriber: once its publishers are in the graph
+        # (its handlers are set before, in cli/main.py), 60 s only as a guard.
+        wait_for(lambda: sum(probe.count_publishers(f'{namespace}/engine/{topic}')
+                             for topic in ('throttle', 'torque')) > 0, 60.0,
+                 "the replay's publishers", interval=0.05)
+        assert proc.poll() is None, proc.communicate()[1]
+    finally:
+        probe.destroy_node()
+        code_got, _, stderr = stop_process(proc, sig, timeout=30)
+    assert code_got == code, stderr
     assert 'Traceback' not in stderr and len(stderr.strip().splitlines()) == 1, stderr
 
 
@@ -450,8 +460,7 @@ def test_replay_says_it_left_parameter_changes_out(recording, tmp_path):
     try:
         done = run(CLI, 'replay', changed, '--namespace', '/rp1', '--rate', '4')
     finally:
-        node.send_signal(signal.SIGINT)
-        node.communicate(timeout=30)
+        stop_process(node, timeout=30)
     assert done.returncode == 0, done.stderr
     assert '1 recorded parameter changes were not replayed (--parameters replays them)' \
         in done.stderr
@@ -478,8 +487,7 @@ def test_replay_parameters_reproduces_a_change_in_lockstep(recording, tmp_path):
         done = run(CLI, 'replay', source, '--namespace', '/rp2', '--clock', '--parameters',
                    '--rate', '4', timeout=120)
     finally:
-        node.send_signal(signal.SIGINT)
-        node.communicate(timeout=30)
+        stop_process(node, timeout=30)
     assert done.returncode == 0, done.stderr
     assert '1 parameter changes' in done.stdout and 'not replayed' not in done.stderr
     assert [t for t, _ in messages(recorded, '/rp2/drivetrain_sim/parameter_changes')] == \

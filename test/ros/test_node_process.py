@@ -15,8 +15,8 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from ros_harness import DEEP_BEST_EFFORT
+from testkit import joint_states_in, PAPER_CONFIG as CONFIG, spin_until, stop_process
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'gaz_paper.yaml'
 NODE = Path(sys.executable).parent / 'drivetrain_node'
 
 
@@ -33,16 +33,6 @@ def start(*ros_args):
     return subprocess.Popen(
         [str(NODE), '--ros-args', '--params-file', str(CONFIG), *ros_args],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ.copy())
-
-
-def spin_until(node, predicate, timeout, what):
-    """Spin node until predicate() is true; fail after timeout seconds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.01)
-        if predicate():
-            return
-    raise AssertionError(f'timed out waiting for {what}')
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
@@ -62,8 +52,9 @@ def test_process_serves_and_stops_cleanly_on_signal(sig):
         # A mean torque above the constant resistance Mc = 200 N·m accelerates the car.
         spin_until(probe, lambda: torque.get_subscription_count() > 0, 10.0, 'subscriber')
         speed_before = joints[-1].velocity[1]
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
+        # Until the car gained 5 rad/s (about 1 s of it here), 30 s only as a guard.
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and joints[-1].velocity[1] <= speed_before + 5.0:
             torque.publish(Float64(data=400.0))
             rclpy.spin_once(probe, timeout_sec=0.01)
         assert joints[-1].velocity[1] > speed_before + 5.0
@@ -75,28 +66,22 @@ def test_process_serves_and_stops_cleanly_on_signal(sig):
         assert future.result().success
     finally:
         probe.destroy_node()
-        proc.send_signal(sig)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
+        code, out, err = stop_process(proc, sig, timeout=20)
+    assert code == 0, err
     assert 'Traceback' not in err and 'Traceback' not in out
 
 
 def test_refused_start_parameter_exits_with_a_clear_message():
     """A negative absorber inertia in the start parameters: exit code 2 and the reason."""
     proc = start('-p', 'absorber.inertia:=-1.0')
-    out, err = proc.communicate(timeout=30)
+    try:
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 2
     assert 'absorber.inertia' in err and 'Traceback' not in err
-
-
-def joint_states_in(path):
-    """Count drivetrain/joint_states in an MCAP with rosbags (an independent reader)."""
-    from rosbags.highlevel import AnyReader
-    with AnyReader([Path(path)]) as reader:
-        connections = [c for c in reader.connections if c.topic.endswith('joint_states')]
-        stamps = [reader.deserialize(raw, c.msgtype).header.stamp
-                  for c, _, raw in reader.messages(connections=connections)]
-    return [s.sec * 1_000_000_000 + s.nanosec for s in stamps]
 
 
 def test_sigint_finishes_the_recording(tmp_path):
@@ -111,26 +96,40 @@ def test_sigint_finishes_the_recording(tmp_path):
         spin_until(probe, lambda: len(joints) > 1500, 30.0, 'joint_states')
     finally:
         probe.destroy_node()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
+        code, out, err = stop_process(proc, signal.SIGINT, timeout=20)
+    assert code == 0, err
     assert path.exists() and not Path(str(path) + '.part').exists()
     recorded = set(joint_states_in(path))
     seen = {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in joints}
     assert seen <= recorded and len(recorded) >= len(seen)
 
 
+def flushed_joint_states(part):
+    """Count the joint_states of a growing .part up to its last whole record (mcap's reader)."""
+    from mcap.reader import NonSeekingReader
+    count = 0
+    try:
+        with open(part, 'rb') as file:
+            for _, channel, _ in NonSeekingReader(file).iter_messages(log_time_order=False):
+                count += channel.topic.endswith('joint_states')
+    except Exception:  # noqa: B902 - the end still being written
+        pass
+    return count
+
+
 def test_sigkill_leaves_what_was_flushed_and_recover_completes_it(tmp_path):
-    """SIGKILL after ~2.5 s: the .part holds >= 1 s of samples; `recover` mends it."""
+    """SIGKILL once the .part holds >= 1 s of flushed samples; `recover` mends it."""
     path = tmp_path / 'killed.mcap'
     proc = start('-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
     part = Path(str(path) + '.part')
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and (not part.exists() or part.stat().st_size < 50_000):
-        time.sleep(0.1)
-    time.sleep(1.5)
-    proc.kill()
-    proc.communicate(timeout=20)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not (
+                part.exists() and flushed_joint_states(part) >= 1000):
+            time.sleep(0.2)
+    finally:
+        proc.kill()
+        proc.communicate(timeout=20)
     assert part.exists() and not path.exists()
     cli = Path(sys.executable).parent / 'drivetrain-sim'
     fixed = subprocess.run([str(cli), 'recover', str(part), '--json'], capture_output=True,
