@@ -23,7 +23,7 @@ from simulation_interfaces.srv import (GetSimulationState, GetSimulatorFeatures,
                                        ResetSimulation, SetSimulationState, StepSimulation)
 
 from ros_harness import node_process, Spinner, to_ns
-from test_interfaces import UPSTREAM_HASHES
+from upstream_hashes import UPSTREAM_HASHES
 
 pytestmark = pytest.mark.usefixtures('ros')
 
@@ -209,7 +209,8 @@ def test_the_node_advertises_upstreams_type_hashes(harness, action_client):
     client = action_client(h)
     assert client.wait_for_server(timeout_sec=5.0)
     topic = f'{h.ns}/drivetrain_sim/simulate_steps/_action/feedback'
-    h.wait_for(lambda: h.probe.get_publishers_info_by_topic(topic), 5.0, 'the feedback')
+    # Discovery of a new endpoint took seconds under load: the deadline is only a guard.
+    h.wait_for(lambda: h.probe.get_publishers_info_by_topic(topic), 30.0, 'the feedback')
     (info,) = h.probe.get_publishers_info_by_topic(topic)
     assert info.topic_type == 'simulation_interfaces/action/SimulateSteps_FeedbackMessage'
     assert str(info.topic_type_hash) == \

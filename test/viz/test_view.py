@@ -249,7 +249,7 @@ def test_headless_view_without_save_writes_beside_the_mcap(tmp_path):
 def test_a_viewer_that_never_listens_is_given_up_for_a_file(tmp_path, monkeypatch):
     # A display is set but the spawned viewer dies at once (rr.spawn still returns):
     # simulated by a spawn that does nothing, on a port where nothing listens.
-    from test_visualization import free_port
+    from rerun_kit import free_port
     calls = []
     monkeypatch.setattr(view.rr, 'spawn', lambda **kwargs: calls.append(kwargs))
     monkeypatch.setattr(view, 'VIEWER_PORT', free_port())
