@@ -1110,7 +1110,7 @@ def main(argv=None):
     for where, count, share in top:
         print(f'    {share * 100:5.1f} %  {count:5.1f} calls/cycle  {where}')
     print()
-    print('Goals (issue 11)' + (' -- --quick: short runs, fixed costs weigh more; '
+    print('Goals (speed and accuracy)' + (' -- --quick: short runs, fixed costs weigh more; '
                                 'the full run decides:' if args.quick else ':'))
     for name, best in (('A', a_best), ('B', b['best'])):
         what = (f'{name}: {"paper case" if name == "A" else "throttle run-up"}, faster than the '

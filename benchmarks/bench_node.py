@@ -1,5 +1,5 @@
 """
-Benchmark: the node's loop in real time, its speed in fast mode, its memory (issue 7, parts 2-4).
+Benchmark: the node's loop in real time, its speed in fast mode, its memory (parts 2-4), the test rig (part 5).
 
 Usage: .venv/bin/python benchmarks/bench_node.py [--quick] [--profile | --no-profile]
        .venv/bin/python benchmarks/bench_node.py --rig | --smoke   (part 5 alone)
@@ -10,7 +10,7 @@ a subprocess; this process listens and drives it.
 
 2  Node loop, realtime mode, 1 kHz publishing, measured for 30 s (8 s with
    --quick) after 2 s (0.5 s) of output, once with recording on and once off
-   (issue 4 asks for both in one run). The built-in car with load.model
+   (both in one run, so the cost of recording is a ratio of one run). The built-in car with load.model
    constant (200 N·m), excitation.amplitude 0 and engine.mean_torque 200, so
    the JointState effort[0] of joint 'engine' is exactly the mean torque Mg;
    this process publishes engine/torque steps alternating 150 and 250 N·m
@@ -55,7 +55,7 @@ a subprocess; this process listens and drives it.
    second half, the hour extrapolated from it; what the imports alone cost
    (not with --quick). `make soak` runs the real hour.
 
-5  The test rig (issue 12): a realtime node (part 2's parameters, recording
+5  The test rig: a realtime node (part 2's parameters, recording
    off) under engine/torque steps every 9-11 ms, 15 s a run (4 s with
    --quick), once as shipped and once with each real-time setting
    (realtime.priority, cpu_affinity, lock_memory, switch_interval), then
@@ -131,7 +131,7 @@ STEP_EVERY = (0.090, 0.110)      # s between steps, uniformly random
 GOAL_RATE_TOLERANCE = 0.005      # within 0.5 % of 1 kHz
 GOAL_JITTER_RATIO = 1.5          # node p99 / floor p99
 GOAL_LATENCY_P99 = 2.0e-3        # s
-GOAL_FAST = 20.0                 # simulated s per wall s (issue 11)
+GOAL_FAST = 20.0                 # simulated s per wall s, with recording
 GOAL_STARTUP = 2.0               # s from the node's process start to its first output
 SWITCH_INTERVAL = 0.0005         # the profile's GIL experiment: sys.setswitchinterval, s
 MEMORY_ALLOWANCE = (5 * 2**20, 0.05)   # constant memory: the hour within 5 MiB or 5 %
@@ -287,7 +287,7 @@ def profile_child(spec):
     node.pub_joints.publish = joints_publish
     if node.recorder is not None:
         node.recorder.write = sections['Recorder.write() x5'].wrap(node.recorder.write)
-    # Inputs are taken by the loop thread (issue 12): time its offer of each take.
+    # Inputs are taken by the loop thread: time its offer of each take.
     on_input = sections['loop: inputs offered'].wrap(node._offer)
 
     def input_callback(taken, now):
@@ -1491,8 +1491,8 @@ def goal_lines(out, floor, runs, on_alone, fast, memory, quick):
     goals.append((f'4: constant memory over an hour (extrapolated growth within max(5 MiB, 5 %) '
                   f'of warm): {growth / mib:+.1f} MiB, allowance {allowance / mib:.1f} MiB',
                   growth <= allowance))
-    out += ['', 'Goals (issue 7, parts 2-4; the loop timing with recording on and off of '
-            'issue 4; fast mode and start-up of issue 11):']
+    out += ['', 'Goals (parts 2-4: the loop timing with recording on and off, fast mode, '
+            'start-up, memory):']
     for text, ok in goals:
         out.append(f'  {text}' if ok is None else f'  {text} -> {"MET" if ok else "MISSED"}')
     if quick:
@@ -1501,7 +1501,7 @@ def goal_lines(out, floor, runs, on_alone, fast, memory, quick):
 
 
 # ======================================================================================
-# Part 5: the test rig (issue 12)
+# Part 5: the test rig
 # ======================================================================================
 
 RIG_STEP_EVERY = (0.009, 0.011)    # s between torque steps: ~100 latency samples a second
@@ -1658,7 +1658,7 @@ def rig_part(seconds, directory, smoke=False):
 def rig_lines(out, part, seconds, smoke):
     """Part 5's tables and their goals; return the goals [(text, ok)]."""
     runs, calls = part
-    out += ['', f'5  Test rig (issue 12): realtime node, engine/torque steps every '
+    out += ['', f'5  Test rig: realtime node, engine/torque steps every '
             f'{RIG_STEP_EVERY[0] * 1e3:g}-{RIG_STEP_EVERY[1] * 1e3:g} ms, latency from the '
             'publish call here to the joint_states taken here (its own thread) with that '
             'effort; a bare '
@@ -1696,7 +1696,7 @@ def rig_lines(out, part, seconds, smoke):
                   f'realtime node\'s ({ms(rt[1])} ms) + 5 ms: {ms(fast[1])} ms',
                   fast[1] <= rt[1] + GOAL_FAST_CALL_MARGIN
                   and not calls['fast']['unanswered']))
-    out += ['', 'Goals (issue 12):']
+    out += ['', 'Goals (the test rig):']
     for text, ok in goals:
         out.append(f'  {text} -> {"MET" if ok else "MISSED"}')
     if smoke:
@@ -1735,7 +1735,7 @@ def main(argv=None):
     drivetrain_sim.single_threaded_blas()
     begin = time.monotonic()
     seconds = 8.0 if args.quick else 30.0
-    # Sized in simulated time for a fast mode of 20-30x real time (issue 11).
+    # Sized in simulated time for a fast mode of 20-30x real time.
     fast_duration = 60.0 if args.quick else 300.0
     mem_duration = 300.0 if args.quick else 1800.0
     rss_every = 0.25 if args.quick else 1.0

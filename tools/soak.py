@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """
-Soak test of drivetrain_node: long runs with recording, memory and the file checked (issue 8).
+Soak test of drivetrain_node: long runs with recording, memory and the file checked.
 
 Usage (from the checkout, with the venv's Python)::
 

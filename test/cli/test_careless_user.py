@@ -1,5 +1,5 @@
 """
-A careless user is never misled (issue 13): the real commands on real files.
+A careless user is never misled: the real commands on real files.
 
 Each test runs `drivetrain-sim` or `drivetrain_node` as a process, as a user
 would, and checks what the user reads (one line on stderr, the exit code)

@@ -87,7 +87,7 @@ def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
     out, doc = smoke('bench_core.py', tmp_path)
     assert len(doc['goals']) == 9
     for heading in ('A. Paper case', 'B. Throttle run-up', 'C. drivetrain-sim simulate',
-                    'D. The described rear-wheel-drive car', 'convergence:', 'Goals (issue 11)'):
+                    'D. The described rear-wheel-drive car', 'convergence:', 'Goals (speed and accuracy)'):
         assert heading in out, heading
     # The simulated file of case C holds every output at every tick.
     line = next(line for line in out.splitlines() if 'messages per topic' in line)
@@ -109,13 +109,13 @@ def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(
 
 def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
     """
-    bench_node --smoke: part 5's baseline, flood and calls, each goal of issue 12 judged.
+    bench_node --smoke: part 5's baseline, flood and calls, each goal of the test rig judged.
 
     It reads the node's /diagnostics as ros.diagnostics names them: a renamed status
     or value it needs fails here, not in a benchmark nobody runs.
     """
     out, doc = smoke('bench_node.py', tmp_path)
-    assert '5  Test rig (issue 12)' in out
+    assert '5  Test rig:' in out
     verdicts = re.findall(r'^  5: .* -> (MET|MISSED)$', out, re.M)
     assert len(verdicts) == 4, out[-2000:]
     rows = {line.split()[0] for line in out.splitlines() if line.startswith('   ')}

@@ -1,5 +1,5 @@
 """
-The test-rig interface of the node (issue 12), through real rclpy over loopback DDS.
+The test-rig interface of the node (pause, step, lockstep), through real rclpy over loopback DDS.
 
 The input taken in the loop, pause/step/resume in the three modes, /clock's
 jump and silence, SIGINT in a long catch-up and the real-time parameters'

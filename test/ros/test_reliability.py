@@ -1,5 +1,5 @@
 """
-Faults a running node must survive, through its real interface (issue 8).
+Faults a running node must survive, through its real interface.
 
 A flood of inputs at 10x the expected rate, an input publisher killed
 mid-run, a second node of the same name, the rerun viewer killed while the
@@ -666,7 +666,7 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
     so the recording must say nothing was dropped: docs/usage.md, "Nothing is
     dropped in the normal case". Inputs that arrive after the last cycle,
     while the node closes the file, have no effect on the run (the loop no
-    longer takes them: issue 12).
+    longer takes them).
     """
     from mcap.reader import make_reader
     ns, path = namespace(), tmp_path / 'fast.mcap'
