@@ -20,12 +20,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-
-from ..core import parameters as P
-from ..core.analysis import undamped_modes
-from ..core.drive_metrics import summarize
-
 CASES = (('with_absorber', True), ('without_absorber', False))
 
 
@@ -64,6 +58,8 @@ def node_command():
 
 def predicted_resonances(order):
     """Vehicle speeds, km/h, at which engine order `order` meets each natural frequency."""
+    from ..core import parameters as P
+    from ..core.analysis import undamped_modes
     values = P.defaults()
     road = P.road_load(values)
     out = {}
@@ -94,6 +90,7 @@ class NotReady(RuntimeError):
 
 def _start_nodes(paths, extra_args):
     """Start one drivetrain_node per case; they run until the demo stops them (SIGINT)."""
+    from ..core import parameters as P
     values = P.defaults()
     # Until the first throttle arrives (the ms after the reset) the node drives
     # engine.mean_torque: the ramp's first torque, so that gap changes nothing.
@@ -323,6 +320,9 @@ def stall_note(stalled, stall):
 
 def report(paths, procs, duration):
     """Summarize each case from its recording and print it; return {case: DriveSummary}."""
+    import numpy as np
+    from ..core import parameters as P
+    from ..core.drive_metrics import summarize
     from ..files.recording import read_run
     road = P.road_load(P.defaults())
     order = P.defaults()['excitation.order']

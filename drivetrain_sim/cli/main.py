@@ -9,36 +9,36 @@ like Ctrl-C.
 """
 
 import argparse
+import importlib
 import os
 import signal
 import sys
 
-from ..core import kernel
 from .. import single_threaded_blas
-from . import analyze, demo, export, info, paper, recover, replay, simulate, sweep, tune, view
 
-#: (name, module, help) of each subcommand, in the order of the help.
+#: (name, help) of each subcommand, in the order of the help; its module is cli/NAME.py,
+#: imported when the parser is built, inside main's Ctrl-C rule (sweep's loads numpy).
 SUBCOMMANDS = (
-    ('paper', paper, "run the paper's Figure 4 program beside the exact solution and compare "
-                     'with what the paper states'),
-    ('analyze', analyze, 'natural frequencies, mode shapes and shaft-torque response over '
-                         'engine and vehicle speed, with and without the absorber'),
-    ('tune', tune, "recommend Cn, Jn, dn: the paper's criterion, Den Hartog's optimum and a "
-                   'numerical optimum over a band'),
-    ('simulate', simulate, 'run the model offline from a scenario (.yaml) or the inputs of a '
-                           'recording (.mcap); write an MCAP'),
-    ('recover', recover, 'write a complete MCAP from what a killed recorder flushed '
-                         '(NAME.mcap.part)'),
-    ('replay', replay, "publish a recording's inputs (and /clock) with their original timing "
-                       'to a running node'),
-    ('view', view, 'show a recording in rerun with the live blueprint, its envelope, dynamic '
-                   'factor and order view; saves an .rrd where there is no display'),
-    ('demo', demo, 'what `make run` runs: two drivetrain_node processes (with and without the '
-                   'absorber) on a throttle run-up'),
-    ('sweep', sweep, 'many designs over many drives (scenarios, recordings) to a Parquet '
-                     'table, locally or on a Dask cluster'),
-    ('info', info, "a recording's parameters, duration, message counts and peaks"),
-    ('export', export, 'a recording as a table: CSV or Parquet, a row per published sample'),
+    ('paper', "run the paper's Figure 4 program beside the exact solution and compare "
+     'with what the paper states'),
+    ('analyze', 'natural frequencies, mode shapes and shaft-torque response over '
+     'engine and vehicle speed, with and without the absorber'),
+    ('tune', "recommend Cn, Jn, dn: the paper's criterion, Den Hartog's optimum and a "
+     'numerical optimum over a band'),
+    ('simulate', 'run the model offline from a scenario (.yaml) or the inputs of a '
+     'recording (.mcap); write an MCAP'),
+    ('recover', 'write a complete MCAP from what a killed recorder flushed '
+     '(NAME.mcap.part)'),
+    ('replay', "publish a recording's inputs (and /clock) with their original timing "
+     'to a running node'),
+    ('view', 'show a recording in rerun with the live blueprint, its envelope, dynamic '
+     'factor and order view; saves an .rrd where there is no display'),
+    ('demo', 'what `make run` runs: two drivetrain_node processes (with and without the '
+     'absorber) on a throttle run-up'),
+    ('sweep', 'many designs over many drives (scenarios, recordings) to a Parquet '
+     'table, locally or on a Dask cluster'),
+    ('info', "a recording's parameters, duration, message counts and peaks"),
+    ('export', 'a recording as a table: CSV or Parquet, a row per published sample'),
 )
 #: The subcommands that step the model: they say so when the compiled kernel is missing.
 _STEPPING = ('simulate', 'tune', 'demo', 'view', 'sweep')
@@ -56,7 +56,8 @@ def build_parser():
     parser.add_argument('--version', action='version',
                         version=f'drivetrain-sim (drivetrain_sim) {version()}')
     sub = parser.add_subparsers(dest='command', required=True)
-    for name, module, text in SUBCOMMANDS:
+    for name, text in SUBCOMMANDS:
+        module = importlib.import_module(f'{__package__}.{name}')
         command = sub.add_parser(name, help=text)
         module.add_arguments(command)
         command.set_defaults(func=module.main)
@@ -65,7 +66,19 @@ def build_parser():
 
 def main(argv=None):
     """Entry point of the `drivetrain-sim` console script."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        # Ctrl-C before a subcommand runs (numpy and scipy still loading): one line too.
+        from ..core.errors import INTERRUPTED
+        print('drivetrain-sim: interrupted (Ctrl-C) while starting: nothing was run',
+              file=sys.stderr)
+        return INTERRUPTED
+
+
+def _main(argv):
     args = build_parser().parse_args(argv)
+    from ..core import kernel          # numpy: after the parser, so --help stays quick
     single_threaded_blas()
     if not kernel.available() and args.command in _STEPPING:
         # Slower, not wrong: say so once, on stderr, so that --json output stays clean.

@@ -710,3 +710,24 @@ def test_a_recording_of_rpm_speeds_is_read_as_the_same_table_in_rad_s():
                                                        torques=tuple(torques))
     for w in (0.0, 40.0, 100.0, 157.08, 300.0, 600.0):
         assert abs(upgraded.full_load_torque(w) - reference.full_load_torque(w)) < 1e-9, w
+
+
+@pytest.mark.parametrize('delay', [0.15, 0.3, 0.6])
+def test_ctrl_c_while_the_command_starts_is_one_line(tmp_path, delay):
+    """A SIGINT while numpy and scipy still load (or just after) gives one line, exit 130."""
+    process = subprocess.Popen([str(CLI), 'paper'], cwd=tmp_path, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(delay)
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        stop_process(process)
+    if process.returncode == -signal.SIGINT:
+        pytest.skip('the signal came before Python took SIGINT over (its default ends the '
+                    'process at once)')
+    if process.returncode == 0:
+        pytest.skip(f'paper finished within {delay} s: nothing left to interrupt')
+    assert 'Traceback' not in err, err
+    assert process.returncode == 130 and len(err.strip().splitlines()) == 1, err
+    assert 'interrupted' in err.lower(), err

@@ -21,11 +21,10 @@ from drivetrain_sim.cli.main import SUBCOMMANDS
 CLI = Path(__file__).resolve().parents[2] / 'drivetrain_sim' / 'cli'
 
 
-@pytest.mark.parametrize('name, module', [(n, m) for n, m, _ in SUBCOMMANDS],
-                         ids=[n for n, _, _ in SUBCOMMANDS])
-def test_each_subcommand_is_its_own_module(name, module):
+@pytest.mark.parametrize('name', [n for n, _ in SUBCOMMANDS])
+def test_each_subcommand_is_its_own_module(name):
     """cli/NAME.py, with add_arguments(parser) and main(args), says which command it is."""
-    assert module is importlib.import_module(f'drivetrain_sim.cli.{name}')
+    module = importlib.import_module(f'drivetrain_sim.cli.{name}')
     assert (CLI / f'{name}.py').is_file()
     assert callable(module.add_arguments) and callable(module.main)
     assert module.__doc__.lstrip().startswith(f'`drivetrain-sim {name}'), module.__doc__

@@ -87,7 +87,8 @@ def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
     out, doc = smoke('bench_core.py', tmp_path)
     assert len(doc['goals']) == 9
     for heading in ('A. Paper case', 'B. Throttle run-up', 'C. drivetrain-sim simulate',
-                    'D. The described rear-wheel-drive car', 'convergence:', 'Goals (speed and accuracy)'):
+                    'D. The described rear-wheel-drive car', 'convergence:',
+                    'Goals (speed and accuracy)'):
         assert heading in out, heading
     # The simulated file of case C holds every output at every tick.
     line = next(line for line in out.splitlines() if 'messages per topic' in line)
