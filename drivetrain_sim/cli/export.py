@@ -1,4 +1,9 @@
-"""`drivetrain-sim export REC.mcap --csv OUT.csv / --parquet OUT.parquet`: a run as a table."""
+"""
+`drivetrain-sim export REC.mcap --csv OUT.csv / --parquet OUT.parquet`: a run as a table.
+
+A recording of the paper's car gives run_table.table's columns; one of a
+described drivetrain (model.description) run_table.chain_table's, by element name.
+"""
 
 import csv
 import os
@@ -50,14 +55,17 @@ def _write(write, table, path):
 
 def main(args):
     """Run `drivetrain-sim export`; return the exit code."""
-    from ..files.description import refuse_described
-    refuse_described(args.file, 'export')
     if not (args.csv or args.parquet):
         raise ValueError('nothing to write: give --csv OUT.csv and/or --parquet OUT.parquet')
     _output.refuse_existing([args.csv, args.parquet], args.force)
+    from ..files.chain_recording import is_described, read_chain
     from ..files.recording import read_run
-    from ..files.run_table import table
-    result = table(read_run(args.file, args.namespace))
+    from ..files.run_table import chain_table, table
+    if is_described(args.file):
+        # Its joint_states are the described inertias: columns by element name.
+        result = chain_table(read_chain(args.file, args.namespace))
+    else:
+        result = table(read_run(args.file, args.namespace))
     for path, write in ((args.csv, write_csv), (args.parquet, write_parquet)):
         if path:
             _write(write, result, path)

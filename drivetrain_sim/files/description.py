@@ -84,8 +84,8 @@ def refuse_described(path, tool):
         return
     if values.get('model.description'):
         raise UserError(f'{path}: a recording of a described drivetrain (model.file): {tool} '
-                        'reads the three-mass topics only for now (`info` and `analyze '
-                        '--config` read it)')
+                        'reads the three-mass topics only for now (`info`, `simulate`, `export` '
+                        'and `analyze --config` read it)')
 
 
 def parse(tree) -> Description:

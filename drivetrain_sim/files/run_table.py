@@ -5,7 +5,9 @@ Columns (SI, REP 103): time_s (from the run's first sample), then the
 joint_states of each joint (angle rad, speed rad/s, effort N·m), the shaft
 and absorber torques, the absorber twist and the vehicle speed m/s; the
 inputs, held from each message on (zero-order hold, NaN before the first).
-Computation only: it returns a Table; writing is cli/export.py's.
+A described drivetrain's recording (model.description) has its own columns,
+named after its elements (chain_table). Computation only: it returns a
+Table; writing is cli/export.py's.
 """
 
 from dataclasses import dataclass
@@ -70,4 +72,41 @@ def table(run):
                 np.array_equal(series.time, times) else held(series, times)
         columns[column] = np.asarray(values, dtype=float)
         units[column] = unit
+    return Table(columns, units)
+
+
+#: The columns of each inertia and each spring of a described drivetrain: (suffix, unit).
+INERTIA_COLUMNS = (('angle_rad', 'rad'), ('speed_rad_s', 'rad/s'),
+                   ('external_torque_nm', 'N*m'))
+SPRING_COLUMNS = (('twist_rad', 'rad'), ('twist_rate_rad_s', 'rad/s'), ('torque_nm', 'N*m'))
+
+
+def chain_table(run):
+    """
+    Return the Table of a files.chain_recording.ChainRun: a row per tick, columns by name.
+
+    time_s (from the first tick, as table()), then NAME_angle_rad,
+    NAME_speed_rad_s and NAME_external_torque_nm (the engine torque on the
+    engine's inertia, minus the road load on the load's, else 0) of every
+    inertia, engine to road; NAME_twist_rad, NAME_twist_rate_rad_s and
+    NAME_torque_nm of every spring; the input of each tick (throttle_input,
+    or torque_input_nm).
+    """
+    if not run.stamps.size:
+        raise ValueError(f'{run.path}: no drivetrain/joint_states samples to export')
+    columns = {'time_s': (run.stamps - run.stamps[0]) / 1e9}
+    units = {'time_s': 's'}
+    for names, blocks, suffixes in ((run.names, (run.angles, run.speeds, run.efforts),
+                                     INERTIA_COLUMNS),
+                                    (run.spring_names, (run.twists, run.twist_rates,
+                                                        run.torques), SPRING_COLUMNS)):
+        for k, name in enumerate(names):
+            for block, (suffix, unit) in zip(blocks, suffixes):
+                column = f'{name}_{suffix}'
+                if column in columns:
+                    raise ValueError(f'{run.path}: two columns named {column}')
+                columns[column], units[column] = np.asarray(block[:, k], dtype=float), unit
+    throttle = run.input_topic.endswith('throttle')
+    column = 'throttle_input' if throttle else 'torque_input_nm'
+    columns[column], units[column] = np.asarray(run.inputs, dtype=float), '' if throttle else 'N*m'
     return Table(columns, units)

@@ -230,9 +230,12 @@ def _described(source, is_recording, assignments):
             recorded = read_parameters(source)[0].get('model.description')
         except Exception:  # noqa: B902 - a bad file is for from_recording to describe
             recorded = None
-        if named or recorded:
-            raise UserError(f'{source}: re-running a recording of a described drivetrain '
-                            '(model.file) is not done yet; simulate its scenario')
+        if recorded:
+            return 'recording'
+        if named:
+            raise UserError(f'{source}: a recording of the paper\'s car; a described '
+                            'drivetrain (model.file) is re-run from its own recording or a '
+                            'scenario')
         return None
     from ..files.scenario import load
     scenario = load(source)
@@ -262,8 +265,13 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
         _refuse_a_recording(source)
     chain = _described(source, is_recording, assignments)
     if chain is not None:
-        from .simulate_chain import simulate_chain
-        return simulate_chain(source, chain, assignments, out=out, namespace=namespace or '')
+        from .simulate_chain import from_recording, simulate_chain
+        recorded = None
+        if is_recording:
+            chain, recorded = from_recording(source, assignments, namespace)
+            namespace = recorded.namespace
+        return simulate_chain(source, chain, assignments, out=out, namespace=namespace or '',
+                              recorded=recorded)
     if is_recording:
         runtime, ticks, events, epoch, recorded = from_recording(source, assignments,
                                                                  namespace)

@@ -18,7 +18,9 @@ message a tick on the node's topics:
 
 The recording's parameters hold model.description (the description's text)
 and the element quantities, so `analyze --config REC.mcap` needs no other
-file. Re-running a recording of a described chain is not done yet.
+file, and `simulate REC.mcap` re-runs it (from_recording: its parameters and
+its input of each tick) with the divergence report of the paper's car: the
+first tick, and the inertia or spring, where the re-run departs from it.
 """
 
 import os
@@ -49,9 +51,45 @@ def run_values(scenario, assignments):
     return values, P.described(description, values)
 
 
-def simulate_chain(source, scenario, assignments=(), out=None, namespace=''):
-    """Run a scenario on the described chain its parameters name; return the summary dict."""
-    from .recorder import Recorder
+def from_recording(path, assignments=(), namespace=None):
+    """
+    Return (Scenario, ChainRun) re-running a described drivetrain's recording.
+
+    The recording's parameters (model.description among them: no other file
+    is read) are the scenario's, its input of each tick the scenario's points
+    (held over the tick, as it was taken); --set replaces a parameter, except
+    what its ticks fix (the step, mode, rate and duration).
+    """
+    from ..files.chain_recording import read_chain
+    from ..files.config import parse_assignment
+    from ..files.scenario import Scenario
+    from .simulate import RECORDED_TICKS
+    run = read_chain(path, namespace)
+    fixed = sorted({parse_assignment(a)[0] for a in assignments}
+                   & set(RECORDED_TICKS + ('timing.step', 'model.file', 'model.description')))
+    if fixed:
+        raise UserError(f"--set {', '.join(fixed)}: a re-run of a recording runs its "
+                        'recorded drivetrain on its recorded ticks, which fix this; give a '
+                        'scenario to choose it')
+    description = D.from_values(run.parameters)
+    specs = P.model_specs(description)
+    parameters = {k: v for k, v in run.parameters.items() if k in specs}
+    values = dict(P.model_defaults(description), **P.check_values(parameters, specs))
+    period = steps_per_cycle(values) * values['timing.step']
+    time = run.time
+    if time.size < 2 or not np.allclose(time, period * np.arange(1, time.size + 1),
+                                        rtol=0, atol=1e-9):
+        raise UserError(f'{path}: its {time.size} ticks are not one a publish period '
+                        f'({period:g} s) from t = 0: not a recording simulate can re-run')
+    parameters['timing.duration'] = float(period * time.size)
+    scenario = Scenario(duration=float(period * time.size),
+                        times=tuple(period * np.arange(time.size)), topic=run.input_topic,
+                        values=tuple(run.inputs), interpolation='step', parameters=parameters)
+    return scenario, run
+
+
+def drive(scenario, assignments=()):
+    """Drive the described chain of a scenario; return (values, sim, outputs, inputs, done)."""
     values, description = run_values(scenario, assignments)
     step = values['timing.step']
     cycle_steps = steps_per_cycle(values)
@@ -59,7 +97,8 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace=''):
     duration = values.get('timing.duration') or scenario.duration
     ticks = round(duration / period)
     if ticks < 2:
-        raise UserError(f'{source}: fewer than two ticks to simulate')
+        raise UserError(f'{scenario.parameters.get("model.file") or "the scenario"}: fewer '
+                        'than two ticks to simulate')
     starts = period * np.arange(ticks)
     inputs = scenario.values_at(starts)
     engine_map = P.engine_map(values)
@@ -74,6 +113,19 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace=''):
         sim.set_mean_torque(float(inputs[0]))
     sim.steady_start(values['initial.speed'])
     outputs, done = sim.drive(cycle_steps, throttle, torque, engine_map)
+    return values, sim, outputs, inputs, done
+
+
+def simulate_chain(source, scenario, assignments=(), out=None, namespace='', recorded=None):
+    """
+    Run a scenario on the described chain its parameters name; return the summary dict.
+
+    recorded: the ChainRun the scenario was made of (from_recording), or
+    None; with one, the result holds the difference to it and where the
+    re-run first departs from it (divergence).
+    """
+    from .recorder import Recorder
+    values, sim, outputs, inputs, done = drive(scenario, assignments)
     if out is None:
         out = f'{os.path.splitext(os.path.basename(str(source)))[0]}-simulated.mcap'
     ns = namespace.rstrip('/')
@@ -93,15 +145,60 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace=''):
     if status['state'] != 'closed':
         raise UserError(f"writing the output failed: {status['error']}")
     peaks = np.max(np.abs(outputs.torques), axis=0)
-    return {'source': str(source), 'output': status['path'], 'recorder': status,
-            'ticks': int(done), 'model': 'described', 'inertias': list(outputs.names),
-            'springs': list(outputs.spring_names),
-            'parameters': {k: v for k, v in values.items() if k != 'model.description'},
-            'summary': {'duration': float(outputs.time[-1]),
-                        'spring_torque_peak': dict(zip(outputs.spring_names,
-                                                       map(float, peaks))),
-                        'engine_speed_range': [float(outputs.speeds[:, 0].min()),
-                                               float(outputs.speeds[:, 0].max())]}}
+    result = {'source': str(source), 'output': status['path'], 'recorder': status,
+              'ticks': int(done), 'model': 'described', 'inertias': list(outputs.names),
+              'springs': list(outputs.spring_names),
+              'parameters': {k: v for k, v in values.items() if k != 'model.description'},
+              'summary': {'duration': float(outputs.time[-1]),
+                          'spring_torque_peak': dict(zip(outputs.spring_names,
+                                                         map(float, peaks))),
+                          'engine_speed_range': [float(outputs.speeds[:, 0].min()),
+                                                 float(outputs.speeds[:, 0].max())]}}
+    if recorded is not None:
+        result.update(divergence(outputs, recorded, assignments))
+    return result
+
+
+def divergence(outputs, recorded, assignments=()):
+    """
+    Compare a re-run with its recording, tick by tick, as simulate of the paper's car does.
+
+    Returns difference_to_recording ({'angle'|'speed'|'torque': largest
+    |difference|} over every inertia, resp. spring) and divergence
+    ({identical, time, output, reason}): the first tick where any inertia's
+    angle or speed or any spring's torque is not bit-identical, and which.
+    """
+    from ..files.config import parse_assignment
+    blocks = (('angle', outputs.angles, recorded.angles, outputs.names),
+              ('speed', outputs.speeds, recorded.speeds, outputs.names),
+              ('torque', outputs.torques, recorded.torques, outputs.spring_names))
+    n = min(len(outputs.time), len(recorded.stamps))
+    if (tuple(outputs.names) != tuple(recorded.names)
+            or tuple(outputs.spring_names) != tuple(recorded.spring_names)):
+        return {'difference_to_recording': None,
+                'divergence': {'identical': False, 'time': 0.0, 'output': 'joint names',
+                               'reason': 'the re-run has other inertias or springs than the '
+                                         'recording (--set of the description?)'}}
+    largest, first = {}, None
+    for quantity, ours, theirs, names in blocks:
+        diff = np.abs(ours[:n] - theirs[:n])
+        largest[quantity] = float(diff.max()) if diff.size else 0.0
+        rows = np.flatnonzero((ours[:n] != theirs[:n]).any(axis=1))
+        if rows.size and (first is None or rows[0] < first[0]):
+            k = int(np.flatnonzero(ours[rows[0]] != theirs[rows[0]])[0])
+            first = (int(rows[0]), f'{names[k]}.{quantity}')
+    overridden = sorted({parse_assignment(a)[0] for a in assignments})
+    if first is None:
+        report = {'identical': True, 'time': float(outputs.time[n - 1]), 'output': None,
+                  'reason': f'every inertia and spring bit for bit over its {n} ticks'}
+    else:
+        report = {'identical': False, 'time': float(outputs.time[first[0]]),
+                  'output': first[1],
+                  'reason': ('--set ' + ', '.join(overridden) + ' changed the drive')
+                  if overridden else 'the same parameters and inputs gave another result: '
+                                     'another version, or the other stepping path (compiled '
+                                     'or Python, docs/kernel.md), made the recording'}
+    return {'difference_to_recording': largest, 'divergence': report}
 
 
 def _messages(sim, outputs, input_topic, inputs, ns):
@@ -143,4 +240,15 @@ def text(result):
                  f'{k} {v:.1f} N*m' for k, v in s['spring_torque_peak'].items()),
              f"  wrote {result['output']} ({result['recorder']['written']} messages, "
              f"{result['recorder']['dropped']} dropped)"]
+    diff = result.get('difference_to_recording')
+    if diff is not None:
+        lines.append('  largest difference to the recording: angle '
+                     f"{diff['angle']:.3g} rad, speed {diff['speed']:.3g} rad/s, spring torque "
+                     f"{diff['torque']:.3g} N*m")
+    parted = result.get('divergence')
+    if parted is not None:
+        lines.append('  ' + ('identical to the recording: ' + parted['reason']
+                             if parted['identical'] else
+                             f"identical to the recording up to t = {parted['time']:.6f} s, "
+                             f"where {parted['output']} first differs: {parted['reason']}"))
     return '\n'.join(lines)

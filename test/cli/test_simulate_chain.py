@@ -108,17 +108,91 @@ def test_the_paper_car_as_a_description_keeps_its_three_mass_topics(tmp_path):
     assert '/drivetrain/absorber_torque' in topics
 
 
-def test_rerun_export_and_view_of_a_described_recording_are_refused_in_one_line(tmp_path):
+def _joint_states(path, topic):
+    return [deserialize_message(m, JointState) for m in _messages(path)[topic]]
+
+
+def test_a_described_recording_reruns_from_itself_bit_for_bit(tmp_path):
+    # The scenario names its model.file by a path that is gone at the re-run.
+    model = tmp_path / 'car.yaml'
+    model.write_text(open('config/drivetrain_rwd.yaml', encoding='utf-8').read())
+    scenario = tmp_path / 'rwd.yaml'
+    scenario.write_text(SCENARIO.format(model=model).replace('duration: 2.0', 'duration: 0.5'))
+    rec = tmp_path / 'rwd.mcap'
+    assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
+    model.unlink()
+    again = _run('simulate', str(rec), '--out', str(tmp_path / 'again.mcap'), '--json')
+    assert again.returncode == 0, again.stderr
+    result = json.loads(again.stdout)
+    assert result['divergence']['identical'] is True
+    assert result['difference_to_recording'] == {'angle': 0.0, 'speed': 0.0, 'torque': 0.0}
+    # Read back independently: every message's bytes of both files are the same.
+    ours, theirs = _messages(tmp_path / 'again.mcap'), _messages(rec)
+    for topic in ('/drivetrain/joint_states', '/drivetrain/spring_torques', '/engine/throttle'):
+        assert len(ours[topic]) == 500 and ours[topic] == theirs[topic]
+    # An override departs: the report names the first tick and element rclpy sees differ.
+    stiffer = _run('simulate', str(rec), '--out', str(tmp_path / 'stiff.mcap'), '--set',
+                   'propshaft.stiffness=9000', '--json')
+    assert stiffer.returncode == 0, stiffer.stderr
+    parted = json.loads(stiffer.stdout)['divergence']
+    a = _joint_states(tmp_path / 'stiff.mcap', '/drivetrain/joint_states')
+    b = _joint_states(rec, '/drivetrain/joint_states')
+    first = next(k for k in range(500) if list(a[k].position) != list(b[k].position)
+                 or list(a[k].velocity) != list(b[k].velocity))
+    assert parted['identical'] is False and 'propshaft.stiffness' in parted['reason']
+    assert parted['time'] == a[first].header.stamp.nanosec / 1e9
+    assert parted['output'].split('.')[0] in a[0].name
+    # What the recorded ticks fix is refused in one line.
+    for setting in ('timing.step=0.001', 'model.file=config/drivetrain_paper.yaml'):
+        refused = _run('simulate', str(rec), '--out', str(tmp_path / 'x.mcap'), '--set', setting)
+        assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+        assert setting.split('=')[0] in refused.stderr and not (tmp_path / 'x.mcap').exists()
+
+
+def test_export_of_a_described_recording_has_every_inertia_and_spring_by_name(tmp_path):
+    import csv
+    import pyarrow.parquet as pq
+    scenario = tmp_path / 'rwd.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_rwd.yaml')
+                        .replace('duration: 2.0', 'duration: 0.3'))
+    rec = tmp_path / 'rwd.mcap'
+    assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
+    done = _run('export', str(rec), '--csv', str(tmp_path / 'x.csv'), '--parquet',
+                str(tmp_path / 'x.parquet'))
+    assert done.returncode == 0, done.stderr
+    joints = _joint_states(rec, '/drivetrain/joint_states')
+    springs = _joint_states(rec, '/drivetrain/spring_torques')
+    throttle = [deserialize_message(m, Float64).data for m in _messages(rec)['/engine/throttle']]
+    with open(tmp_path / 'x.csv', newline='', encoding='utf-8') as stream:
+        rows = list(csv.DictReader(stream))
+    table = pq.read_table(tmp_path / 'x.parquet')
+    assert len(rows) == table.num_rows == 300
+    expected = ['time_s']
+    for name in joints[0].name:
+        expected += [f'{name}_angle_rad', f'{name}_speed_rad_s', f'{name}_external_torque_nm']
+    for name in springs[0].name:
+        expected += [f'{name}_twist_rad', f'{name}_twist_rate_rad_s', f'{name}_torque_nm']
+    assert list(rows[0]) == table.column_names == expected + ['throttle_input']
+    assert table.schema.metadata[b'unit.propshaft_torque_nm'] == b'N*m'
+    for k in (0, 137, 299):
+        row = rows[k]
+        assert float(row['time_s']) == k * 1e-3 or abs(float(row['time_s']) - k * 1e-3) < 1e-15
+        for j, name in enumerate(joints[k].name):
+            assert float(row[f'{name}_angle_rad']) == joints[k].position[j]
+            assert float(row[f'{name}_speed_rad_s']) == joints[k].velocity[j]
+            assert float(row[f'{name}_external_torque_nm']) == joints[k].effort[j]
+        for j, name in enumerate(springs[k].name):
+            assert float(row[f'{name}_torque_nm']) == springs[k].effort[j]
+            assert table.column(f'{name}_twist_rad')[k].as_py() == springs[k].position[j]
+        assert float(row['throttle_input']) == throttle[k]
+
+
+def test_view_of_a_described_recording_is_refused_in_one_line(tmp_path):
     scenario = tmp_path / 'paper.yaml'
     scenario.write_text(SCENARIO.format(model='config/drivetrain_paper.yaml'))
     rec = tmp_path / 'paper.mcap'
     assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
-    again = _run('simulate', str(rec), '--out', str(tmp_path / 'again.mcap'))
-    assert again.returncode == 2 and len(again.stderr.strip().splitlines()) == 1
-    assert 'not done yet' in again.stderr
-    for args in (('export', str(rec), '--csv', str(tmp_path / 'x.csv')),
-                 ('view', str(rec), '--save', str(tmp_path / 'x.rrd'))):
-        refused = _run(*args)
-        assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
-        assert 'a recording of a described drivetrain' in refused.stderr
-        assert not (tmp_path / 'x.csv').exists() and not (tmp_path / 'x.rrd').exists()
+    refused = _run('view', str(rec), '--save', str(tmp_path / 'x.rrd'))
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+    assert 'a recording of a described drivetrain' in refused.stderr
+    assert not (tmp_path / 'x.rrd').exists()

@@ -1,0 +1,116 @@
+"""
+Read a recording of a described drivetrain (model.description) into arrays, by name.
+
+Such a recording (`drivetrain-sim simulate` of a scenario naming model.file)
+carries drivetrain/joint_states with every inertia by name (angle, speed,
+external torque) and drivetrain/spring_torques with every spring by its
+element's name (twist, twist rate, torque), one message each a tick, and the
+input topic (engine/throttle or engine/torque) one a tick. Decoding is
+rosbags' (the file's own schemas), as files.recording does: no ROS. No ROS imports.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .recording import _open, start_values, read_records
+from ..core.errors import UserError
+from ..core.inputs import THROTTLE, TORQUE
+
+JOINT_STATES = 'drivetrain/joint_states'
+SPRING_TORQUES = 'drivetrain/spring_torques'
+_NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class ChainRun:
+    """The ticks of a described drivetrain's recording; rows are ticks, columns by name."""
+
+    path: str
+    namespace: str          # '' or '/car'
+    parameters: dict        # what the run started with (model.description among them)
+    stamps: np.ndarray      # header stamps, ns (int64)
+    names: tuple            # inertias, engine to road
+    angles: np.ndarray      # rad
+    speeds: np.ndarray      # rad/s
+    efforts: np.ndarray     # external torque on each inertia, N·m
+    spring_names: tuple
+    twists: np.ndarray      # rad
+    twist_rates: np.ndarray  # rad/s
+    torques: np.ndarray     # N·m
+    input_topic: str        # inputs.THROTTLE or inputs.TORQUE
+    inputs: np.ndarray      # the input of each tick, as received
+
+    @property
+    def time(self):
+        """Return the simulation time of each tick, s (stamp less run.epoch_ns)."""
+        epoch = int(self.parameters.get('run.epoch_ns', 0) or 0)
+        return (self.stamps - epoch) / 1e9
+
+
+def is_described(path):
+    """Return True when the recording at path ran a described drivetrain (model.description)."""
+    try:
+        values = start_values(read_records(str(path), lambda topic: False)[0])
+    except Exception:  # noqa: B902 - a bad file is for the tool's own reader to describe
+        return False
+    return bool(values.get('model.description'))
+
+
+def _rows(reader, connection):
+    """Return (stamps, names, position, velocity, effort) of a JointState topic."""
+    stamps, rows, names = [], [], None
+    for _, _, raw in reader.messages(connections=[connection]):
+        msg = reader.deserialize(raw, connection.msgtype)
+        if names is None:
+            names = tuple(msg.name)
+        elif tuple(msg.name) != names:
+            raise UserError(f'{connection.topic}: the joint names change between messages '
+                            f'({list(names)} then {list(msg.name)})')
+        stamps.append(msg.header.stamp.sec * _NS + msg.header.stamp.nanosec)
+        rows.append(np.concatenate([msg.position, msg.velocity, msg.effort]))
+    n = len(names or ())
+    block = np.array(rows, dtype=float).reshape(len(rows), 3 * n)
+    return (np.array(stamps, dtype=np.int64), names or (),
+            block[:, :n], block[:, n:2 * n], block[:, 2 * n:])
+
+
+def read_chain(path, namespace=None) -> ChainRun:
+    """Read a described drivetrain's recording; UserError in one line when it is not one."""
+    path = str(path)
+    parameters = start_values(read_records(path, lambda topic: False)[0])
+    if not parameters.get('model.description'):
+        raise UserError(f"{path}: a recording of the paper's three-mass car, not of a "
+                        'described drivetrain (no model.description among its parameters)')
+    with _open(path) as reader:
+        by_topic = {c.topic: c for c in reader.connections}
+        joint_topics = sorted(t for t in by_topic if t.endswith('/' + JOINT_STATES))
+        if namespace is not None:
+            wanted = '/' + namespace.strip('/') + '/' if namespace.strip('/') else '/'
+            joint_topics = [t for t in joint_topics if t == wanted + JOINT_STATES]
+        if len(joint_topics) != 1:
+            raise UserError(f'{path}: {len(joint_topics)} {JOINT_STATES} topics '
+                            f'({joint_topics}); say which namespace (--namespace)')
+        ns = joint_topics[0][:-len('/' + JOINT_STATES)]
+        needed = [f'{ns}/{SPRING_TORQUES}']
+        inputs = [f'{ns}/{topic}' for topic in (THROTTLE, TORQUE) if f'{ns}/{topic}' in by_topic]
+        missing = [t for t in needed if t not in by_topic]
+        if not inputs:
+            missing.append(f'{ns}/{THROTTLE}')
+        if missing:
+            raise UserError(f'{path}: no {", ".join(missing)} in the recording of a '
+                            'described drivetrain')
+        stamps, names, angles, speeds, efforts = _rows(reader, by_topic[joint_topics[0]])
+        spring_stamps, spring_names, twists, rates, torques = _rows(reader,
+                                                                    by_topic[needed[0]])
+        values = np.array([reader.deserialize(raw, 'std_msgs/msg/Float64').data
+                           for _, _, raw in reader.messages(connections=[by_topic[inputs[0]]])],
+                          dtype=float)
+    if not np.array_equal(stamps, spring_stamps) or values.size != stamps.size:
+        raise UserError(f'{path}: joint_states ({stamps.size}), spring_torques '
+                        f'({spring_stamps.size}) and {inputs[0]} ({values.size}) are not one '
+                        'message each a tick')
+    return ChainRun(path=path, namespace=ns, parameters=parameters, stamps=stamps,
+                    names=names, angles=angles, speeds=speeds, efforts=efforts,
+                    spring_names=spring_names, twists=twists, twist_rates=rates,
+                    torques=torques, input_topic=inputs[0][len(ns) + 1:], inputs=values)
