@@ -7,7 +7,6 @@ import sys
 import time
 
 from . import _output
-from ..sweep.metrics import METRICS
 
 #: Above this estimated time a sweep starts only with --yes, s (docs/sweep.md).
 LARGE_SECONDS = 1800.0
@@ -103,7 +102,7 @@ def report(spec, result, ranked):
     for name, places in ranked.items():
         if not places:
             continue
-        unit = METRICS[name].unit
+        unit = spec.metric(name).unit
         lines.append(f"  {name}{', ' + unit if unit else ''}:")
         for place in places:
             lines.append(f'    {place.worst:12.6g}  design {place.design}: '

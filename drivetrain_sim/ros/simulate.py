@@ -265,13 +265,13 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
         _refuse_a_recording(source)
     chain = _described(source, is_recording, assignments)
     if chain is not None:
-        from .simulate_chain import from_recording, simulate_chain
+        from . import simulate_chain as described
         recorded = None
         if is_recording:
-            chain, recorded = from_recording(source, assignments, namespace)
+            chain, recorded = described.from_recording(source, assignments, namespace)
             namespace = recorded.namespace
-        return simulate_chain(source, chain, assignments, out=out, namespace=namespace or '',
-                              recorded=recorded)
+        return described.simulate_chain(source, chain, assignments, out=out,
+                                        namespace=namespace or '', recorded=recorded)
     if is_recording:
         runtime, ticks, events, epoch, recorded = from_recording(source, assignments,
                                                                  namespace)

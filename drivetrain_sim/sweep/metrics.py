@@ -6,6 +6,8 @@ vehicle speed, absorber twist φn − φ1) and returns one number. The first fiv
 are drive_metrics.summarize of today (the moving-mean dynamic factor and
 fluctuation of the paper's K_y = M_max / p, see that module); the others are
 plain statistics of M and of the absorber twist. `register` adds one.
+A described drivetrain (model.file) has its own, by element name
+(chain_metrics: each spring's peak torque, ...).
 No ROS imports.
 """
 
@@ -83,3 +85,54 @@ def measure(series, names):
         raise ValueError('the drive has fewer than two ticks')
     summary = summarize(series.time, series.shaft_torque, series.vehicle_speed)
     return {name: float(METRICS[name].compute(series, summary)) for name in names}
+
+
+#: The metrics of each spring of a described drivetrain: (suffix, unit, text).
+CHAIN_SPRING_METRICS = (
+    ('torque_max', 'N·m', 'peak |torque| of the spring over the drive'),
+    ('torque_rms', 'N·m', 'RMS torque of the spring sqrt(mean τ²)'),
+    ('twist_max', 'rad', 'largest |twist| φa/ratio − φb of the spring'))
+
+
+def _spring_metric(k, suffix):
+    def compute(outputs):
+        column = np.asarray(outputs.torques if suffix != 'twist_max' else outputs.twists,
+                            dtype=float)[:, k]
+        if suffix == 'torque_rms':
+            return float(np.sqrt(np.mean(column * column)))
+        return float(np.max(np.abs(column)))
+    return compute
+
+
+def chain_metrics(assembly):
+    """
+    Return {name: Metric} a sweep measures on a described drivetrain (model.file).
+
+    SPRING.torque_max, SPRING.torque_rms and SPRING.twist_max of each spring
+    (spring-dampers and absorbers, by the element's name), engine_speed_min
+    (rad/s, below 0 the engine ran backwards: the chain has no clutch) and
+    engine_speed_max. assembly: core.elements.assembly.Assembly; compute
+    takes core.chain_simulator.ChainOutputs.
+    """
+    found, engine = {}, assembly.engine
+    for k, spring in enumerate(assembly.spring_names):
+        for suffix, unit, text in CHAIN_SPRING_METRICS:
+            name = f'{spring}.{suffix}'
+            found[name] = Metric(name, unit, f'{text} ({spring})', _spring_metric(k, suffix))
+    found['engine_speed_min'] = Metric('engine_speed_min', 'rad/s', "engine inertia's lowest "
+                                       'speed', lambda o: float(np.min(o.speeds[:, engine])), None)
+    found['engine_speed_max'] = Metric('engine_speed_max', 'rad/s', "engine inertia's highest "
+                                       'speed', lambda o: float(np.max(o.speeds[:, engine])), None)
+    return found
+
+
+def chain_default(assembly):
+    """Return what a described drivetrain's spec measures when it names no metrics."""
+    return tuple(f'{s}.torque_max' for s in assembly.spring_names) + ('engine_speed_min',)
+
+
+def measure_chain(outputs, metrics):
+    """Return {name: value} of the named Metrics (chain_metrics) of one drive's ChainOutputs."""
+    if len(outputs.time) < 2:
+        raise ValueError('the drive has fewer than two ticks')
+    return {m.name: float(m.compute(outputs)) for m in metrics}

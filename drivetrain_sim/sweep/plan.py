@@ -13,7 +13,6 @@ import time
 
 from . import engine as sweep_engine
 from . import table as sweep_table
-from .metrics import METRICS
 from .run import file_sha256, run, Task
 
 #: Drives timed by seconds_per_run (the first ones of the spec).
@@ -147,7 +146,7 @@ def best(spec, rows, top=3):
             by_design.setdefault(row['design'], []).append(row)
     ranked = {}
     for name in spec.metrics:
-        if METRICS[name].lower_is_better is None:
+        if spec.metric(name).lower_is_better is None:
             continue
         scores = []
         for design, runs in by_design.items():

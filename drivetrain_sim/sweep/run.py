@@ -6,6 +6,8 @@ worker); run(task) returns the row: the design's values, the drive's path
 and content hash, the metrics, the wall time and the error (None if the run
 succeeded). Any failure of the run (a missing, foreign or truncated drive
 file, a design the model refuses) is that row's error: the sweep goes on.
+A described drivetrain's run (model.description among the base values) is
+ros.simulate_chain.drive, measured by sweep.metrics.chain_metrics.
 The numbers depend only on the task (the same kernel, single-threaded BLAS),
 not on the process or machine that ran it. No ROS imports.
 """
@@ -20,7 +22,7 @@ import time
 import numpy as np
 
 from ..core.offline import drive, Sink
-from .metrics import DriveSeries, measure
+from .metrics import chain_metrics, DriveSeries, measure, measure_chain
 
 #: Read size when hashing a drive file, bytes.
 _CHUNK = 1 << 20
@@ -105,6 +107,8 @@ def _simulate(task):
         raise OSError(f'{task.drive} is not the file the sweep hashed (sha256 '
                       f'{task.drive_sha256[:12]}..., here {str(found)[:12]}...)')
     overrides = dict(task.base, **task.design)
+    if overrides.get('model.description'):
+        return _simulate_chain(task, overrides)
     if task.drive.endswith('.mcap'):
         runtime, ticks, events, _, _ = from_recording(
             task.drive, overrides=overrides, recording=_recording(task.drive, found))
@@ -113,6 +117,24 @@ def _simulate(task):
     sink = _Series(runtime)
     drive(runtime, ticks, events, sink)
     return measure(sink.series(), task.metrics)
+
+
+def _simulate_chain(task, overrides):
+    """Run a described drivetrain's design on a scenario or on its own kind of recording."""
+    from dataclasses import replace
+    from ..core.elements.assembly import assemble
+    from ..files import description as D
+    from ..files.scenario import load
+    from ..ros.simulate_chain import drive, from_recording
+    if task.drive.endswith('.mcap'):
+        scenario, _ = from_recording(task.drive)
+    else:
+        scenario = load(task.drive)
+    # The spec's values win over the drive's, as with the paper's car (from_scenario).
+    scenario = replace(scenario, parameters=dict(scenario.parameters, **overrides))
+    _, sim, outputs, _, _ = drive(scenario)
+    known = chain_metrics(assemble(D.from_values(overrides)))
+    return measure_chain(outputs, [known[name] for name in task.metrics])
 
 
 def _error_text(error):

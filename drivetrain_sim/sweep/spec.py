@@ -19,7 +19,12 @@ axis varies slowest) times the points of the space-filling sample over the
 Refused with one line (SpecError): an unknown parameter or metric (with the
 closest name), a value or range end outside the parameter's range, an empty
 axis, a glob that matches no file. A drive named literally that is missing is
-not refused: its rows record the error. No ROS imports.
+not refused: its rows record the error.
+
+A described drivetrain (model.file under parameters, read from the spec's
+folder when relative) makes its element quantities parameters and axes
+(propshaft.stiffness, absorber.inertia) and measures its own metrics by
+element name (sweep.metrics.chain_metrics: propshaft.torque_max, …). No ROS imports.
 """
 
 from dataclasses import dataclass
@@ -33,8 +38,9 @@ import numpy as np
 import yaml
 
 from ..core import parameters as P
+from ..core.errors import UserError
 from ..core.model import ParameterError
-from .metrics import DEFAULT, METRICS
+from .metrics import chain_default, chain_metrics, DEFAULT, METRICS
 
 SAMPLERS = ('sobol', 'latin_hypercube')
 _KEYS = {'parameters', 'axes', 'sample', 'drives', 'metrics'}
@@ -53,7 +59,17 @@ class SweepSpec:
     axes: tuple            # the swept parameter names, in spec order
     designs: tuple         # one dict {axis: value} per design
     drives: tuple          # absolute paths, in spec order (globs expanded, sorted)
-    metrics: tuple         # names in sweep.metrics.METRICS
+    metrics: tuple         # names in known_metrics
+    specs: object = None   # ParameterSpecs by name (None: core.parameters.SPECS)
+    known_metrics: object = None    # Metrics by name (None: sweep.metrics.METRICS)
+
+    def parameter(self, name):
+        """Return the ParameterSpec of a parameter of the spec's runs (its element's too)."""
+        return (self.specs or P.SPECS)[name]
+
+    def metric(self, name):
+        """Return the Metric measured under `name`."""
+        return (self.known_metrics or METRICS)[name]
 
 
 def _closest(name, known):
@@ -61,10 +77,11 @@ def _closest(name, known):
     return f" (closest: {match[0]!r})" if match else ''
 
 
-def _spec_of(name, where):
-    if name not in P.SPECS:
-        raise SpecError(f'{where}: unknown parameter {name!r}{_closest(name, P.SPECS)}')
-    return P.SPECS[name]
+def _spec_of(name, where, specs=None):
+    specs = P.SPECS if specs is None else specs
+    if name not in specs:
+        raise SpecError(f'{where}: unknown parameter {name!r}{_closest(name, specs)}')
+    return specs[name]
 
 
 def _checked(spec, value, where):
@@ -96,9 +113,9 @@ def _scaled(unit, low, high, scale, where):
     raise SpecError(f"{where}: scale = {scale!r}: use 'linear' or 'log'")
 
 
-def _axis(name, entry, where):
+def _axis(name, entry, where, specs=None):
     """Return ('values', [values]) or ('sample', (low, high, scale))."""
-    spec = _spec_of(name, where)
+    spec = _spec_of(name, where, specs)
     if isinstance(spec.default, list):
         raise SpecError(f'{where}: a list parameter cannot be an axis: sweep a number, '
                         'a switch or a choice')
@@ -187,17 +204,25 @@ def parse(document, source='spec', base_dir='.'):
     if not isinstance(parameters, dict):
         raise SpecError(f'{source}: parameters: a mapping of parameter names to values, '
                         'e.g. absorber: {damping: 0.3}')
+    flat = P.flatten(parameters)
+    described = _described(flat, base_dir, source)
+    specs = P.model_specs(described[0]) if described else P.SPECS
     base = {}
-    for name, value in P.flatten(parameters).items():
-        base[name] = _checked(_spec_of(name, f'{source}: parameters'), value,
+    for name, value in flat.items():
+        base[name] = _checked(_spec_of(name, f'{source}: parameters', specs), value,
                               f'{source}: parameters')
+    if described:
+        base.update(described[1])
     axes = document.get('axes')
     if not isinstance(axes, dict) or not axes:
         raise SpecError(f'{source}: axes: give at least one parameter axis, e.g. '
                         'absorber.stiffness: [150, 200]')
     listed, sampled = {}, {}
     for name, entry in axes.items():
-        kind, value = _axis(str(name), entry, f'{source}: axes: {name}')
+        if str(name) in ('model.file', 'model.description'):
+            raise SpecError(f'{source}: axes: {name}: the drivetrain is not an axis: give '
+                            'model.file under parameters and sweep its element quantities')
+        kind, value = _axis(str(name), entry, f'{source}: axes: {name}', specs)
         (listed if kind == 'values' else sampled)[str(name)] = value
     if 'sample' in document and not sampled:
         raise SpecError(f'{source}: sample: no axis is {{sample: [low, high]}}')
@@ -214,17 +239,51 @@ def parse(document, source='spec', base_dir='.'):
     for design in designs:
         unique.setdefault(repr(sorted(design.items())), design)
     designs = list(unique.values())
-    metrics = document.get('metrics') or list(DEFAULT)
+    known = chain_metrics(described[2]) if described else METRICS
+    metrics = document.get('metrics') or list(chain_default(described[2]) if described
+                                              else DEFAULT)
     if not isinstance(metrics, list):
-        raise SpecError(f'{source}: metrics: a list of names out of {", ".join(METRICS)}')
+        raise SpecError(f'{source}: metrics: a list of names out of {", ".join(known)}')
     for name in metrics:
-        if name not in METRICS:
+        if name not in known:
             raise SpecError(f'{source}: metrics: unknown metric {name!r}'
-                            f'{_closest(str(name), METRICS)}; known: {", ".join(METRICS)}')
+                            f'{_closest(str(name), known)}; known: {", ".join(known)}')
     return SweepSpec(source=source, base=base, axes=tuple(str(a) for a in axes),
                      designs=tuple(designs),
                      drives=_drives(document.get('drives'), base_dir, source),
-                     metrics=tuple(dict.fromkeys(metrics)))
+                     metrics=tuple(dict.fromkeys(metrics)),
+                     specs=specs if described else None,
+                     known_metrics=known if described else None)
+
+
+def _described(flat, base_dir, source):
+    """
+    Return (Description, {model.file, model.description}, Assembly) the parameters name, or None.
+
+    model.file is read from the spec's folder when relative, and its text
+    goes into every run's values (model.description): a run needs no other
+    file, and a changed description is a new row's key, not a stale row.
+    """
+    from ..core.elements.assembly import assemble
+    from ..files import description as D
+    path, text = flat.get('model.file') or '', flat.get('model.description') or ''
+    if not (path or text):
+        return None
+    where = f'{source}: parameters: model'
+    if not isinstance(path, str) or not isinstance(text, str):
+        raise SpecError(f'{where}: model.file is a path, model.description a text')
+    values = {}
+    if path:
+        path = os.path.normpath(os.path.join(base_dir, os.path.expanduser(path)))
+        values['model.file'] = path
+    try:
+        values = D.with_text(dict(values, **({'model.description': text} if text else {})))
+        description = D.from_values(values)
+    except OSError as error:
+        raise SpecError(f'{where}.file: {path}: {error.strerror}') from None
+    except (UserError, ParameterError) as error:
+        raise SpecError(f'{where}: {error}') from None
+    return description, values, assemble(description)
 
 
 def load(path):

@@ -20,7 +20,6 @@ import time
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..core.parameters import SPECS
 
 #: Longest time finished rows wait in memory, s (DRIVETRAIN_SIM_SWEEP_FLUSH overrides
 #: it); and most rows a part file holds.
@@ -41,7 +40,7 @@ def flush_seconds():
 def schema(spec):
     """Arrow schema of a spec's rows: key, design, axes, drive, hash, metrics, kernel, error."""
     def axis_type(name):
-        default = SPECS[name].default
+        default = spec.parameter(name).default
         return pa.bool_() if isinstance(default, bool) else (
             pa.string() if isinstance(default, str) else pa.float64())
     return pa.schema([('key', pa.string()), ('design', pa.int64())]
