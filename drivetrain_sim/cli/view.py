@@ -14,8 +14,6 @@ def add_arguments(parser):
 
 def main(args):
     """Run `drivetrain-sim view`; return the exit code."""
-    from ..files.description import refuse_described
-    refuse_described(args.file, 'view')
     from ..viz.view import view
     _output.refuse_existing([args.save], args.force)
     result = view(args.file, save=args.save, namespace=args.namespace,

@@ -106,12 +106,12 @@ class Runtime:
         self.values = P.check_values(merged)
         if self.values['model.file'] or self.values['model.description']:
             # A described chain steps in chain_simulator; the Runtime (the node's
-            # cycle, simulate, replay, sweep) does not drive one yet: say so, once.
+            # cycle, replay) does not drive one yet: say so, once.
             raise ParameterError(
                 f"model.file = {self.values['model.file'] or '(inline description)'!r}: "
                 "this tool runs the paper's three-mass car only; a described drivetrain runs "
-                'in `drivetrain-sim simulate SCENARIO`, `analyze` and `tune` (the node, '
-                'replay and sweep do not run one yet)')
+                'in `drivetrain-sim simulate` (a scenario or its recording), `sweep`, '
+                '`analyze` and `tune` (the node and replay do not run one yet)')
         self.components = build(self.values)
         self.cycle_steps = steps_per_cycle(self.values)
         self.fast_batch = fast_batch(self.values)

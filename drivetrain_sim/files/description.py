@@ -75,19 +75,6 @@ def with_text(values: dict) -> dict:
     return values
 
 
-def refuse_described(path, tool):
-    """Raise UserError when `path` is a recording of a described drivetrain `tool` cannot read."""
-    from .recording import read_records, start_values
-    try:
-        values = start_values(read_records(str(path), lambda topic: False)[0])
-    except Exception:  # noqa: B902 - a bad file is for the tool's own reader to describe
-        return
-    if values.get('model.description'):
-        raise UserError(f'{path}: a recording of a described drivetrain (model.file): {tool} '
-                        'reads the three-mass topics only for now (`info`, `simulate`, `export` '
-                        'and `analyze --config` read it)')
-
-
 def parse(tree) -> Description:
     """Build and assemble a Description from the YAML tree (ParameterError if wrong)."""
     if not isinstance(tree, dict):

@@ -16,6 +16,9 @@ same blueprint as a live run, plus what only a whole run shows:
 - order/tracked: the amplitude of the dominant order over sim_time;
 - summary: peak torque, dynamic factor, resonance (drive_metrics.summarize).
 
+A recording of a described drivetrain (model.description) is viewed by
+chain_view.py instead: every inertia and spring by name.
+
 A viewer is spawned only where a display exists and no --save is given;
 otherwise the run is saved (default: FILE.rrd beside FILE.mcap). Headless,
 nothing waits for a viewer: there is no spawn, and every flush is bounded.
@@ -295,15 +298,28 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
     the run saved instead. overwrite=False: an existing .rrd is refused
     (FileExistsError) before anything is written. Returns a ViewResult.
     """
-    run = read_run(mcap_path, namespace=namespace)
-    bp = viz.blueprint(derived=True, collapse_panels=collapse_panels)
+    from ..files.chain_recording import is_described, read_chain
+    if is_described(mcap_path):
+        # A described drivetrain: every inertia and spring by name (chain_view).
+        from . import chain_view
+        run = read_chain(mcap_path, namespace)
+        bp = chain_view.blueprint(run)
+
+        def log(rec):
+            return {'values': chain_view.log_chain(rec, run)}
+    else:
+        run = read_run(mcap_path, namespace=namespace)
+        bp = viz.blueprint(derived=True, collapse_panels=collapse_panels)
+
+        def log(rec):
+            return log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
     path = os.path.abspath(save) if save else ''
     message = ''
     if not save and viz.has_display(environ):
         rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
         spawned, error = _spawn(rec, bp, SPAWN_TIMEOUT)
         if spawned:
-            computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
+            computed = log(rec)
             try:
                 rec.flush(timeout_sec=VIEWER_FLUSH)
                 rec.disconnect()
@@ -323,7 +339,7 @@ def view(mcap_path, save=None, namespace=None, environ=None, schematic_rate=30.0
     rec = rr.RecordingStream(viz.APPLICATION_ID, recording_id=recording_id)
     try:
         rec.save(path, default_blueprint=bp)
-        computed = log_run(rec, run, schematic_rate=schematic_rate, twist_scale=twist_scale)
+        computed = log(rec)
         rec.flush(timeout_sec=60.0)
         rec.disconnect()
     except RuntimeError as error:

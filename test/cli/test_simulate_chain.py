@@ -187,12 +187,39 @@ def test_export_of_a_described_recording_has_every_inertia_and_spring_by_name(tm
         assert float(row['throttle_input']) == throttle[k]
 
 
-def test_view_of_a_described_recording_is_refused_in_one_line(tmp_path):
-    scenario = tmp_path / 'paper.yaml'
-    scenario.write_text(SCENARIO.format(model='config/drivetrain_paper.yaml'))
-    rec = tmp_path / 'paper.mcap'
+def test_view_of_a_described_recording_shows_every_inertia_and_spring_by_name(tmp_path):
+    import os
+    from pathlib import Path
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+    scenario = tmp_path / 'rwd.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_rwd.yaml')
+                        .replace('duration: 2.0', 'duration: 0.2'))
+    rec = tmp_path / 'rwd.mcap'
     assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
-    refused = _run('view', str(rec), '--save', str(tmp_path / 'x.rrd'))
-    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
-    assert 'a recording of a described drivetrain' in refused.stderr
-    assert not (tmp_path / 'x.rrd').exists()
+    done = _run('view', str(rec), '--save', str(tmp_path / 'x.rrd'))
+    assert done.returncode == 0, done.stderr
+    rerun = str(Path(sys.executable).with_name('rerun'))
+    verified = subprocess.run([rerun, 'rrd', 'verify', str(tmp_path / 'x.rrd')],
+                              capture_output=True, text=True, timeout=60,
+                              env={**os.environ, 'RERUN_ANALYTICS': 'off'})
+    assert verified.returncode == 0, verified.stderr
+    series = {}
+    for chunk in RrdReader(str(tmp_path / 'x.rrd')).store().stream():
+        batch = chunk.to_record_batch()
+        if chunk.is_static or 'Scalars:scalars' not in batch.schema.names:
+            continue
+        t = batch.column('sim_time').cast(pa.int64()).to_numpy()
+        v = [row[0] for row in batch.column('Scalars:scalars').to_pylist()]
+        series.setdefault(chunk.entity_path, {}).update(zip(t.tolist(), v))
+    joints = _joint_states(rec, '/drivetrain/joint_states')
+    springs = _joint_states(rec, '/drivetrain/spring_torques')
+    for k in (0, 99, 199):
+        stamp = joints[k].header.stamp.sec * 10 ** 9 + joints[k].header.stamp.nanosec
+        for j, name in enumerate(joints[k].name):
+            assert series[f'/chain/speed/{name}'][stamp] == joints[k].velocity[j]
+            assert series[f'/chain/angle/{name}'][stamp] == joints[k].position[j]
+        for j, name in enumerate(springs[k].name):
+            assert series[f'/chain/torque/{name}'][stamp] == springs[k].effort[j]
+            assert series[f'/chain/twist/{name}'][stamp] == springs[k].position[j]
+    assert all(len(series[f'/chain/speed/{n}']) == 200 for n in joints[0].name)

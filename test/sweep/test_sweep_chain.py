@@ -118,3 +118,27 @@ def test_an_unknown_element_quantity_gets_the_closest(folder):
     done = _cli('sweep', 'typo.yaml', '--out', 'typo.parquet', '--serial', cwd=folder)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert "closest: 'propshaft.stiffness'" in done.stderr
+
+
+def test_a_recording_of_the_chain_is_a_drive_and_its_own_design_gives_its_peaks(folder):
+    ran = _cli('simulate', 'tiny.yaml', '--out', 'rec.mcap', '--set', 'model.file=car.yaml',
+               '--set', 'load.final_drive_ratio=1.0', '--set', 'load.wheel_radius=0.31',
+               '--set', 'initial.speed=100.0', cwd=folder)
+    assert ran.returncode == 0, ran.stderr
+    (folder / 'rec_spec.yaml').write_text('parameters: {model: {file: car.yaml}}\n'
+                                          'axes: {propshaft.stiffness: [12000.0, 6000.0]}\n'
+                                          'drives: [rec.mcap]\n')
+    done = _cli('sweep', 'rec_spec.yaml', '--out', 'rec.parquet', '--serial', cwd=folder)
+    assert done.returncode == 0, done.stderr
+    table = duckdb.connect().execute(
+        f"SELECT * FROM read_parquet('{folder / 'rec.parquet'}') ORDER BY design")
+    names = [d[0] for d in table.description]
+    rows = [dict(zip(names, r)) for r in table.fetchall()]
+    springs, torques, _ = _peaks(folder / 'rec.mcap')
+    # The default metrics: every spring's peak, and the engine's lowest speed.
+    assert [n for n in names if n.endswith('.torque_max')] == [f'{s}.torque_max'
+                                                               for s in springs]
+    # Design 0 is the recorded propshaft (12000 N*m/rad): the recording's own peaks.
+    for k, spring in enumerate(springs):
+        assert rows[0][f'{spring}.torque_max'] == max(abs(t[0][k]) for t in torques)
+    assert rows[1]['propshaft.torque_max'] != rows[0]['propshaft.torque_max']
