@@ -64,7 +64,13 @@ def from_recording(path, assignments=(), namespace=None):
     from ..files.config import parse_assignment
     from ..files.scenario import Scenario
     from .simulate import RECORDED_TICKS
+    from .recorder import read_parameters
     run = read_chain(path, namespace)
+    changes = read_parameters(path)[1]
+    if changes:
+        # Not silently left out: the re-run would not be the recorded drive.
+        raise UserError(f'{path}: {len(changes)} parameter changes during the run: a re-run '
+                        'of a described drivetrain does not replay them yet')
     fixed = sorted({parse_assignment(a)[0] for a in assignments}
                    & set(RECORDED_TICKS + ('timing.step', 'model.file', 'model.description')))
     if fixed:

@@ -223,3 +223,33 @@ def test_view_of_a_described_recording_shows_every_inertia_and_spring_by_name(tm
             assert series[f'/chain/torque/{name}'][stamp] == springs[k].effort[j]
             assert series[f'/chain/twist/{name}'][stamp] == springs[k].position[j]
     assert all(len(series[f'/chain/speed/{n}']) == 200 for n in joints[0].name)
+
+
+def test_a_described_recording_with_parameter_changes_is_refused_in_one_line(tmp_path):
+    # The same ticks written again by the recorder, with a live change of propshaft.stiffness.
+    from drivetrain_sim.ros.recorder import read_parameters, Recorder
+    scenario = tmp_path / 'rwd.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_rwd.yaml')
+                        .replace('duration: 2.0', 'duration: 0.1'))
+    rec = tmp_path / 'rwd.mcap'
+    assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
+    initial, _ = read_parameters(rec)
+    changed = tmp_path / 'changed.mcap'
+    recorder = Recorder(str(changed), parameters=initial, node_name='/drivetrain_sim',
+                        overwrite=True, blocking=True)
+    topics = _messages(rec)
+    types = {'/drivetrain/joint_states': 'sensor_msgs/msg/JointState',
+             '/drivetrain/spring_torques': 'sensor_msgs/msg/JointState',
+             '/engine/throttle': 'std_msgs/msg/Float64'}
+    for topic in types:
+        recorder.add_topic(topic, types[topic])
+    stamps = np.arange(1, 101, dtype=np.int64) * 1_000_000
+    recorder.write_block(list(types), stamps,
+                         [np.array([np.frombuffer(m, np.uint8) for m in topics[t]])
+                          for t in types])
+    recorder.parameter_change({'propshaft.stiffness': 9000.0}, 50_000_000)
+    assert recorder.close()['state'] == 'closed'
+    assert len(read_parameters(changed)[1]) == 1
+    refused = _run('simulate', str(changed), '--out', str(tmp_path / 'x.mcap'))
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+    assert '1 parameter changes' in refused.stderr and not (tmp_path / 'x.mcap').exists()
