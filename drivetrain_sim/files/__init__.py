@@ -7,6 +7,7 @@ Reads and writes files; never rclpy or rerun. Imports core only.
 __all__ = [
     'cdr',
     'cdr_encode',
+    'chain_recording',
     'config',
     'description',
     'msg_definitions',

@@ -5,6 +5,7 @@ Imports core, sizing and files; never rclpy.
 """
 
 __all__ = [
+    'chain_view',
     'live',
     'schematic',
     'view',
