@@ -80,7 +80,11 @@ KERNEL_MUTANTS = [
      'return slopes[lo] * (x - xp[lo + 1]) + fp[lo];'),
     ('excitation sign', 'u[0] = engine_torque(k, engine_speed) + s[S_AMPLITUDE] * cos_phase;',
      'u[0] = engine_torque(k, engine_speed) - s[S_AMPLITUDE] * cos_phase;'),
-    ('one iteration fewer', 'it < ITERATIONS; it++', 'it < ITERATIONS - 1; it++'),
+    # The paper kernel's loop (the chain kernel has one too: its stage line tells them apart).
+    ('one iteration fewer', 'it < ITERATIONS; it++) {\n        double stage[2][3];\n'
+     '        for (int i = 0; i < 2; i++) {\n            const double *e =',
+     'it < ITERATIONS - 1; it++) {\n        double stage[2][3];\n'
+     '        for (int i = 0; i < 2; i++) {\n            const double *e ='),
     ('absorber not held when disabled', 'if (s[S_ABSORBER] == 0.0) {',
      'if (s[S_ABSORBER] == 2.0) {'),
     ('no phase offset', 's[S_ORDER] * z[0] + s[S_PHASE_OFFSET];', 's[S_ORDER] * z[0];'),

@@ -39,6 +39,7 @@ NOT_DECLARED = {
     'hypothesis': 'a test library from pip (no rosdep key checked)',
     'psutil': 'the tests measure memory with it (pip)',
     'duckdb': 'a second Parquet reader in the tests (pip)',
+    'cosmic-ray': 'the mutation tool of `make mutate`, a developer tool (pip)',
     'colcon-core': 'the build tool, not a dependency',
     'colcon-ros': 'the build tool', 'colcon-python-setup-py': 'the build tool',
     'colcon-bash': 'the build tool', 'colcon-package-selection': 'the build tool',

@@ -39,7 +39,9 @@ def test_timing_figures_of_a_scripted_run_are_the_hand_calculation():
     assert pacer.deadline_ns == 202 * MS
     part, level, message, values = diagnostics.timing_status('realtime', 1000.0, 5, pacer,
                                                              late_before=1)
-    assert (part, level, message) == ('timing', M.WARN, '1 late cycles since the last report')
+    # One late cycle of the 5 since the (no) last report: 20 %, above the 1 % allowed.
+    assert (part, level, message) == ('timing', M.WARN,
+                                      '1 late cycles of 5 since the last report')
     assert values == {'mode': 'realtime', 'publish_rate_hz': '1000.0', 'published': 5,
                       'late_cycles': 2, 'resyncs': 1, 'max_lateness_ms': '196.000',
                       'period_p50_ms': '1.350', 'period_p99_ms': '191.141',

@@ -372,9 +372,13 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
         deadline = time.monotonic() + 10.0
         while not future.done() and time.monotonic() < deadline:
             time.sleep(0.01)
-        counts = {gid: len(msgs) for gid, msgs in streams().items()}
-        wait_for(lambda: all(len(streams()[g]) > counts[g] + 500 for g in counts), 20.0,
-                 'half a second more from both')
+        # Realtime stamps follow the wall clock from the first output: wait for samples
+        # stamped half a second after the reply, however far the probe's reliable queue
+        # lags behind two 1-kHz streams on a loaded machine.
+        after_ns = time.time_ns() + 500_000_000
+        wait_for(lambda: all(to_ns(msgs[-1].header.stamp) > after_ns
+                             for msgs in streams().values()), 60.0,
+                 'samples stamped half a second after the reply, from both')
         found = streams()
         since = len(probe.diagnostics)
         wait_for(lambda: len(set(probe.diagnostic_gids[since:])) == 2, 10.0,
@@ -702,9 +706,10 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
         inputs = [m.log_time for _, _, m in reader.iter_messages(topics=[f'{ns}/engine/throttle'])]
     # The case is what it says: inputs went on to the end of the run. The loop takes
     # them once a 20-ms batch, and a starved publisher (2 cores, the loop at 100 %)
-    # gets its bursts out some 5 ms of wall time (200 ms simulated) apart: the last
-    # take with inputs lies within the run's last 10 %.
-    assert inputs and max(inputs) >= 3_600 * MS
+    # gets its bursts out some 5 ms of wall time (200 ms simulated) apart, and a loaded
+    # machine more (seen: the last at 3.58 s): the last take with inputs lies within the
+    # run's last quarter.
+    assert inputs and max(inputs) >= 3_000 * MS
     closing = [line for line in err.splitlines() if 'recording closed' in line]
     assert summary['dropped'] == '0', (summary, closing)
     assert closing and closing[0].endswith(' 0 dropped'), closing
