@@ -88,7 +88,8 @@ KERNEL_MUTANTS = [
     ('absorber not held when disabled', 'if (s[S_ABSORBER] == 0.0) {',
      'if (s[S_ABSORBER] == 2.0) {'),
     ('no phase offset', 's[S_ORDER] * z[0] + s[S_PHASE_OFFSET];', 's[S_ORDER] * z[0];'),
-    ('fault not flagged', 's[S_FAULT] = 1.0;', 's[S_FAULT] = 0.0;'),
+    ('fault not flagged', 'if (!all_finite(k->z)) {\n            s[S_FAULT] = 1.0;',
+     'if (!all_finite(k->z)) {\n            s[S_FAULT] = 0.0;'),
     ('last row not written', 'if (every == 0 && k->out != NULL && c < k->rows)',
      'if (every == 0 && k->out != NULL && c + 1 < k->rows)'),
 ]

@@ -45,7 +45,8 @@ def test_timing_figures_of_a_scripted_run_are_the_hand_calculation():
     assert values == {'mode': 'realtime', 'publish_rate_hz': '1000.0', 'published': 5,
                       'late_cycles': 2, 'resyncs': 1, 'max_lateness_ms': '196.000',
                       'period_p50_ms': '1.350', 'period_p99_ms': '191.141',
-                      'period_max_ms': '197.000'}
+                      'period_max_ms': '197.000', 'publish_failures': 0,
+                      'last_publish_error': '-'}
     # No new late cycle since the last report: on time again.
     assert diagnostics.timing_status('realtime', 1000.0, 5, pacer, late_before=2)[1:3] == (
         M.OK, 'on time')
