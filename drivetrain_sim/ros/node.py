@@ -946,6 +946,23 @@ class DrivetrainNode(Node):
             self.get_logger().info(f'resumed at t = {self.runtime.sim.time:.6f} s')
         return response
 
+    def run_steps(self, count):
+        """
+        Have the loop thread run `count` publish periods; return how many ran, None if stopping.
+
+        The executor thread waits here (drivetrain/step, StepSimulation and
+        SimulateSteps all do): the loop runs the steps and publishes their
+        outputs before it hands the count back.
+        """
+        with self._control:
+            self._step_result = None
+            self._step_request = int(count)
+            self._wake.set()
+            self.taker.wake()
+            while self._step_result is None and not self.stop_event.is_set():
+                self._control.wait(WAIT_SLICE)
+            return self._step_result
+
     def _on_step(self, request, response):
         """StepSimulation: simulation.step_cycles periods; replies once they are published."""
         cycles = self.runtime.values['simulation.step_cycles']
@@ -954,19 +971,7 @@ class DrivetrainNode(Node):
             response.message = 'refused: drivetrain/step runs only while paused ' \
                                '(call drivetrain/pause first)'
             return response
-        if cycles != int(cycles):
-            response.success = False
-            response.message = (f'refused: simulation.step_cycles = {cycles:g} must be a '
-                                'whole number')
-            return response
-        with self._control:
-            self._step_result = None
-            self._step_request = int(cycles)
-            self._wake.set()
-            self.taker.wake()
-            while self._step_result is None and not self.stop_event.is_set():
-                self._control.wait(WAIT_SLICE)
-            done = self._step_result
+        done = self.run_steps(cycles)
         if done is None:
             response.success, response.message = False, 'the node is stopping'
             return response

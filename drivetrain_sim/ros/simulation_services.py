@@ -28,8 +28,6 @@ from simulation_interfaces.srv import (GetSimulationState, GetSimulatorFeatures,
                                        ResetSimulation, SetSimulationState, StepSimulation)
 from std_srvs.srv import Trigger
 
-#: Longest a step request waits between two looks at the stop flag, s.
-WAIT_SLICE = 0.1
 #: What the node supports, by the standard's feature ids.
 FEATURES = (SimulatorFeatures.SIMULATION_RESET, SimulatorFeatures.SIMULATION_RESET_STATE,
             SimulatorFeatures.SIMULATION_STATE_GETTING,
@@ -154,22 +152,9 @@ class SimulationServices:
         return None
 
     def run_steps(self, count):
-        """
-        Have the loop thread run `count` publish periods; return how many ran, None if stopping.
-
-        The executor thread waits here, as drivetrain/step does; the loop runs
-        the steps and publishes their outputs before it hands the count back.
-        """
-        node = self.node
+        """Run `count` publish periods through the node (node.run_steps); forget a stop seen."""
         self._stopped_at = None
-        with node._control:
-            node._step_result = None
-            node._step_request = int(count)
-            node._wake.set()
-            node.taker.wake()
-            while node._step_result is None and not node.stop_event.is_set():
-                node._control.wait(WAIT_SLICE)
-            return node._step_result
+        return self.node.run_steps(count)
 
     def _short(self, done, count):
         node = self.node
