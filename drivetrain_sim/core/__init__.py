@@ -10,6 +10,7 @@ nothing of ROS, rerun, MCAP or YAML (test/house/test_layout.py).
 __all__ = [
     'analysis',
     'chain_analysis',
+    'chain_runtime',
     'chain_simulator',
     'chain_step',
     'collocation',

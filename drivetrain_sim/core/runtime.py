@@ -105,13 +105,13 @@ class Runtime:
         merged.update(values or {})
         self.values = P.check_values(merged)
         if self.values['model.file'] or self.values['model.description']:
-            # A described chain steps in chain_simulator; the Runtime (the node's
-            # cycle, simulate, replay, sweep) does not drive one yet: say so, once.
+            # A described chain steps in chain_runtime.ChainRuntime (the node) and
+            # chain_simulator (simulate); this Runtime (replay, sweep) does not: say so.
             raise ParameterError(
                 f"model.file = {self.values['model.file'] or '(inline description)'!r}: "
                 "this tool runs the paper's three-mass car only; a described drivetrain runs "
-                'in `drivetrain-sim simulate SCENARIO`, `analyze` and `tune` (the node, '
-                'replay and sweep do not run one yet)')
+                'in drivetrain_node, `drivetrain-sim simulate SCENARIO`, `analyze` and '
+                '`tune` (replay and sweep do not run one yet)')
         self.components = build(self.values)
         self.cycle_steps = steps_per_cycle(self.values)
         self.fast_batch = fast_batch(self.values)

@@ -9,6 +9,7 @@ __all__ = [
     'diagnostics',
     'messages',
     'node',
+    'node_chain',
     'node_usage',
     'realtime_settings',
     'recorder',

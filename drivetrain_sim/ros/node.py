@@ -72,6 +72,8 @@ from ..core.model import ParameterError
 from .recorder import default_path, Recorder
 from .simulation_services import SimulationServices
 from ..core.runtime import Runtime
+from ..core.chain_runtime import ChainRuntime
+from . import node_chain
 from ..core.timing import Pacer
 
 DIAGNOSTICS_PERIOD = 1.0
@@ -136,7 +138,7 @@ def _plain(value):
 DYNAMIC = ('realtime.cpu_affinity',)
 
 
-def as_declared(name, parameter):
+def as_declared(name, parameter, specs=None):
     """
     Return `parameter` with the type its spec declares, or raise ParameterError (one line).
 
@@ -145,7 +147,7 @@ def as_declared(name, parameter):
     a string for a number) is refused in the spec's own words, not rclpy's
     "expected '3' got '4'". Parameters without a spec are returned as they are.
     """
-    spec = P.SPECS.get(name)
+    spec = (P.SPECS if specs is None else specs).get(name)
     if spec is None or name in DYNAMIC:
         return parameter
     declared = Parameter.Type.from_parameter_value(spec.default)
@@ -163,14 +165,29 @@ class DrivetrainNode(Node):
         """Declare the interface; raise ParameterError if the start parameters are refused."""
         super().__init__('drivetrain_sim', **kwargs)
         self.stop_event = stop_event or threading.Event()
+        # A described drivetrain (model.file): its element quantities are parameters too.
+        description, text = node_chain.start_description(
+            {k: self._parameter_overrides[k].value for k in ('model.file', 'model.description')
+             if k in self._parameter_overrides})
+        self.specs = P.SPECS if description is None else P.model_specs(description)
         self._widen_integer_overrides()
-        for spec in P.SPECS.values():
+        for spec in self.specs.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         self._refuse_unknown_overrides()
-        values = {name: _plain(self.get_parameter(name).value) for name in P.SPECS}
+        values = {name: _plain(self.get_parameter(name).value) for name in self.specs}
         if isinstance(values['realtime.cpu_affinity'], int):
             values['realtime.cpu_affinity'] = str(values['realtime.cpu_affinity'])
-        self.runtime = Runtime(values)
+        if description is None:
+            self.runtime = Runtime(values)
+            self.chain = None
+        else:
+            if values['rerun.mode'] != 'off':
+                raise ParameterError(
+                    f"rerun.mode = '{values['rerun.mode']}' is not allowed with model.file: "
+                    "the viewer shows the paper's three-mass car only; use rerun.mode off")
+            values['model.description'] = text      # the recording carries the description
+            self.runtime = ChainRuntime(description, values)
+            self.chain = node_chain.ChainOutputs(self.runtime.assembly)
         self.mode = self._mode(values['timing.mode'])
         self.duration = values['timing.duration']
         self.lock = threading.Lock()
@@ -218,6 +235,8 @@ class DrivetrainNode(Node):
         self.pub_absorber_state = self.create_publisher(JointState, 'drivetrain/absorber_state',
                                                         M.OUTPUT_QOS)
         self.pub_speed = self.create_publisher(Float64, 'drivetrain/vehicle_speed', M.OUTPUT_QOS)
+        self.pub_springs = (None if self.chain is None else self.create_publisher(
+            JointState, 'drivetrain/spring_torques', M.OUTPUT_QOS))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics',
                                               M.DIAGNOSTICS_QOS)
         self.pub_clock = (self.create_publisher(Clock, '/clock', M.CLOCK_OUT_QOS)
@@ -237,6 +256,11 @@ class DrivetrainNode(Node):
         self.create_service(Trigger, 'drivetrain/get_features', self._on_get_features)
         self.simulation = SimulationServices(self)      # simulation_interfaces' own types
         self._recording_open = True
+        self._chain_publishers = self._chain_roles() if self.chain is not None else {}
+        # A chain without an absorber publishes no absorber topics (nor records them).
+        self._silent = () if self.chain is None else tuple(
+            p for p in (self.pub_absorber, self.pub_absorber_state)
+            if p not in self._chain_publishers.values())
         self.recorder = self._start_recorder(values) if values['recording.enabled'] else None
         self.viewer = self._start_viewer(values) if values['rerun.mode'] != 'off' else None
         # On the steady clock: diagnostics go on when /clock stops or runs fast.
@@ -274,7 +298,7 @@ class DrivetrainNode(Node):
         it is declared, and one of the wrong kind is refused in our words.
         """
         for name, override in list(self._parameter_overrides.items()):
-            self._parameter_overrides[name] = as_declared(name, override)
+            self._parameter_overrides[name] = as_declared(name, override, self.specs)
 
     def _mode(self, mode):
         """
@@ -327,7 +351,7 @@ class DrivetrainNode(Node):
         unknown = sorted(n for n in self._parameter_overrides
                          if n not in declared and not n.startswith('qos_overrides.'))
         if unknown:
-            raise ParameterError('; '.join(unknown_name(n, P.SPECS) for n in unknown))
+            raise ParameterError('; '.join(unknown_name(n, self.specs) for n in unknown))
 
     # -- recording -----------------------------------------------------------
     def _start_recorder(self, values):
@@ -346,12 +370,13 @@ class DrivetrainNode(Node):
                 (self.pub_absorber, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
                 (self.pub_absorber_state, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
                 (self.pub_speed, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
+                (self.pub_springs, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
                 (self.sub_torque, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.sub_throttle, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.pub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_OUT_QOS),
                 (self.sub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_IN_QOS),
                 (self.pub_diag, 'diagnostic_msgs/msg/DiagnosticArray', M.DIAGNOSTICS_QOS)):
-            if endpoint is not None:
+            if endpoint is not None and endpoint not in self._silent:
                 recorder.add_topic(endpoint.topic_name, type_name, qos)
         status = recorder.status()
         if status['error']:
@@ -762,6 +787,8 @@ class DrivetrainNode(Node):
         directly (what Publisher.publish does with bytes, less its per-call
         checks: 2.5 µs a message here).
         """
+        if self.chain is not None:
+            return self._publish_chain(out, stamps)
         speeds = self.runtime.vehicle_speed(out.vehicle_speed)
         rows = self._rows.encode(out, stamps, speeds)
         blob, width = rows.tobytes(), rows.shape[1]
@@ -813,6 +840,8 @@ class DrivetrainNode(Node):
     def _publish(self, out, stamp_ns):
         # The messages as CDR bytes (output_encoding): rclpy publishes them as they
         # are, and the recorder writes them, with no message objects in between.
+        if self.chain is not None:
+            return self._publish_chain(out, np.array([stamp_ns], np.int64))
         speed = self.runtime.vehicle_speed(out.vehicle_speed)
         if self.pub_clock is not None:
             clock = E.clock(stamp_ns)
@@ -827,6 +856,31 @@ class DrivetrainNode(Node):
             self.viewer.add(out.time, out, vehicle_speed_mps=speed,
                             throttle=inputs.throttle if inputs.throttle is not None else 0.0,
                             torque_input=self.runtime.sim.mean_torque)
+
+    def _chain_roles(self):
+        """Return {role: publisher} of a described chain's outputs (node_chain.py)."""
+        roles = {'joints': self.pub_joints, 'springs': self.pub_springs,
+                 'shaft': self.pub_shaft, 'speed': self.pub_speed}
+        if self.chain.absorber is not None:
+            roles.update(absorber=self.pub_absorber, absorber_state=self.pub_absorber_state)
+        if self.pub_clock is not None:
+            roles['clock'] = self.pub_clock
+        return roles
+
+    def _publish_chain(self, out, stamps):
+        """Publish and record a described chain's cycles (rows of ChainOutputs)."""
+        a = self.runtime.assembly
+        speeds = self.runtime.vehicle_speed(out.speeds[:, a.load])
+        datas = self.chain.encode(out, stamps, speeds, self.pub_clock is not None)
+        roles = [r for r in ('clock', 'joints', 'springs', 'shaft', 'absorber',
+                             'absorber_state', 'speed') if r in datas]
+        for r in range(len(stamps)):
+            for role in roles:
+                self._send(self._chain_publishers[role], datas[role][r].tobytes())
+        if self.recorder is not None and self._recording_open:
+            self.recorder.write_block([self._chain_publishers[r].topic_name for r in roles],
+                                      stamps, [datas[r] for r in roles])
+        self._published += len(stamps)
 
     def _send(self, publisher, data):
         """Publish one message; a refusal is counted and reported, never raised."""
@@ -880,7 +934,7 @@ class DrivetrainNode(Node):
         """Return a runtime parameter in its declared type; raise ParameterError if refused."""
         name = parameter.name
         if not self.has_parameter(name):
-            raise ParameterError(unknown_name(name, P.SPECS))
+            raise ParameterError(unknown_name(name, self.specs))
         if name == 'use_sim_time':
             if parameter.value != self.get_parameter(name).value:
                 raise ParameterError(
@@ -888,8 +942,8 @@ class DrivetrainNode(Node):
                     f'(it runs in {self.mode} mode): set it at start (--ros-args -p '
                     'use_sim_time:=true for lockstep with /clock)')
             return parameter
-        parameter = as_declared(name, parameter)
-        spec = P.SPECS.get(name)
+        parameter = as_declared(name, parameter, self.specs)
+        spec = self.specs.get(name)
         if spec is not None:
             value = spec.check(_plain(parameter.value)) if name not in DYNAMIC else \
                 _plain(parameter.value)
@@ -899,7 +953,7 @@ class DrivetrainNode(Node):
         return parameter
 
     def _on_set_parameters(self, params):
-        changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
+        changes = {p.name: _plain(p.value) for p in params if p.name in self.specs}
         try:
             with self.lock:
                 self.runtime.propose(changes)
@@ -908,7 +962,7 @@ class DrivetrainNode(Node):
         return SetParametersResult(successful=True)
 
     def _post_set_parameters(self, params):
-        changes = {p.name: _plain(p.value) for p in params if p.name in P.SPECS}
+        changes = {p.name: _plain(p.value) for p in params if p.name in self.specs}
         if changes:
             with self.lock:
                 self.runtime.apply(changes)

@@ -1,0 +1,116 @@
+"""
+The node's side of a described drivetrain (model.file): its description and its outputs.
+
+A node started with model.file or model.description runs a
+core.chain_runtime.ChainRuntime. Its outputs, one message each a cycle,
+as CDR bytes (files/cdr_encode), stamped as the paper car's (docs/interface.md):
+
+- drivetrain/joint_states: every inertia by name (the described ones, then
+  the absorbers' discs), angle rad, speed rad/s; effort N·m: the external
+  torque on it (the engine torque with its orders on the engine's inertia,
+  minus the road load on the load's, 0 elsewhere);
+- drivetrain/spring_torques: every spring by its element's name, twist rad
+  (φ_a/ratio − φ_b), twist rate rad/s, torque N·m;
+- drivetrain/shaft_torque: the coupling into the vehicle side, the sum of
+  the spring torques acting on the load inertia (the paper's shaft);
+- drivetrain/absorber_torque, drivetrain/absorber_state: the absorber named
+  ``absorber`` (else the first absorber), when the description has one:
+  torque N·m; state: disc minus host angle and speed, as the paper's;
+- drivetrain/vehicle_speed: the load inertia's speed through the road
+  load's wheel radius and final drive, m/s;
+- /clock in fast mode.
+"""
+
+import numpy as np
+
+from ..core.errors import UserError
+from ..core.model import ParameterError
+from ..files import cdr_encode
+from ..files import description as D
+
+_NS = 1_000_000_000
+
+
+def start_description(overrides):
+    """
+    Return (Description, text) the start parameters name, or (None, '') for the paper's car.
+
+    overrides: name -> value of model.file and model.description given at
+    start. A file that cannot be read or a bad description raises
+    ParameterError, one line naming the element and the key.
+    """
+    values = {k: overrides.get(k) or '' for k in ('model.file', 'model.description')}
+    if not values['model.file'] and not values['model.description']:
+        return None, ''
+    try:
+        description = D.from_values(values)
+        text = D.with_text(values)['model.description']
+    except UserError as error:
+        raise ParameterError(str(error)) from None
+    except OSError as error:
+        raise ParameterError(f"model.file: {values['model.file']}: {error.strerror}") from None
+    return description, text
+
+
+def _absorber(assembly):
+    """Return the name of the absorber the three-mass topics report, or None."""
+    absorbers = [a.name for a in assembly.description.absorbers]
+    if not absorbers:
+        return None
+    return 'absorber' if 'absorber' in absorbers else absorbers[0]
+
+
+class ChainOutputs:
+    """The messages of a chain's cycles, encoded a batch at a time."""
+
+    def __init__(self, assembly):
+        """Lay out the messages of this chain (its names fix the JointState sizes)."""
+        a = self.assembly = assembly
+        self.joints = cdr_encode.joint_state_layout(a.names)
+        self.springs = cdr_encode.joint_state_layout(a.spring_names)
+        self.float64 = cdr_encode.float64_layout()
+        self.clock = cdr_encode.clock_layout()
+        self.absorber = _absorber(a)
+        self.absorber_state = cdr_encode.joint_state_layout(('absorber_twist',))
+        # The springs acting on the load inertia: +1 where it is their b end (the
+        # spring's torque drives it), -1/ratio where it is their a end.
+        load = a.names[a.load]
+        loads = np.zeros(len(a.spring_names))
+        for k, name in enumerate(a.spring_names):
+            element = a.description.element(name)
+            between = getattr(element, 'between', ())
+            if len(between) == 2 and between[1] == load:
+                loads[k] = 1.0
+            elif len(between) == 2 and between[0] == load:
+                loads[k] = -1.0 / getattr(element, 'ratio', 1.0)
+        self.load_springs = loads
+
+    def encode(self, out, stamps, vehicle_speed, with_clock):
+        """Return {role: (n, size) uint8} for n cycles' outputs; roles as in the docstring."""
+        a = self.assembly
+        n = len(stamps)
+        sec, nanosec = np.divmod(np.asarray(stamps, np.int64), _NS)
+        effort = np.zeros((n, len(a.names)))
+        effort[:, a.engine] += out.engine_torque
+        effort[:, a.load] -= out.load_torque
+        datas = {'joints': self.joints.encode_many(
+                     n, sec=sec, nanosec=nanosec, position=out.angles, velocity=out.speeds,
+                     effort=effort),
+                 'springs': self.springs.encode_many(
+                     n, sec=sec, nanosec=nanosec, position=out.twists,
+                     velocity=out.twist_rates, effort=out.torques),
+                 'shaft': self.float64.encode_many(n, data=out.torques @ self.load_springs),
+                 'speed': self.float64.encode_many(n, data=np.asarray(vehicle_speed, float))}
+        if self.absorber is not None:
+            torque = out.torque(self.absorber)
+            host = a.names.index(a.description.element(self.absorber).on)
+            disc = a.names.index(self.absorber)
+            datas['absorber'] = self.float64.encode_many(n, data=torque)
+            datas['absorber_state'] = self.absorber_state.encode_many(
+                n, sec=sec, nanosec=nanosec,
+                position=(out.angles[:, disc] - out.angles[:, host])[:, None],
+                velocity=(out.speeds[:, disc] - out.speeds[:, host])[:, None],
+                effort=torque[:, None])
+        if with_clock:
+            datas['clock'] = self.clock.encode_many(n, sec=sec, nanosec=nanosec)
+        return datas
