@@ -760,12 +760,12 @@ def match_steps(steps, arrivals, efforts, end_ns):
     return found
 
 
-def realtime_run(tag, seconds, recording, directory, warmup=WARMUP):
+def realtime_run(tag, seconds, recording, directory, warmup=WARMUP, extra=()):
     """One realtime node run, measured for `seconds` after `warmup`; return its figures."""
     import psutil
     ns = f'/bench{os.getpid()}_{tag}'
     path = os.path.join(directory, f'{tag}.mcap')
-    params = list(REALTIME_PARAMS) + (['recording.enabled:=true', f'recording.path:={path}']
+    params = list(REALTIME_PARAMS) + list(extra) + (['recording.enabled:=true', f'recording.path:={path}']
                                       if recording else [])
     listener = Listener(ns, steps=True)
     started_ns = time.monotonic_ns()
@@ -1004,12 +1004,12 @@ def loop_rate(text, duration):
     return duration / (float(stop.group(1)) - float(start.group(1)))
 
 
-def fast_run(tag, duration, recording, directory, joints=True, rss_every=None):
+def fast_run(tag, duration, recording, directory, joints=True, rss_every=None, extra=()):
     """One fast-mode node run to timing.duration; return its figures (and RSS samples)."""
     import psutil
     ns = f'/bench{os.getpid()}_{tag}'
     path = os.path.join(directory, f'{tag}.mcap')
-    params = list(FAST_PARAMS) + [f'timing.duration:={duration}']
+    params = list(FAST_PARAMS) + list(extra) + [f'timing.duration:={duration}']
     if recording:
         params += ['recording.enabled:=true', f'recording.path:={path}']
     listener = Listener(ns, joints=joints)
@@ -1715,6 +1715,9 @@ def main(argv=None):
     parser.add_argument('--smoke', action='store_true',
                         help='part 5 (the test rig) only: baseline and flood, 1-s runs')
     parser.add_argument('--rig', action='store_true', help='part 5 (the test rig) only')
+    parser.add_argument('--chain', action='store_true',
+                        help='part 6 alone: the described RWD car (model.file), realtime '
+                             'and fast with recording, against the floor')
     parser.add_argument('--results', metavar='DIR', default=None,
                         help='where to write bench_node.json (default: benchmarks/results/ '
                              'for a whole run, nowhere for --quick, --rig or --smoke)')
@@ -1730,6 +1733,8 @@ def main(argv=None):
         return flood_child(args.flood_child)
     if args.smoke or args.rig:
         return rig_main(args.smoke, args)
+    if args.chain:
+        return chain_main(args)
 
     import drivetrain_sim
     drivetrain_sim.single_threaded_blas()
@@ -1804,6 +1809,55 @@ def record(results, goals):
             continue
         goal, measured = text.rsplit(': ', 1)
         results.goal(goal, ok, measured)
+
+
+#: The shipped rear-wheel-drive car; its orders off in real time, so that
+#: joint_states' effort[0] is the engine/torque step (the latency match).
+CHAIN_PARAMS = ['model.file:=' + os.path.join(REPO, 'config', 'drivetrain_rwd.yaml')]
+CHAIN_QUIET = [f'order_{k}.{q}:=0.0' for k in (1, 2, 4, 6)
+               for q in ('amplitude', 'per_mean_torque')]
+
+
+def chain_main(args):
+    """Part 6: the RWD car at 1 kHz realtime (period p99 against the floor), fast mode."""
+    import drivetrain_sim
+    drivetrain_sim.single_threaded_blas()
+    begin = time.monotonic()
+    seconds = 8.0 if args.quick else 20.0
+    duration = 30.0 if args.quick else 120.0
+    out = ['drivetrain_sim node benchmark, part 6 (benchmarks/bench_node.py --chain'
+           + (' --quick)' if args.quick else ')')] + machine_lines()
+    rclpy = ros()[0]
+    with tempfile.TemporaryDirectory(prefix='bench_node_') as directory:
+        log(f'part 6: realtime RWD car, recording on, {seconds:g} s')
+        rt = realtime_run('chain_rt', seconds, True, directory, 0.5 if args.quick else WARMUP,
+                          CHAIN_PARAMS + CHAIN_QUIET)
+        log(f'part 6: fast RWD car, recording on, {duration:g} s simulated')
+        fast = fast_run('chain_fast', duration, True, directory, joints=False,
+                        extra=CHAIN_PARAMS)
+    rclpy.try_shutdown()
+    # The floor ran beside the node (realtime_run): the machine's own jitter meanwhile.
+    floor_p99 = rt['floor']['window']['p99']
+    ratio = rt['node_period']['p99'] / floor_p99
+    out += ['', '6. The described rear-wheel-drive car (config/drivetrain_rwd.yaml, 9 inertias):',
+            f"   realtime 1 kHz, recording on: node period p50 {rt['node_period']['p50'] * 1e3:.3f}"
+            f" ms, p99 {rt['node_period']['p99'] * 1e3:.3f} ms; floor p99 {floor_p99 * 1e3:.3f}"
+            f" ms (ratio {ratio:.2f}); late cycles {rt['late']}, lost {rt['lost']}, "
+            f"latency p99 {rt['latency'][1] * 1e3:.3f} ms ({rt['latency_n']} steps), "
+            f"CPU {rt['cpu'] * 100:.0f} %",
+            f"   fast, recording on: {fast['loop']:.1f} simulated s per wall s "
+            f"(end to end {fast['end_to_end']:.1f}), exit {fast['code']}"]
+    goals = [(f'6 RWD car realtime period p99 <= {GOAL_JITTER_RATIO:g} x floor: '
+              f'{ratio:.2f}', bool(ratio <= GOAL_JITTER_RATIO)),
+             (f'6 RWD car fast mode with recording >= 10x real time: {fast["loop"]:.1f}',
+              bool(fast['loop'] >= 10.0))]
+    out += ['', 'goals:'] + [f"   {'met ' if ok else 'MISSED'} {text}" for text, ok in goals]
+    out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
+    print('\n'.join(out), flush=True)
+    results = _results.Results('bench_node', 'chain')
+    record(results, goals)
+    _results.save(results, args)
+    return 0
 
 
 def rig_main(smoke, args):

@@ -158,13 +158,15 @@ class ChainRuntime:
                 self.chain.set_engine(ThrottleTorque(pedal, self.components.engine_map))
         else:
             self.chain.set_mean_torque(torque)
-        self.chain.advance(steps)
+        # run() steps and gives the end as one row: the outputs computed once.
+        out = (self.chain.run(steps, every=steps) if steps > 0 else
+               self.chain.outputs_of(self.chain.z[None, :], np.array([self.chain.time])))
         if not self.chain.is_finite():
             self.faults += 1
             self.reset()
             return Cycle(None, source, changed, True)
-        out = self.chain.outputs_of(self.chain.z[None, :], np.array([self.chain.time]))
-        self._observe(out)
+        a = self.assembly
+        self.plausibility.observe(out.speeds[0, a.engine], out.speeds[0, a.load])
         return Cycle(out, source, changed, False)
 
     def _throttle(self, source):

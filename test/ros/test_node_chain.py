@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 from drivetrain_sim.core import parameters as P
 from drivetrain_sim.core.chain_simulator import ChainSimulator
 from drivetrain_sim.core.loads import ConstantTorque, ThrottleTorque
+from drivetrain_sim.core.runtime import Runtime
 from drivetrain_sim.files import description
 from ros_harness import Harness, node_process, to_ns
 from testkit import read_back
@@ -146,3 +147,49 @@ def test_a_bad_description_is_refused_at_start_in_one_line(tmp_path):
     assert proc.returncode == 2, err
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and 'shaft' in lines[0] and 'stiffness' in lines[0], err
+
+
+def test_the_paper_car_described_keeps_the_three_mass_topics_of_the_default_node():
+    """
+    model.file = the paper's car: its topics are the built-in car's (its own 6×6 Simulator).
+
+    The reference is core.runtime.Runtime, the paper car's own path, run here
+    cycle by cycle with the same absorber.stiffness change at the same tick.
+    """
+    h = Harness(f'/chain_paper_{os.getpid()}', [
+        Parameter('model.file', value='config/drivetrain_paper.yaml'),
+        Parameter('use_sim_time', value=True)])
+    try:
+        h.wait_connected()
+        h.tick(0)
+        for k in range(1, 61):
+            if k == 30:
+                (result,) = h.set_parameters(absorber__stiffness=150.0)
+                assert result.successful, result.reason
+            h.tick(k * MS)
+        h.wait_for(lambda: len(h.absorber_state) >= 61, 5.0, 'the absorber states')
+        shaft = {to_ns(m.header.stamp): m for m in h.joints}
+        torques, absorber = [m.data for m in h.shaft], [m.data for m in h.absorber]
+        states = list(h.absorber_state)
+    finally:
+        h.close()
+    rt = Runtime()
+    ref = []
+    for k in range(61):
+        if k == 30:
+            rt.apply({'absorber.stiffness': 150.0})
+        ref.append(rt.advance(0 if k == 0 else 2, 0.0).outputs)
+    peak = max(abs(o.shaft_torque) for o in ref)
+    assert len(torques) == len(absorber) == 61
+    unchanged = Runtime()
+    unchanged.advance(120, 0.0)
+    assert abs(unchanged.advance(0, 0.0).outputs.absorber_torque - absorber[-1]) > 1e-3 * peak
+    for k, o in enumerate(ref):
+        assert abs(torques[k] - o.shaft_torque) <= 1e-9 * peak, k
+        assert abs(absorber[k] - o.absorber_torque) <= 1e-9 * peak, k
+        assert list(shaft[k * MS].name) == ['engine', 'vehicle', 'absorber']
+        assert np.allclose(shaft[k * MS].velocity,
+                           [o.engine_speed, o.vehicle_speed, o.absorber_speed],
+                           rtol=1e-9, atol=1e-9), k
+        assert states[k].position[0] == pytest.approx(o.absorber_angle - o.engine_angle,
+                                                      abs=1e-9)
