@@ -874,9 +874,20 @@ class DrivetrainNode(Node):
         datas = self.chain.encode(out, stamps, speeds, self.pub_clock is not None)
         roles = [r for r in ('clock', 'joints', 'springs', 'shaft', 'absorber',
                              'absorber_state', 'speed') if r in datas]
-        for r in range(len(stamps)):
-            for role in roles:
-                self._send(self._chain_publishers[role], datas[role][r].tobytes())
+        for role in roles:
+            # As _publish_rows: the handle held, the bytes given as they are.
+            publisher = self._chain_publishers[role]
+            rows = datas[role]
+            try:
+                handle = publisher.handle
+                with handle:
+                    for r in range(len(stamps)):
+                        try:
+                            handle.publish_raw(rows[r].tobytes())
+                        except _rclpy.RCLError as error:
+                            self._publish_failed(publisher, error)
+            except InvalidHandle as error:
+                self._publish_failed(publisher, error, len(stamps))
         if self.recorder is not None and self._recording_open:
             self.recorder.write_block([self._chain_publishers[r].topic_name for r in roles],
                                       stamps, [datas[r] for r in roles])
