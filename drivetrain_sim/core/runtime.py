@@ -106,12 +106,12 @@ class Runtime:
         self.values = P.check_values(merged)
         if self.values['model.file'] or self.values['model.description']:
             # A described chain steps in chain_runtime.ChainRuntime (the node) and
-            # chain_simulator (simulate); this Runtime (replay, sweep) does not: say so.
+            # chain_simulator (simulate, sweep); this Runtime (replay) does not: say so.
             raise ParameterError(
                 f"model.file = {self.values['model.file'] or '(inline description)'!r}: "
                 "this tool runs the paper's three-mass car only; a described drivetrain runs "
-                'in drivetrain_node, `drivetrain-sim simulate SCENARIO`, `analyze` and '
-                '`tune` (replay and sweep do not run one yet)')
+                'in drivetrain_node, `drivetrain-sim simulate` (a scenario or its recording), '
+                '`sweep`, `analyze` and `tune` (replay does not run one yet)')
         self.components = build(self.values)
         self.cycle_steps = steps_per_cycle(self.values)
         self.fast_batch = fast_batch(self.values)
