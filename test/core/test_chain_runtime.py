@@ -18,8 +18,8 @@ RWD = 'config/drivetrain_rwd.yaml'
 
 
 def _runtime(**values):
-    return ChainRuntime(description.load(RWD), {k.replace('__', '.'): v
-                                                 for k, v in values.items()})
+    values = {k.replace('__', '.'): v for k, v in values.items()}
+    return ChainRuntime(description.load(RWD), values)
 
 
 def test_a_batch_is_bit_for_bit_the_cycles_one_by_one():
