@@ -160,10 +160,12 @@ def _simulate(h, client, steps, feedback_count, timeout=10.0):
                                   feedback_callback=lambda m: feedback.append(m.feedback))
     h.wait_for(sent.done, timeout, 'the goal response')
     handle = sent.result()
+    # The result is asked for once the feedback came: rclpy's ActionClient forgets a goal's
+    # feedback callback when its result arrives, so feedback still queued behind the result
+    # (the client's executor takes one a turn; seen on a loaded machine) would be dropped.
+    h.wait_for(lambda: len(feedback) >= feedback_count, timeout, 'the feedback')
     got = handle.get_result_async()
     h.wait_for(got.done, timeout, 'the action result')
-    # Feedback is a topic of its own: the last may come just after the result.
-    h.wait_for(lambda: len(feedback) >= feedback_count, 5.0, 'the feedback')
     time.sleep(0.1)
     return handle.accepted, feedback, got.result().result.result, got.result().status
 
