@@ -55,6 +55,10 @@ def serial(tasks, on_row):
 def local_cluster(workers=None):
     """Start a LocalCluster of single-threaded worker processes on loopback, no dashboard."""
     from dask.distributed import LocalCluster
+    # The worker processes share the terminal's stderr and set up their logging from the
+    # environment as they import distributed, before silence_logs reaches them: at a
+    # Ctrl-C to the process group their closing comms logged tracebacks there.
+    os.environ['DASK_LOGGING__DISTRIBUTED'] = 'critical'
     # Without a dashboard the scheduler still serves its health routes over HTTP, on
     # port 8787 unless told: a free port on loopback, so two sweeps never collide.
     return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
