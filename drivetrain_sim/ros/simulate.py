@@ -330,6 +330,14 @@ def simulate(source, out=None, assignments=(), namespace=None, progress=None):
     return result
 
 
+def divergence_line(parted):
+    """Return the report line of a re-run's divergence: identical, or where it first parted."""
+    if parted['identical']:
+        return 'identical to the recording: ' + parted['reason']
+    return (f"identical to the recording up to t = {parted['time']:.6f} s, "
+            f"where {parted['output']} first differs: {parted['reason']}")
+
+
 def text(result):
     """Format the summary for a person."""
     s = result['summary']
@@ -350,10 +358,6 @@ def text(result):
         lines.append('  largest difference to the recording: shaft torque '
                      f"{diff['shaft_torque']:.3g} N*m, engine angle "
                      f"{diff['engine_angle']:.3g} rad")
-    parted = result.get('divergence')
-    if parted is not None:
-        lines.append('  ' + ('identical to the recording: ' + parted['reason']
-                             if parted['identical'] else
-                             f"identical to the recording up to t = {parted['time']:.6f} s, "
-                             f"where {parted['output']} first differs: {parted['reason']}"))
+    if result.get('divergence') is not None:
+        lines.append('  ' + divergence_line(result['divergence']))
     return '\n'.join(lines)

@@ -237,6 +237,7 @@ def _messages(sim, outputs, input_topic, inputs, ns):
 
 def text(result):
     """Format the summary for a person."""
+    from .simulate import divergence_line
     s = result['summary']
     lines = [f"simulated {s['duration']:.3f} s ({result['ticks']} ticks) of the described "
              f"drivetrain ({len(result['inertias'])} inertias) from {result['source']}",
@@ -251,10 +252,6 @@ def text(result):
         lines.append('  largest difference to the recording: angle '
                      f"{diff['angle']:.3g} rad, speed {diff['speed']:.3g} rad/s, spring torque "
                      f"{diff['torque']:.3g} N*m")
-    parted = result.get('divergence')
-    if parted is not None:
-        lines.append('  ' + ('identical to the recording: ' + parted['reason']
-                             if parted['identical'] else
-                             f"identical to the recording up to t = {parted['time']:.6f} s, "
-                             f"where {parted['output']} first differs: {parted['reason']}"))
+    if result.get('divergence') is not None:
+        lines.append('  ' + divergence_line(result['divergence']))
     return '\n'.join(lines)
