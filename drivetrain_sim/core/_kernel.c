@@ -12,8 +12,18 @@
  * Only the buffer protocol is used (no numpy headers): any C-contiguous
  * float64 buffer works, and the build needs nothing but Python's headers.
  */
+#ifndef DRIVETRAIN_KERNEL_NO_PYTHON
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#else
+/* The step code alone, for a C program that includes this file (the FMU: files/fmu.py). */
+#include <stddef.h>
+#include <string.h>
+typedef ptrdiff_t Py_ssize_t;
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+#endif
 #include <math.h>
 
 /* Layout of the `scalars` buffer: keep in step with kernel.py. */
@@ -277,6 +287,7 @@ static Py_ssize_t run(Kernel *k, const long long *ends, Py_ssize_t cycles, Py_ss
     return cycles;
 }
 
+#ifndef DRIVETRAIN_KERNEL_NO_PYTHON
 typedef struct {
     Py_buffer view;
     int held;
@@ -378,7 +389,7 @@ done:
     release(b, 8);
     return result;
 }
-
+#endif  /* DRIVETRAIN_KERNEL_NO_PYTHON */
 
 /* ---------------------------------------------------------------------------
  * A described chain (chain_step.py): any number of coordinates up to
@@ -624,6 +635,7 @@ static Py_ssize_t chain_run(Chain *k, const long long *ends, Py_ssize_t cycles,
     return cycles;
 }
 
+#ifndef DRIVETRAIN_KERNEL_NO_PYTHON
 PyDoc_STRVAR(advance_chain_doc,
 "advance_chain(z, matrices, scalars, engine_map, orders, modes, values, ends, out, every)\n\n"
 "advance() for a described chain (chain_step.py): z holds 2n states, Mg and Tload;\n"
@@ -734,3 +746,4 @@ PyMODINIT_FUNC PyInit__kernel(void)
     }
     return m;
 }
+#endif  /* DRIVETRAIN_KERNEL_NO_PYTHON */
