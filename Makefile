@@ -38,7 +38,8 @@ $(VENV_PY):
 
 $(REQS_STAMP): requirements.txt | $(VENV_PY)
 	$(VENV_PY) -m pip install $$(grep -E '^pip==' requirements.txt || echo --upgrade pip)
-	$(VENV_PY) -m pip install -r requirements.txt
+	$(VENV_PY) -m pip install -r <(grep -v -E '^fmpy==' requirements.txt)
+	$(VENV_PY) -m pip install --no-deps $$(grep -E '^fmpy==' requirements.txt)
 	touch $@
 
 # --no-build-isolation: build with the pinned setuptools from requirements.txt.

@@ -8,6 +8,7 @@ __all__ = [
     'analyze',
     'demo',
     'export',
+    'fmu',
     'info',
     'main',
     'paper',

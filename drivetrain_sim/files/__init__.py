@@ -10,6 +10,7 @@ __all__ = [
     'chain_recording',
     'config',
     'description',
+    'fmu',
     'msg_definitions',
     'output_encoding',
     'recording',

@@ -16,7 +16,6 @@ docs/fmu.md says what is inside and what is left out. No ROS imports.
 """
 
 from dataclasses import dataclass
-import math
 import os
 import shutil
 import subprocess
@@ -193,7 +192,7 @@ def _parameters(kind, values, specs, description, orders_of):
 
 
 def _inputs(values):
-    """The inputs: throttle, engine torque, and which of the two drives Mg."""
+    """Return the inputs: throttle, engine torque, and which of the two drives Mg."""
     return [
         Variable('engine.throttle', 'Real', 'input', 'continuous',
                  'pedal 0..1: Mg = throttle · full-load torque at the engine speed '
@@ -307,7 +306,7 @@ def model_of(values: dict, description=None) -> Model:
 
 
 def _chain_directions(sim):
-    """The chain's steady start per N·m of Mg and per rad/s (it is linear in both)."""
+    """Return the chain's steady start per N·m of Mg and per rad/s (linear in both)."""
     from ..core.chain_simulator import ChainSimulator
     from ..core.loads import ConstantTorque
     probe = ChainSimulator(sim.assembly, step=sim.h, load=ConstantTorque(0.0), compiled=False)
@@ -453,7 +452,7 @@ def model_description(model: Model, guid: str) -> str:
 
 # -- compiling and packing ------------------------------------------------------------
 def compiler(cc=None):
-    """Return the C compiler command (CC, else the one Python was built with); UserError if none."""
+    """Return the C compiler command (CC, else Python's own); UserError if there is none."""
     text = cc if cc is not None else os.environ.get('CC') or \
         (sysconfig.get_config_var('CC') or 'cc')
     command = text.split()
@@ -531,4 +530,3 @@ def build(out: str, values: dict, description=None, cc=None) -> Built:
             raise
     return Built(path=out, model=model, guid=guid, compiler=command[0],
                  size=os.path.getsize(out))
-

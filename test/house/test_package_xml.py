@@ -55,6 +55,9 @@ NOT_DECLARED = {
     'ros-rosidl-core-generators': 'interfaces/: a part of rosidl_default_generators',
     'empy': 'interfaces/: the rosidl generators\' template engine',
     'lark-parser': 'interfaces/: the rosidl IDL parser',
+    'fmpy': "`drivetrain-sim fmu`'s FMI headers and the tests' FMU master, from pip "
+            '(no rosdep key)',
+    'lxml': "fmpy's XML reader (pip, beside fmpy)",
 }
 INTERFACE_PACKAGES = sorted(p.parent.name for p in (REPO / 'interfaces').glob('*/package.xml'))
 

@@ -1,0 +1,269 @@
+"""
+The FMU of `drivetrain-sim fmu` under fmpy's master, against our own simulate.
+
+The FMU's binary is compiled from _kernel.c's own step, so where the same
+arithmetic runs (the paper's car, simulate's run-up and tip-in) its outputs
+must equal simulate's bit for bit; the described chain's start is computed
+in C from the steady start's directions, so there the reference tolerance is
+stated. The masters here are fmpy's (simulate_fmu, and FMU2Slave for the
+status and state tests); fmpy.validation checks the model description.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip('fmpy')
+from fmpy import read_model_description, simulate_fmu  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from drivetrain_sim.core import parameters as P  # noqa: E402
+from drivetrain_sim.core.offline import drive, Sink  # noqa: E402
+from drivetrain_sim.files import fmu as F  # noqa: E402
+from drivetrain_sim.files.config import read_config  # noqa: E402
+from drivetrain_sim.ros.simulate import from_scenario  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+RUNUP = os.path.join(REPO, 'config', 'scenario_runup.yaml')
+TIPIN = os.path.join(REPO, 'config', 'scenario_tipin.yaml')
+RWD = os.path.join(REPO, 'config', 'drivetrain_rwd.yaml')
+#: simulate's Outputs field of each FMU output of the paper's car.
+PAPER_OUTPUTS = {
+    'engine.angle': 'engine_angle', 'engine.speed': 'engine_speed',
+    'vehicle.angle': 'vehicle_angle', 'vehicle.speed': 'vehicle_speed',
+    'absorber.angle': 'absorber_angle', 'absorber.speed': 'absorber_speed',
+    'shaft.torque': 'shaft_torque', 'absorber.torque': 'absorber_torque',
+    'drivetrain.engine_torque': 'engine_torque', 'drivetrain.load_torque': 'load_torque'}
+
+pytestmark = pytest.mark.skipif(shutil.which(os.environ.get('CC') or 'cc') is None
+                                and shutil.which('gcc') is None, reason='no C compiler')
+
+
+@pytest.fixture(scope='module')
+def paper_fmu(tmp_path_factory):
+    """Build the FMU of the run-up's parameters (the built-in car with its absorber)."""
+    path = str(tmp_path_factory.mktemp('fmu') / 'paper.fmu')
+    config = read_config(None, ['absorber.enabled=true'])
+    return F.build(path, config.values, config.description)
+
+
+class _Collect(Sink):
+    def __init__(self):
+        self.times, self.outputs = [], []
+
+    def on_inputs(self, topic, times, values, accepted, reasons):
+        pass
+
+    def on_outputs(self, times, outputs):
+        self.times.append(np.asarray(times))
+        self.outputs.append(outputs)
+
+
+def simulated(scenario):
+    """Return what `drivetrain-sim simulate SCENARIO` computes (its Runtime, offline.drive)."""
+    runtime, ticks, events, _, _ = from_scenario(scenario)
+    sink = _Collect()
+    drive(runtime, ticks, events, sink)
+    columns = {name: np.concatenate([getattr(o, field) for o in sink.outputs])
+               for name, field in PAPER_OUTPUTS.items()}
+    columns['drivetrain.vehicle_speed'] = runtime.vehicle_speed(columns['vehicle.speed'])
+    return runtime, np.concatenate(sink.times), events[0], columns
+
+
+def under_fmpy(path, runtime, events, duration, output):
+    """Run simulate_fmu on simulate's own input of each tick, a communication step a tick."""
+    table = np.array(list(zip(events.times, events.values)),
+                     dtype=[('time', float), ('engine.throttle', float)])
+    return simulate_fmu(path, start_time=0.0, stop_time=duration,
+                        output_interval=runtime.period, input=table, output=output)
+
+
+def test_the_model_description_validates_and_carries_every_parameter(paper_fmu):
+    assert validate_fmu(paper_fmu.path) == []
+    md = read_model_description(paper_fmu.path)
+    by_name = {v.name: v for v in md.modelVariables}
+    for spec in P.DRIVETRAIN + P.LOAD_AND_START:
+        if spec.name in F.NOT_IN_FMU:
+            assert spec.name not in by_name
+            continue
+        if isinstance(spec.default, list):
+            assert f'{spec.name}[0]' in by_name, spec.name
+            continue
+        v = by_name[spec.name]
+        assert v.causality == 'parameter', spec.name
+        if spec.low is not None:
+            assert (float(v.min), float(v.max)) == (spec.low, spec.high), spec.name
+            assert v.unit == (spec.unit or None), spec.name
+    assert by_name['excitation.amplitude'].variability == 'tunable'
+    assert by_name['shaft.stiffness'].variability == 'fixed'      # it sets the matrices
+    assert float(by_name['absorber.inertia'].start) == P.SPECS['absorber.inertia'].default
+    assert {v.name for v in md.modelVariables if v.causality == 'input'} == {
+        'engine.throttle', 'engine.torque', 'engine.use_torque'}
+    assert {v.name for v in md.modelVariables if v.causality == 'output'} == \
+        set(PAPER_OUTPUTS) | {'drivetrain.vehicle_speed'}
+
+
+@pytest.mark.parametrize('scenario, duration', [(RUNUP, 20.0), (TIPIN, 10.0)])
+def test_simulate_fmu_equals_simulate_bit_for_bit(paper_fmu, scenario, duration):
+    runtime, times, events, expected = simulated(scenario)
+    result = under_fmpy(paper_fmu.path, runtime, events, duration, list(expected))
+    # fmpy records the start too; simulate's first row is the first tick.
+    assert np.allclose(result['time'][1:], times, rtol=0, atol=1e-9)
+    for name, column in expected.items():
+        assert np.array_equal(result[name][1:], column), name
+
+
+def test_a_bad_input_is_an_error_status_and_the_master_goes_on(paper_fmu, tmp_path, capfd):
+    md = read_model_description(paper_fmu.path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    folder = fmpy.extract(paper_fmu.path, unzipdir=str(tmp_path / 'x'))
+
+    def run(bad):
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier='drivetrain_sim',
+                        instanceName='bad' if bad else 'good')
+        fmu.instantiate(loggingOn=True)
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.setReal([vr['engine.throttle']], [0.6])
+        statuses = []
+        for k in range(200):
+            if bad and k in (50, 51):
+                for value in (float('nan'), 1.5):
+                    try:
+                        fmu.setReal([vr['engine.throttle']], [value])
+                    except FMICallException as error:
+                        statuses.append(error.status)
+            fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+        out = fmu.getReal([vr['shaft.torque'], vr['engine.speed']])
+        fmu.terminate()
+        fmu.freeInstance()
+        return statuses, out
+
+    statuses, bad = run(True)
+    _, good = run(False)
+    assert statuses == [3, 3, 3, 3]               # fmi2Error, each time
+    assert bad == good                           # the refused values changed nothing
+    log = capfd.readouterr().out
+    assert 'engine.throttle = nan is not allowed' in log
+    assert 'engine.throttle = 1.5 is not allowed' in log
+
+
+def _slave(path, folder, name):
+    md = read_model_description(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier='drivetrain_sim',
+                    instanceName=name)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_two_instances_in_one_process_do_not_share_state(paper_fmu, tmp_path):
+    folder = fmpy.extract(paper_fmu.path, unzipdir=str(tmp_path / 'x'))
+    a, vr = _slave(paper_fmu.path, folder, 'a')
+    b, _ = _slave(paper_fmu.path, folder, 'b')
+    a.setReal([vr['engine.throttle']], [0.8])
+    b.setReal([vr['engine.throttle']], [0.3])
+    for k in range(300):                          # interleaved, the same library loaded once
+        a.doStep(k * 1e-3, 1e-3)
+        b.doStep(k * 1e-3, 1e-3)
+    both = a.getReal([vr['shaft.torque']]), b.getReal([vr['shaft.torque']])
+    alone = []
+    for throttle in (0.8, 0.3):
+        c, _ = _slave(paper_fmu.path, folder, 'c')
+        c.setReal([vr['engine.throttle']], [throttle])
+        for k in range(300):
+            c.doStep(k * 1e-3, 1e-3)
+        alone.append(c.getReal([vr['shaft.torque']]))
+        c.terminate()
+    assert both[0] == alone[0] and both[1] == alone[1] and both[0] != both[1]
+    for fmu in (a, b):
+        fmu.terminate()
+
+
+def test_steps_that_are_no_whole_number_of_physics_steps_are_refused_and_state_rolls_back(
+        paper_fmu, tmp_path):
+    folder = fmpy.extract(paper_fmu.path, unzipdir=str(tmp_path / 'x'))
+    fmu, vr = _slave(paper_fmu.path, folder, 'a')
+    fmu.setReal([vr['engine.throttle']], [0.7])
+    with pytest.raises(FMICallException) as error:
+        fmu.doStep(0.0, 7e-4)                      # 1.4 physics steps of 0.5 ms
+    assert error.value.status == 3
+    fmu.doStep(0.0, 5e-3)                         # the master goes on, from t = 0
+    state = fmu.getFMUstate()
+    fmu.doStep(5e-3, 5e-3)
+    first = fmu.getReal([vr['shaft.torque'], vr['absorber.angle']])
+    fmu.setFMUstate(state)                        # a rig's rollback
+    fmu.doStep(5e-3, 5e-3)
+    assert fmu.getReal([vr['shaft.torque'], vr['absorber.angle']]) == first
+    fmu.freeFMUstate(state)
+    fmu.reset()                                   # back to the start values
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    assert fmu.getReal([vr['engine.angle'], vr['engine.speed']]) == [0.0, 60.0]
+    fmu.terminate()
+
+
+def test_a_baked_parameter_is_refused_with_how_to_rebuild_and_a_tunable_one_acts(
+        paper_fmu, tmp_path, capfd):
+    folder = fmpy.extract(paper_fmu.path, unzipdir=str(tmp_path / 'x'))
+    md = read_model_description(paper_fmu.path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier='drivetrain_sim')
+    fmu.instantiate(loggingOn=True)
+    with pytest.raises(FMICallException):
+        fmu.setReal([vr['shaft.stiffness']], [5000.0])
+    assert '--set shaft.stiffness=5000' in capfd.readouterr().out
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    # At the start Mg is 0 (throttle 0) and the phase 0: Te is the amplitude MB·cos 0.
+    amplitude = P.SPECS['excitation.amplitude'].default
+    assert amplitude > 0.0
+    assert fmu.getReal([vr['drivetrain.engine_torque']]) == [amplitude]
+    fmu.setReal([vr['excitation.amplitude']], [0.25 * amplitude])
+    assert fmu.getReal([vr['drivetrain.engine_torque']]) == [0.25 * amplitude]
+    fmu.terminate()
+
+
+def test_a_described_drivetrain_matches_simulate_to_rounding(tmp_path):
+    """The RWD car through the tip-in: the chain kernel, the start from its directions."""
+    from drivetrain_sim.files.scenario import load
+    from drivetrain_sim.ros.simulate_chain import drive as chain_drive
+    scenario = load(TIPIN)
+    assignments = [f'model.file={RWD}']
+    values, sim, outputs, inputs, done = chain_drive(scenario, assignments)
+    config = read_config(None, assignments + ['absorber.enabled=true'])
+    built = F.build(str(tmp_path / 'rwd.fmu'), config.values, config.description)
+    assert validate_fmu(built.path) == []
+    period = 1e-3
+    table = np.array(list(zip(period * np.arange(len(inputs)), inputs)),
+                     dtype=[('time', float), ('engine.throttle', float)])
+    names = ['propshaft.torque', 'engine.speed', 'vehicle.angle']
+    result = simulate_fmu(built.path, start_time=0.0, stop_time=scenario.duration,
+                          output_interval=period, input=table, output=names)
+    expected = [outputs.torque('propshaft'), outputs.speed('engine'), outputs.angle('vehicle')]
+    for name, column in zip(names, expected):
+        got = result[name][1:]
+        scale = np.abs(column).max()
+        # The start's rounding (mg·direction against a least-squares solve) carried
+        # through 10 s: the kernel's own floor between its two paths is 1e-12 of scale.
+        assert np.max(np.abs(got - column)) <= 1e-9 * scale, name
+
+
+def test_no_compiler_is_one_line(tmp_path):
+    env = dict(os.environ, CC=str(tmp_path / 'no-such-cc'))
+    done = subprocess.run([sys.executable, '-m', 'drivetrain_sim.cli', 'fmu', '--out',
+                           str(tmp_path / 'x.fmu')], capture_output=True, text=True, env=env)
+    assert done.returncode == 2
+    assert done.stderr.count('\n') == 1 and 'no C compiler found' in done.stderr, done.stderr
+    assert not (tmp_path / 'x.fmu').exists()
