@@ -84,7 +84,7 @@ lint: venv
 # Benchmarks (not tests): each compares against a peer measured in the same run,
 # prints its table and writes benchmarks/results/<name>.json; report.py then
 # regenerates the table of docs/performance.md from those files (about 15 minutes).
-BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning bench_sweep
+BENCHMARKS := bench_core bench_node bench_recorder bench_visualization bench_tuning bench_sweep bench_fmu
 bench: venv
 	@set -e; for b in $(BENCHMARKS); do \
 		echo "== benchmarks/$$b.py"; $(VENV_PY) benchmarks/$$b.py; echo; done

@@ -78,8 +78,10 @@ def simulated(scenario):
 
 def under_fmpy(path, runtime, events, duration, output):
     """Run simulate_fmu on simulate's own input of each tick, a communication step a tick."""
-    table = np.array(list(zip(events.times, events.values)),
-                     dtype=[('time', float), ('engine.throttle', float)])
+    # The other two inputs held at their start values (fmpy warns of an input left out).
+    table = np.array([(t, v, 0.0, False) for t, v in zip(events.times, events.values)],
+                     dtype=[('time', float), ('engine.throttle', float),
+                            ('engine.torque', float), ('engine.use_torque', bool)])
     return simulate_fmu(path, start_time=0.0, stop_time=duration,
                         output_interval=runtime.period, input=table, output=output)
 

@@ -46,7 +46,7 @@ def smoke(script, tmp_path):
 #: Every benchmark this file runs in its smoke mode: the three of the parametrized test,
 #: and bench_core, bench_sweep and bench_node, whose tests also check their parts.
 SMOKED = ('bench_tuning.py', 'bench_recorder.py', 'bench_visualization.py',
-          'bench_core.py', 'bench_sweep.py', 'bench_node.py')
+          'bench_core.py', 'bench_sweep.py', 'bench_node.py', 'bench_fmu.py')
 
 
 def test_every_benchmark_has_a_smoke_run_here_and_a_place_in_make_bench():
@@ -62,7 +62,7 @@ def test_every_benchmark_has_a_smoke_run_here_and_a_place_in_make_bench():
 
 
 @pytest.mark.parametrize('script, goals', [('bench_tuning.py', 2), ('bench_recorder.py', 3),
-                                           ('bench_visualization.py', 3)])
+                                           ('bench_visualization.py', 3), ('bench_fmu.py', 2)])
 def test_bench_smoke_prints_and_records_every_goal(script, goals, tmp_path):
     """Each benchmark's smoke run judges its goals and writes them, verdict for verdict."""
     _, doc = smoke(script, tmp_path)
