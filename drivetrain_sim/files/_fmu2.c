@@ -77,6 +77,17 @@ static void say(Instance *in, fmi2Status status, const char *category, const cha
     in->cb.logger(in->cb.componentEnvironment, in->name, status, category, "%s", text);
 }
 
+/* A number as short as it reads back exactly (0.6, not 0.59999999999999998). */
+static const char *shortest(char *text, size_t size, double x)
+{
+    for (int digits = 6; digits <= 17; digits++) {
+        snprintf(text, size, "%.*g", digits, x);
+        if (!isfinite(x) || strtod(text, NULL) == x)
+            break;
+    }
+    return text;
+}
+
 static int find_real(const char *name)
 {
     for (int i = 0; i < MODEL_REALS; i++)
@@ -418,10 +429,17 @@ static fmi2Status set_real(Instance *in, fmi2ValueReference vr, double x)
         say(in, fmi2Error, "logStatusError", "%s is an output: it cannot be set", v->name);
         return fmi2Error;
     }
+    char a[32], b[32], lo[32], hi[32];
     if (!isfinite(x) || (isfinite(v->low) && (x < v->low || x > v->high))) {
-        say(in, fmi2Error, "logStatusError", "%s = %.17g is not allowed: it must be a finite "
-            "number in [%g, %g]; it stays %.17g", v->name, x, v->low, v->high,
-            in->st.reals[vr]);
+        if (isfinite(v->low))
+            say(in, fmi2Error, "logStatusError", "%s = %s is not allowed: it must be a finite "
+                "number in [%s, %s]; it stays %s", v->name, shortest(a, 32, x),
+                shortest(lo, 32, v->low), shortest(hi, 32, v->high),
+                shortest(b, 32, in->st.reals[vr]));
+        else
+            say(in, fmi2Error, "logStatusError", "%s = %s is not allowed: it must be a finite "
+                "number; it stays %s", v->name, shortest(a, 32, x),
+                shortest(b, 32, in->st.reals[vr]));
         return fmi2Error;
     }
     if (v->causality == C_INPUT) {
@@ -429,9 +447,10 @@ static fmi2Status set_real(Instance *in, fmi2ValueReference vr, double x)
         return fmi2OK;
     }
     if (v->role == P_BAKED && x != v->start) {
-        say(in, fmi2Error, "logStatusError", "%s = %.17g is not allowed: it is baked into this "
-            "FMU at %.17g (it sets the step matrices or the model's form); build another with "
-            "drivetrain-sim fmu --set %s=%.17g", v->name, x, v->start, v->name, x);
+        say(in, fmi2Error, "logStatusError", "%s = %s is not allowed: it is baked into this "
+            "FMU at %s (it sets the step matrices or the model's form); build another with "
+            "drivetrain-sim fmu --set %s=%s", v->name, shortest(a, 32, x),
+            shortest(lo, 32, v->start), v->name, shortest(b, 32, x));
         return fmi2Error;
     }
     if (v->role == P_START && in->st.phase >= 2 && x != in->st.reals[vr]) {
@@ -460,8 +479,9 @@ static fmi2Status set_real(Instance *in, fmi2ValueReference vr, double x)
     case P_MAP_TORQUE:
         if (!engine_map(in)) {
             in->st.reals[vr] = old;
-            say(in, fmi2Error, "logStatusError", "%s = %.17g is not allowed: the full-load "
-                "speeds must be strictly increasing; it stays %.17g", v->name, x, old);
+            say(in, fmi2Error, "logStatusError", "%s = %s is not allowed: the full-load "
+                "speeds must be strictly increasing; it stays %s", v->name, shortest(a, 32, x),
+                shortest(b, 32, old));
             return fmi2Error;
         }
         break;

@@ -153,7 +153,8 @@ def test_a_bad_input_is_an_error_status_and_the_master_goes_on(paper_fmu, tmp_pa
     assert statuses == [3, 3, 3, 3]               # fmi2Error, each time
     assert bad == good                           # the refused values changed nothing
     log = capfd.readouterr().out
-    assert 'engine.throttle = nan is not allowed' in log
+    assert ('engine.throttle = nan is not allowed: it must be a finite number in [0, 1]; '
+            'it stays 0.6') in log
     assert 'engine.throttle = 1.5 is not allowed' in log
 
 
