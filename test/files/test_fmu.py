@@ -270,3 +270,35 @@ def test_no_compiler_is_one_line(tmp_path):
     assert done.returncode == 2
     assert done.stderr.count('\n') == 1 and 'no C compiler found' in done.stderr, done.stderr
     assert not (tmp_path / 'x.fmu').exists()
+
+
+def test_the_torque_input_drives_mg_as_simulates_torque_ticks_do(paper_fmu):
+    """engine.use_torque with engine.torque: the Runtime's constant-torque ticks, to the bit."""
+    runtime = from_scenario(TIPIN)[0]            # the car at its steady start
+    torque = np.where(np.arange(2000) < 800, 120.0, -40.0)
+    out, done, fault = runtime.drive(runtime.cycle_steps, np.full(len(torque), np.nan), torque)
+    assert done == len(torque) and not fault
+    table = np.array([(1e-3 * k, 0.0, q, True) for k, q in enumerate(torque)],
+                     dtype=[('time', float), ('engine.throttle', float),
+                            ('engine.torque', float), ('engine.use_torque', bool)])
+    result = simulate_fmu(paper_fmu.path, start_time=0.0, stop_time=2.0, output_interval=1e-3,
+                          input=table, output=['shaft.torque', 'drivetrain.engine_torque'])
+    assert np.array_equal(result['shaft.torque'][1:], out.shaft_torque)
+    assert np.array_equal(result['drivetrain.engine_torque'][1:], out.engine_torque)
+
+
+def test_an_input_is_held_over_a_long_step_as_over_its_short_steps(paper_fmu, tmp_path):
+    """One doStep of 50 ms is fifty of 1 ms with the input held: the same bits."""
+    folder = fmpy.extract(paper_fmu.path, unzipdir=str(tmp_path / 'x'))
+    long_, vr = _slave(paper_fmu.path, folder, 'long')
+    short, _ = _slave(paper_fmu.path, folder, 'short')
+    for fmu in (long_, short):
+        fmu.setReal([vr['engine.throttle']], [0.9])
+    long_.doStep(0.0, 0.05)
+    for k in range(50):
+        short.doStep(k * 1e-3, 1e-3)
+    names = [vr[n] for n in PAPER_OUTPUTS]
+    assert long_.getReal(names) == short.getReal(names)
+    assert long_.getReal([vr['engine.speed']]) != [60.0]      # it did move
+    for fmu in (long_, short):
+        fmu.terminate()
