@@ -40,6 +40,7 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 #: The FMU's C source, and the kernel it includes.
 WRAPPER = os.path.join(_HERE, '_fmu2.c')
 KERNEL = os.path.join(os.path.dirname(_HERE), 'core', '_kernel.c')
+MODEL_SOURCE = os.path.join(_HERE, '_fmu_model.h')
 #: setup.py's flags for the kernel extension, so the FMU's arithmetic is the extension's.
 KERNEL_FLAGS = ('-O3', '-std=c99')
 #: FMI 2.0's platform folder of this machine (binaries/linux64 on x86-64 Linux).
@@ -522,6 +523,7 @@ def build(out: str, values: dict, description=None, cc=None) -> Built:
                 fmu.write(library, f'binaries/{folder}/{MODEL_NAME}{suffix}')
                 fmu.write(os.path.join(work, 'model_data.h'), 'sources/model_data.h')
                 fmu.write(WRAPPER, 'sources/_fmu2.c')
+                fmu.write(MODEL_SOURCE, 'sources/_fmu_model.h')
                 fmu.write(KERNEL, 'sources/_kernel.c')
             os.replace(part, out)
         except BaseException:

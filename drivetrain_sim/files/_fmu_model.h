@@ -1,0 +1,445 @@
+/*
+ * The drivetrain as a co-simulation FMU, what FMI 2.0 and 3.0 share (files/fmu.py
+ * builds it; _fmu2.c and _fmu3.c are the two APIs around this).
+ *
+ * The step is the compiled kernel's own code: _kernel.c is included with its
+ * Python glue left out (DRIVETRAIN_KERNEL_NO_PYTHON), and a doStep is one
+ * call of its run() (the paper's three-mass car, advance) or chain_run() (a
+ * described drivetrain, advance_chain) of one cycle of held inputs: the
+ * arithmetic of `drivetrain-sim simulate`. What the model is (matrices,
+ * scalars, engine map, orders, start state, the variables) comes from the
+ * generated model_data.h. See docs/fmu.md.
+ */
+#define DRIVETRAIN_KERNEL_NO_PYTHON
+#include "_kernel.c"
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+typedef struct {
+    int causality, role, index;
+    double start, k, d, low, high;
+    const char *name;
+} RealVariable;
+typedef struct {
+    int causality, start;
+    const char *name;
+} BooleanVariable;
+typedef struct {
+    const char *start, *name;
+} StringVariable;
+
+enum { C_PARAMETER, C_INPUT, C_OUTPUT };
+/* What a parameter does (files/fmu.py keeps the same order). */
+enum { P_BAKED, P_SCALAR, P_ORDER, P_ORDER_PHASE, P_ROAD, P_MAP_SPEED, P_MAP_TORQUE, P_START };
+/* What an output is. */
+enum { Y_ANGLE, Y_SPEED, Y_SPRING, Y_ENGINE_TORQUE, Y_LOAD_TORQUE, Y_VEHICLE_SPEED };
+enum { ROAD_MASS, ROAD_ROLLING, ROAD_DRAG, ROAD_AIR, ROAD_RADIUS, ROAD_RATIO, ROAD_GRADE,
+       ROAD_SIZE };
+#define STANDARD_GRAVITY 9.80665   /* model.STANDARD_GRAVITY */
+#define ROLLING_RAMP 0.5           /* loads._ROLLING_RAMP */
+
+#include "model_data.h"
+
+#define MAP_SIZE (3 * MODEL_MAP_POINTS - 1)
+
+/* Everything a snapshot (an FMU state) holds. */
+typedef struct {
+    double z[MODEL_STATE], s[MODEL_SCALARS], map[MAP_SIZE], orders[MODEL_ORDERS_SIZE];
+    double reals[MODEL_REALS];
+    int booleans[MODEL_BOOLEANS];
+    double start_time;
+    long long steps;
+    int phase;                   /* 0 instantiated, 1 initialization, 2 stepping, 3 terminated */
+} State;
+
+/* The status codes of both standards (fmi2Status and fmi3Status agree). */
+enum { STATUS_OK = 0, STATUS_WARNING = 1, STATUS_ERROR = 3 };
+
+struct Instance;
+/* The API's logger: a log line of the instance. */
+typedef void (*LogLine)(struct Instance *in, int status, const char *category, const char *text);
+
+typedef struct Instance {
+    State st;
+    LogLine log;
+    void *environment;           /* the API's callbacks, for log() */
+    char name[128];
+    int logging;
+    /* Where the variables the FMU reads itself are among the reals. */
+    int throttle, torque, speed, mean_torque, road[ROAD_SIZE];
+    int use_torque;
+} Instance;
+
+static void say(Instance *in, int status, const char *category, const char *format, ...)
+{
+    char text[512];
+    va_list args;
+    if (in->log == NULL || (status == STATUS_OK && !in->logging))
+        return;
+    va_start(args, format);
+    vsnprintf(text, sizeof(text), format, args);
+    va_end(args);
+    in->log(in, status, category, text);
+}
+
+/* A number as short as it reads back exactly (0.6, not 0.59999999999999998). */
+static const char *shortest(char *text, size_t size, double x)
+{
+    for (int digits = 6; digits <= 17; digits++) {
+        snprintf(text, size, "%.*g", digits, x);
+        if (!isfinite(x) || strtod(text, NULL) == x)
+            break;
+    }
+    return text;
+}
+
+static int find_real(const char *name)
+{
+    for (int i = 0; i < MODEL_REALS; i++)
+        if (strcmp(REALS[i].name, name) == 0)
+            return i;
+    return -1;
+}
+
+/* kernel.Kernel.set_load: the road load's scalars from its parameters. */
+static void road(Instance *in)
+{
+    double *s = in->st.s, *r = in->st.reals;
+    if ((int)s[S_LOAD_KIND] != LOAD_ROAD || in->road[ROAD_MASS] < 0)
+        return;
+    double weight = r[in->road[ROAD_MASS]] * STANDARD_GRAVITY;
+    double grade = r[in->road[ROAD_GRADE]];
+    s[S_ROLLING] = weight * r[in->road[ROAD_ROLLING]] * cos(grade);
+    s[S_CLIMBING] = weight * sin(grade);
+    s[S_AERO] = 0.5 * r[in->road[ROAD_AIR]] * r[in->road[ROAD_DRAG]];
+    s[S_RATIO] = r[in->road[ROAD_RADIUS]] / r[in->road[ROAD_RATIO]];
+    s[S_RAMP] = ROLLING_RAMP;
+}
+
+/* kernel.Kernel.set_map: speeds in rpm, torques, slopes; 0 if the speeds do not increase. */
+static int engine_map(Instance *in)
+{
+    double speeds[MODEL_MAP_POINTS], torques[MODEL_MAP_POINTS];
+    for (int i = 0; i < MODEL_REALS; i++) {
+        if (REALS[i].role == P_MAP_SPEED)
+            speeds[REALS[i].index] = in->st.reals[i] / (M_PI / 30.0);
+        else if (REALS[i].role == P_MAP_TORQUE)
+            torques[REALS[i].index] = in->st.reals[i];
+    }
+    for (int j = 0; j + 1 < MODEL_MAP_POINTS; j++)
+        if (!(speeds[j + 1] > speeds[j]))
+            return 0;
+    double *m = in->st.map;
+    for (int j = 0; j < MODEL_MAP_POINTS; j++) {
+        m[j] = speeds[j];
+        m[MODEL_MAP_POINTS + j] = torques[j];
+    }
+    for (int j = 0; j + 1 < MODEL_MAP_POINTS; j++)
+        m[2 * MODEL_MAP_POINTS + j] = (torques[j + 1] - torques[j]) / (speeds[j + 1] - speeds[j]);
+    return 1;
+}
+
+/* The kernel's view of this instance: its buffers, one cycle of the inputs held. */
+typedef struct {
+    Chain k;
+    signed char mode;
+    double value;
+} View;
+
+static void view(Instance *in, View *v)
+{
+    memset(v, 0, sizeof(*v));
+    int torque_mode = in->st.booleans[in->use_torque];
+    v->mode = torque_mode ? ENGINE_CONSTANT : ENGINE_THROTTLE;
+    v->value = torque_mode ? in->st.reals[in->torque] : in->st.reals[in->throttle];
+    Kernel *b = &v->k.base;
+    b->z = in->st.z;
+    b->s = in->st.s;
+    b->m = BAKED_MATRICES;
+    b->map = in->st.map;
+    b->map_points = MODEL_MAP_POINTS;
+    b->modes = &v->mode;
+    b->values = &v->value;
+    v->k.orders = in->st.orders;
+    v->k.n2 = MODEL_STATE - 2;
+    v->k.ie = 2 * MODEL_ENGINE_COORDINATE;
+    v->k.il = 2 * MODEL_LOAD_COORDINATE + 1;
+    v->k.fe = MODEL_ENGINE_FACTOR;
+    v->k.fl = MODEL_LOAD_FACTOR;
+}
+
+/* Advance `steps` physics steps with the inputs held; 0 where the state went non-finite. */
+static int advance_steps(Instance *in, long long steps)
+{
+    View v;
+    view(in, &v);
+    long long ends[1] = {steps};
+    in->st.s[S_FAULT] = 0.0;
+#if MODEL_CHAIN
+    chain_run(&v.k, ends, 1, 0);
+#else
+    run(&v.k.base, ends, 1, 0);
+#endif
+    return in->st.s[S_FAULT] == 0.0;
+}
+
+/* The load inertia's speed, as the outputs give it. */
+static double inertia_value(const Instance *in, int inertia, int speed)
+{
+    double total = 0.0;
+    for (int j = 0; j < MODEL_COORDINATES; j++) {
+        double t = TRANSFORM[inertia * MODEL_COORDINATES + j];
+        if (t != 0.0)
+            total += t * in->st.z[2 * j + speed];
+    }
+    return total;
+}
+
+static double output(Instance *in, const RealVariable *v)
+{
+    const double *z = in->st.z;
+    switch (v->role) {
+    case Y_ANGLE:
+        return inertia_value(in, v->index, 0);
+    case Y_SPEED:
+        return inertia_value(in, v->index, 1);
+    case Y_SPRING: {
+        double twist = 0.0, rate = 0.0;
+        for (int j = 0; j < MODEL_COORDINATES; j++) {
+            double g = TWISTS[v->index * MODEL_COORDINATES + j];
+            if (g != 0.0) {
+                twist += g * z[2 * j];
+                rate += g * z[2 * j + 1];
+            }
+        }
+        return twist * v->k + rate * v->d;
+    }
+    case Y_ENGINE_TORQUE: {
+#if MODEL_CHAIN
+        View w;
+        view(in, &w);
+        double angle = MODEL_ENGINE_FACTOR * z[w.k.ie], speed = MODEL_ENGINE_FACTOR * z[w.k.ie + 1];
+        double unit = in->st.s[CS_UNIT], theta = unit * (angle + in->st.s[CS_CRANK_OFFSET]);
+        Phase p = {angle, cos(theta), sin(theta)};
+        return z[MODEL_STATE - 2] + excitation(&w.k, &p, angle, speed, z[MODEL_STATE - 2]);
+#else
+        return z[8] + in->st.s[S_AMPLITUDE] * z[6];
+#endif
+    }
+    case Y_LOAD_TORQUE:
+        return z[MODEL_STATE - 1];
+    case Y_VEHICLE_SPEED: {
+        const double *r = in->st.reals;
+        double speed = inertia_value(in, MODEL_LOAD_INERTIA, 1);
+        return speed * r[in->road[ROAD_RADIUS]] / r[in->road[ROAD_RATIO]];
+    }
+    }
+    return 0.0;
+}
+
+/* Mg and Tload at the present speeds (Simulator._refresh_load, ChainSimulator._refresh). */
+static void refresh(Instance *in)
+{
+    View v;
+    view(in, &v);
+    double *z = in->st.z;
+#if MODEL_CHAIN
+    z[MODEL_STATE - 1] = load_torque(in->st.s, MODEL_LOAD_FACTOR * z[v.k.il]);
+#else
+    z[MODEL_STATE - 1] = load_torque(in->st.s, z[3]);
+#endif
+}
+
+/* Everything as instantiated: the baked buffers and every variable at its start. */
+static void start_values(Instance *in)
+{
+    State *st = &in->st;
+    memcpy(st->z, BAKED_STATE, sizeof(st->z));
+    memcpy(st->s, BAKED_SCALARS, sizeof(st->s));
+    memcpy(st->map, BAKED_MAP, sizeof(st->map));
+    memcpy(st->orders, BAKED_ORDERS, sizeof(st->orders));
+    for (int i = 0; i < MODEL_REALS; i++)
+        st->reals[i] = REALS[i].start;
+    for (int i = 0; i < MODEL_BOOLEANS; i++)
+        st->booleans[i] = BOOLEANS[i].start;
+    st->start_time = 0.0;
+    st->steps = 0;
+    st->phase = 0;
+}
+
+/*
+ * The steady start (Runtime.reset, simulate_chain.drive): the baked state
+ * where initial.speed and Mg are as baked, else the chain twisted by Mg at
+ * that speed (the start is linear in both).
+ */
+static void steady_start(Instance *in)
+{
+    State *st = &in->st;
+    double speed = st->reals[in->speed], mg = st->reals[in->mean_torque];
+#if MODEL_CHAIN
+    /* simulate_chain.drive twists the chain by the first input's Mg. */
+    View v;
+    view(in, &v);
+    st->s[S_ENGINE_KIND] = v.mode;
+    st->s[S_ENGINE_VALUE] = v.value;
+    mg = engine_torque(&v.k.base, speed);
+    for (int i = 0; i < MODEL_STATE - 2; i++)
+        st->z[i] = mg * PER_TORQUE[i] + speed * PER_SPEED[i];
+    st->s[CS_CRANK_OFFSET] = 0.0 - MODEL_ENGINE_FACTOR * st->z[v.k.ie];
+    st->z[MODEL_STATE - 2] = engine_torque(&v.k.base, MODEL_ENGINE_FACTOR * st->z[v.k.ie + 1]);
+#else
+    if (speed != REALS[in->speed].start || mg != REALS[in->mean_torque].start) {
+        for (int i = 0; i < 6; i++)
+            st->z[i] = mg * PER_TORQUE[i] + speed * PER_SPEED[i];
+        st->z[6] = 1.0;
+        st->z[7] = 0.0;
+        st->z[8] = mg;
+    } else {
+        memcpy(st->z, BAKED_STATE, sizeof(st->z));
+    }
+    st->s[S_PHASE_OFFSET] = 0.0 - st->s[S_ORDER] * st->z[0];
+#endif
+    st->s[S_STEPS] = 0.0;
+    refresh(in);
+#if !MODEL_CHAIN
+    if (speed == REALS[in->speed].start && mg == REALS[in->mean_torque].start)
+        st->z[9] = BAKED_STATE[9];
+#endif
+}
+
+
+/* Take one Real value, or refuse it with a log line (the FMU is left as it was). */
+static int set_real(Instance *in, unsigned vr, double x)
+{
+    const RealVariable *v = &REALS[vr];
+    if (v->causality == C_OUTPUT) {
+        say(in, STATUS_ERROR, "logStatusError", "%s is an output: it cannot be set", v->name);
+        return STATUS_ERROR;
+    }
+    char a[32], b[32], lo[32], hi[32];
+    if (!isfinite(x) || (isfinite(v->low) && (x < v->low || x > v->high))) {
+        if (isfinite(v->low))
+            say(in, STATUS_ERROR, "logStatusError", "%s = %s is not allowed: it must be a finite "
+                "number in [%s, %s]; it stays %s", v->name, shortest(a, 32, x),
+                shortest(lo, 32, v->low), shortest(hi, 32, v->high),
+                shortest(b, 32, in->st.reals[vr]));
+        else
+            say(in, STATUS_ERROR, "logStatusError", "%s = %s is not allowed: it must be a finite "
+                "number; it stays %s", v->name, shortest(a, 32, x),
+                shortest(b, 32, in->st.reals[vr]));
+        return STATUS_ERROR;
+    }
+    if (v->causality == C_INPUT) {
+        in->st.reals[vr] = x;
+        return STATUS_OK;
+    }
+    if (v->role == P_BAKED && x != v->start) {
+        say(in, STATUS_ERROR, "logStatusError", "%s = %s is not allowed: it is baked into this "
+            "FMU at %s (it sets the step matrices or the model's form); build another with "
+            "drivetrain-sim fmu --set %s=%s", v->name, shortest(a, 32, x),
+            shortest(lo, 32, v->start), v->name, shortest(b, 32, x));
+        return STATUS_ERROR;
+    }
+    if (v->role == P_START && in->st.phase >= 2 && x != in->st.reals[vr]) {
+        say(in, STATUS_ERROR, "logStatusError", "%s sets the start state: it can change only "
+            "before the initialization mode is left (or after a reset)", v->name);
+        return STATUS_ERROR;
+    }
+    double old = in->st.reals[vr];
+    in->st.reals[vr] = x;
+    switch (v->role) {
+    case P_SCALAR:
+        in->st.s[v->index] = x;
+        break;
+    case P_ORDER:
+        in->st.orders[v->index] = x;
+        break;
+    case P_ORDER_PHASE:
+        in->st.orders[v->index + O_PHASE] = x;
+        in->st.orders[v->index + O_COS_PHASE] = cos(x);
+        in->st.orders[v->index + O_SIN_PHASE] = sin(x);
+        break;
+    case P_ROAD:
+        road(in);
+        break;
+    case P_MAP_SPEED:
+    case P_MAP_TORQUE:
+        if (!engine_map(in)) {
+            in->st.reals[vr] = old;
+            say(in, STATUS_ERROR, "logStatusError", "%s = %s is not allowed: the full-load "
+                "speeds must be strictly increasing; it stays %s", v->name, shortest(a, 32, x),
+                shortest(b, 32, old));
+            return STATUS_ERROR;
+        }
+        break;
+    }
+    if (in->st.phase >= 2 && (v->role == P_ROAD || v->role == P_SCALAR))
+        refresh(in);
+    return STATUS_OK;
+}
+
+/* A new instance at its start values, or NULL; log: the API's logger. */
+static Instance *new_instance(const char *name, int logging, LogLine log, void *environment)
+{
+    Instance *in = calloc(1, sizeof(Instance));
+    if (in == NULL)
+        return NULL;
+    in->log = log;
+    in->environment = environment;
+    snprintf(in->name, sizeof(in->name), "%s", name ? name : "drivetrain_sim");
+    in->logging = logging;
+    in->throttle = find_real("engine.throttle");
+    in->torque = find_real("engine.torque");
+    in->speed = find_real("initial.speed");
+    in->mean_torque = find_real("engine.mean_torque");
+    static const char *road_names[ROAD_SIZE] = {
+        "load.vehicle_mass", "load.rolling_resistance", "load.drag_area", "load.air_density",
+        "load.wheel_radius", "load.final_drive_ratio", "load.grade"};
+    for (int i = 0; i < ROAD_SIZE; i++)
+        in->road[i] = find_real(road_names[i]);
+    in->use_torque = 0;
+    for (int i = 0; i < MODEL_BOOLEANS; i++)
+        if (strcmp(BOOLEANS[i].name, "engine.use_torque") == 0)
+            in->use_torque = i;
+    start_values(in);
+    return in;
+}
+
+/* A doStep from t of h: a whole number of physics steps, the inputs held. */
+static int do_step(Instance *in, const char *what, double t, double h)
+{
+    State *st = &in->st;
+    if (st->phase != 2) {
+        say(in, STATUS_ERROR, "logStatusError", "%s: the FMU is not initialized "
+            "(exit its initialization mode first)", what);
+        return STATUS_ERROR;
+    }
+    double now = st->start_time + st->steps * MODEL_STEP;
+    double ratio = h / MODEL_STEP;
+    long long steps = llround(ratio);
+    if (!isfinite(h) || steps < 0 || fabs(ratio - steps) > 1e-9 * (steps > 1 ? steps : 1)) {
+        say(in, STATUS_ERROR, "logStatusError", "%s: a communication step of %.17g s is "
+            "not allowed: it must be a whole number of physics steps of %g s (timing.step)",
+            what, h, MODEL_STEP);
+        return STATUS_ERROR;
+    }
+    if (!(fabs(t - now) <= 0.5 * MODEL_STEP)) {
+        say(in, STATUS_ERROR, "logStatusError", "%s at t = %.17g s: the FMU is at %.17g s "
+            "(set an FMU state to go back)", what, t, now);
+        return STATUS_ERROR;
+    }
+    double before[MODEL_STATE], scalars[MODEL_SCALARS];
+    memcpy(before, st->z, sizeof(before));
+    memcpy(scalars, st->s, sizeof(scalars));
+    if (!advance_steps(in, steps)) {
+        memcpy(st->z, before, sizeof(before));
+        memcpy(st->s, scalars, sizeof(scalars));
+        say(in, STATUS_ERROR, "logStatusError", "%s from t = %.17g s: the state went "
+            "non-finite; the FMU stays at its state before this step", what, t);
+        return STATUS_ERROR;
+    }
+    st->steps += steps;
+    return STATUS_OK;
+}
