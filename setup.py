@@ -13,7 +13,8 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     # `drivetrain-sim fmu` compiles the FMU from these sources where it runs (docs/fmu.md).
-    package_data={'drivetrain_sim.core': ['_kernel.c'], 'drivetrain_sim.files': ['_fmu2.c', '_fmu_model.h']},
+    package_data={'drivetrain_sim.core': ['_kernel.c'],
+                  'drivetrain_sim.files': ['_fmu2.c', '_fmu3.c', '_fmu_model.h']},
     # The compiled step kernel (docs/kernel.md). optional: without a C compiler the
     # package still installs, and the Python path runs (slower, and says so).
     ext_modules=[Extension('drivetrain_sim.core._kernel', ['drivetrain_sim/core/_kernel.c'],

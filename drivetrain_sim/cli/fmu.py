@@ -1,4 +1,4 @@
-"""`drivetrain-sim fmu --out NAME.fmu`: the run's drivetrain as an FMI 2.0 co-simulation FMU."""
+"""`drivetrain-sim fmu --out NAME.fmu`: the run's drivetrain as a co-simulation FMU (FMI 2, 3)."""
 
 from . import _output
 
@@ -14,6 +14,8 @@ def add_arguments(parser):
                              '(model.file: a described drivetrain)')
     parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
                         help='override a parameter, e.g. absorber.enabled=true (repeatable)')
+    parser.add_argument('--fmi', type=int, choices=(2, 3), default=2,
+                        help='the standard: 2 (FMI 2.0, the default) or 3 (FMI 3.0)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
 
@@ -25,7 +27,8 @@ def text(built):
             else f'a described drivetrain of {len(model.names)} inertias')
     tunable = sum(v.variability == 'tunable' for v in model.variables)
     return '\n'.join([
-        f'{built.path}: FMI 2.0 co-simulation, {what}, {built.size} bytes ({built.compiler})',
+        f'{built.path}: FMI {built.version}.0 co-simulation, {what}, {built.size} bytes '
+        f'({built.compiler})',
         f"  {counts.get('parameter', 0)} parameters ({tunable} tunable), "
         f"{counts.get('input', 0)} inputs, {counts.get('output', 0)} outputs; "
         f'physics step {model.step:g} s: a communication step must be a whole number of them',
@@ -40,7 +43,7 @@ def main(args):
     from ..files.fmu import build
     _output.refuse_existing([args.out], args.force)
     config = read_config(args.config, args.set)
-    built = build(args.out, config.values, config.description)
+    built = build(args.out, config.values, config.description, version=args.fmi)
     if args.json:
         result = dict(built.as_json(), command='fmu', config=args.config)
         print(dumps(result))

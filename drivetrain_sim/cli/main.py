@@ -39,8 +39,8 @@ SUBCOMMANDS = (
      'table, locally or on a Dask cluster'),
     ('info', "a recording's parameters, duration, message counts and peaks"),
     ('export', 'a recording as a table: CSV or Parquet, a row per published sample'),
-    ('fmu', "the run's drivetrain as an FMI 2.0 co-simulation FMU (a binary that needs no "
-     'Python) for rigs that do not speak ROS'),
+    ('fmu', "the run's drivetrain as a co-simulation FMU (FMI 2.0 or 3.0; a binary that "
+     'needs no Python) for rigs that do not speak ROS'),
 )
 #: The subcommands that step the model: they say so when the compiled kernel is missing.
 _STEPPING = ('simulate', 'tune', 'demo', 'view', 'sweep')

@@ -171,15 +171,8 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (size_t i = 0; i < n; i++) {
         if (vr[i] >= MODEL_BOOLEANS)
             return bad_reference(in, "fmi2SetBoolean", vr[i]);
-        const BooleanVariable *v = &BOOLEANS[vr[i]];
-        if (v->causality == C_PARAMETER && (value[i] != 0) != v->start) {
-            say(in, fmi2Error, "logStatusError", "%s is baked into this FMU as %s: build "
-                "another with drivetrain-sim fmu --set %s=%s", v->name,
-                v->start ? "true" : "false", v->name, value[i] ? "true" : "false");
+        if (set_boolean(in, vr[i], value[i] != 0) != STATUS_OK)
             status = fmi2Error;
-            continue;
-        }
-        in->st.booleans[vr[i]] = value[i] != 0;
     }
     return status;
 }
@@ -203,12 +196,8 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     for (size_t i = 0; i < n; i++) {
         if (vr[i] >= MODEL_STRINGS)
             return bad_reference(in, "fmi2SetString", vr[i]);
-        if (value[i] == NULL || strcmp(value[i], STRINGS[vr[i]].start) != 0) {
-            say(in, fmi2Error, "logStatusError", "%s is baked into this FMU as '%s': build "
-                "another with drivetrain-sim fmu --set %s=...", STRINGS[vr[i]].name,
-                STRINGS[vr[i]].start, STRINGS[vr[i]].name);
+        if (set_string(in, vr[i], value[i]) != STATUS_OK)
             return fmi2Error;
-        }
     }
     return fmi2OK;
 }

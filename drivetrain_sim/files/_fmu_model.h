@@ -443,3 +443,29 @@ static int do_step(Instance *in, const char *what, double t, double h)
     st->steps += steps;
     return STATUS_OK;
 }
+
+/* Take a Boolean: an input any time, a parameter only at its baked value. */
+static int set_boolean(Instance *in, unsigned i, int value)
+{
+    const BooleanVariable *v = &BOOLEANS[i];
+    if (v->causality == C_PARAMETER && value != v->start) {
+        say(in, STATUS_ERROR, "logStatusError", "%s is baked into this FMU as %s: build "
+            "another with drivetrain-sim fmu --set %s=%s", v->name,
+            v->start ? "true" : "false", v->name, value ? "true" : "false");
+        return STATUS_ERROR;
+    }
+    in->st.booleans[i] = value;
+    return STATUS_OK;
+}
+
+/* A String parameter is baked: only its own value is taken. */
+static int set_string(Instance *in, unsigned i, const char *value)
+{
+    if (value == NULL || strcmp(value, STRINGS[i].start) != 0) {
+        say(in, STATUS_ERROR, "logStatusError", "%s is baked into this FMU as '%s': build "
+            "another with drivetrain-sim fmu --set %s=...", STRINGS[i].name, STRINGS[i].start,
+            STRINGS[i].name);
+        return STATUS_ERROR;
+    }
+    return STATUS_OK;
+}

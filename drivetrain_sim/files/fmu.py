@@ -17,6 +17,7 @@ docs/fmu.md says what is inside and what is left out. No ROS imports.
 
 from dataclasses import dataclass
 import os
+import re
 import shutil
 import subprocess
 import sysconfig
@@ -38,13 +39,15 @@ from ..core.runtime import Runtime
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 #: The FMU's C source, and the kernel it includes.
-WRAPPER = os.path.join(_HERE, '_fmu2.c')
+WRAPPERS = {2: os.path.join(_HERE, '_fmu2.c'), 3: os.path.join(_HERE, '_fmu3.c')}
 KERNEL = os.path.join(os.path.dirname(_HERE), 'core', '_kernel.c')
 MODEL_SOURCE = os.path.join(_HERE, '_fmu_model.h')
 #: setup.py's flags for the kernel extension, so the FMU's arithmetic is the extension's.
 KERNEL_FLAGS = ('-O3', '-std=c99')
 #: FMI 2.0's platform folder of this machine (binaries/linux64 on x86-64 Linux).
 PLATFORMS = {('linux', 64): 'linux64', ('darwin', 64): 'darwin64', ('win32', 64): 'win64'}
+#: FMI 3.0's platform tuples (architecture-os) of the same machines.
+PLATFORMS3 = {'linux': 'linux', 'darwin': 'darwin', 'win32': 'windows'}
 
 # What a parameter does in the FMU (the P_* enum of _fmu2.c).
 (BAKED, SCALAR, ORDER, ORDER_PHASE, ROAD, MAP_SPEED, MAP_TORQUE, START) = range(8)
@@ -124,13 +127,14 @@ class Built:
     guid: str
     compiler: str
     size: int
+    version: int = 2
 
     def as_json(self):
         """Return the --json dict of the build."""
         counts = {}
         for v in self.model.variables:
             counts[v.causality] = counts.get(v.causality, 0) + 1
-        return {'fmu': self.path, 'fmi_version': '2.0', 'kind': 'co-simulation',
+        return {'fmu': self.path, 'fmi_version': f'{self.version}.0', 'kind': 'co-simulation',
                 'model': self.model.kind, 'guid': self.guid, 'compiler': self.compiler,
                 'bytes': self.size, 'step': self.model.step,
                 'variables': counts,
@@ -395,6 +399,29 @@ def _number(x):
     return repr(float(x))
 
 
+def _unit_lines(units):
+    """Return the Unit elements of UnitDefinitions, each with its SI exponents where known."""
+    lines = []
+    for unit in units:
+        base = UNITS.get(unit)
+        exponents = ' '.join(f'{k}="{e}"' for k, e in base.items()) if base else ''
+        lines.append(f'    <Unit name={quoteattr(unit)}>'
+                     + (f'<BaseUnit {exponents}/>' if base else '') + '</Unit>')
+    return lines
+
+
+def _range_and_start(v):
+    """Return a Real variable's unit, min, max and start attributes."""
+    inner = []
+    if v.unit:
+        inner.append(f'unit={quoteattr(v.unit)}')
+    if v.low is not None:
+        inner += [f'min="{_number(v.low)}"', f'max="{_number(v.high)}"']
+    if v.start is not None:
+        inner.append(f'start="{_number(v.start)}"')
+    return inner
+
+
 def model_description(model: Model, guid: str) -> str:
     """Return modelDescription.xml (FMI 2.0 co-simulation) of the model's variables."""
     units = sorted({v.unit for v in model.variables if v.unit})
@@ -408,11 +435,7 @@ def model_description(model: Model, guid: str) -> str:
              'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" '
              'canSerializeFMUstate="false" canNotUseMemoryManagementFunctions="true"/>',
              '  <UnitDefinitions>']
-    for unit in units:
-        base = UNITS.get(unit)
-        exponents = ' '.join(f'{k}="{e}"' for k, e in base.items()) if base else ''
-        lines.append(f'    <Unit name={quoteattr(unit)}>'
-                     + (f'<BaseUnit {exponents}/>' if base else '') + '</Unit>')
+    lines += _unit_lines(units)
     lines += ['  </UnitDefinitions>',
               f'  <DefaultExperiment startTime="0.0" stepSize="{_number(model.step * 2)}"/>',
               '  <ModelVariables>']
@@ -431,12 +454,7 @@ def model_description(model: Model, guid: str) -> str:
         attributes += f' description={quoteattr(v.description)}'
         inner = []
         if v.type == 'Real':
-            if v.unit:
-                inner.append(f'unit={quoteattr(v.unit)}')
-            if v.low is not None:
-                inner += [f'min="{_number(v.low)}"', f'max="{_number(v.high)}"']
-            if v.start is not None:
-                inner.append(f'start="{_number(v.start)}"')
+            inner += _range_and_start(v)
         elif v.type == 'Boolean':
             inner.append(f'start="{"true" if v.start else "false"}"')
         else:
@@ -448,6 +466,89 @@ def model_description(model: Model, guid: str) -> str:
     lines += ['    </Outputs>', '    <InitialUnknowns>']
     lines += [f'      <Unknown index="{i}"/>' for i in outputs]
     lines += ['    </InitialUnknowns>', '  </ModelStructure>', '</fmiModelDescription>']
+    return '\n'.join(lines) + '\n'
+
+
+def model_description3(model: Model, token: str) -> str:
+    """
+    Return modelDescription.xml (FMI 3.0 co-simulation) of the model's variables.
+
+    Value references are one space: 0 is time (the independent variable),
+    then the Float64 variables, the Booleans, the Strings, as _fmu3.c maps them.
+    """
+    units = sorted({v.unit for v in model.variables if v.unit} | {'s'})
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<fmiModelDescription fmiVersion="3.0" modelName="drivetrain_sim" '
+             f'instantiationToken="{token}" generationTool="drivetrain_sim" '
+             'description="Torsional drivetrain: the compiled kernel of drivetrain_sim '
+             f'({model.kind})" variableNamingConvention="flat">',
+             f'  <CoSimulation modelIdentifier="{MODEL_NAME}" '
+             'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
+             'canSerializeFMUState="false" hasEventMode="false" '
+             'providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false" '
+             f'fixedInternalStepSize="{_number(model.step)}"/>',
+             '  <UnitDefinitions>', *_unit_lines(units), '  </UnitDefinitions>',
+             '  <LogCategories><Category name="logStatusError"/></LogCategories>',
+             f'  <DefaultExperiment startTime="0.0" stepSize="{_number(model.step * 2)}"/>',
+             '  <ModelVariables>',
+             '    <Float64 name="time" valueReference="0" causality="independent" '
+             'variability="continuous" unit="s" description="simulation time"/>']
+    first = {'Real': 1}
+    first['Boolean'] = first['Real'] + sum(v.type == 'Real' for v in model.variables)
+    first['String'] = first['Boolean'] + sum(v.type == 'Boolean' for v in model.variables)
+    count = dict.fromkeys(first, 0)
+    outputs = []
+    for v in model.variables:
+        vr = first[v.type] + count[v.type]
+        count[v.type] += 1
+        attributes = [f'name={quoteattr(v.name)}', f'valueReference="{vr}"',
+                      f'causality="{v.causality}"', f'variability="{v.variability}"']
+        if v.causality == 'output':
+            attributes.append('initial="calculated"')
+            outputs.append(vr)
+        elif v.causality == 'parameter':
+            attributes.append('initial="exact"')
+        attributes.append(f'description={quoteattr(v.description)}')
+        if v.type == 'Real':
+            lines.append(f'    <Float64 {" ".join(attributes + _range_and_start(v))}/>')
+        elif v.type == 'Boolean':
+            start = 'true' if v.start else 'false'
+            lines.append(f'    <Boolean {" ".join(attributes)} start="{start}"/>')
+        else:
+            lines.append(f'    <String {" ".join(attributes)}>'
+                         f'<Start value={quoteattr(v.start)}/></String>')
+    lines += ['  </ModelVariables>', '  <ModelStructure>']
+    lines += [f'    <Output valueReference="{vr}"/>' for vr in outputs]
+    lines += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in outputs]
+    lines += ['  </ModelStructure>', '</fmiModelDescription>']
+    return '\n'.join(lines) + '\n'
+
+
+#: fmi3FunctionTypes.h's declarations of the functions that return an fmi3Status.
+_FMI3_STATUS_FUNCTION = re.compile(r'typedef\s+fmi3Status\s+fmi3(\w+)TYPE\s*\(([^;]*?)\);', re.S)
+
+
+def fmi3_stubs(headers: str, implemented: str) -> str:
+    """
+    Return fmi3_stubs.h: every fmi3Status function of the standard not in `implemented`.
+
+    Each returns fmi3Error (the FMU has no such capability: model exchange,
+    clocks, integer types, serialized states); written from the header's own
+    declarations, so the binary exports every function of FMI 3.0.
+    """
+    with open(os.path.join(headers, 'fmi3FunctionTypes.h'), encoding='utf-8') as stream:
+        text = re.sub(r'/\*.*?\*/', '', stream.read(), flags=re.S)
+    have = set(re.findall(r'^fmi3\w+\s+\**\s*(fmi3\w+)\(', implemented, re.M))
+    have |= set(re.findall(r'^(?:const\s+)?\w+\s*\*?\s*(fmi3\w+)\(', implemented, re.M))
+    lines = ['/* Generated by drivetrain_sim.files.fmu: what this FMU does not do. */']
+    for name, args in _FMI3_STATUS_FUNCTION.findall(text):
+        if f'fmi3{name}' in have:
+            continue
+        params = ' '.join(args.split())
+        used = [p.split()[-1].lstrip('*').split('[')[0] for p in params.split(',')
+                if p.strip() and p.strip() != 'void']
+        body = ''.join(f'    (void){u};\n' for u in used)
+        lines.append(f'fmi3Status fmi3{name}({params})\n{{\n{body}    return fmi3Error;\n}}\n')
     return '\n'.join(lines) + '\n'
 
 
@@ -476,29 +577,39 @@ def fmi_headers():
     return folder
 
 
-def platform():
-    """Return the FMI 2.0 platform folder of this machine (UserError if there is none)."""
+def platform(version=2):
+    """Return the FMI platform folder of this machine (UserError if there is none)."""
+    import platform as host
     import struct
     import sys
-    key = ('linux' if sys.platform.startswith('linux') else sys.platform,
-           8 * struct.calcsize('P'))
+    system = 'linux' if sys.platform.startswith('linux') else sys.platform
+    key = (system, 8 * struct.calcsize('P'))
+    if version == 3 and system in PLATFORMS3:
+        machine = {'amd64': 'x86_64', 'arm64': 'aarch64'}.get(host.machine().lower(),
+                                                              host.machine().lower())
+        return f'{machine}-{PLATFORMS3[system]}'
     if key not in PLATFORMS:
-        raise UserError(f'no FMI 2.0 platform for {key[0]} with {key[1]}-bit pointers')
+        raise UserError(f'no FMI {version}.0 platform for {key[0]} with {key[1]}-bit pointers')
     return PLATFORMS[key]
 
 
-def build(out: str, values: dict, description=None, cc=None) -> Built:
+def build(out: str, values: dict, description=None, cc=None, version=2) -> Built:
     """
     Build the FMU of these run values at `out` (a .fmu zip); return what was built.
 
+    version: 2 (FMI 2.0) or 3 (FMI 3.0), co-simulation either way, the same
+    model (_fmu_model.h) behind either API.
     The binary is compiled with the kernel extension's flags (KERNEL_FLAGS
     after Python's own CFLAGS), so where the same step runs the FMU's numbers
     are the extension's bit for bit. UserError (one line) for a missing
     compiler or fmpy, or a model the kernel does not take.
     """
+    if version not in WRAPPERS:
+        raise UserError(f'FMI {version} is not allowed: 2 (FMI 2.0) or 3 (FMI 3.0)')
     command = compiler(cc)
     includes = fmi_headers()
-    folder = platform()
+    folder = platform(version)
+    wrapper = WRAPPERS[version]
     model = model_of(values, description)
     guid = '{' + str(uuid.uuid4()) + '}'
     suffix = '.dll' if folder.startswith('win') else '.dylib' if folder.startswith(
@@ -508,10 +619,15 @@ def build(out: str, values: dict, description=None, cc=None) -> Built:
     with tempfile.TemporaryDirectory(prefix='drivetrain-fmu-') as work:
         with open(os.path.join(work, 'model_data.h'), 'w', encoding='ascii') as stream:
             stream.write(header(model, guid))
+        if version == 3:
+            with open(wrapper, encoding='utf-8') as stream:
+                stubs = fmi3_stubs(includes, stream.read())
+            with open(os.path.join(work, 'fmi3_stubs.h'), 'w', encoding='ascii') as stream:
+                stream.write(stubs)
         library = os.path.join(work, MODEL_NAME + suffix)
         args = (command + flags + shared + list(KERNEL_FLAGS)
                 + ['-shared', '-fvisibility=hidden', '-I', work, '-I', os.path.dirname(KERNEL),
-                   '-I', includes, WRAPPER, '-o', library, '-lm'])
+                   '-I', includes, wrapper, '-o', library, '-lm'])
         done = subprocess.run(args, capture_output=True, text=True)
         if done.returncode != 0:
             first = (done.stderr.strip().splitlines() or ['(no message)'])[0]
@@ -519,10 +635,13 @@ def build(out: str, values: dict, description=None, cc=None) -> Built:
         part = out + '.part'
         try:
             with zipfile.ZipFile(part, 'w', zipfile.ZIP_DEFLATED) as fmu:
-                fmu.writestr('modelDescription.xml', model_description(model, guid))
+                fmu.writestr('modelDescription.xml', (model_description3 if version == 3
+                                                      else model_description)(model, guid))
                 fmu.write(library, f'binaries/{folder}/{MODEL_NAME}{suffix}')
                 fmu.write(os.path.join(work, 'model_data.h'), 'sources/model_data.h')
-                fmu.write(WRAPPER, 'sources/_fmu2.c')
+                fmu.write(wrapper, 'sources/' + os.path.basename(wrapper))
+                if version == 3:
+                    fmu.write(os.path.join(work, 'fmi3_stubs.h'), 'sources/fmi3_stubs.h')
                 fmu.write(MODEL_SOURCE, 'sources/_fmu_model.h')
                 fmu.write(KERNEL, 'sources/_kernel.c')
             os.replace(part, out)
@@ -531,4 +650,4 @@ def build(out: str, values: dict, description=None, cc=None) -> Built:
                 os.remove(part)
             raise
     return Built(path=out, model=model, guid=guid, compiler=command[0],
-                 size=os.path.getsize(out))
+                 size=os.path.getsize(out), version=version)

@@ -21,6 +21,7 @@ fmpy = pytest.importorskip('fmpy')
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.fmi3 import FMU3Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from drivetrain_sim.core import parameters as P  # noqa: E402
@@ -43,6 +44,14 @@ PAPER_OUTPUTS = {
 
 pytestmark = pytest.mark.skipif(shutil.which(os.environ.get('CC') or 'cc') is None
                                 and shutil.which('gcc') is None, reason='no C compiler')
+
+
+@pytest.fixture(scope='module')
+def paper_fmu3(tmp_path_factory):
+    """Build the FMI 3.0 FMU of the same parameters."""
+    path = str(tmp_path_factory.mktemp('fmu3') / 'paper3.fmu')
+    config = read_config(None, ['absorber.enabled=true'])
+    return F.build(path, config.values, config.description, version=3)
 
 
 @pytest.fixture(scope='module')
@@ -302,3 +311,53 @@ def test_an_input_is_held_over_a_long_step_as_over_its_short_steps(paper_fmu, tm
     assert long_.getReal([vr['engine.speed']]) != [60.0]      # it did move
     for fmu in (long_, short):
         fmu.terminate()
+
+
+def test_the_fmi3_model_description_validates_and_names_the_same_variables(
+        paper_fmu, paper_fmu3):
+    assert paper_fmu3.version == 3 and validate_fmu(paper_fmu3.path) == []
+    md2, md3 = read_model_description(paper_fmu.path), read_model_description(paper_fmu3.path)
+    assert md3.fmiVersion == '3.0'
+    two = {v.name: (v.causality, v.variability, v.start, v.unit) for v in md2.modelVariables}
+    three = {v.name: (v.causality, v.variability, v.start, v.unit) for v in md3.modelVariables}
+    assert three.pop('time')[0] == 'independent'
+    assert three == two
+    references = [v.valueReference for v in md3.modelVariables]
+    assert len(set(references)) == len(references)      # one space in FMI 3.0
+
+
+@pytest.mark.parametrize('scenario, duration', [(RUNUP, 20.0), (TIPIN, 10.0)])
+def test_fmi3_simulate_fmu_equals_simulate_bit_for_bit(paper_fmu3, scenario, duration):
+    runtime, times, events, expected = simulated(scenario)
+    result = under_fmpy(paper_fmu3.path, runtime, events, duration, list(expected))
+    for name, column in expected.items():
+        assert np.array_equal(result[name][1:], column), name
+
+
+def test_fmi3_bad_input_step_and_rollback(paper_fmu3, tmp_path, capfd):
+    md = read_model_description(paper_fmu3.path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    folder = fmpy.extract(paper_fmu3.path, unzipdir=str(tmp_path / 'x'))
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier='drivetrain_sim',
+                    instanceName='three')
+    fmu.instantiate(loggingOn=True)
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    fmu.setFloat64([vr['engine.throttle']], [0.7])
+    with pytest.raises(FMICallException) as error:
+        fmu.setFloat64([vr['engine.throttle']], [float('inf')])
+    assert error.value.status == 3
+    with pytest.raises(FMICallException):
+        fmu.doStep(0.0, 3e-4)                          # not a whole number of steps
+    assert fmu.doStep(0.0, 5e-3) == (False, False, False, 5e-3)
+    state = fmu.getFMUState()
+    fmu.doStep(5e-3, 5e-3)
+    first = fmu.getFloat64([vr['shaft.torque'], vr['time']])
+    fmu.setFMUState(state)
+    fmu.doStep(5e-3, 5e-3)
+    assert fmu.getFloat64([vr['shaft.torque'], vr['time']]) == first
+    assert first[1] == 0.01
+    assert 'engine.throttle = inf is not allowed' in capfd.readouterr().out
+    fmu.freeFMUState(state)
+    fmu.terminate()
+    fmu.freeInstance()
