@@ -177,7 +177,7 @@ def _parameters(kind, values, specs, description, orders_of):
             role, index = ROAD, ROAD_PARAMETERS.index(name)
         elif name == 'excitation.amplitude' and kind == 'paper':
             role, index = SCALAR, K.S_AMPLITUDE
-        elif name == 'load.torque' and values['load.model'] == 'constant':
+        elif name == 'load.torque':             # read where load.model is constant
             role, index = SCALAR, K.S_LOAD_VALUE
         elif name in ('initial.speed', 'engine.mean_torque'):
             role, index = START, 0

@@ -361,3 +361,34 @@ def test_fmi3_bad_input_step_and_rollback(paper_fmu3, tmp_path, capfd):
     fmu.freeFMUState(state)
     fmu.terminate()
     fmu.freeInstance()
+
+
+def test_tuning_the_road_load_mid_run_does_what_the_runtimes_live_change_does(paper_fmu,
+                                                                              tmp_path):
+    """load.grade and load.vehicle_mass set between steps: the kernel's road scalars anew."""
+    from drivetrain_sim.core.runtime import Runtime
+    runtime = Runtime(read_config(None, ['absorber.enabled=true']).values)
+    pedal = np.full(500, 0.5)
+    first, _, _ = runtime.drive(runtime.cycle_steps, pedal, np.zeros(500))
+    runtime.apply({'load.grade': 0.05, 'load.vehicle_mass': 1600.0})
+    second, _, _ = runtime.drive(runtime.cycle_steps, pedal, np.zeros(500))
+    folder = fmpy.extract(paper_fmu.path, unzipdir=str(tmp_path / 'x'))
+    fmu, vr = _slave(paper_fmu.path, folder, 'tuned')
+    fmu.setReal([vr['engine.throttle']], [0.5])
+    shaft = []
+    for k in range(1000):
+        if k == 500:
+            fmu.setReal([vr['load.grade'], vr['load.vehicle_mass']], [0.05, 1600.0])
+        fmu.doStep(k * 1e-3, 1e-3)
+        shaft.append(fmu.getReal([vr['shaft.torque']])[0])
+    expected = np.concatenate([first.shaft_torque, second.shaft_torque])
+    assert np.array_equal(shaft[:500], expected[:500])
+    # After the change the load torque at the change is computed in C, not by RoadLoad:
+    # the same formula, rounded apart at most by an ulp, then carried for 0.5 s.
+    assert np.max(np.abs(np.array(shaft[500:]) - expected[500:])) <= 1e-9 * np.abs(
+        expected).max()
+    untuned = simulate_fmu(paper_fmu.path, stop_time=1.0, output_interval=1e-3,
+                           start_values={'engine.throttle': 0.5}, output=['shaft.torque'])
+    assert np.array_equal(untuned['shaft.torque'][1:501], expected[:500])
+    assert np.max(np.abs(untuned['shaft.torque'][501:] - expected[500:])) > 1.0  # it acted
+    fmu.terminate()
