@@ -1,5 +1,5 @@
 """
-The file formats: YAML configs and --set, scenarios, MCAP and CDR, recovery.
+The file formats: YAML configs and --set, scenarios, MCAP and CDR, recovery, FMUs.
 
 Reads and writes files; never rclpy or rerun. Imports core only.
 """
