@@ -171,12 +171,54 @@ static void view(Instance *in, View *v)
 }
 
 /* Advance `steps` physics steps with the inputs held; 0 where the state went non-finite. */
+#if MODEL_EXACT
+/*
+ * The paper's time-invariant case (fixed ωe, a constant load, a constant Mg),
+ * as Simulator.advance steps it: z[k+1] = expm(F·h)·z[k], exact, then
+ * Simulator._after_steps (the absorber held while off, the unit oscillator
+ * renormalized). simulate multiplies by the map's power of a cycle (numpy's
+ * product, summed in its own order): the two agree to rounding.
+ */
+static int exact_steps(Instance *in, long long steps, double torque)
+{
+    double *z = in->st.z, *s = in->st.s;
+    z[8] = torque;               /* Simulator.set_mean_torque */
+    for (long long i = 0; i < steps; i++) {
+        double next[N];
+        for (int r = 0; r < N; r++) {
+            double total = 0.0;
+            for (int j = 0; j < N; j++)
+                total += EXACT_STEP[N * r + j] * z[j];
+            next[r] = total;
+        }
+        memcpy(z, next, sizeof(next));
+    }
+    s[S_STEPS] += (double)steps;
+    if (s[S_ABSORBER] == 0.0) {
+        z[4] = z[0];
+        z[5] = z[1];
+    }
+    if (fmod(s[S_STEPS], RENORMALIZE_EVERY) < (double)steps) {
+        double norm = hypot(z[6], z[7]);
+        if (norm > 0.0) {
+            z[6] /= norm;
+            z[7] /= norm;
+        }
+    }
+    return all_finite(z);
+}
+#endif
+
 static int advance_steps(Instance *in, long long steps)
 {
     View v;
     view(in, &v);
     long long ends[1] = {steps};
     in->st.s[S_FAULT] = 0.0;
+#if MODEL_EXACT
+    if (v.mode == ENGINE_CONSTANT)
+        return exact_steps(in, steps, v.value);
+#endif
 #if MODEL_CHAIN
     chain_run(&v.k, ends, 1, 0);
 #else

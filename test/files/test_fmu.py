@@ -392,3 +392,23 @@ def test_tuning_the_road_load_mid_run_does_what_the_runtimes_live_change_does(pa
     assert np.array_equal(untuned['shaft.torque'][1:501], expected[:500])
     assert np.max(np.abs(untuned['shaft.torque'][501:] - expected[500:])) > 1.0  # it acted
     fmu.terminate()
+
+
+def test_the_papers_own_case_steps_by_the_exact_map_as_simulate_does(tmp_path):
+    """config/gaz_paper.yaml (fixed ωe, constant load and Mg): Simulator's expm(F·h)."""
+    from drivetrain_sim.core.runtime import Runtime
+    config = read_config(os.path.join(REPO, 'config', 'gaz_paper.yaml'))
+    built = F.build(str(tmp_path / 'gaz.fmu'), config.values, config.description)
+    assert built.model.exact is not None
+    runtime = Runtime(config.values)
+    mg = config.values['engine.mean_torque']
+    out, _, _ = runtime.drive(runtime.cycle_steps, np.full(2000, np.nan), np.full(2000, mg))
+    result = simulate_fmu(built.path, stop_time=2.0, output_interval=runtime.period,
+                          start_values={'engine.use_torque': True, 'engine.torque': mg},
+                          output=['shaft.torque', 'absorber.angle'])
+    # simulate multiplies by numpy's power of the map a cycle, the FMU by the map a
+    # step: both exact, summed in another order (7e-12 of the peak measured over 2 s).
+    peak = np.abs(out.shaft_torque).max()
+    assert np.max(np.abs(result['shaft.torque'][1:] - out.shaft_torque)) <= 1e-10 * peak
+    assert np.max(np.abs(result['absorber.angle'][1:] - out.absorber_angle)) <= 1e-10 * \
+        np.abs(out.absorber_angle).max()
