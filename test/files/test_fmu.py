@@ -412,3 +412,13 @@ def test_the_papers_own_case_steps_by_the_exact_map_as_simulate_does(tmp_path):
     assert np.max(np.abs(result['shaft.torque'][1:] - out.shaft_torque)) <= 1e-10 * peak
     assert np.max(np.abs(result['absorber.angle'][1:] - out.absorber_angle)) <= 1e-10 * \
         np.abs(out.absorber_angle).max()
+
+
+@pytest.mark.skipif(shutil.which('ldd') is None, reason='ldd (glibc) is not here')
+def test_the_binary_needs_no_python(paper_fmu, tmp_path):
+    folder = fmpy.extract(paper_fmu.path, unzipdir=str(tmp_path / 'x'))
+    library = os.path.join(folder, 'binaries', F.platform(), 'drivetrain_sim.so')
+    needed = subprocess.run(['ldd', library], capture_output=True, text=True,
+                            check=True).stdout
+    assert 'libm.so' in needed and 'libc.so' in needed
+    assert 'python' not in needed.lower(), needed
