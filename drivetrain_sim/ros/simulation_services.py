@@ -15,10 +15,10 @@ the drivetrain/step Trigger counts them. A step runs only while paused; in
 lockstep it never runs ahead of the latest /clock (the reply says how many
 ran). The Trigger services of the node stay as they were.
 
-This module drives the node through what node.py already has: its Trigger
-handlers for pause, resume and reset, and the step hand-over between the
-executor and the loop thread (`_step_request`, `_step_result` under
-`_control`), which the Trigger step uses the same way.
+This module drives the node through what it already has: its Trigger
+handlers for pause, resume and reset (node_services.py), and the step
+hand-over between the executor and the loop thread (node_loop.run_steps),
+which the Trigger step uses the same way.
 """
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
