@@ -179,3 +179,50 @@ def joint_state_layout(names, frame_id=''):
         body.uint32(len(names))
         fields[field] = (body.hole(8, len(names)), np.dtype('f8'), len(names))
     return Layout(_HEADER + body.data, body.padding, fields)
+
+
+def drivetrain_state_layout(inertia_names, coupling_names, frame_id=''):
+    """
+    drivetrain_sim_interfaces/msg/DrivetrainState with these inertia and coupling names.
+
+    Fields: sec, nanosec; inertia_angles, inertia_speeds (one per inertia);
+    coupling_twists, coupling_twist_rates, coupling_torques (one per
+    coupling); engine_torque, load_torque, vehicle_speed, input_source
+    (uint8), mean_torque, throttle, input_age.
+
+    An empty float64 sequence is its count alone; rclpy's message is then
+    longer than its fields by what Fast CDR's size estimate gives such a
+    sequence's alignment: zeros at the end here, masked as padding.
+    """
+    body, fields = _state_body(inertia_names, coupling_names, frame_id, align_empty=False)
+    estimate = len(_state_body(inertia_names, coupling_names, frame_id, align_empty=True)[0].data)
+    if estimate > len(body.data):
+        start = len(_HEADER) + len(body.data)
+        body.padding.append((start, len(_HEADER) + estimate))
+        body.data += b'\x00' * (estimate - len(body.data))
+    return Layout(_HEADER + body.data, body.padding, fields)
+
+
+def _state_body(inertia_names, coupling_names, frame_id, align_empty):
+    body = _Body()
+    fields = {'sec': (body.hole(4), np.dtype('i4'), 1),
+              'nanosec': (body.hole(4), np.dtype('u4'), 1)}
+    body.string(frame_id)
+    for names, arrays in ((inertia_names, ('inertia_angles', 'inertia_speeds')),
+                          (coupling_names, ('coupling_twists', 'coupling_twist_rates',
+                                            'coupling_torques'))):
+        body.uint32(len(names))
+        for name in names:
+            body.string(name)
+        for field in arrays:
+            body.uint32(len(names))
+            if names:
+                fields[field] = (body.hole(8, len(names)), np.dtype('f8'), len(names))
+            elif align_empty:
+                body.align(8)
+    for field in ('engine_torque', 'load_torque', 'vehicle_speed'):
+        fields[field] = (body.hole(8), np.dtype('f8'), 1)
+    fields['input_source'] = (body.hole(1), np.dtype('u1'), 1)
+    for field in ('mean_torque', 'throttle', 'input_age'):
+        fields[field] = (body.hole(8), np.dtype('f8'), 1)
+    return body, fields

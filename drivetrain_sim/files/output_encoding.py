@@ -9,9 +9,13 @@ test/files/test_output_encoding.py compares them with rclpy's serialize_message 
 ros.messages. No ROS imports.
 """
 
+import math
+
 import numpy as np
 
-from .cdr_encode import clock_layout, concatenate, float64_layout, joint_state_layout
+from ..core.inputs import PARAMETER, STALE, THROTTLE, TORQUE
+from .cdr_encode import clock_layout, concatenate, drivetrain_state_layout, float64_layout, \
+    joint_state_layout
 
 #: drivetrain/joint_states joints, in order.
 JOINTS = ('engine', 'vehicle', 'absorber')
@@ -24,6 +28,14 @@ OUTPUT_TOPICS = (('drivetrain/joint_states', 'sensor_msgs/msg/JointState'),
                  ('drivetrain/absorber_torque', 'std_msgs/msg/Float64'),
                  ('drivetrain/absorber_state', 'sensor_msgs/msg/JointState'),
                  ('drivetrain/vehicle_speed', 'std_msgs/msg/Float64'))
+
+#: drivetrain/state: one DrivetrainState a cycle, stamped as that cycle's joint_states.
+STATE_TOPIC = ('drivetrain/state', 'drivetrain_sim_interfaces/msg/DrivetrainState')
+STATE_TYPE = STATE_TOPIC[1]
+#: The paper's couplings in drivetrain/state: the shaft C (J1-J2), the absorber Cn (J1-Jn).
+COUPLINGS = ('shaft', 'absorber')
+#: DrivetrainState.input_source of each torque source (core.inputs).
+SOURCES = {PARAMETER: 0, TORQUE: 1, THROTTLE: 2, STALE: 3}
 
 _JOINTS = joint_state_layout(JOINTS)
 _ABSORBER = joint_state_layout((ABSORBER_JOINT,))
@@ -107,3 +119,66 @@ def float64_many(values):
     """Return std_msgs/Float64 messages of the values, an (n, 12) uint8 array."""
     values = np.asarray(values, dtype=float)
     return _FLOAT64.encode_many(len(values), data=values)
+
+
+class StateEncoder:
+    """
+    drivetrain/state messages (DrivetrainState) of a model's inertias and couplings.
+
+    encode(n, stamps_ns, angles, speeds, twists, twist_rates, torques, engine_torque,
+    load_torque, vehicle_speed, inputs) returns an (n, size) uint8 array;
+    angles, speeds: (n, inertias); twists, twist_rates, torques: (n, couplings);
+    the rest (n,) or scalars; inputs an InputsInEffect, the same for all n.
+    """
+
+    def __init__(self, inertia_names=JOINTS, coupling_names=COUPLINGS):
+        """Lay out the message of these names (fixed for a run)."""
+        self.layout = drivetrain_state_layout(tuple(inertia_names), tuple(coupling_names))
+        self.inertias, self.couplings = len(inertia_names), len(coupling_names)
+
+    def encode(self, stamps_ns, angles, speeds, twists, twist_rates, torques, engine_torque,
+               load_torque, vehicle_speed, inputs):
+        """Return the messages of n cycles as an (n, size) uint8 array."""
+        sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), _NS)
+        n = len(sec)
+        columns = {'sec': sec, 'nanosec': nanosec, 'engine_torque': engine_torque,
+                   'load_torque': load_torque, 'vehicle_speed': vehicle_speed,
+                   'input_source': inputs.source, 'mean_torque': inputs.mean_torque,
+                   'throttle': inputs.throttle, 'input_age': inputs.age}
+        for name, value, width in (('inertia_angles', angles, self.inertias),
+                                   ('inertia_speeds', speeds, self.inertias),
+                                   ('coupling_twists', twists, self.couplings),
+                                   ('coupling_twist_rates', twist_rates, self.couplings),
+                                   ('coupling_torques', torques, self.couplings)):
+            if width:
+                value = np.asarray(value, dtype=float).reshape(n, width)
+                columns[name] = value[:, 0] if width == 1 else value
+        return self.layout.encode_many(n, **columns)
+
+    def paper(self, out, stamps_ns, vehicle_speed, inputs):
+        """Return the messages of the paper car's Outputs (arrays of n cycles)."""
+        e, v, a = (np.atleast_1d(x) for x in (out.engine_angle, out.vehicle_angle,
+                                              out.absorber_angle))
+        de, dv, da = (np.atleast_1d(x) for x in (out.engine_speed, out.vehicle_speed,
+                                                 out.absorber_speed))
+        return self.encode(stamps_ns, np.column_stack([e, v, a]), np.column_stack([de, dv, da]),
+                           np.column_stack([e - v, e - a]), np.column_stack([de - dv, de - da]),
+                           np.column_stack([np.atleast_1d(out.shaft_torque),
+                                            np.atleast_1d(out.absorber_torque)]),
+                           out.engine_torque, out.load_torque, vehicle_speed, inputs)
+
+
+class InputsInEffect:
+    """
+    What drivetrain/state says of the inputs: source, mean torque, throttle, age.
+
+    source: a core.inputs source (TORQUE, THROTTLE, PARAMETER, STALE);
+    mean_torque N·m; throttle 0..1 or None (NaN in the message); age s or None.
+    """
+
+    def __init__(self, source, mean_torque, throttle=None, age=None):
+        """Keep the values as the message carries them."""
+        self.source = SOURCES[source]
+        self.mean_torque = float(mean_torque)
+        self.throttle = math.nan if throttle is None else float(throttle)
+        self.age = math.nan if age is None else float(age)

@@ -18,6 +18,9 @@ as CDR bytes (files/cdr_encode), stamped as the paper car's (docs/interface.md):
   torque N·m; state: disc minus host angle and speed, as the paper's;
 - drivetrain/vehicle_speed: the load inertia's speed through the road
   load's wheel radius and final drive, m/s;
+- drivetrain/state: DrivetrainState, every inertia and every spring by
+  name (twist φ_a/ratio − φ_b, its rate, its torque), engine and load
+  torque, vehicle speed, the inputs in effect;
 - /clock in fast mode.
 """
 
@@ -27,6 +30,7 @@ from ..core.errors import UserError
 from ..core.model import ParameterError
 from ..files import cdr_encode
 from ..files import description as D
+from ..files.output_encoding import StateEncoder
 
 _NS = 1_000_000_000
 
@@ -70,6 +74,7 @@ class ChainOutputs:
         self.springs = cdr_encode.joint_state_layout(a.spring_names)
         self.float64 = cdr_encode.float64_layout()
         self.clock = cdr_encode.clock_layout()
+        self.state = StateEncoder(a.names, a.spring_names)
         self.absorber = _absorber(a)
         self.absorber_state = cdr_encode.joint_state_layout(('absorber_twist',))
         # The springs acting on the load inertia: +1 where it is their b end (the
@@ -85,8 +90,12 @@ class ChainOutputs:
                 loads[k] = -1.0 / getattr(element, 'ratio', 1.0)
         self.load_springs = loads
 
-    def encode(self, out, stamps, vehicle_speed, with_clock):
-        """Return {role: (n, size) uint8} for n cycles' outputs; roles as in the docstring."""
+    def encode(self, out, stamps, vehicle_speed, with_clock, inputs):
+        """
+        Return {role: (n, size) uint8} for n cycles' outputs; roles as in the docstring.
+
+        inputs: the output_encoding.InputsInEffect drivetrain/state carries.
+        """
         a = self.assembly
         n = len(stamps)
         sec, nanosec = np.divmod(np.asarray(stamps, np.int64), _NS)
@@ -111,6 +120,9 @@ class ChainOutputs:
                 position=(out.angles[:, disc] - out.angles[:, host])[:, None],
                 velocity=(out.speeds[:, disc] - out.speeds[:, host])[:, None],
                 effort=torque[:, None])
+        datas['state'] = self.state.encode(
+            stamps, out.angles, out.speeds, out.twists, out.twist_rates, out.torques,
+            out.engine_torque, out.load_torque, np.asarray(vehicle_speed, float), inputs)
         if with_clock:
             datas['clock'] = self.clock.encode_many(n, sec=sec, nanosec=nanosec)
         return datas

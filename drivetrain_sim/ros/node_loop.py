@@ -249,6 +249,7 @@ class LoopMixin:
 
     def _report(self, cycle):
         """Log what a cycle changed (stale inputs, a reset); True if it has outputs."""
+        self._source = cycle.source
         if cycle.stale_changed:
             if cycle.source == STALE:
                 self.get_logger().warning(

@@ -9,6 +9,7 @@ refused publish is counted and WARNed, never raised.
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from drivetrain_sim_interfaces.msg import DrivetrainState
 from rclpy.exceptions import InvalidHandle
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rosgraph_msgs.msg import Clock
@@ -16,6 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from . import messages as M
+from ..core.inputs import PARAMETER, STALE, THROTTLE
 from ..files import output_encoding as E
 
 #: What a failed publish raises: rcl's error ('Failed to publish: cannot publish data',
@@ -58,6 +60,11 @@ class PublishingMixin:
                                               M.DIAGNOSTICS_QOS)
         self.pub_clock = (self.create_publisher(Clock, '/clock', M.CLOCK_OUT_QOS)
                           if self.mode == 'fast' else None)
+        # The whole state a cycle, stamped (drivetrain_sim_interfaces/DrivetrainState).
+        self.pub_state = self.create_publisher(DrivetrainState, E.STATE_TOPIC[0],
+                                               M.OUTPUT_QOS)
+        self._state = E.StateEncoder() if self.chain is None else self.chain.state
+        self._source = PARAMETER      # the torque source of the latest cycle (_report)
         self._chain_publishers = self._chain_roles() if self.chain is not None else {}
         # A chain without an absorber publishes no absorber topics (nor records them).
         self._silent = () if self.chain is None else tuple(
@@ -70,7 +77,8 @@ class PublishingMixin:
         self._row_publishers = ((self.pub_clock,) if self.pub_clock is not None else ()) \
             + self._outputs
         self._row_topics = [p.topic_name for p in self._row_publishers]
-        self._topic_of = {p: p.topic_name for p in self._row_publishers + (self.pub_diag,)}
+        self._topic_of = {p: p.topic_name for p in self._row_publishers + (
+            self.pub_diag, self.pub_state)}
 
     def _stamp_ns(self):
         """Return the present simulation time in the stamp domain (see the module docstring)."""
@@ -103,9 +111,11 @@ class PublishingMixin:
                             self._publish_failed(publisher, error)
             except InvalidHandle as error:
                 self._publish_failed(publisher, error, len(stamps))
+        states = self._state.paper(out, stamps, speeds, self._inputs_in_effect())
+        self._publish_block(self.pub_state, states)
         if self.recorder is not None and self._recording_open:
-            self.recorder.write_block(self._row_topics, stamps,
-                                      [rows[:, a:b] for a, b in self._rows.parts])
+            self.recorder.write_block(self._row_topics + [self.pub_state.topic_name], stamps,
+                                      [rows[:, a:b] for a, b in self._rows.parts] + [states])
         self._published += len(stamps)
         if self.viewer is not None:
             inputs = self.runtime.inputs
@@ -128,6 +138,9 @@ class PublishingMixin:
         for publisher, data in zip(self._outputs, E.cycle(out, stamp_ns, speed)):
             self._send(publisher, data)
             self._record(publisher, data, stamp_ns)
+        state = self._state.paper(out, [stamp_ns], speed, self._inputs_in_effect())[0].tobytes()
+        self._send(self.pub_state, state)
+        self._record(self.pub_state, state, stamp_ns)
         self._published += 1
         if self.viewer is not None:
             inputs = self.runtime.inputs
@@ -143,33 +156,49 @@ class PublishingMixin:
             roles.update(absorber=self.pub_absorber, absorber_state=self.pub_absorber_state)
         if self.pub_clock is not None:
             roles['clock'] = self.pub_clock
+        roles['state'] = self.pub_state
         return roles
 
     def _publish_chain(self, out, stamps):
         """Publish and record a described chain's cycles (rows of ChainOutputs)."""
         a = self.runtime.assembly
         speeds = self.runtime.vehicle_speed(out.speeds[:, a.load])
-        datas = self.chain.encode(out, stamps, speeds, self.pub_clock is not None)
+        datas = self.chain.encode(out, stamps, speeds, self.pub_clock is not None,
+                                  self._inputs_in_effect())
         roles = [r for r in ('clock', 'joints', 'springs', 'shaft', 'absorber',
-                             'absorber_state', 'speed') if r in datas]
+                             'absorber_state', 'speed', 'state') if r in datas]
         for role in roles:
-            # As _publish_rows: the handle held, the bytes given as they are.
-            publisher = self._chain_publishers[role]
-            rows = datas[role]
-            try:
-                handle = publisher.handle
-                with handle:
-                    for r in range(len(stamps)):
-                        try:
-                            handle.publish_raw(rows[r].tobytes())
-                        except _rclpy.RCLError as error:
-                            self._publish_failed(publisher, error)
-            except InvalidHandle as error:
-                self._publish_failed(publisher, error, len(stamps))
+            self._publish_block(self._chain_publishers[role], datas[role])
         if self.recorder is not None and self._recording_open:
             self.recorder.write_block([self._chain_publishers[r].topic_name for r in roles],
                                       stamps, [datas[r] for r in roles])
         self._published += len(stamps)
+
+    def _publish_block(self, publisher, rows):
+        """Publish each row of an (n, size) uint8 array: the handle held, the bytes as they are."""
+        try:
+            handle = publisher.handle
+            with handle:
+                for r in range(len(rows)):
+                    try:
+                        handle.publish_raw(rows[r].tobytes())
+                    except _rclpy.RCLError as error:
+                        self._publish_failed(publisher, error)
+        except InvalidHandle as error:
+            self._publish_failed(publisher, error, len(rows))
+
+    def _inputs_in_effect(self):
+        """
+        Return drivetrain/state's inputs: the latest cycle's source, Mg, pedal and input age.
+
+        The age is taken as the messages are published, on the clock the
+        inputs are timed by (steady in realtime and fast, /clock in lockstep);
+        a fast batch's cycles share the inputs chosen at its start.
+        """
+        rt, source = self.runtime, self._source
+        throttle = {THROTTLE: rt.inputs.throttle, STALE: 0.0}.get(source)
+        age = None if source == PARAMETER else rt.inputs.age(self._input_time() or 0.0)
+        return E.InputsInEffect(source, rt.sim.mean_torque, throttle, age)
 
     def _send(self, publisher, data):
         """Publish one message; a refusal is counted and reported, never raised."""

@@ -7,6 +7,7 @@ Both run on their own threads and neither can stop the loop when it fails.
 import os
 
 from . import messages as M
+from ..files import output_encoding as E
 from ..core.model import ParameterError
 from .recorder import default_path, Recorder
 
@@ -31,6 +32,7 @@ class RecordingMixin:
                 (self.pub_absorber_state, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
                 (self.pub_speed, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
                 (self.pub_springs, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
+                (self.pub_state, E.STATE_TOPIC[1], M.OUTPUT_QOS),
                 (self.sub_torque, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.sub_throttle, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.pub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_OUT_QOS),

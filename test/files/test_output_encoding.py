@@ -193,3 +193,81 @@ def test_a_concatenated_layout_keeps_each_part_s_padding_at_its_place():
     assert both.padding == first.padding + [(size + a, size + b) for a, b in second.padding]
     assert second.padding, 'the JointState layout has padding to check'
     assert both.template == first.template + second.template
+
+
+def _state_reference(names, couplings, stamp_ns, row, inputs):
+    """A DrivetrainState built with the message class (rclpy's bytes are the reference)."""
+    from drivetrain_sim_interfaces.msg import DrivetrainState
+    msg = DrivetrainState(inertia_names=list(names), coupling_names=list(couplings))
+    msg.header.stamp = M.stamp(stamp_ns)
+    for field, value in row.items():
+        setattr(msg, field, value)
+    msg.input_source, msg.mean_torque = inputs.source, inputs.mean_torque
+    msg.throttle, msg.input_age = inputs.throttle, inputs.age
+    return msg
+
+
+@pytest.mark.parametrize('stamp_ns', [0, 999_999_999, 1_797_411_598_501_634_802])
+@pytest.mark.parametrize('source', ['engine/throttle', 'parameter'])
+def test_the_state_message_encodes_as_rclpy_serializes(stamp_ns, source):
+    """drivetrain/state of the paper car: rclpy's bytes but the padding; values as defined."""
+    from drivetrain_sim_interfaces.msg import DrivetrainState
+    runtime, out = run_outputs(20)
+    speeds = runtime.vehicle_speed(out.vehicle_speed)
+    inputs = E.InputsInEffect(source, runtime.sim.mean_torque,
+                              0.7 if source == 'engine/throttle' else None,
+                              0.02 if source == 'engine/throttle' else None)
+    encoder = E.StateEncoder()
+    stamps = stamp_ns + np.arange(len(out.time), dtype=np.int64) * 1_000_000
+    rows = encoder.paper(out, stamps, speeds, inputs)
+    for r in (0, len(out.time) - 1):
+        e, v, a = out.engine_angle[r], out.vehicle_angle[r], out.absorber_angle[r]
+        de, dv, da = out.engine_speed[r], out.vehicle_speed[r], out.absorber_speed[r]
+        ref = _state_reference(
+            E.JOINTS, E.COUPLINGS, int(stamps[r]),
+            {'inertia_angles': [e, v, a], 'inertia_speeds': [de, dv, da],
+             'coupling_twists': [e - v, e - a], 'coupling_twist_rates': [de - dv, de - da],
+             'coupling_torques': [out.shaft_torque[r], out.absorber_torque[r]],
+             'engine_torque': out.engine_torque[r], 'load_torque': out.load_torque[r],
+             'vehicle_speed': speeds[r]}, inputs)
+        assert masked_equal(rows[r].tobytes(), serialize_message(ref), encoder.layout)
+        back = deserialize_message(rows[r].tobytes(), DrivetrainState)
+        assert back.input_source == (DrivetrainState.SOURCE_THROTTLE if source ==
+                                     'engine/throttle' else DrivetrainState.SOURCE_PARAMETER)
+        assert math.isnan(back.input_age) == (source == 'parameter')
+    # The couplings' torques are the paper's: M = C (φ1 − φ2) + d (φ1' − φ2'), the same
+    # for the absorber with Cn, dn (eq. 1), from twist and rate as the message has them.
+    values = runtime.values
+    back = deserialize_message(rows[-1].tobytes(), DrivetrainState)
+    stiff = [values['shaft.stiffness'], values['absorber.stiffness']]
+    damp = [values['shaft.damping'], values['absorber.damping']]
+    for k in range(2):
+        assert back.coupling_torques[k] == pytest.approx(
+            stiff[k] * back.coupling_twists[k] + damp[k] * back.coupling_twist_rates[k],
+            rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize('inertias,couplings', [(5, 4), (2, 1), (1, 0)])
+def test_any_number_of_inertias_and_couplings_encodes_as_rclpy(inertias, couplings):
+    """A described chain's state: names of any length (odd ones move the alignment)."""
+    rng = np.random.default_rng(inertias)
+    names = [f'j{k}' + 'x' * k for k in range(inertias)]
+    springs = [f'spring_{k}' for k in range(couplings)]
+    encoder = E.StateEncoder(names, springs)
+    n = 3
+    data = {f: rng.normal(size=(n, inertias)) for f in ('inertia_angles', 'inertia_speeds')}
+    data.update({f: rng.normal(size=(n, couplings)) for f in (
+        'coupling_twists', 'coupling_twist_rates', 'coupling_torques')})
+    scalars = {f: rng.normal(size=n)
+               for f in ('engine_torque', 'load_torque', 'vehicle_speed')}
+    inputs = E.InputsInEffect('engine/torque', 120.0, None, 0.25)
+    rows = encoder.encode(np.arange(n) * 7 + 5, data['inertia_angles'],
+                          data['inertia_speeds'], data['coupling_twists'],
+                          data['coupling_twist_rates'], data['coupling_torques'],
+                          scalars['engine_torque'], scalars['load_torque'],
+                          scalars['vehicle_speed'], inputs)
+    for r in range(n):
+        row = {f: list(v[r]) for f, v in data.items()}
+        row.update({f: float(v[r]) for f, v in scalars.items()})
+        ref = _state_reference(names, springs, r * 7 + 5, row, inputs)
+        assert masked_equal(rows[r].tobytes(), serialize_message(ref), encoder.layout)

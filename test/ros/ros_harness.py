@@ -14,6 +14,7 @@ import threading
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
+from drivetrain_sim_interfaces.msg import DrivetrainState
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
@@ -84,7 +85,7 @@ class Harness:
                                    parameter_overrides=list(overrides))
         self.probe = rclpy.create_node('probe', namespace=ns)
         self.joints, self.shaft, self.absorber, self.absorber_state = [], [], [], []
-        self.speed, self.clocks, self.diagnostics = [], [], []
+        self.speed, self.clocks, self.diagnostics, self.states = [], [], [], []
         self._lock = threading.Lock()
         sub = self.probe.create_subscription
         sub(JointState, 'drivetrain/joint_states', self._keep(self.joints), DEEP_BEST_EFFORT)
@@ -94,6 +95,7 @@ class Harness:
             DEEP_BEST_EFFORT)
         sub(Float64, 'drivetrain/vehicle_speed', self._keep(self.speed), DEEP_BEST_EFFORT)
         sub(DiagnosticArray, '/diagnostics', self._keep(self.diagnostics), 50)
+        sub(DrivetrainState, 'drivetrain/state', self._keep(self.states), DEEP_BEST_EFFORT)
         self.torque_pub = self.probe.create_publisher(Float64, 'engine/torque', 10)
         self.throttle_pub = self.probe.create_publisher(Float64, 'engine/throttle', 10)
         self.clock_pub = self.probe.create_publisher(Clock, '/clock', 100)

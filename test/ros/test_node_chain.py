@@ -82,6 +82,15 @@ def test_fast_mode_chain_runs_to_mcap_and_info_and_analyze_read_it(tmp_path):
     tyres = out.torque('tyre_left') + out.torque('tyre_right')
     assert np.max(np.abs(np.array(shaft) - tyres)) <= 1e-9 * peak
     assert [to_ns(m.header.stamp) for m in joints[:2]] == [MS, 2 * MS]
+    # drivetrain/state: every inertia and every spring by name, the same numbers.
+    states = [m for _, m in data[f'{h.ns}/drivetrain/state']]
+    assert len(states) == 200 and list(states[0].inertia_names) == NAMES
+    assert list(states[0].coupling_names) == list(springs[0].name)
+    assert [list(m.inertia_angles) for m in states] == [list(m.position) for m in joints]
+    assert [list(m.coupling_torques) for m in states] == [list(m.effort) for m in springs]
+    assert [list(m.coupling_twist_rates) for m in states] == [list(m.velocity)
+                                                              for m in springs]
+    assert [to_ns(m.header.stamp) for m in states] == [to_ns(m.header.stamp) for m in joints]
     # The recording alone: analyze gives what the description file gives, info names it.
     from_rec = _cli('analyze', '--config', str(rec), '--json')
     from_file = _cli('analyze', '--set', f'model.file={RWD}', '--json')

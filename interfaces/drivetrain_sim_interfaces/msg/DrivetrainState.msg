@@ -12,8 +12,12 @@ float64[] inertia_angles                # rad
 float64[] inertia_speeds                # rad/s
 
 # The couplings (a spring and a damper between two inertias: the shaft C, the absorber Cn).
+# Twist: the near inertia's angle (on the engine's side, through a gear's ratio) less the
+# far one's, so that torque = stiffness * twist + damping * twist rate. The absorber's
+# entry is its state: twist and twist rate against the inertia it sits on.
 string[] coupling_names
-float64[] coupling_twists               # rad: the angle across it, far inertia less near one
+float64[] coupling_twists               # rad
+float64[] coupling_twist_rates          # rad/s
 float64[] coupling_torques              # N*m: the torque it transmits (spring and damper)
 
 float64 engine_torque                   # N*m: the engine's torque on J1, mean and excitation
