@@ -196,7 +196,7 @@ def test_a_concatenated_layout_keeps_each_part_s_padding_at_its_place():
 
 
 def _state_reference(names, couplings, stamp_ns, row, inputs):
-    """A DrivetrainState built with the message class (rclpy's bytes are the reference)."""
+    """Build a DrivetrainState with the message class (rclpy's bytes are the reference)."""
     from drivetrain_sim_interfaces.msg import DrivetrainState
     msg = DrivetrainState(inertia_names=list(names), coupling_names=list(couplings))
     msg.header.stamp = M.stamp(stamp_ns)

@@ -40,8 +40,8 @@ def test_each_cycle_s_state_is_stamped_and_valued_as_the_other_outputs(harness):
     joints = {to_ns(m.header.stamp): m for m in h.joints}
     assert sorted(states) == sorted(joints) == [k * MS for k in range(1, 31)]
     # Float64 topics have no stamp: they come in the cycle's order, one each a cycle.
-    shaft, absorber, speed = ([m.data for m in topic] for topic in (h.shaft, h.absorber,
-                                                                      h.speed))
+    topics = (h.shaft, h.absorber, h.speed)
+    shaft, absorber, speed = ([m.data for m in topic] for topic in topics)
     for k, t in enumerate(sorted(states)):
         s, j = states[t], joints[t]
         assert list(s.inertia_names) == ['engine', 'vehicle', 'absorber']
