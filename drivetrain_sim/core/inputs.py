@@ -60,6 +60,8 @@ class InputArbiter:
         self.stale = False
         self.last_refusal = ''
         self.stale_ticks = np.zeros(0, dtype=bool)
+        self.schedule_sources = np.zeros(0, dtype=object)
+        self.schedule_arrivals = np.zeros(0)
 
     def offer(self, topic, value, now):
         """Take a value from engine/torque or engine/throttle; raise ParameterError if bad."""
@@ -153,6 +155,11 @@ class InputArbiter:
         torque = np.where(torque_wins, t_value, np.where(parameter, parameter_torque, 0.0))
         # Which ticks were stale: with an idle governor they run on a pedal of 0.
         self.stale_ticks = stale
+        # Each tick's source and the arrival of the newest input (its age's origin).
+        self.schedule_sources = np.where(torque_wins, TORQUE, np.where(
+            throttle_wins, THROTTLE, np.where(parameter, PARAMETER, STALE))).astype(object)
+        self.schedule_arrivals = np.where(parameter, np.nan, np.fmax(
+            np.where(t_has, t_when, np.nan), np.where(h_has, h_when, np.nan)))
         if len(stale):
             previous = np.concatenate([[self.stale], stale[:-1]])
             self.stale_events += int(np.count_nonzero(stale & ~previous))

@@ -77,6 +77,15 @@ class Sink:
         self.on_events([(Event(t, INPUT, topic, v), a, r) for t, v, a, r in zip(
             times.tolist(), values.tolist(), accepted.tolist(), reasons)])
 
+    def on_inputs_in_effect(self, ticks, sources, torque, throttle, ages):
+        """
+        Take what drives the ticks that follow (arrays over `ticks`): by default nothing.
+
+        sources: each tick's core.inputs source; torque: its constant Mg, N·m
+        (NaN where a throttle applies); throttle: the pedal (NaN where none);
+        ages: s since the newest input arrived (NaN before any).
+        """
+
     def on_outputs(self, times, outputs):
         """Take the outputs of many ticks (Outputs of arrays); by default one on_output each."""
         names = [f.name for f in fields(Outputs)]
@@ -217,6 +226,9 @@ def drive(runtime, ticks, events, sink, progress=None):
                 ticks[k:m], cutoffs, in_times[j:q], in_topics[j:q], in_values[j:q],
                 runtime.values['engine.mean_torque'])
             throttle = runtime.governed(throttle, runtime.inputs.stale_ticks)
+            arbiter = runtime.inputs
+            sink.on_inputs_in_effect(ticks[k:m], arbiter.schedule_sources, torque, throttle,
+                                     ticks[k:m] - arbiter.schedule_arrivals)
             applied += int(accepted.sum())
             refused += int((~accepted).sum())
             _report(sink, in_times[j:q], in_topics[j:q], in_values[j:q], accepted, reasons)

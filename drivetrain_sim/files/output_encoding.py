@@ -128,7 +128,8 @@ class StateEncoder:
     encode(n, stamps_ns, angles, speeds, twists, twist_rates, torques, engine_torque,
     load_torque, vehicle_speed, inputs) returns an (n, size) uint8 array;
     angles, speeds: (n, inertias); twists, twist_rates, torques: (n, couplings);
-    the rest (n,) or scalars; inputs an InputsInEffect, the same for all n.
+    the rest (n,) or scalars; inputs an InputsInEffect, of one cycle (the same
+    for all n) or of many (InputsInEffect.many).
     """
 
     def __init__(self, inertia_names=JOINTS, coupling_names=COUPLINGS):
@@ -182,3 +183,13 @@ class InputsInEffect:
         self.mean_torque = float(mean_torque)
         self.throttle = math.nan if throttle is None else float(throttle)
         self.age = math.nan if age is None else float(age)
+
+    @classmethod
+    def many(cls, sources, mean_torque, throttle, ages):
+        """Return the inputs of many cycles: arrays (n,), NaN for a throttle or age of none."""
+        effect = cls.__new__(cls)
+        effect.source = np.array([SOURCES[s] for s in sources], dtype=np.uint8)
+        effect.mean_torque = np.asarray(mean_torque, dtype=float)
+        effect.throttle = np.asarray(throttle, dtype=float)
+        effect.age = np.asarray(ages, dtype=float)
+        return effect

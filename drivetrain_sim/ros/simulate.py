@@ -59,12 +59,14 @@ class McapSink(Sink):
         self.recorder = Recorder(path, parameters=dict(values, **{'run.mode': 'offline'}),
                                  node_name=f'{self.ns}/drivetrain_sim', overwrite=True,
                                  blocking=True)
-        for topic, type_name in OUTPUT_TOPICS + INPUT_TOPICS:
+        for topic, type_name in OUTPUT_TOPICS + (E.STATE_TOPIC,) + INPUT_TOPICS:
             self.recorder.add_topic(self._name(topic), type_name,
                                     ros_messages.OUTPUT_QOS if topic.startswith('drive')
                                     else ros_messages.INPUT_QOS)
         self._rows = E.Rows(with_clock=False)
-        self._topics = [self._name(topic) for topic, _ in OUTPUT_TOPICS]
+        self._topics = [self._name(topic) for topic, _ in OUTPUT_TOPICS + (E.STATE_TOPIC,)]
+        self._state = E.StateEncoder()
+        self._effect = None       # the inputs in effect over the ticks to come
         self._times, self._shaft, self._speed, self._joints = [], [], [], []
         self.refusals = []
 
@@ -91,17 +93,38 @@ class McapSink(Sink):
             elif event.kind == PARAMETERS:
                 self.recorder.parameter_change(event.value, int(self._ns(event.time)))
 
+    def on_inputs_in_effect(self, ticks, sources, torque, throttle, ages):
+        """Keep what drives the ticks to come, for their drivetrain/state."""
+        self._effect = (np.asarray(ticks, dtype=float), sources, torque, throttle, ages)
+
     def on_outputs(self, times, outputs):
         """Write many ticks' outputs."""
         stamps = self._ns(times)
         speeds = self.runtime.vehicle_speed(outputs.vehicle_speed)
         rows = self._rows.encode(outputs, stamps, speeds)
         self.recorder.write_block(self._topics, stamps,
-                                  [rows[:, a:b] for a, b in self._rows.parts])
+                                  [rows[:, a:b] for a, b in self._rows.parts]
+                                  + [self._states(times, outputs, stamps, speeds)])
         self._times.append(np.asarray(times, dtype=float))
         self._shaft.append(np.asarray(outputs.shaft_torque, dtype=float))
         self._speed.append(np.asarray(speeds, dtype=float))
         self._joints.append(np.column_stack([getattr(outputs, c) for c in JOINT_COLUMNS]))
+
+    def _states(self, times, outputs, stamps, speeds):
+        """
+        Return drivetrain/state of these ticks; the inputs in effect as drive() chose them.
+
+        A throttle's Mg is the engine map at the tick's engine speed (the node
+        reports the Mg of the period's last step, from the speed a step earlier).
+        """
+        ticks, sources, torque, throttle, ages = self._effect
+        at = np.searchsorted(ticks, np.asarray(times, dtype=float))
+        pedal, mean = throttle[at], torque[at].copy()
+        engine_map = self.runtime.components.engine_map
+        for r in np.flatnonzero(~np.isnan(pedal)):
+            mean[r] = engine_map.mean_torque(float(pedal[r]), float(outputs.engine_speed[r]))
+        inputs = E.InputsInEffect.many(sources[at], mean, pedal, ages[at])
+        return self._state.paper(outputs, stamps, speeds, inputs)
 
     def columns(self):
         """Return (times, shaft torque, vehicle speed, joint rows (n, 9)) of what was written."""

@@ -34,6 +34,7 @@ from ..core.inputs import THROTTLE
 from ..core.loads import ConstantTorque, ThrottleTorque
 from ..core.runtime import steps_per_cycle
 from ..files import cdr_encode
+from ..files import output_encoding as E
 from ..files import description as D
 
 _NS = 1_000_000_000
@@ -141,7 +142,7 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace='', rec
         status = recorder.status()
         if status['error']:
             raise UserError(f"cannot write the output: {status['error']}")
-        topics, datas = _messages(sim, outputs, scenario.topic, inputs[:done], ns)
+        topics, datas = _messages(sim, outputs, scenario.topic, inputs[:done], ns, values)
         for topic, type_name in topics:
             recorder.add_topic(topic, type_name)
         stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
@@ -207,8 +208,14 @@ def divergence(outputs, recorded, assignments=()):
     return {'difference_to_recording': largest, 'divergence': report}
 
 
-def _messages(sim, outputs, input_topic, inputs, ns):
-    """Return [(topic, type)] and the (ticks, size) byte arrays of their messages."""
+def _messages(sim, outputs, input_topic, inputs, ns, values):
+    """
+    Return [(topic, type)] and the (ticks, size) byte arrays of their messages.
+
+    drivetrain/state's input in effect is the scenario's, offered a period
+    before the tick it drives (so it is a period old); a throttle's Mg is the
+    engine map at the tick's engine speed.
+    """
     a = sim.assembly
     n = len(outputs.time)
     stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
@@ -232,6 +239,22 @@ def _messages(sim, outputs, input_topic, inputs, ns):
             datas.append(float64.encode_many(n, data=outputs.torque(role)))
     topics.append((f'{ns}/{input_topic}', 'std_msgs/msg/Float64'))
     datas.append(float64.encode_many(n, data=np.asarray(inputs, float)))
+    inputs = np.asarray(inputs, float)
+    period = steps_per_cycle(values) * values['timing.step']
+    if input_topic == THROTTLE:
+        engine_map = P.engine_map(values)
+        mean = np.array([engine_map.mean_torque(float(p), float(w))
+                         for p, w in zip(inputs, outputs.speeds[:, a.engine])])
+        pedal = inputs
+    else:
+        mean, pedal = inputs, np.full(n, np.nan)
+    effect = E.InputsInEffect.many([input_topic] * n, mean, pedal, np.full(n, period))
+    speed = P.road_load(values).vehicle_speed(outputs.speeds[:, a.load])
+    topics.append((f'{ns}/{E.STATE_TOPIC[0]}', E.STATE_TYPE))
+    datas.append(E.StateEncoder(a.names, a.spring_names).encode(
+        stamps, outputs.angles, outputs.speeds, outputs.twists, outputs.twist_rates,
+        outputs.torques, outputs.engine_torque, outputs.load_torque,
+        np.asarray(speed, float), effect))
     return topics, datas
 
 

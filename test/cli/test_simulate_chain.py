@@ -16,6 +16,7 @@ import sys
 
 from mcap.reader import make_reader
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -81,6 +82,16 @@ def test_a_described_chain_runs_to_mcap_and_analyzes_from_the_recording(tmp_path
     assert np.allclose(tick.position, out.angles[-1], rtol=1e-9, atol=1e-9)
     assert np.allclose(tick.velocity, out.speeds[-1], rtol=1e-9, atol=1e-9)
     assert np.allclose(springs[999].effort, out.torques[-1], rtol=1e-7, atol=1e-7)
+    # drivetrain/state: the same numbers by name, the scenario's throttle in effect.
+    from drivetrain_sim_interfaces.msg import DrivetrainState
+    states = [deserialize_message(m, DrivetrainState) for m in topics['/drivetrain/state']]
+    assert len(states) == 2000 and list(states[999].inertia_names) == list(joints[0].name)
+    assert list(states[999].inertia_angles) == list(tick.position)
+    assert list(states[999].coupling_torques) == list(springs[999].effort)
+    assert states[999].input_source == DrivetrainState.SOURCE_THROTTLE
+    assert states[999].throttle == pytest.approx(pedal[999], abs=1e-12)
+    assert states[999].input_age == pytest.approx(1e-3, abs=1e-12)
+    assert states[999].vehicle_speed == pytest.approx(tick.velocity[-1] * 0.31, rel=1e-12)
     # analyze from the recording alone: the description and the override travel with it.
     from_rec = _run('analyze', '--config', str(rec), '--json')
     from_file = _run('analyze', '--set', 'model.file=config/drivetrain_rwd.yaml', '--set',

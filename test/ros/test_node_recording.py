@@ -89,8 +89,23 @@ def test_lockstep_recording_holds_everything_and_resimulates_bit_for_bit(tmp_pat
     other = simulate(str(path), out=str(tmp_path / 'other.mcap'),
                      assignments=['absorber.inertia=0.007'])
     assert other['difference_to_recording']['shaft_torque'] > 1.0
-    assert read_back(tmp_path / 'again.mcap')[f'{ns}/drivetrain/shaft_torque'][5][1].data == \
-        received[5]
+    again = read_back(tmp_path / 'again.mcap')
+    assert again[f'{ns}/drivetrain/shaft_torque'][5][1].data == received[5]
+    # drivetrain/state: the node's, and simulate's of the same drive, agree.
+    live = [m for _, m in data[f'{ns}/drivetrain/state']]
+    offline = [m for _, m in again[f'{ns}/drivetrain/state']]
+    assert len(live) == len(offline) == 201
+    assert [to_ns(m.header.stamp) for m in live] == [to_ns(m.header.stamp) for m in offline]
+    assert [list(m.inertia_angles) for m in live] == [list(m.inertia_angles) for m in offline]
+    assert [m.input_source for m in live] == [m.input_source for m in offline]
+    assert {m.input_source for m in live} == {0, 1, 2}       # parameter, torque, throttle
+    for a, b in zip(live, offline):
+        assert (math.isnan(a.input_age) and math.isnan(b.input_age)) or \
+            a.input_age == pytest.approx(b.input_age, abs=1e-9)
+        # A throttle's Mg: the node's from the period's last step, simulate's from the
+        # map at the tick's speed; a constant Mg is the same number.
+        assert a.mean_torque == pytest.approx(b.mean_torque, rel=0 if a.input_source < 2
+                                              else 1e-3)
 
 
 @pytest.mark.parametrize('path, words', [
