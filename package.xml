@@ -20,6 +20,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>action_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- interfaces/: built before this package (their build and exec dependencies are in
        their own package.xml); an apt ROS install's simulation_interfaces serves too -->
   <depend>drivetrain_sim_interfaces</depend>

@@ -51,6 +51,7 @@ setup(
         'console_scripts': [
             'drivetrain-sim = drivetrain_sim.cli.main:main',
             'drivetrain_node = drivetrain_sim.ros.node:main',
+            'drivetrain_lifecycle_node = drivetrain_sim.ros.node_lifecycle:main',
         ],
     },
 )

@@ -12,6 +12,7 @@ __all__ = [
     'node_chain',
     'node_diagnostics',
     'node_inputs',
+    'node_lifecycle',
     'node_lockstep',
     'node_loop',
     'node_main',

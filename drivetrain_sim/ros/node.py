@@ -72,16 +72,31 @@ class DrivetrainNode(ParametersMixin, InputsMixin, LoopMixin, LockstepMixin, Pub
                      RecordingMixin, ControlServicesMixin, DiagnosticsMixin, Node):
     """The drivetrain_sim node (see the module docstring and README)."""
 
+    #: The loop starts with the process (node_main); a managed node starts it at activate.
+    starts_at_once = True
+
     def __init__(self, stop_event=None, **kwargs):
         """Declare the interface; raise ParameterError if the start parameters are refused."""
         super().__init__('drivetrain_sim', **kwargs)
         self.stop_event = stop_event or threading.Event()
+        self._build(self._declare_interface())
+
+    def _declare_interface(self):
+        """Declare every parameter (a described drivetrain's too); return their values."""
         # A described drivetrain (model.file): its element quantities are parameters too.
-        description, text = node_chain.start_description(
+        self._description = node_chain.start_description(
             {k: self._parameter_overrides[k].value for k in ('model.file', 'model.description')
              if k in self._parameter_overrides})
+        description = self._description[0]
         self.specs = P.SPECS if description is None else P.model_specs(description)
         values = self.declare_specs()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+        return values
+
+    def _build(self, values):
+        """Build the model, the publishers, inputs, services, recorder, viewer and timer."""
+        description, text = self._description
         if description is None:
             self.runtime = Runtime(values)
             self.chain = None
@@ -105,9 +120,6 @@ class DrivetrainNode(ParametersMixin, InputsMixin, LoopMixin, LockstepMixin, Pub
         self._init_lockstep()
         self._init_publishing()
         self._init_diagnostics()
-
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.add_post_set_parameters_callback(self._post_set_parameters)
 
         self._create_publishers()
         self._subscribe_inputs()

@@ -95,7 +95,7 @@ def duplicate_of(node, stop):
     is another node. Waits node.discovery_wait s unless one shows up sooner.
     """
     name, namespace = node.get_name(), node.get_namespace()
-    deadline = time.monotonic() + node.runtime.values['node.discovery_wait']
+    deadline = time.monotonic() + node.get_parameter('node.discovery_wait').value
     while not stop.is_set():
         count = sum(1 for n, ns in node.get_node_names_and_namespaces()
                     if n == name and ns == namespace)

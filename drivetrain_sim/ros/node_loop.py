@@ -81,6 +81,10 @@ class LoopMixin:
                 f'messages, {status["dropped"]} dropped')
         self.taker.destroy()
 
+    def finished(self):
+        """Return True once the loop ended on its own (timing.duration, a fault)."""
+        return False        # the plain node's loop sets stop_event then, which main waits on
+
     def _loop(self):
         switch_interval = sys.getswitchinterval()
         try:

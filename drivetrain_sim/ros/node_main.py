@@ -91,10 +91,17 @@ def _spin(executor, spinning):
         executor.spin_once(timeout_sec=SPIN_SLICE)
 
 
-def main(args=None):
-    """Run the node until SIGINT, SIGTERM or timing.duration: 0 on a clean stop, 1 on a fault."""
+def main(args=None, node_class=None):
+    """
+    Run the node until SIGINT, SIGTERM or timing.duration: 0 on a clean stop, 1 on a fault.
+
+    node_class: DrivetrainNode by default; node_lifecycle's managed node for
+    `drivetrain_lifecycle_node`, whose loop its activate transition starts
+    and whose shutdown transition ends the process.
+    """
     from .node import DrivetrainNode
     from .node_usage import early_exit
+    node_class = node_class or DrivetrainNode
     text = early_exit(sys.argv[1:] if args is None else list(args))
     if text is not None:
         print(text)
@@ -116,7 +123,7 @@ def main(args=None):
         print(f'drivetrain_node: refused arguments: {rcl_error_text(error)}', file=sys.stderr)
         return 2
     try:
-        node = DrivetrainNode(stop_event=stop)
+        node = node_class(stop_event=stop)
     except (ParameterError, InvalidParameterValueException,
             InvalidParameterTypeException) as error:
         print(f'drivetrain_node: refused parameters: {error}; nothing ran', file=sys.stderr)
@@ -130,7 +137,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 2
     # Before the executor spins: a refused node answers no service and reports nothing.
-    if not node.runtime.values['node.allow_duplicate_name']:
+    if not node.get_parameter('node.allow_duplicate_name').value:
         other = duplicate_of(node, stop)
         if other:
             print(f'drivetrain_node: refused to start: a node named {other} is already '
@@ -148,8 +155,9 @@ def main(args=None):
     spinner = threading.Thread(target=_spin, args=(executor, spinning),
                                name='drivetrain_executor', daemon=True)
     spinner.start()
-    node.start()
-    while not stop.wait(0.1):
+    if node.starts_at_once:
+        node.start()
+    while not stop.wait(0.1) and not node.finished():
         pass
     node.stop()
     # The spinner ends first, then the executor: shutdown() under a spin() still in

@@ -77,6 +77,10 @@ class ParametersMixin:
         for spec in self.specs.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         self._refuse_unknown_overrides()
+        return self.parameter_values()
+
+    def parameter_values(self):
+        """Return name -> the present value (plain Python) of every parameter of self.specs."""
         values = {name: _plain(self.get_parameter(name).value) for name in self.specs}
         if isinstance(values['realtime.cpu_affinity'], int):
             values['realtime.cpu_affinity'] = str(values['realtime.cpu_affinity'])
@@ -175,6 +179,10 @@ class ParametersMixin:
 
     def _on_set_parameters(self, params):
         changes = {p.name: _plain(p.value) for p in params if p.name in self.specs}
+        if self.runtime is None:
+            # A managed node not configured yet: each value was checked on its own
+            # (_checked); configure builds the model of them all, or refuses it.
+            return SetParametersResult(successful=True)
         try:
             with self.lock:
                 self.runtime.propose(changes)
@@ -184,7 +192,7 @@ class ParametersMixin:
 
     def _post_set_parameters(self, params):
         changes = {p.name: _plain(p.value) for p in params if p.name in self.specs}
-        if changes:
+        if changes and self.runtime is not None:
             with self.lock:
                 self.runtime.apply(changes)
                 stamp_ns = self._stamp_ns()

@@ -19,7 +19,7 @@ RUNTIME = {
     'ros-rclpy': 'rclpy', 'ros-std-msgs': 'std_msgs', 'ros-sensor-msgs': 'sensor_msgs',
     'ros-diagnostic-msgs': 'diagnostic_msgs', 'ros-std-srvs': 'std_srvs',
     'ros-rosgraph-msgs': 'rosgraph_msgs', 'ros-ament-index-python': 'ament_index_python',
-    'ros-action-msgs': 'action_msgs',
+    'ros-action-msgs': 'action_msgs', 'ros-lifecycle-msgs': 'lifecycle_msgs',
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'pyyaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'threadpoolctl': 'python3-threadpoolctl',
     'mcap': 'python3-mcap-pip', 'rerun-sdk': 'python3-rerun-sdk-pip',
