@@ -1,38 +1,55 @@
-"""`drivetrain_node --help`: the usage and every parameter, without starting rclpy."""
+"""`drivetrain_node --help`: every topic, service, action and parameter, without rclpy."""
 
 from ..core import parameters as P
 
 USAGE = """usage: drivetrain_node [--help] [--version] [--ros-args -p NAME:=VALUE ...
                         --params-file FILE -r __ns:=/NAMESPACE ...]
+       drivetrain_lifecycle_node [the same]
 
 The drivetrain_sim node: the three-mass drivetrain of eq. (1) streaming over
 ROS 2 (docs/interface.md). Stops on SIGINT, SIGTERM or timing.duration.
+drivetrain_lifecycle_node is the same node managed (lifecycle): it waits
+unconfigured until ~/change_state configure, activate (docs/test_rig.md).
 
 subscribes (relative names are under the node's namespace):
   engine/torque       std_msgs/Float64       mean engine torque, N·m
   engine/throttle     std_msgs/Float64       pedal 0..1 (the latest fresh input wins)
   /clock              rosgraph_msgs/Clock    external mode (use_sim_time) only
 publishes:
+  drivetrain/state            drivetrain_sim_interfaces/DrivetrainState
+                              the whole cycle, stamped: every inertia and
+                              coupling by name, torques, vehicle speed, the
+                              input in effect and its age
   drivetrain/joint_states     sensor_msgs/JointState   engine, vehicle, absorber
   drivetrain/shaft_torque     std_msgs/Float64         N·m
   drivetrain/absorber_torque  std_msgs/Float64         N·m
   drivetrain/absorber_state   sensor_msgs/JointState   absorber_twist
   drivetrain/vehicle_speed    std_msgs/Float64         m/s
+  drivetrain/spring_torques   sensor_msgs/JointState   every spring (model.file only)
   /diagnostics                diagnostic_msgs/DiagnosticArray   once a second
   /clock                      rosgraph_msgs/Clock      fast mode only
+  /rosout, /parameter_events  (every rclpy node's)
 services (std_srvs/Trigger, kept for existing rigs):
   drivetrain/reset, drivetrain/pause, drivetrain/resume, drivetrain/step,
   drivetrain/get_state, drivetrain/get_features
-  and rclpy's parameter services (drivetrain_sim/set_parameters, ...)
 services and action of simulation_interfaces (~ is the node, /drivetrain_sim):
   ~/get_simulator_features, ~/get_simulation_state, ~/set_simulation_state,
   ~/step_simulation, ~/reset_simulation, action ~/simulate_steps
+rclpy's parameter services (rcl_interfaces):
+  ~/describe_parameters, ~/get_parameter_types, ~/get_parameters,
+  ~/list_parameters, ~/set_parameters, ~/set_parameters_atomically,
+  ~/get_type_description (type_description_interfaces)
+lifecycle_msgs services (drivetrain_lifecycle_node only):
+  ~/change_state, ~/get_state, ~/get_available_states,
+  ~/get_available_transitions, ~/get_transition_graph;
+  publishes ~/transition_event (lifecycle_msgs/TransitionEvent)
 
 examples:
   drivetrain_node --ros-args --params-file config/gaz_paper.yaml
   drivetrain_node --ros-args -r __ns:=/rig1 -p timing.mode:=fast -p timing.duration:=10
   drivetrain_node --ros-args -p use_sim_time:=true       # lockstep with /clock
   drivetrain_node --ros-args --log-level debug            # the node's reports too
+  drivetrain_lifecycle_node --ros-args -r __ns:=/rig1     # then ~/change_state
 
 parameters (NAME  default  [range unit]  meaning; * read-only while running):"""
 

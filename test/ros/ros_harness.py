@@ -207,3 +207,26 @@ def node_process(ns, *params):
         args += ['-p', param]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=os.environ.copy())
+
+
+def help_misses(node, text):
+    """Return the topics and services of a running `node` that its --help `text` leaves out."""
+    name, ns = node.get_name(), node.get_namespace()
+    prefix = '' if ns == '/' else ns
+    topics = [t for t, _ in node.get_publisher_names_and_types_by_node(name, ns)] + \
+        [t for t, _ in node.get_subscriber_names_and_types_by_node(name, ns)]
+    services = [s for s, _ in node.get_service_names_and_types_by_node(name, ns)]
+    private = f'{prefix}/{name}/'
+    missing = []
+    for full in topics + services:
+        if '/_' in full:        # an action's own parts (_action/...): its name is listed
+            continue
+        if full.startswith(private):
+            short = '~/' + full[len(private):]
+        elif full.startswith(prefix + '/') and prefix:
+            short = full[len(prefix) + 1:]
+        else:
+            short = full
+        if not any(f'{short}{end}' in text for end in (' ', ',', '\n', ';')):
+            missing.append(short)
+    return missing

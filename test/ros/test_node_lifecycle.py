@@ -22,7 +22,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from drivetrain_sim.ros.node_lifecycle import DrivetrainLifecycleNode
-from ros_harness import DEEP_BEST_EFFORT, NODE, Spinner
+from drivetrain_sim.ros.node_usage import usage
+from ros_harness import DEEP_BEST_EFFORT, help_misses, NODE, Spinner
 from testkit import read_back, wait_for
 
 pytestmark = pytest.mark.usefixtures('ros')
@@ -89,6 +90,7 @@ def test_transitions_in_order_do_what_a_rig_expects(tmp_path):
         assert rig.node.runtime.values['absorber.inertia'] == 0.006
         assert Path(str(rec) + '.part').exists()
         wait_for(rig.publishes, 10.0, 'the publishers created')
+        assert help_misses(rig.node, usage()) == []     # --help names each of them
         time.sleep(0.3)
         assert rig.joints == [] and rig.node._published == 0
         resume = rig.call(Trigger, f'{rig.ns}/drivetrain/resume', Trigger.Request())

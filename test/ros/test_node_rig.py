@@ -15,7 +15,7 @@ import pytest
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from ros_harness import node_process, to_ns
+from ros_harness import help_misses, node_process, to_ns
 
 OK, WARN = 0, 1
 MS = 1_000_000
@@ -370,33 +370,16 @@ def test_timing_is_warn_only_above_one_percent_late_cycles():
 # -- what a user reads and sees --------------------------------------------------------------
 
 def test_help_lists_every_topic_service_and_parameter_group_of_the_running_node(harness):
-    """Each publisher, subscription and drivetrain service of a running node is in --help."""
+    """Each publisher, subscription, service and action of a running node is in --help."""
     from drivetrain_sim.core import parameters as P
     from drivetrain_sim.ros.node_usage import usage
     text = usage()
-    for mode in ('fast', 'external'):
-        h = harness([Parameter('timing.mode', value=mode)], start=False)
-        name, ns = h.node.get_name(), h.node.get_namespace()
-        topics = [t for t, _ in h.node.get_publisher_names_and_types_by_node(name, ns)] + \
-            [t for t, _ in h.node.get_subscriber_names_and_types_by_node(name, ns)]
-        services = [s for s, _ in h.node.get_service_names_and_types_by_node(name, ns)]
-        for topic in topics:
-            # An action's own topics are hidden (a part named _action): its name is listed.
-            if topic in ('/rosout', '/parameter_events') or '/_' in topic:
-                continue
-            short = topic if topic in ('/clock', '/diagnostics') else topic[len(ns) + 1:]
-            assert f'  {short} ' in text, short
-        private = f'{name}/'
-        parameter_services = {'describe_parameters', 'get_parameter_types', 'get_parameters',
-                              'get_type_description', 'list_parameters', 'set_parameters',
-                              'set_parameters_atomically'}
-        for service in services:
-            short = service[len(ns) + 1:]
-            if short.startswith('drivetrain/'):
-                assert short in text, short
-            elif (short.startswith(private) and '/_' not in short
-                  and short[len(private):] not in parameter_services):
-                assert f'~/{short[len(private):]}' in text, short
+    for overrides in ([Parameter('timing.mode', value='fast')],
+                      [Parameter('timing.mode', value='external')],
+                      [Parameter('timing.mode', value='fast'),
+                       Parameter('model.file', value='config/drivetrain_rwd.yaml')]):
+        h = harness(overrides, start=False)
+        assert help_misses(h.node, text) == []
         assert '~/simulate_steps' in text
     groups = {n.split('.')[0] for n in P.SPECS if '.' in n}
     listed = text.split('parameter groups: ')[1].split('\n\n')[0]
