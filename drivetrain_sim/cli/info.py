@@ -30,6 +30,11 @@ def text(info, every=False):
             default = None
         lines.append(f'    {name} = {value!r}'.replace("'<", '<').replace(">'", '>')
                      + (f'  (default {default!r})' if default is not None else ''))
+    if info.input_sources:
+        oldest = '' if info.oldest_input is None else \
+            f'; the oldest input in effect {info.oldest_input:.6g} s old'
+        lines.append('  inputs in effect (drivetrain/state): ' + ', '.join(
+            f'{name} {n} cycles' for name, n in info.input_sources.items()) + oldest)
     if info.changes:
         lines.append(f'  parameter changes ({len(info.changes)}):')
         for t, change in info.changes:

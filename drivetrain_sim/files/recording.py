@@ -34,6 +34,7 @@ ABSORBER_STATE = 'drivetrain/absorber_state'
 VEHICLE_SPEED = 'drivetrain/vehicle_speed'
 ENGINE_TORQUE = 'engine/torque'
 ENGINE_THROTTLE = 'engine/throttle'
+STATE = 'drivetrain/state'
 #: The topic suffixes read, with their message types.
 TOPICS = {
     JOINT_STATES: 'sensor_msgs/msg/JointState',
@@ -43,6 +44,7 @@ TOPICS = {
     VEHICLE_SPEED: 'std_msgs/msg/Float64',
     ENGINE_TORQUE: 'std_msgs/msg/Float64',
     ENGINE_THROTTLE: 'std_msgs/msg/Float64',
+    STATE: 'drivetrain_sim_interfaces/msg/DrivetrainState',
 }
 JOINTS = ('engine', 'vehicle', 'absorber')
 
@@ -71,7 +73,10 @@ class Run:
     the efforts of `vehicle` and `absorber`); absorber_twist and
     absorber_twist_rate from drivetrain/absorber_state (or the angles);
     vehicle_speed_mps from drivetrain/vehicle_speed; torque_input and
-    throttle from engine/torque and engine/throttle.
+    throttle from engine/torque and engine/throttle; mean_torque (Mg in
+    effect, N·m), input_age (s, NaN before any input) and input_source
+    (DrivetrainState's SOURCE_* number) from drivetrain/state, where the
+    recording has it.
     """
 
     path: str
@@ -92,6 +97,9 @@ class Run:
     vehicle_speed_mps: Series = field(default_factory=Series)
     torque_input: Series = field(default_factory=Series)
     throttle: Series = field(default_factory=Series)
+    mean_torque: Series = field(default_factory=Series)
+    input_age: Series = field(default_factory=Series)
+    input_source: Series = field(default_factory=Series)
 
     def series(self):
         """Return {name: Series} of the quantities that have samples."""
@@ -219,7 +227,7 @@ def _read(reader, path, namespace):
                              f'expected {TOPICS[suffix]}')
     by_id = {id(c): s for s, c in chosen.items()}
     stamps, log_times, joints = [], [], []
-    twist = []
+    twist, states = [], []
     scalars = {s: ([], []) for s in TOPICS if TOPICS[s] == 'std_msgs/msg/Float64'}
     counts = {}
     connections = [c for c in reader.connections if id(c) in by_id]
@@ -235,11 +243,15 @@ def _read(reader, path, namespace):
         elif suffix == ABSORBER_STATE:
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             twist.append((stamp, *_first_joint(msg, 'absorber_twist')))
+        elif suffix == STATE:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            states.append((stamp, float(msg.input_source), float(msg.mean_torque),
+                           float(msg.input_age)))
         else:
             scalars[suffix][0].append(log_time)
             scalars[suffix][1].append(float(msg.data))
     return _assemble(path, prefix, counts, np.array(stamps, dtype=np.int64),
-                     np.array(log_times, dtype=np.int64), joints, twist, scalars)
+                     np.array(log_times, dtype=np.int64), joints, twist, scalars, states)
 
 
 def _joint_row(msg):
@@ -293,7 +305,7 @@ def log_to_stamp(log_times, stamps):
     return convert
 
 
-def _assemble(path, prefix, counts, stamps, log_times, joints, twist, scalars):
+def _assemble(path, prefix, counts, stamps, log_times, joints, twist, scalars, states=()):
     convert = log_to_stamp(log_times, stamps)
     if stamps.size:
         start = int(stamps.min())
@@ -324,6 +336,13 @@ def _assemble(path, prefix, counts, stamps, log_times, joints, twist, scalars):
         quantities['absorber_twist_rate'] = Series(t, rows[order, 2])
         if 'absorber_torque' not in quantities:
             quantities['absorber_torque'] = Series(t, rows[order, 3])
+    if states:
+        rows = np.array([row[1:] for row in states], dtype=float)
+        ns = np.array([row[0] for row in states], dtype=np.int64)
+        order = np.argsort(ns, kind='stable')
+        t = seconds(ns[order])
+        for column, name in enumerate(('input_source', 'mean_torque', 'input_age')):
+            quantities[name] = Series(t, rows[order, column])
     names = {SHAFT_TORQUE: 'shaft_torque', ABSORBER_TORQUE: 'absorber_torque',
              VEHICLE_SPEED: 'vehicle_speed_mps', ENGINE_TORQUE: 'torque_input',
              ENGINE_THROTTLE: 'throttle'}

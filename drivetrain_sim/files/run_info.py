@@ -5,7 +5,7 @@ What a recording holds, in numbers: its parameters, its duration, its peaks.
 it returns a RunInfo; the reading is files.recording's and ros.recorder's.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,9 @@ class RunInfo:
     non_default: dict               # {name: (value, default)} of those that differ
     changes: list                   # [(time s from the start, {name: value})]
     peaks: tuple                    # Peak of each quantity with samples
+    # From drivetrain/state: {source: cycles} and the oldest input in effect, s (None).
+    input_sources: dict = field(default_factory=dict)
+    oldest_input: float = None
 
 
 #: (Run field, label, unit) of the quantities whose extremes are reported.
@@ -49,7 +52,10 @@ QUANTITIES = (('shaft_torque', 'shaft torque M', 'N*m'),
               ('vehicle_speed_mps', 'vehicle speed', 'm/s'),
               ('absorber_twist', 'absorber twist', 'rad'),
               ('throttle', 'throttle input', ''),
-              ('torque_input', 'torque input', 'N*m'))
+              ('torque_input', 'torque input', 'N*m'),
+              ('mean_torque', 'mean torque Mg in effect', 'N*m'))
+#: DrivetrainState.input_source numbers, by name (files/output_encoding.SOURCES).
+SOURCE_NAMES = {0: 'parameter', 1: 'engine/torque', 2: 'engine/throttle', 3: 'stale'}
 
 
 def peaks(run):
@@ -83,4 +89,15 @@ def run_info(run, initial, changes, topics=None):
                    samples=len(run.engine_angle),
                    topics=dict(run.topics if topics is None else topics),
                    parameters=parameters, non_default=non_default, changes=timed,
-                   peaks=peaks(run))
+                   peaks=peaks(run), **inputs_in_effect(run))
+
+
+def inputs_in_effect(run):
+    """Return {input_sources, oldest_input} of a Run's drivetrain/state (empty without it)."""
+    if not len(run.input_source):
+        return {}
+    codes, counts = np.unique(run.input_source.value.astype(int), return_counts=True)
+    ages = run.input_age.value[np.isfinite(run.input_age.value)]
+    return {'input_sources': {SOURCE_NAMES.get(int(c), str(c)): int(n)
+                              for c, n in zip(codes, counts)},
+            'oldest_input': float(ages.max()) if ages.size else None}

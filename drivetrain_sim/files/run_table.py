@@ -28,7 +28,10 @@ COLUMNS = (('time_s', None, 's'),
            ('absorber_twist_rad', 'absorber_twist', 'rad'),
            ('vehicle_speed_m_s', 'vehicle_speed_mps', 'm/s'),
            ('throttle_input', 'throttle', ''),
-           ('torque_input_nm', 'torque_input', 'N*m'))
+           ('torque_input_nm', 'torque_input', 'N*m'),
+           ('mean_torque_nm', 'mean_torque', 'N*m'),
+           ('input_source', 'input_source', ''),
+           ('input_age_s', 'input_age', 's'))
 
 #: Inputs arrive at their own times: held from each message on.
 HELD = ('throttle', 'torque_input')

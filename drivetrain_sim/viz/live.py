@@ -25,6 +25,7 @@ speed/vehicle_kmh      vehicle speed (vehicle_speed_mps × 3.6)     km/h
 absorber/twist         φn − φ1 (absorber_twist)                    rad
 input/throttle         pedal (throttle)                            0..1
 input/torque           mean engine torque asked for (torque_input)  N·m
+input/mean_torque      Mg in effect, from drivetrain/state          N·m
 schematic/...          the machine picture (schematic.py)
 =====================  ==========================================  ===========
 
@@ -95,6 +96,8 @@ SERIES = (
                (60, 170, 80)),
     SeriesSpec('throttle', 'input/throttle', 'throttle, 0..1', (150, 150, 150)),
     SeriesSpec('torque_input', 'input/torque', 'torque input Mg, N·m', (150, 150, 150)),
+    SeriesSpec('mean_torque', 'input/mean_torque', 'Mg in effect (drivetrain/state), N·m',
+               (240, 150, 40)),
 )
 SERIES_BY_KEY = {spec.key: spec for spec in SERIES}
 SERIES_BY_PATH = {spec.path: spec for spec in SERIES}
@@ -230,7 +233,8 @@ def blueprint(derived=False, window=None, collapse_panels=False, schematic_name=
         machine,
         _series_view('absorber twist φn − φ1, rad', ['absorber/twist'], w),
         rrb.Horizontal(_series_view('throttle, 0..1', ['input/throttle'], w),
-                       _series_view('torque input Mg, N·m', ['input/torque'], w)),
+                       _series_view('torque input and Mg in effect, N·m',
+                                    ['input/torque', 'input/mean_torque'], w)),
         row_shares=[2.2, 1.0, 1.0])
     middle = rrb.Vertical(
         _series_view('torques, N·m', ['torque/shaft', 'torque/absorber', 'torque/engine'], w),

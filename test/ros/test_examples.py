@@ -137,11 +137,14 @@ def test_foxglove_layout_is_json_on_the_nodes_topics_and_fields(live_run):
     schemas = {c.topic[len(ns):]: summary.schemas[c.schema_id].name
                for c in summary.channels.values() if c.topic.startswith(ns + '/')}
     schemas['/diagnostics'] = 'diagnostic_msgs/msg/DiagnosticArray'
+    from drivetrain_sim_interfaces.msg import DrivetrainState
     fields = {'std_msgs/msg/Float64': {'data'},
-              'sensor_msgs/msg/JointState': {'position', 'velocity', 'effort', 'name'}}
+              'sensor_msgs/msg/JointState': {'position', 'velocity', 'effort', 'name'},
+              'drivetrain_sim_interfaces/msg/DrivetrainState':
+                  set(DrivetrainState.get_fields_and_field_types())}
     panels = layout['configById']
     paths = [p['value'] for c in panels.values() for p in c.get('paths', [])]
-    assert len(paths) >= 8
+    assert len(paths) >= 8 and '/drivetrain/state.mean_torque' in paths
     for value in paths:
         topic, field = re.fullmatch(r'(/[\w/]+)\.(\w+)(\[\d+\])?', value).group(1, 2)
         assert topic in schemas, value

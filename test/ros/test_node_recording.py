@@ -106,6 +106,18 @@ def test_lockstep_recording_holds_everything_and_resimulates_bit_for_bit(tmp_pat
         # map at the tick's speed; a constant Mg is the same number.
         assert a.mean_torque == pytest.approx(b.mean_torque, rel=0 if a.input_source < 2
                                               else 1e-3)
+    # What info, export and view read of it (files.recording, not rosbags' messages).
+    from drivetrain_sim.files.recording import read_run
+    from drivetrain_sim.files.run_info import inputs_in_effect
+    from drivetrain_sim.files.run_table import table
+    run = read_run(path)
+    assert list(run.input_source.value) == [float(m.input_source) for m in live]
+    sources = inputs_in_effect(run)['input_sources']
+    assert sources == {name: sum(m.input_source == code for m in live) for code, name in
+                       ((0, 'parameter'), (1, 'engine/torque'), (2, 'engine/throttle'))}
+    columns = table(run).columns
+    assert list(columns['mean_torque_nm']) == [m.mean_torque for m in live]
+    assert np.array_equal(columns['input_age_s'], [m.input_age for m in live], equal_nan=True)
 
 
 @pytest.mark.parametrize('path, words', [

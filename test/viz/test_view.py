@@ -62,6 +62,8 @@ def write_mcap(path, out, namespace='/car', start_ns=1_000_000_000, throttle=Non
                    for t in ('sensor_msgs/msg/JointState', 'std_msgs/msg/Float64')}
         channels = {}
         for suffix, type_name in mcap_input.TOPICS.items():
+            if type_name not in schemas:        # drivetrain/state: a recording may lack it
+                continue
             channels[suffix] = writer.register_channel(
                 f'{namespace}/{suffix}', 'cdr', schemas[type_name],
                 {'offered_qos_profiles': ''})
