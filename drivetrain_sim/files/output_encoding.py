@@ -136,11 +136,18 @@ class StateEncoder:
         """Lay out the message of these names (fixed for a run)."""
         self.layout = drivetrain_state_layout(tuple(inertia_names), tuple(coupling_names))
         self.inertias, self.couplings = len(inertia_names), len(coupling_names)
+        # One message (a realtime or lockstep cycle): one struct.pack, a few µs; the
+        # numpy path costs ~0.4 ms for a single row of this layout's many fields.
+        self._pack = self.layout.packer()
 
     def encode(self, stamps_ns, angles, speeds, twists, twist_rates, torques, engine_torque,
                load_torque, vehicle_speed, inputs):
         """Return the messages of n cycles as an (n, size) uint8 array."""
-        sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), _NS)
+        stamps_ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        if len(stamps_ns) == 1 and np.ndim(inputs.source) == 0:
+            return self._one(int(stamps_ns[0]), angles, speeds, twists, twist_rates, torques,
+                             engine_torque, load_torque, vehicle_speed, inputs)
+        sec, nanosec = np.divmod(stamps_ns, _NS)
         n = len(sec)
         columns = {'sec': sec, 'nanosec': nanosec, 'engine_torque': engine_torque,
                    'load_torque': load_torque, 'vehicle_speed': vehicle_speed,
@@ -155,6 +162,31 @@ class StateEncoder:
                 value = np.asarray(value, dtype=float).reshape(n, width)
                 columns[name] = value[:, 0] if width == 1 else value
         return self.layout.encode_many(n, **columns)
+
+    def _one(self, stamp_ns, angles, speeds, twists, twist_rates, torques, engine_torque,
+             load_torque, vehicle_speed, inputs):
+        """Return one message as a (1, size) uint8 array, packed in the layout's field order."""
+        sec, nanosec = divmod(stamp_ns, _NS)
+        numbers = [sec, nanosec]
+        for value, width in ((angles, self.inertias), (speeds, self.inertias),
+                             (twists, self.couplings), (twist_rates, self.couplings),
+                             (torques, self.couplings)):
+            if width:
+                numbers.extend(float(x) for x in np.asarray(value, dtype=float).reshape(-1))
+        numbers += [float(np.asarray(x).reshape(-1)[0]) for x in (engine_torque, load_torque,
+                                                                  vehicle_speed)]
+        numbers += [int(inputs.source), inputs.mean_torque, inputs.throttle, inputs.age]
+        return np.frombuffer(self._pack(*numbers), dtype=np.uint8).reshape(1, -1)
+
+    def paper_cycle(self, out, stamp_ns, vehicle_speed, inputs):
+        """Return one cycle's message bytes from the paper car's Outputs of scalars (fast)."""
+        sec, nanosec = divmod(int(stamp_ns), _NS)
+        e, v, a = out.engine_angle, out.vehicle_angle, out.absorber_angle
+        de, dv, da = out.engine_speed, out.vehicle_speed, out.absorber_speed
+        return self._pack(sec, nanosec, e, v, a, de, dv, da, e - v, e - a, de - dv, de - da,
+                          out.shaft_torque, out.absorber_torque, out.engine_torque,
+                          out.load_torque, vehicle_speed, inputs.source, inputs.mean_torque,
+                          inputs.throttle, inputs.age)
 
     def paper(self, out, stamps_ns, vehicle_speed, inputs):
         """Return the messages of the paper car's Outputs (arrays of n cycles)."""

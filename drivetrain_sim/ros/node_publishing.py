@@ -138,7 +138,7 @@ class PublishingMixin:
         for publisher, data in zip(self._outputs, E.cycle(out, stamp_ns, speed)):
             self._send(publisher, data)
             self._record(publisher, data, stamp_ns)
-        state = self._state.paper(out, [stamp_ns], speed, self._inputs_in_effect())[0].tobytes()
+        state = self._state.paper_cycle(out, stamp_ns, speed, self._inputs_in_effect())
         self._send(self.pub_state, state)
         self._record(self.pub_state, state, stamp_ns)
         self._published += 1

@@ -271,3 +271,28 @@ def test_any_number_of_inertias_and_couplings_encodes_as_rclpy(inertias, couplin
         row.update({f: float(v[r]) for f, v in scalars.items()})
         ref = _state_reference(names, springs, r * 7 + 5, row, inputs)
         assert masked_equal(rows[r].tobytes(), serialize_message(ref), encoder.layout)
+    # One row alone (a cycle of the node) goes through the packer: the same bytes.
+    one = encoder.encode([5], *(data[f][:1] for f in (
+        'inertia_angles', 'inertia_speeds', 'coupling_twists', 'coupling_twist_rates',
+        'coupling_torques')), *(scalars[f][:1] for f in (
+            'engine_torque', 'load_torque', 'vehicle_speed')), inputs)
+    assert one.tobytes() == rows[0].tobytes()
+
+
+def test_the_state_of_one_cycle_packs_as_the_batch_encodes():
+    """The node's single-cycle paths (paper_cycle, a chain's one row) give the batch's bytes."""
+    runtime, out = run_outputs(5)
+    speeds = runtime.vehicle_speed(out.vehicle_speed)
+    inputs = E.InputsInEffect('engine/throttle', 97.5, 0.7, 0.003)
+    encoder = E.StateEncoder()
+    stamps = 5 * 10**9 + np.arange(5, dtype=np.int64) * 1_000_000
+    batch = encoder.paper(out, stamps, speeds, inputs)
+    for r in range(5):
+        one = type(out)(**{name: float(getattr(out, name)[r]) for name in
+                           out.__dataclass_fields__})
+        assert encoder.paper_cycle(one, int(stamps[r]), float(speeds[r]), inputs) == \
+            batch[r].tobytes()
+        rows = type(out)(**{name: getattr(out, name)[r:r + 1] for name in
+                            out.__dataclass_fields__})
+        assert encoder.paper(rows, stamps[r:r + 1], speeds[r:r + 1], inputs).tobytes() == \
+            batch[r].tobytes()
