@@ -15,7 +15,8 @@ components up in order:
 - activate: the loop runs and the outputs are published (paused instead
   when simulation.start_paused is set, as the plain node starts);
 - deactivate: paused: no outputs, the inputs still taken, the services
-  answer; resuming or stepping is refused until the next activate;
+  answer; resuming or stepping is refused (StepSimulation and SimulateSteps
+  with RESULT_INCORRECT_STATE) until the next activate;
 - cleanup: the loop stopped, the recorder closed, the publishers, inputs,
   services and timer destroyed: unconfigured again;
 - shutdown (from any state): as cleanup, then the process ends (exit 0).
@@ -160,6 +161,10 @@ class DrivetrainLifecycleNode(LifecycleNodeMixin, DrivetrainNode):
             response.message = INACTIVE.format(state=self._state_label())
             return response
         return DrivetrainNode._on_resume(self, request, response)
+
+    def step_refusal(self):
+        """Refuse a step (Trigger, StepSimulation, SimulateSteps) unless active."""
+        return None if self._active else INACTIVE.format(state=self._state_label())
 
     def run_steps(self, count):
         """Run `count` periods as the plain node does, none while not active."""

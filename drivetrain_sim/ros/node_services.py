@@ -58,9 +58,17 @@ class ControlServicesMixin:
             self.get_logger().info(f'resumed at t = {self.runtime.sim.time:.6f} s')
         return response
 
+    def step_refusal(self):
+        """Return why no step may run in this node's state (a managed node's), else None."""
+        return None
+
     def _on_step(self, request, response):
         """StepSimulation: simulation.step_cycles periods; replies once they are published."""
         cycles = self.runtime.values['simulation.step_cycles']
+        refusal = self.step_refusal()
+        if refusal is not None:
+            response.success, response.message = False, refusal
+            return response
         if not self._paused:
             response.success = False
             response.message = 'refused: drivetrain/step runs only while paused ' \

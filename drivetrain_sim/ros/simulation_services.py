@@ -142,6 +142,9 @@ class SimulationServices:
     # -- steps ---------------------------------------------------------------
     def _refusal(self, steps):
         """Return the Result refusing `steps` steps now, or None when they may run."""
+        inactive = self.node.step_refusal()
+        if inactive is not None:
+            return result(Result.RESULT_INCORRECT_STATE, inactive)
         if steps < 1:
             return result(Result.RESULT_OPERATION_FAILED,
                           f'steps = {steps}: at least 1 step is needed')

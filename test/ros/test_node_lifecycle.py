@@ -19,6 +19,8 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from simulation_interfaces.msg import Result
+from simulation_interfaces.srv import StepSimulation
 from std_srvs.srv import Trigger
 
 from drivetrain_sim.ros.node_lifecycle import DrivetrainLifecycleNode
@@ -95,6 +97,10 @@ def test_transitions_in_order_do_what_a_rig_expects(tmp_path):
         assert rig.joints == [] and rig.node._published == 0
         resume = rig.call(Trigger, f'{rig.ns}/drivetrain/resume', Trigger.Request())
         assert not resume.success and 'inactive' in resume.message
+        step = rig.call(StepSimulation, f'{rig.ns}/drivetrain_sim/step_simulation',
+                        StepSimulation.Request(steps=5))
+        assert step.result.result == Result.RESULT_INCORRECT_STATE
+        assert 'activate it first' in step.result.error_message and rig.node._published == 0
         # activate: the loop runs and publishes.
         assert rig.transition(Transition.TRANSITION_ACTIVATE)
         assert rig.state() == State.PRIMARY_STATE_ACTIVE
