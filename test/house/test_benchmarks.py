@@ -94,7 +94,7 @@ def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
     line = next(line for line in out.splitlines() if 'messages per topic' in line)
     ticks = int(re.search(r'(\d+) ticks', line).group(1))
     counts = dict(item.split() for item in line.split('messages per topic: ')[1].split(', '))
-    assert ticks > 0 and len(counts) == 6
+    assert ticks > 0 and len(counts) == 7      # the five outputs, drivetrain/state, the input
     assert all(int(n) == ticks for n in counts.values()), counts
 
 

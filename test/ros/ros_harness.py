@@ -77,8 +77,13 @@ class Spinner:
 class Harness:
     """A DrivetrainNode in namespace `ns` and a probe node, spinning in the background."""
 
-    def __init__(self, ns, overrides=(), start=True):
-        """Create both nodes; `overrides` are rclpy Parameters for the node under test."""
+    def __init__(self, ns, overrides=(), start=True, states=False):
+        """
+        Create both nodes; `overrides` are rclpy Parameters for the node under test.
+
+        states: the probe also keeps drivetrain/state (its Python deserialization
+        a cycle slows the probe, which the other tests need not pay).
+        """
         self.ns = ns
         self.stop_event = threading.Event()
         self.node = DrivetrainNode(stop_event=self.stop_event, namespace=ns,
@@ -95,7 +100,8 @@ class Harness:
             DEEP_BEST_EFFORT)
         sub(Float64, 'drivetrain/vehicle_speed', self._keep(self.speed), DEEP_BEST_EFFORT)
         sub(DiagnosticArray, '/diagnostics', self._keep(self.diagnostics), 50)
-        sub(DrivetrainState, 'drivetrain/state', self._keep(self.states), DEEP_BEST_EFFORT)
+        if states:
+            sub(DrivetrainState, 'drivetrain/state', self._keep(self.states), DEEP_BEST_EFFORT)
         self.torque_pub = self.probe.create_publisher(Float64, 'engine/torque', 10)
         self.throttle_pub = self.probe.create_publisher(Float64, 'engine/throttle', 10)
         self.clock_pub = self.probe.create_publisher(Clock, '/clock', 100)

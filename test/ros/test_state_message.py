@@ -24,10 +24,18 @@ PAPER = params_from_file(PAPER_CONFIG)
 pytestmark = pytest.mark.usefixtures('ros')
 
 
-def test_each_cycle_s_state_is_stamped_and_valued_as_the_other_outputs(harness):
+def test_each_cycle_s_state_is_stamped_and_valued_as_the_other_outputs():
     """Lockstep: stamps equal joint_states'; values equal the Float64s'; the input's age."""
     from drivetrain_sim_interfaces.msg import DrivetrainState
-    h = harness(PAPER + [Parameter('use_sim_time', value=True)])
+    h = Harness(f'/state_lockstep_{os.getpid()}', PAPER + [Parameter('use_sim_time', value=True)],
+                states=True)
+    try:
+        _check_states(h, DrivetrainState)
+    finally:
+        h.close()
+
+
+def _check_states(h, DrivetrainState):
     h.wait_connected()
     for k in range(1, 6):
         h.tick(k * MS)
