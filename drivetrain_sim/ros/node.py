@@ -41,7 +41,9 @@ The node is this class and one module a job, each a mixin of its methods:
 - node_services: the Trigger control services (simulation_services.py
   serves simulation_interfaces' on the same handlers);
 - node_diagnostics: /diagnostics and the duplicate-name watch;
-- node_main: `drivetrain_node`'s arguments, start, executor and stop.
+- node_main: `drivetrain_node`'s arguments, start, executor and stop;
+- node_lifecycle: the same node managed (`drivetrain_lifecycle_node`),
+  which builds at configure what __init__ builds here (_build).
 """
 
 import threading
