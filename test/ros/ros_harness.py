@@ -14,6 +14,7 @@ import threading
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
+from drivetrain_sim_interfaces.msg import DrivetrainState
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
@@ -76,15 +77,20 @@ class Spinner:
 class Harness:
     """A DrivetrainNode in namespace `ns` and a probe node, spinning in the background."""
 
-    def __init__(self, ns, overrides=(), start=True):
-        """Create both nodes; `overrides` are rclpy Parameters for the node under test."""
+    def __init__(self, ns, overrides=(), start=True, states=False):
+        """
+        Create both nodes; `overrides` are rclpy Parameters for the node under test.
+
+        states: the probe also keeps drivetrain/state (its Python deserialization
+        a cycle slows the probe, which the other tests need not pay).
+        """
         self.ns = ns
         self.stop_event = threading.Event()
         self.node = DrivetrainNode(stop_event=self.stop_event, namespace=ns,
                                    parameter_overrides=list(overrides))
         self.probe = rclpy.create_node('probe', namespace=ns)
         self.joints, self.shaft, self.absorber, self.absorber_state = [], [], [], []
-        self.speed, self.clocks, self.diagnostics = [], [], []
+        self.speed, self.clocks, self.diagnostics, self.states = [], [], [], []
         self._lock = threading.Lock()
         sub = self.probe.create_subscription
         sub(JointState, 'drivetrain/joint_states', self._keep(self.joints), DEEP_BEST_EFFORT)
@@ -94,6 +100,8 @@ class Harness:
             DEEP_BEST_EFFORT)
         sub(Float64, 'drivetrain/vehicle_speed', self._keep(self.speed), DEEP_BEST_EFFORT)
         sub(DiagnosticArray, '/diagnostics', self._keep(self.diagnostics), 50)
+        if states:
+            sub(DrivetrainState, 'drivetrain/state', self._keep(self.states), DEEP_BEST_EFFORT)
         self.torque_pub = self.probe.create_publisher(Float64, 'engine/torque', 10)
         self.throttle_pub = self.probe.create_publisher(Float64, 'engine/throttle', 10)
         self.clock_pub = self.probe.create_publisher(Clock, '/clock', 100)
@@ -205,3 +213,26 @@ def node_process(ns, *params):
         args += ['-p', param]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=os.environ.copy())
+
+
+def help_misses(node, text):
+    """Return the topics and services of a running `node` that its --help `text` leaves out."""
+    name, ns = node.get_name(), node.get_namespace()
+    prefix = '' if ns == '/' else ns
+    topics = [t for t, _ in node.get_publisher_names_and_types_by_node(name, ns)] + \
+        [t for t, _ in node.get_subscriber_names_and_types_by_node(name, ns)]
+    services = [s for s, _ in node.get_service_names_and_types_by_node(name, ns)]
+    private = f'{prefix}/{name}/'
+    missing = []
+    for full in topics + services:
+        if '/_' in full:        # an action's own parts (_action/...): its name is listed
+            continue
+        if full.startswith(private):
+            short = '~/' + full[len(private):]
+        elif full.startswith(prefix + '/') and prefix:
+            short = full[len(prefix) + 1:]
+        else:
+            short = full
+        if not any(f'{short}{end}' in text for end in (' ', ',', '\n', ';')):
+            missing.append(short)
+    return missing
