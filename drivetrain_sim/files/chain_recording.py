@@ -5,7 +5,9 @@ Such a recording (`drivetrain-sim simulate` of a scenario naming model.file)
 carries drivetrain/joint_states with every inertia by name (angle, speed,
 external torque) and drivetrain/spring_torques with every spring by its
 element's name (twist, twist rate, torque), one message each a tick, and the
-input topic (engine/throttle or engine/torque) one a tick. Decoding is
+input topics (engine/throttle, engine/torque): one a tick from simulate, as
+they arrived from the node (stamped with the tick before: they drive the
+next). Decoding is
 rosbags' (the file's own schemas), as files.recording does: no ROS. No ROS imports.
 """
 
@@ -38,8 +40,9 @@ class ChainRun:
     twists: np.ndarray      # rad
     twist_rates: np.ndarray  # rad/s
     torques: np.ndarray     # N·m
-    input_topic: str        # inputs.THROTTLE or inputs.TORQUE
-    inputs: np.ndarray      # the input of each tick, as received
+    input_topic: str        # inputs.THROTTLE or inputs.TORQUE (throttle when both)
+    inputs: np.ndarray      # the input_topic's value each tick ran on (NaN before any)
+    received: dict          # {topic: (stamps ns int64, values)} of every input topic
 
     @property
     def time(self):
@@ -103,14 +106,36 @@ def read_chain(path, namespace=None) -> ChainRun:
         stamps, names, angles, speeds, efforts = _rows(reader, by_topic[joint_topics[0]])
         spring_stamps, spring_names, twists, rates, torques = _rows(reader,
                                                                     by_topic[needed[0]])
-        values = np.array([reader.deserialize(raw, 'std_msgs/msg/Float64').data
-                           for _, _, raw in reader.messages(connections=[by_topic[inputs[0]]])],
-                          dtype=float)
-    if not np.array_equal(stamps, spring_stamps) or values.size != stamps.size:
-        raise UserError(f'{path}: joint_states ({stamps.size}), spring_torques '
-                        f'({spring_stamps.size}) and {inputs[0]} ({values.size}) are not one '
-                        'message each a tick')
+        received = {topic[len(ns) + 1:]: _scalars(reader, by_topic[topic]) for topic in inputs}
+    if not np.array_equal(stamps, spring_stamps):
+        raise UserError(f'{path}: joint_states ({stamps.size}) and spring_torques '
+                        f'({spring_stamps.size}) are not one message each a tick')
+    topic = inputs[0][len(ns) + 1:]
     return ChainRun(path=path, namespace=ns, parameters=parameters, stamps=stamps,
                     names=names, angles=angles, speeds=speeds, efforts=efforts,
                     spring_names=spring_names, twists=twists, twist_rates=rates,
-                    torques=torques, input_topic=inputs[0][len(ns) + 1:], inputs=values)
+                    torques=torques, input_topic=topic,
+                    inputs=_held(stamps, *received[topic]), received=received)
+
+
+def _scalars(reader, connection):
+    """Return (log times ns, values) of a Float64 topic: this package logs at the stamp."""
+    times, values = [], []
+    for _, log_time, raw in reader.messages(connections=[connection]):
+        times.append(log_time)
+        values.append(reader.deserialize(raw, 'std_msgs/msg/Float64').data)
+    return np.array(times, dtype=np.int64), np.array(values, dtype=float)
+
+
+def _held(stamps, times, values):
+    """
+    Return the value each tick ran on: one a tick as it is, else the last stamped before it.
+
+    A recording of simulate holds its input of each tick (stamped with it);
+    the node's, each input as it arrived, stamped with the tick before, so
+    it drives the ticks after its stamp.
+    """
+    if np.array_equal(times, stamps):
+        return values
+    k = np.searchsorted(times, stamps, side='left') - 1
+    return np.where(k >= 0, values[np.maximum(k, 0)], np.nan)

@@ -24,6 +24,15 @@ The recorded parameter changes are replayed with parameters=True (the
 target node's set_parameters service, at their times: in lockstep between
 the same two ticks); without it they are counted and the CLI says they
 were not replayed.
+
+A described drivetrain's recording (model.description among its start
+parameters) is replayed the same way: its inputs, ticks and changes are
+the topics and records of any node recording. Its inputs would drive
+another car silently in a node of another drivetrain, so before anything
+is sent the target's parameter names are listed (its list_parameters
+service) and each element quantity of the recorded description
+(propshaft.stiffness, …) must be among them; else one line names the
+first missing and nothing is replayed.
 """
 
 import threading
@@ -95,7 +104,7 @@ def replay(path, namespace='', source_namespace=None, clock=False, rate=1.0,
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
         counts = _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers,
-                         parameters, tick_timeout)
+                         parameters, tick_timeout, rec.initial)
     finally:
         rclpy.try_shutdown()
     if not parameters and rec.changes:
@@ -104,7 +113,7 @@ def replay(path, namespace='', source_namespace=None, clock=False, rate=1.0,
 
 
 def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, parameters,
-            tick_timeout):
+            tick_timeout, recording):
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -128,7 +137,8 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
             pubs['clock'] = node.create_publisher(Clock, '/clock', CLOCK_OUT_QOS)
             answers = node.create_subscription(JointState, 'drivetrain/joint_states',
                                                on_output, OUTPUT_QOS)
-        client = _parameter_client(node, namespace) if parameters else None
+        described = element_names(recording)
+        client = _parameter_client(node, namespace) if parameters or described else None
         spinner.start()
         used = {kind for _, kind, _ in schedule if kind in pubs}
         _wait_for_subscribers(node, {k: pubs[k] for k in used}, wait_for_subscribers)
@@ -142,11 +152,15 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
                                 f'{wait_for_subscribers:g} s): the node answers each tick '
                                 'there; nothing was replayed', FAILED)
             time.sleep(MATCH_SETTLE)
-        if client is not None and any(kind == 'parameters' for _, kind, _ in schedule) \
+        if client is not None and (described or any(kind == 'parameters'
+                                                    for _, kind, _ in schedule)) \
                 and not client.wait_for_services(SERVICE_TIMEOUT):
             raise UserError(f'{_remote(namespace)}: its parameter services did not appear '
-                            f'within {SERVICE_TIMEOUT:g} s: no parameter change replayed',
-                            FAILED)
+                            f'within {SERVICE_TIMEOUT:g} s: '
+                            + ('nothing was replayed' if described
+                               else 'no parameter change replayed'), FAILED)
+        if described:
+            _check_drivetrain(client, described, namespace)
         counts = dict.fromkeys(pubs, 0)
         if parameters:
             counts['parameter changes'] = 0
@@ -203,6 +217,33 @@ def _wait_for_subscribers(node, pubs, timeout):
         raise UserError(f"nobody subscribes to {', '.join(missing)} (waited {timeout:g} s): "
                         'start the node first (replay --namespace NS for a node under NS); '
                         'nothing was replayed', FAILED)
+
+
+def element_names(initial):
+    """Return the element quantities (ROS names) of a recording's description; () for none."""
+    from ..core.parameters import element_specs
+    from ..files.description import from_values
+    if not initial.get('model.description'):
+        return ()
+    return tuple(element_specs(from_values({'model.description':
+                                            initial['model.description']})))
+
+
+def _check_drivetrain(client, names, namespace):
+    """Refuse (UserError) a target node that lacks one of the recorded chain's parameters."""
+    future = client.list_parameters()
+    finished = threading.Event()
+    future.add_done_callback(lambda _: finished.set())
+    if not finished.wait(SERVICE_TIMEOUT):
+        raise UserError(f'{_remote(namespace)}: no answer to list_parameters within '
+                        f'{SERVICE_TIMEOUT:g} s: nothing was replayed', FAILED)
+    known = set(future.result().result.names)
+    missing = [name for name in names if name not in known]
+    if missing:
+        raise UserError(f'{_remote(namespace)} runs another drivetrain than the recording: '
+                        f'it has no parameter {missing[0]} (of {len(missing)} of the '
+                        "recorded description's element quantities missing); start it with "
+                        "the recording's model.file: nothing was replayed", FAILED)
 
 
 def _parameter_client(node, namespace):

@@ -66,6 +66,10 @@ def from_recording(path, assignments=(), namespace=None):
     from .simulate import RECORDED_TICKS
     from .recorder import read_parameters
     run = read_chain(path, namespace)
+    if len(run.received) != 1 or run.received[run.input_topic][0].size != run.stamps.size:
+        raise UserError(f'{path}: its inputs are not one a tick on one topic (a node\'s '
+                        'recording): a re-run of a described drivetrain takes those of '
+                        'simulate only yet')
     changes = read_parameters(path)[1]
     if changes:
         # Not silently left out: the re-run would not be the recorded drive.
