@@ -181,10 +181,6 @@ class DrivetrainNode(Node):
             self.runtime = Runtime(values)
             self.chain = None
         else:
-            if values['rerun.mode'] != 'off':
-                raise ParameterError(
-                    f"rerun.mode = '{values['rerun.mode']}' is not allowed with model.file: "
-                    "the viewer shows the paper's three-mass car only; use rerun.mode off")
             values['model.description'] = text      # the recording carries the description
             self.runtime = ChainRuntime(description, values)
             self.chain = node_chain.ChainOutputs(self.runtime.assembly)
@@ -393,11 +389,9 @@ class DrivetrainNode(Node):
             base = self.recorder.status()['path'] if self.recorder is not None else None
             path = os.path.splitext(base)[0] + '.rrd' if base else \
                 os.path.splitext(default_path())[0] + '.rrd'
-        # Imported here: rerun costs ~150 MiB and 1.4 s, which a node without it need not pay.
-        from ..viz.live import LiveLogger
         try:
-            viewer = LiveLogger(values['rerun.mode'], url=values['rerun.url'] or None,
-                                path=path)
+            viewer = node_chain.viewer(self.chain, values['rerun.mode'],
+                                       url=values['rerun.url'] or None, path=path)
         except ValueError as error:
             raise ParameterError(f'rerun: {error}') from None
         status = viewer.status()
@@ -892,6 +886,8 @@ class DrivetrainNode(Node):
             self.recorder.write_block([self._chain_publishers[r].topic_name for r in roles],
                                       stamps, [datas[r] for r in roles])
         self._published += len(stamps)
+        if self.viewer is not None:
+            self.chain.show(self.viewer, out, speeds, self.runtime)
 
     def _send(self, publisher, data):
         """Publish one message; a refusal is counted and reported, never raised."""

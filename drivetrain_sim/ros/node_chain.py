@@ -19,6 +19,9 @@ as CDR bytes (files/cdr_encode), stamped as the paper car's (docs/interface.md):
 - drivetrain/vehicle_speed: the load inertia's speed through the road
   load's wheel radius and final drive, m/s;
 - /clock in fast mode.
+
+With rerun.mode other than off the cycles also stream to rerun, every
+inertia and spring by name (viewer(), show(): viz/chain_live.py).
 """
 
 import numpy as np
@@ -50,6 +53,21 @@ def start_description(overrides):
     except OSError as error:
         raise ParameterError(f"model.file: {values['model.file']}: {error.strerror}") from None
     return description, text
+
+
+def viewer(chain, mode, url=None, path=None):
+    """
+    Return the node's rerun logger: a chain's by name (viz.chain_live), else the paper car's.
+
+    chain: the node's ChainOutputs, or None. Imported here: rerun costs
+    ~150 MiB and 1.4 s, which a node without it need not pay.
+    """
+    if chain is None:
+        from ..viz.live import LiveLogger
+        return LiveLogger(mode, url=url, path=path)
+    from ..viz.chain_live import ChainLiveLogger
+    a = chain.assembly
+    return ChainLiveLogger(a.names, a.spring_names, mode, url=url, path=path)
 
 
 def _absorber(assembly):
@@ -84,6 +102,12 @@ class ChainOutputs:
             elif len(between) == 2 and between[0] == load:
                 loads[k] = -1.0 / getattr(element, 'ratio', 1.0)
         self.load_springs = loads
+
+    def show(self, viewer, out, vehicle_speed, runtime):
+        """Queue a batch of cycles to the node's ChainLiveLogger, with the inputs they ran on."""
+        throttle = runtime.inputs.throttle
+        viewer.add_rows(out.time, out, vehicle_speed, 0.0 if throttle is None else throttle,
+                        runtime.sim.mean_torque)
 
     def encode(self, out, stamps, vehicle_speed, with_clock):
         """Return {role: (n, size) uint8} for n cycles' outputs; roles as in the docstring."""

@@ -11,7 +11,8 @@ entity paths named after the elements, on the sim_time timeline:
 - input/throttle (1) or input/torque (N·m): the input of each tick;
 - summary: the peak |torque| of every spring and the engine's speed range.
 
-The blueprint has a time-series view of each group, and the views are those
+The blueprint has a time-series view of each group (views(): the live view
+of chain_live.py has the same), and the views are those
 of view.py's file or viewer (this module logs; view.py sinks it). The three-
 mass schematic and order map are the paper car's, not drawn here.
 """
@@ -43,21 +44,50 @@ def _input_path(run):
     return 'input/throttle' if run.input_topic.endswith('throttle') else 'input/torque'
 
 
-def blueprint(run):
-    """Return the blueprint: speeds and spring torques on the left, angles and twists right."""
+#: (entity path, legend name, unit) of the inputs a chain's view can show.
+INPUTS = {'input/throttle': ('throttle', '1'), 'input/torque': ('torque input', 'N·m')}
+
+
+def views(names, spring_names, inputs, window=None):
+    """
+    Return the blueprint's layout of a chain: speeds and spring torques left, the rest right.
+
+    names, spring_names: the Assembly's inertias and springs (every element
+    kind's outputs show up by name); inputs: entity paths of INPUTS;
+    window: seconds of sim_time behind the cursor (a live run; None: all).
+    """
+    by_group = {'names': names, 'spring_names': spring_names}
+
     def series(group, unit):
-        names = getattr(run, dict((g, n) for g, _, _, n in GROUPS)[group])
-        return rrb.TimeSeriesView(origin='/', name=f'{group}, {unit}',
-                                  contents=['+ /' + path_of(group, n) for n in names],
-                                  plot_legend=rrb.PlotLegend(visible=True))
-    unit = '1' if run.input_topic.endswith('throttle') else 'N·m'
+        members = by_group[dict((g, n) for g, _, _, n in GROUPS)[group]]
+        return viz.series_view(f'{group}, {unit}', [path_of(group, n) for n in members],
+                               window)
     left = rrb.Vertical(series('speed', 'rad/s'), series('torque', 'N·m'))
-    right = rrb.Vertical(series('angle', 'rad'), series('twist', 'rad'),
-                         rrb.TimeSeriesView(origin='/', name=f'input, {unit}',
-                                            contents=['+ /' + _input_path(run)]),
-                         rrb.TextDocumentView(origin='/' + viz.SUMMARY, name='summary'))
-    return rrb.Blueprint(rrb.Horizontal(left, right),
+    right = [series('angle', 'rad'), series('twist', 'rad')]
+    right += [viz.series_view(f'{INPUTS[p][0]}, {INPUTS[p][1]}', [p], window, legend=False)
+              for p in inputs]
+    return left, right
+
+
+def blueprint(run):
+    """Return the offline blueprint of a ChainRun: its views and the drive summary."""
+    left, right = views(run.names, run.spring_names, [_input_path(run)])
+    right.append(rrb.TextDocumentView(origin='/' + viz.SUMMARY, name='summary'))
+    return rrb.Blueprint(rrb.Horizontal(left, rrb.Vertical(*right)),
                          rrb.TimePanel(timeline=viz.SIM_TIME), collapse_panels=False)
+
+
+def log_styles(recording, names, spring_names, inputs):
+    """Log the static legend name (with unit) and colour of every series of a chain."""
+    by_group = {'names': names, 'spring_names': spring_names}
+    for group, unit, _, names_field in GROUPS:
+        for k, name in enumerate(by_group[names_field]):
+            recording.log(path_of(group, name),
+                          viz.series_lines(f'{name} {group}, {unit}',
+                                           _PALETTE[k % len(_PALETTE)]), static=True)
+    for path in inputs:
+        recording.log(path, viz.series_lines(f'{INPUTS[path][0]}, {INPUTS[path][1]}',
+                                             (235, 235, 235)), static=True)
 
 
 def summary_text(run):
@@ -76,21 +106,29 @@ def summary_text(run):
     return '\n'.join(lines)
 
 
+def log_groups(recording, times, names, spring_names, blocks):
+    """
+    Send every inertia's and spring's series; return the values sent.
+
+    blocks: {'speeds'|'angles'|'torques'|'twists': (ticks, n) array}, the
+    columns in the order of names (inertias) or spring_names.
+    """
+    by_group = {'names': names, 'spring_names': spring_names}
+    sent = 0
+    for group, _, field, names_field in GROUPS:
+        block = blocks[field]
+        for k, name in enumerate(by_group[names_field]):
+            sent += viz.log_series(recording, path_of(group, name), times, block[:, k])
+    return sent
+
+
 def log_chain(recording, run):
     """Log a files.chain_recording.ChainRun to `recording`; return the values sent."""
     t = run.time
-    sent = 0
-    for group, unit, field, names_field in GROUPS:
-        block = getattr(run, field)
-        for k, name in enumerate(getattr(run, names_field)):
-            path = path_of(group, name)
-            recording.log(path, viz.series_lines(f'{name} {group}, {unit}',
-                                                 _PALETTE[k % len(_PALETTE)]), static=True)
-            sent += viz.log_series(recording, path, t, block[:, k])
-    path = _input_path(run)
-    recording.log(path, viz.series_lines(run.input_topic.split('/')[-1], (235, 235, 235)),
-                  static=True)
-    sent += viz.log_series(recording, path, t, run.inputs)
+    log_styles(recording, run.names, run.spring_names, [_input_path(run)])
+    sent = log_groups(recording, t, run.names, run.spring_names,
+                      {field: getattr(run, field) for _, _, field, _ in GROUPS})
+    sent += viz.log_series(recording, _input_path(run), t, run.inputs)
     recording.log(viz.SUMMARY, rr.TextDocument(summary_text(run), media_type='text/markdown'),
                   static=True)
     return sent

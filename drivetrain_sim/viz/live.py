@@ -197,7 +197,8 @@ def log_styles(recording, derived=False):
             recording.log(path, series_lines(name, color), static=True)
 
 
-def _series_view(name, paths, window=None, legend=True):
+def series_view(name, paths, window=None, legend=True):
+    """Return a time-series view of entity paths; window: s of sim_time behind the cursor."""
     kwargs = {}
     if window:
         kwargs['time_ranges'] = [rrb.VisibleTimeRange(
@@ -228,28 +229,28 @@ def blueprint(derived=False, window=None, collapse_panels=False, schematic_name=
                                                                  y_range=BOUNDS[1]))
     left = rrb.Vertical(
         machine,
-        _series_view('absorber twist φn − φ1, rad', ['absorber/twist'], w),
-        rrb.Horizontal(_series_view('throttle, 0..1', ['input/throttle'], w),
-                       _series_view('torque input Mg, N·m', ['input/torque'], w)),
+        series_view('absorber twist φn − φ1, rad', ['absorber/twist'], w),
+        rrb.Horizontal(series_view('throttle, 0..1', ['input/throttle'], w),
+                       series_view('torque input Mg, N·m', ['input/torque'], w)),
         row_shares=[2.2, 1.0, 1.0])
     middle = rrb.Vertical(
-        _series_view('torques, N·m', ['torque/shaft', 'torque/absorber', 'torque/engine'], w),
-        _series_view('speeds, rad/s', ['speed/engine', 'speed/vehicle', 'speed/absorber'], w),
-        _series_view('vehicle speed, km/h', ['speed/vehicle_kmh'], w),
-        _series_view('angles, rad', ['angle/engine', 'angle/vehicle', 'angle/absorber'], w))
+        series_view('torques, N·m', ['torque/shaft', 'torque/absorber', 'torque/engine'], w),
+        series_view('speeds, rad/s', ['speed/engine', 'speed/vehicle', 'speed/absorber'], w),
+        series_view('vehicle speed, km/h', ['speed/vehicle_kmh'], w),
+        series_view('angles, rad', ['angle/engine', 'angle/vehicle', 'angle/absorber'], w))
     columns = [left, middle]
     if derived:
         columns.append(rrb.Vertical(
-            _series_view('shaft torque and its envelope, N·m',
-                         ['torque/shaft', 'envelope/max', 'envelope/min', 'envelope/mean'], w),
-            _series_view('dynamic factor M / M̄ (1 = no vibration)',
-                         ['dynamic_factor/instant', 'dynamic_factor/peak'], w),
+            series_view('shaft torque and its envelope, N·m',
+                        ['torque/shaft', 'envelope/max', 'envelope/min', 'envelope/mean'], w),
+            series_view('dynamic factor M / M̄ (1 = no vibration)',
+                        ['dynamic_factor/instant', 'dynamic_factor/peak'], w),
             rrb.Tabs(
                 rrb.Spatial2DView(origin='/' + ORDER_MAP,
                                   name='order map: |FFT M| over order and engine speed'),
                 rrb.Spatial2DView(origin='/' + CAMPBELL,
                                   name='Campbell: |FFT M| over frequency and engine speed'),
-                _series_view('dominant order amplitude, N·m', ['order/tracked'], w),
+                series_view('dominant order amplitude, N·m', ['order/tracked'], w),
                 rrb.TextDocumentView(origin='/' + SUMMARY, name='summary')),
             row_shares=[1.0, 1.0, 1.6]))
     return rrb.Blueprint(rrb.Horizontal(*columns),
@@ -441,9 +442,19 @@ class LiveLogger:
         self._last_error = message
         _LOG.warning('rerun: %s', message)
 
+    def _blueprint(self):
+        """Return the blueprint a sink is opened with (a subclass draws another machine)."""
+        return blueprint(window=self.window, play_state='following')
+
+    def _log_static(self, rec):
+        """Log what a new sink needs once: the series' names and colours, the schematic."""
+        log_styles(rec)
+        self.schematic.log_static(rec)
+        self.schematic.forget_sent_scale()  # a new viewer needs the 'twist ×N' label too
+
     def _open(self):
         """Attach the sink; return True when data can flow."""
-        rec, bp = self.recording, blueprint(window=self.window, play_state='following')
+        rec, bp = self.recording, self._blueprint()
         try:
             if self.mode == 'save':
                 rec.save(self.path, default_blueprint=bp)
@@ -467,9 +478,7 @@ class LiveLogger:
             self._note_error(f'{self.mode}: {type(error).__name__}: {error}')
             self._state = 'error' if self.mode == 'save' else 'disconnected'
             return False
-        log_styles(rec)
-        self.schematic.log_static(rec)
-        self.schematic.forget_sent_scale()  # a new viewer needs the 'twist ×N' label too
+        self._log_static(rec)
         return True
 
     def _drain(self):
@@ -581,4 +590,4 @@ __all__ = ['APPLICATION_ID', 'CAMPBELL', 'DEFAULT_URL', 'DERIVED_SERIES', 'LiveL
            'MODES', 'ORDER_MAP', 'SERIES', 'SERIES_BY_KEY', 'SERIES_BY_PATH', 'SIM_TIME',
            'SUMMARY', 'SeriesSpec', 'blueprint', 'default_save_path', 'has_display',
            'listening', 'log_batch', 'log_series', 'log_styles', 'parse_url', 'series_lines',
-           'series_of', 'time_column', 'viewer_executable', 'wait_until']
+           'series_of', 'series_view', 'time_column', 'viewer_executable', 'wait_until']
