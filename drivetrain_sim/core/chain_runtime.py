@@ -23,7 +23,7 @@ from .inputs import InputArbiter, STALE, THROTTLE
 from .loads import ConstantTorque, IdleGovernor, ThrottleTorque
 from .model import ParameterError
 from .plausibility import judge, Monitor
-from .runtime import Cycle, fast_batch, RESOLUTION_LIMIT, steps_per_cycle
+from .runtime import Cycle, fast_batch, RESOLUTION_LIMIT, Runtime, steps_per_cycle
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,15 @@ class _State:
     def phase(self):
         ce, fe = self.chain.engine_at
         return self.chain.crank_offset + fe * self.chain.z[2 * ce]
+
+    # offline.drive finds the steps to each tick from these, as on a Simulator.
+    @property
+    def _time_origin(self):
+        return self.chain._time_origin
+
+    @property
+    def _steps(self):
+        return self.chain._steps
 
     @property
     def mean_torque(self):
@@ -168,6 +177,25 @@ class ChainRuntime:
         a = self.assembly
         self.plausibility.observe(out.speeds[0, a.engine], out.speeds[0, a.load])
         return Cycle(out, source, changed, False)
+
+    def drive(self, steps, throttle, torque):
+        """
+        Run cycles of held inputs (ChainSimulator.drive) until the first non-finite one.
+
+        As Runtime.drive, so offline.drive re-runs a node's recording of a
+        chain by the node's rule: (ChainOutputs of the good cycles, cycles
+        run, fault); after a non-finite cycle the run is reset.
+        """
+        out, done = self.chain.drive(steps, throttle, torque, self.components.engine_map)
+        if self.chain.is_finite():
+            self._observe(out)
+            return out, done, False
+        self.faults += 1
+        self.reset()
+        return _head(out, max(0, done - 1)), done, True
+
+    #: A schedule's throttle with stale ticks idling under a governor: the Runtime's rule.
+    governed = Runtime.governed
 
     def _throttle(self, source):
         if source == THROTTLE:

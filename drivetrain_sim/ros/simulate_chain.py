@@ -21,8 +21,17 @@ and the element quantities, so `analyze --config REC.mcap` needs no other
 file, and `simulate REC.mcap` re-runs it (from_recording: its parameters and
 its input of each tick) with the divergence report of the paper's car: the
 first tick, and the inertia or spring, where the re-run departs from it.
+
+A recording of the node running a chain (or of such a re-run) is re-run as
+ros/simulate.py re-runs the paper car's: a core.chain_runtime.ChainRuntime
+driven by core.offline.drive through the recorded ticks, its inputs as they
+arrived and its live parameter changes at their stamps, each acting from
+the first tick after it (lockstep: bit for bit, tested); the re-run's file
+holds the inputs and changes as taken. A recorded change of a parameter
+given with --set is skipped, as for the paper's car.
 """
 
+from dataclasses import dataclass, fields, replace
 import os
 
 import numpy as np
@@ -32,6 +41,7 @@ from ..core.chain_simulator import ChainSimulator
 from ..core.errors import UserError
 from ..core.inputs import THROTTLE
 from ..core.loads import ConstantTorque, ThrottleTorque
+from ..core.offline import Event, Inputs, PARAMETERS, Sink
 from ..core.runtime import steps_per_cycle
 from ..files import cdr_encode
 from ..files import description as D
@@ -51,14 +61,30 @@ def run_values(scenario, assignments):
     return values, P.described(description, values)
 
 
+@dataclass(frozen=True)
+class NodeRecording:
+    """A node's recording of a chain, set up for offline.drive: the node's rule replayed."""
+
+    runtime: object         # core.chain_runtime.ChainRuntime at the recorded start
+    ticks: np.ndarray       # simulation times of the recorded outputs, s
+    events: list            # offline.Inputs of each input topic, offline.Events of changes
+    epoch_ns: int           # stamp = epoch + simulation time
+
+
 def from_recording(path, assignments=(), namespace=None):
     """
-    Return (Scenario, ChainRun) re-running a described drivetrain's recording.
+    Return (what to run, ChainRun) re-running a described drivetrain's recording.
 
     The recording's parameters (model.description among them: no other file
-    is read) are the scenario's, its input of each tick the scenario's points
-    (held over the tick, as it was taken); --set replaces a parameter, except
-    what its ticks fix (the step, mode, rate and duration).
+    is read) are the run's; --set replaces a parameter, except what its
+    ticks fix (the step, mode, rate and duration) and the description.
+    A recording of simulate from a scenario (one input a tick, stamped with
+    it, ticks one a period from t = 0, no change) gives a Scenario of those
+    inputs, held over each tick as it was taken; any other (the node's, a
+    re-run's) gives a NodeRecording: its inputs as they arrived and its live
+    parameter changes at their stamps, each acting from the first tick after
+    it (offline.drive, the paper car's re-run rule), the recorded change of a
+    parameter given with --set skipped.
     """
     from ..files.chain_recording import read_chain
     from ..files.config import parse_assignment
@@ -66,15 +92,7 @@ def from_recording(path, assignments=(), namespace=None):
     from .simulate import RECORDED_TICKS
     from .recorder import read_parameters
     run = read_chain(path, namespace)
-    if len(run.received) != 1 or run.received[run.input_topic][0].size != run.stamps.size:
-        raise UserError(f'{path}: its inputs are not one a tick on one topic (a node\'s '
-                        'recording): a re-run of a described drivetrain takes those of '
-                        'simulate only yet')
     changes = read_parameters(path)[1]
-    if changes:
-        # Not silently left out: the re-run would not be the recorded drive.
-        raise UserError(f'{path}: {len(changes)} parameter changes during the run: a re-run '
-                        'of a described drivetrain does not replay them yet')
     fixed = sorted({parse_assignment(a)[0] for a in assignments}
                    & set(RECORDED_TICKS + ('timing.step', 'model.file', 'model.description')))
     if fixed:
@@ -87,19 +105,99 @@ def from_recording(path, assignments=(), namespace=None):
     values = dict(P.model_defaults(description), **P.check_values(parameters, specs))
     period = steps_per_cycle(values) * values['timing.step']
     time = run.time
-    if time.size < 2 or not np.allclose(time, period * np.arange(1, time.size + 1),
-                                        rtol=0, atol=1e-9):
-        raise UserError(f'{path}: its {time.size} ticks are not one a publish period '
-                        f'({period:g} s) from t = 0: not a recording simulate can re-run')
+    if len(run.received) != 1 or not np.array_equal(
+            run.received[run.input_topic][0], run.stamps) or not np.allclose(
+            time, period * np.arange(1, time.size + 1), rtol=0, atol=1e-9):
+        return _node_recording(run, description, specs, parameters, changes,
+                               assignments), run
     parameters['timing.duration'] = float(period * time.size)
     scenario = Scenario(duration=float(period * time.size),
                         times=tuple(period * np.arange(time.size)), topic=run.input_topic,
                         values=tuple(run.inputs), interpolation='step', parameters=parameters)
-    return scenario, run
+    overrides = {parse_assignment(a)[0] for a in assignments}
+    kept = _kept(changes, specs, overrides, _epoch(run))
+    return (RecordedScenario(scenario, kept) if kept else scenario), run
 
 
-def drive(scenario, assignments=()):
-    """Drive the described chain of a scenario; return (values, sim, outputs, inputs, done)."""
+def _node_recording(run, description, specs, parameters, changes, assignments):
+    """Return the NodeRecording of a node's chain recording (from_recording)."""
+    from ..core.chain_runtime import ChainRuntime
+    from ..files.config import parse_assignment
+    overrides = P.check_values(dict(parse_assignment(a) for a in assignments), specs)
+    epoch = _epoch(run)
+    events = [Inputs(topic, (stamps - epoch) / 1e9, values)
+              for topic, (stamps, values) in run.received.items()]
+    events += [Event(t, PARAMETERS, '', change)
+               for t, change in _kept(changes, specs, overrides, epoch)]
+    runtime = ChainRuntime(description, dict(parameters, **overrides))
+    ticks = run.time
+    if run.parameters.get('run.mode') == 'external':
+        # The node starts its clock at the first tick it receives.
+        runtime.sim.set_state(runtime.sim.y, time=float(ticks[0]))
+    return NodeRecording(runtime, ticks, events, epoch)
+
+
+def _epoch(run):
+    return int(run.parameters.get('run.epoch_ns', 0) or 0)
+
+
+def _kept(changes, specs, overrides, epoch):
+    """Return [(simulation time s, change)] of the recorded changes, --set's names left out."""
+    kept = []
+    for time_ns, change in changes:
+        change = {k: v for k, v in change.items() if k in specs and k not in overrides}
+        if change:
+            kept.append(((time_ns - epoch) / 1e9, change))
+    return kept
+
+
+@dataclass(frozen=True)
+class RecordedScenario:
+    """A recording of simulate with parameter changes: its Scenario and the changes, s."""
+
+    scenario: object
+    changes: list
+
+
+class _Collect(Sink):
+    """Keep what offline.drive reports: the outputs, the inputs as taken, the changes."""
+
+    def __init__(self):
+        self.outputs, self.inputs, self.changes, self.refusals = [], {}, [], []
+
+    def on_inputs(self, topic, times, values, accepted, reasons):
+        self.refusals += [r for r, ok in zip(reasons, accepted.tolist()) if not ok]
+        times_, values_ = self.inputs.setdefault(topic, ([], []))
+        times_.append(np.asarray(times, float))
+        values_.append(np.asarray(values, float))
+
+    def on_events(self, events):
+        for event, accepted, reason in events:
+            if not accepted:
+                self.refusals.append(reason)
+            elif event.kind == PARAMETERS:
+                self.changes.append((event.time, event.value))
+
+    def on_outputs(self, times, outputs):
+        self.outputs.append(outputs)
+
+
+def _joined(parts):
+    """Return one ChainOutputs of the rows of several (offline.drive's blocks)."""
+    first = parts[0]
+    return replace(first, **{f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                             for f in fields(first) if f.name not in ('names', 'spring_names')})
+
+
+def drive(scenario, assignments=(), changes=()):
+    """
+    Drive the described chain of a scenario; return (values, sim, outputs, inputs, done).
+
+    changes: [(time s, {name: value})] applied as the node does, from the
+    first tick after their time (offline.drive's rule: the tick less half a
+    step is past it), the drive split there; values: those it started with.
+    """
+    from ..core.chain_runtime import build_chain
     values, description = run_values(scenario, assignments)
     step = values['timing.step']
     cycle_steps = steps_per_cycle(values)
@@ -122,8 +220,23 @@ def drive(scenario, assignments=()):
         throttle, torque = np.full(ticks, np.nan), inputs
         sim.set_mean_torque(float(inputs[0]))
     sim.steady_start(values['initial.speed'])
-    outputs, done = sim.drive(cycle_steps, throttle, torque, engine_map)
-    return values, sim, outputs, inputs, done
+    ends = period * np.arange(1, ticks + 1) - 0.5 * step
+    marks = [(int(np.searchsorted(ends, t, side='right')), change) for t, change in changes]
+    start, now, parts, done = dict(values), dict(values), [], 0
+    for m, change in marks + [(ticks, None)]:
+        if m > done:
+            out, ran = sim.drive(cycle_steps, throttle[done:m], torque[done:m], engine_map)
+            parts.append(out)
+            whole, done = ran == m - done, done + ran
+            if not whole:
+                break                       # a non-finite cycle: the drive stops there
+        if change is not None:
+            now.update(P.check_values(change, P.model_specs(description)))
+            components = build_chain(description, now)
+            sim.set_description(components.description)
+            sim.set_load(components.load)
+            engine_map = components.engine_map
+    return start, sim, _joined(parts), inputs, done
 
 
 def simulate_chain(source, scenario, assignments=(), out=None, namespace='', recorded=None):
@@ -135,7 +248,12 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace='', rec
     re-run first departs from it (divergence).
     """
     from .recorder import Recorder
-    values, sim, outputs, inputs, done = drive(scenario, assignments)
+    if isinstance(scenario, NodeRecording):
+        return _rerun_node(source, scenario, out, namespace, recorded, assignments)
+    changes = ()
+    if isinstance(scenario, RecordedScenario):
+        scenario, changes = scenario.scenario, scenario.changes
+    values, sim, outputs, inputs, done = drive(scenario, assignments, changes)
     if out is None:
         out = f'{os.path.splitext(os.path.basename(str(source)))[0]}-simulated.mcap'
     ns = namespace.rstrip('/')
@@ -150,23 +268,75 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace='', rec
             recorder.add_topic(topic, type_name)
         stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
         recorder.write_block([t for t, _ in topics], stamps, datas)
+        for time, change in changes:
+            recorder.parameter_change(change, round(time * 1e9))
     finally:
         status = recorder.close()
     if status['state'] != 'closed':
         raise UserError(f"writing the output failed: {status['error']}")
-    peaks = np.max(np.abs(outputs.torques), axis=0)
-    result = {'source': str(source), 'output': status['path'], 'recorder': status,
-              'ticks': int(done), 'model': 'described', 'inertias': list(outputs.names),
-              'springs': list(outputs.spring_names),
-              'parameters': {k: v for k, v in values.items() if k != 'model.description'},
-              'summary': {'duration': float(outputs.time[-1]),
-                          'spring_torque_peak': dict(zip(outputs.spring_names,
-                                                         map(float, peaks))),
-                          'engine_speed_range': [float(outputs.speeds[:, 0].min()),
-                                                 float(outputs.speeds[:, 0].max())]}}
+    result = _summary(source, status, outputs, values)
     if recorded is not None:
         result.update(divergence(outputs, recorded, assignments))
     return result
+
+
+def _rerun_node(source, node, out, namespace, recorded, assignments):
+    """Re-run a node's recording by the node's rule (offline.drive); write it; the summary."""
+    from ..core.offline import drive as drive_events
+    from .recorder import Recorder
+    runtime = node.runtime
+    values = dict(runtime.values)       # what the run starts with: the file's parameters
+    collect = _Collect()
+    applied, refused = drive_events(runtime, node.ticks, node.events, collect)
+    if not collect.outputs:
+        raise UserError(f'{source}: fewer than two ticks to simulate')
+    outputs = _joined(collect.outputs)
+    if out is None:
+        out = f'{os.path.splitext(os.path.basename(str(source)))[0]}-simulated.mcap'
+    ns = namespace.rstrip('/')
+    recorder = Recorder(out, parameters=dict(values, **{'run.mode': 'offline',
+                                                        'run.epoch_ns': node.epoch_ns}),
+                        node_name=f'{ns}/drivetrain_sim', overwrite=True, blocking=True)
+    try:
+        status = recorder.status()
+        if status['error']:
+            raise UserError(f"cannot write the output: {status['error']}")
+        topics, datas = _messages(runtime.chain, outputs, None, None, ns, node.epoch_ns)
+        float64 = cdr_encode.float64_layout()
+        for topic, type_name in topics:
+            recorder.add_topic(topic, type_name)
+        stamps = node.epoch_ns + np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
+        recorder.write_block([t for t, _ in topics], stamps, datas)
+        for topic, (times, numbers) in collect.inputs.items():
+            recorder.add_topic(f'{ns}/{topic}', 'std_msgs/msg/Float64')
+            times, numbers = np.concatenate(times), np.concatenate(numbers)
+            recorder.write_block([f'{ns}/{topic}'],
+                                 node.epoch_ns + np.round(times * 1e9).astype(np.int64),
+                                 [float64.encode_many(len(times), data=numbers)])
+        for time, change in collect.changes:
+            recorder.parameter_change(change, node.epoch_ns + round(time * 1e9))
+    finally:
+        status = recorder.close()
+    if status['state'] != 'closed':
+        raise UserError(f"writing the output failed: {status['error']}")
+    result = _summary(source, status, outputs, values)
+    result.update(inputs_applied=applied, inputs_refused=refused)
+    result.update(divergence(outputs, recorded, assignments))
+    return result
+
+
+def _summary(source, status, outputs, values):
+    """Return the summary dict of a chain's run (simulate's --json)."""
+    peaks = np.max(np.abs(outputs.torques), axis=0)
+    return {'source': str(source), 'output': status['path'], 'recorder': status,
+            'ticks': int(len(outputs.time)), 'model': 'described',
+            'inertias': list(outputs.names), 'springs': list(outputs.spring_names),
+            'parameters': {k: v for k, v in values.items() if k != 'model.description'},
+            'summary': {'duration': float(outputs.time[-1]),
+                        'spring_torque_peak': dict(zip(outputs.spring_names,
+                                                       map(float, peaks))),
+                        'engine_speed_range': [float(outputs.speeds[:, 0].min()),
+                                               float(outputs.speeds[:, 0].max())]}}
 
 
 def divergence(outputs, recorded, assignments=()):
@@ -211,11 +381,11 @@ def divergence(outputs, recorded, assignments=()):
     return {'difference_to_recording': largest, 'divergence': report}
 
 
-def _messages(sim, outputs, input_topic, inputs, ns):
+def _messages(sim, outputs, input_topic, inputs, ns, epoch_ns=0):
     """Return [(topic, type)] and the (ticks, size) byte arrays of their messages."""
     a = sim.assembly
     n = len(outputs.time)
-    stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
+    stamps = epoch_ns + np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
     sec, nanosec = np.divmod(stamps, _NS)
     effort = np.zeros((n, len(a.names)))
     effort[:, a.engine] += outputs.engine_torque
@@ -234,8 +404,9 @@ def _messages(sim, outputs, input_topic, inputs, ns):
         if role in a.spring_names:
             topics.append((f'{ns}/drivetrain/{role}_torque', 'std_msgs/msg/Float64'))
             datas.append(float64.encode_many(n, data=outputs.torque(role)))
-    topics.append((f'{ns}/{input_topic}', 'std_msgs/msg/Float64'))
-    datas.append(float64.encode_many(n, data=np.asarray(inputs, float)))
+    if input_topic is not None:
+        topics.append((f'{ns}/{input_topic}', 'std_msgs/msg/Float64'))
+        datas.append(float64.encode_many(n, data=np.asarray(inputs, float)))
     return topics, datas
 
 

@@ -225,7 +225,7 @@ def test_view_of_a_described_recording_shows_every_inertia_and_spring_by_name(tm
     assert all(len(series[f'/chain/speed/{n}']) == 200 for n in joints[0].name)
 
 
-def test_a_described_recording_with_parameter_changes_is_refused_in_one_line(tmp_path):
+def test_a_described_recording_with_a_parameter_change_reruns_it_from_the_tick_after(tmp_path):
     # The same ticks written again by the recorder, with a live change of propshaft.stiffness.
     from drivetrain_sim.ros.recorder import read_parameters, Recorder
     scenario = tmp_path / 'rwd.yaml'
@@ -250,6 +250,25 @@ def test_a_described_recording_with_parameter_changes_is_refused_in_one_line(tmp
     recorder.parameter_change({'propshaft.stiffness': 9000.0}, 50_000_000)
     assert recorder.close()['state'] == 'closed'
     assert len(read_parameters(changed)[1]) == 1
-    refused = _run('simulate', str(changed), '--out', str(tmp_path / 'x.mcap'))
-    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
-    assert '1 parameter changes' in refused.stderr and not (tmp_path / 'x.mcap').exists()
+    done = _run('simulate', str(changed), '--out', str(tmp_path / 'x.mcap'), '--json')
+    assert done.returncode == 0, done.stderr
+    parted = json.loads(done.stdout)['divergence']
+    # The ticks were made without the change: the re-run parts at the first tick after it.
+    assert parted['identical'] is False and abs(parted['time'] - 0.051) < 1e-12, parted
+    changes = read_parameters(tmp_path / 'x.mcap')[1]
+    assert changes == [(50_000_000, {'propshaft.stiffness': 9000.0})]
+    # The same drive in Python, the stiffness changed after the 50th tick.
+    values = dict(P.defaults(), **{'load.final_drive_ratio': 1.0, 'load.wheel_radius': 0.31})
+    engine_map = P.engine_map(values)
+    d = description.load('config/drivetrain_rwd.yaml')
+    sim = ChainSimulator(d, step=5e-4, load=P.road_load(values), compiled=False)
+    sim.set_engine(ThrottleTorque(0.3, engine_map))
+    sim.steady_start(100.0)
+    pedal = np.interp(1e-3 * np.arange(100), [0.0, 2.0], [0.3, 0.9])
+    sim.drive(2, pedal[:50], np.zeros(50), engine_map)
+    sim.set_description(d.with_values({'propshaft.stiffness': 9000.0}))
+    out, _ = sim.drive(2, pedal[50:], np.zeros(50), engine_map)
+    joints = _joint_states(tmp_path / 'x.mcap', '/drivetrain/joint_states')
+    assert len(joints) == 100
+    assert np.allclose(joints[-1].position, out.angles[-1], rtol=1e-9, atol=1e-9)
+    assert np.allclose(joints[-1].velocity, out.speeds[-1], rtol=1e-9, atol=1e-9)

@@ -1,5 +1,5 @@
 """
-`drivetrain-sim replay` of a described drivetrain's recording, into real nodes on loopback.
+`drivetrain-sim replay` and `simulate` of a described drivetrain's node recording (loopback).
 
 A lockstep recording of the shipped rear-wheel-drive car (a torque, a
 throttle, a live propshaft.stiffness change) is replayed with --clock into a
@@ -8,8 +8,11 @@ own recording holds every inertia and spring bit for bit as the first, and
 the change stamped where the first has it; without, the runs agree exactly up
 to the change and part after it, and the CLI says the change was left out.
 A node that runs another drivetrain than the recording is refused in one line.
+`simulate REC` re-runs the same recording offline by the node's rule, its
+live change included, bit for bit.
 """
 
+import json
 import os
 import subprocess
 import sys
@@ -123,3 +126,40 @@ def test_replay_into_a_node_of_another_drivetrain_is_refused_in_one_line(source,
     assert len(lines) == 1 and 'Traceback' not in done.stderr, done.stderr
     assert 'another drivetrain' in lines[0] and 'nothing was replayed' in lines[0], lines[0]
     assert done.stdout == ''
+
+
+def resimulate(path, out, *more):
+    """Run `drivetrain-sim simulate REC --json`; return its result."""
+    done = subprocess.run([str(CLI), 'simulate', str(path), '--out', str(out), '--json',
+                           *more], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def test_a_node_recording_of_a_chain_reruns_with_its_live_change_bit_for_bit(
+        source, tmp_path):
+    """
+    `simulate REC` of the lockstep node's recording: the node's rule, the change included.
+
+    Every inertia and spring bit for bit, and the re-run's own file holds the
+    change at the recorded stamp. With --set of the changed parameter at its
+    start value the recorded change is skipped: the runs part at the first
+    tick after it, and the report names the override.
+    """
+    again = tmp_path / 'again.mcap'
+    result = resimulate(source, again)
+    assert result['divergence']['identical'] is True, result['divergence']
+    assert result['difference_to_recording'] == {'angle': 0.0, 'speed': 0.0, 'torque': 0.0}
+    assert result['ticks'] == TICKS + 1 and result['inputs_refused'] == 0
+    a, b = read_chain(source), read_chain(again)
+    assert np.array_equal(b.stamps, a.stamps)
+    for field in ('angles', 'speeds', 'twists', 'torques'):
+        assert np.array_equal(getattr(b, field), getattr(a, field)), field
+    assert read_parameters(again)[1] == read_parameters(source)[1]
+    # The re-run's file re-runs by the same rule, to the same numbers.
+    twice = resimulate(again, tmp_path / 'twice.mcap')
+    assert twice['divergence']['identical'] is True, twice['divergence']
+    kept = resimulate(source, tmp_path / 'kept.mcap', '--set', 'propshaft.stiffness=12000')
+    parted = kept['divergence']
+    assert parted['identical'] is False and 'propshaft.stiffness' in parted['reason']
+    assert parted['time'] == pytest.approx(CHANGE_TICK * 1e-3, abs=1e-12), parted
