@@ -21,6 +21,7 @@ def text(info, every=False):
     lines.append('  topics: ' + ', '.join(f'{t} {n}' for t, n in sorted(info.topics.items())))
     shown = info.parameters if every else {k: v for k, (v, _) in info.non_default.items()}
     title = 'parameters' if every else 'parameters that differ from the defaults'
+    title = ('node ' if info.elements else '') + title
     lines.append(f'  {title} ({len(shown)} of {len(info.parameters)}):')
     for name in sorted(shown):
         default = info.non_default.get(name, (None, None))[1]
@@ -30,6 +31,8 @@ def text(info, every=False):
             default = None
         lines.append(f'    {name} = {value!r}'.replace("'<", '<').replace(">'", '>')
                      + (f'  (default {default!r})' if default is not None else ''))
+    if info.elements:
+        lines += _element_lines(info, every)
     if info.changes:
         lines.append(f'  parameter changes ({len(info.changes)}):')
         for t, change in info.changes:
@@ -46,6 +49,31 @@ def text(info, every=False):
         lines.append(f'    {label:28s} {p.low:12.6g} {p.low_time:9.4f} {p.high:14.6g} '
                      f'{p.high_time:9.4f}')
     return '\n'.join(lines)
+
+
+def _element_lines(info, every):
+    """Return the lines of a described drivetrain's element parameters, and which is which."""
+    shown = info.elements if every else {k: v for k, (v, _) in
+                                         info.element_non_default.items()}
+    if every:
+        lines = [f'  element parameters of the description ({len(shown)}):']
+    elif shown:
+        lines = ["  element parameters that differ from the description's values "
+                 f'({len(shown)} of {len(info.elements)}):']
+    else:
+        lines = [f'  element parameters: all {len(info.elements)} at the description\'s '
+                 'values (--all lists them)']
+    for name in sorted(shown):
+        default = info.element_non_default.get(name, (None, None))[1]
+        lines.append(f'    {name} = {shown[name]!r}'
+                     + (f"  (the description's {default!r})" if default is not None else ''))
+    if info.shadowed:
+        elements = ', '.join(sorted({name.split('.')[0] for name in info.shadowed}))
+        lines.append(f"  which is which: {', '.join(info.shadowed)} here are element "
+                     f"parameters (the description's {elements}), not the paper car's "
+                     'parameters of the same names (its three masses), which a described '
+                     'drivetrain does not use')
+    return lines
 
 
 def main(args):

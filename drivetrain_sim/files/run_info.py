@@ -5,7 +5,7 @@ What a recording holds, in numbers: its parameters, its duration, its peaks.
 it returns a RunInfo; the reading is files.recording's and ros.recorder's.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,13 @@ class RunInfo:
     non_default: dict               # {name: (value, default)} of those that differ
     changes: list                   # [(time s from the start, {name: value})]
     peaks: tuple                    # Peak of each quantity with samples
+    # A described drivetrain's element quantities (propshaft.stiffness), apart from the
+    # node's parameters; their defaults are the description's values. Empty for the paper car.
+    elements: dict = field(default_factory=dict)        # {name: start value}
+    element_non_default: dict = field(default_factory=dict)  # {name: (value, description's)}
+    #: Element quantities named as a paper car's parameter (an inertia named engine:
+    #: engine.inertia), which in this run mean the element, not the paper car's.
+    shadowed: tuple = ()
 
 
 #: (Run field, label, unit) of the quantities whose extremes are reported.
@@ -73,8 +80,11 @@ def run_info(run, initial, changes, topics=None):
     else the Run's own topics.
     """
     defaults = P.defaults()
-    parameters = {k: v for k, v in initial.items() if k in P.SPECS}
+    element_defaults = _element_defaults(initial)
+    parameters = {k: v for k, v in initial.items()
+                  if k in P.SPECS and k not in element_defaults}
     non_default = {k: (v, defaults[k]) for k, v in parameters.items() if v != defaults[k]}
+    elements = {k: initial.get(k, d) for k, d in element_defaults.items()}
     epoch = int(initial.get('run.epoch_ns', 0) or 0)
     start = run.start_ns
     timed = [((t - start) / 1e9 if start else (t - epoch) / 1e9, c) for t, c in changes]
@@ -83,4 +93,17 @@ def run_info(run, initial, changes, topics=None):
                    samples=len(run.engine_angle),
                    topics=dict(run.topics if topics is None else topics),
                    parameters=parameters, non_default=non_default, changes=timed,
-                   peaks=peaks(run))
+                   peaks=peaks(run), elements=elements,
+                   element_non_default={k: (v, element_defaults[k])
+                                        for k, v in elements.items()
+                                        if v != element_defaults[k]},
+                   shadowed=tuple(k for k in element_defaults if k in P.SPECS))
+
+
+def _element_defaults(initial):
+    """Return {element quantity: the description's value} of a recorded description, or {}."""
+    from .description import from_values
+    if not initial.get('model.description'):
+        return {}
+    description = from_values({'model.description': initial['model.description']})
+    return {name: spec.default for name, spec in P.element_specs(description).items()}

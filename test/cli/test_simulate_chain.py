@@ -272,3 +272,31 @@ def test_a_described_recording_with_a_parameter_change_reruns_it_from_the_tick_a
     assert len(joints) == 100
     assert np.allclose(joints[-1].position, out.angles[-1], rtol=1e-9, atol=1e-9)
     assert np.allclose(joints[-1].velocity, out.speeds[-1], rtol=1e-9, atol=1e-9)
+
+
+def test_info_tells_element_parameters_from_the_paper_cars_of_the_same_name(tmp_path):
+    """The RWD car's inertias engine and vehicle name engine.inertia and vehicle.inertia."""
+    scenario = tmp_path / 'rwd.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_rwd.yaml')
+                        .replace('duration: 2.0', 'duration: 0.05'))
+    rec = tmp_path / 'rwd.mcap'
+    done = _run('simulate', str(scenario), '--out', str(rec), '--set',
+                'propshaft.stiffness=9000', '--set', 'vehicle.inertia=150')
+    assert done.returncode == 0, done.stderr
+    info = _run('info', str(rec))
+    assert info.returncode == 0, info.stderr
+    lines = info.stdout.splitlines()
+    elements = lines.index("  element parameters that differ from the description's values "
+                           '(2 of 48):')
+    assert lines[elements + 1:elements + 3] == [
+        "    propshaft.stiffness = 9000.0  (the description's 12000.0)",
+        "    vehicle.inertia = 150.0  (the description's 139.0)"]
+    # Not among the node's parameters with the paper car's default (15.5 kg·m²).
+    assert not any('(default 15.5)' in line for line in lines), info.stdout
+    (which,) = [line for line in lines if line.startswith('  which is which:')]
+    assert 'engine.inertia, vehicle.inertia here are element parameters' in which
+    as_json = json.loads(_run('info', str(rec), '--json').stdout)
+    assert as_json['shadowed'] == ['engine.inertia', 'vehicle.inertia']
+    assert as_json['element_non_default']['vehicle.inertia'] == [150.0, 139.0]
+    assert 'vehicle.inertia' not in as_json['parameters']
+    assert len(as_json['elements']) == 48
