@@ -66,8 +66,7 @@ def viewer(chain, mode, url=None, path=None):
         from ..viz.live import LiveLogger
         return LiveLogger(mode, url=url, path=path)
     from ..viz.chain_live import ChainLiveLogger
-    a = chain.assembly
-    return ChainLiveLogger(a.names, a.spring_names, mode, url=url, path=path)
+    return ChainLiveLogger(chain.assembly, mode, url=url, path=path)
 
 
 def _absorber(assembly):

@@ -6,6 +6,7 @@ Imports core, sizing and files; never rclpy.
 
 __all__ = [
     'chain_live',
+    'chain_schematic',
     'chain_view',
     'live',
     'schematic',

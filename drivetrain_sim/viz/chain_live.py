@@ -10,9 +10,10 @@ new element kind's outputs show up with no change here:
 - chain/speed/NAME, chain/angle/NAME (rad/s, rad): every inertia;
 - chain/torque/NAME, chain/twist/NAME (N·m, rad): every spring;
 - input/throttle (1) and input/torque (N·m, the mean torque Mg the cycle
-  ran on), speed/vehicle_kmh (the vehicle speed × 3.6), as the paper car's.
-
-The paper car's schematic is not drawn: it draws three masses.
+  ran on), speed/vehicle_kmh (the vehicle speed × 3.6), as the paper car's;
+- schematic/...: the chain's machine picture (chain_schematic.py), every
+  inertia a disc whose mark turns with its vibration, drawn by the paper
+  car's schematic.Schematic at its frame rate.
 """
 
 import time
@@ -20,7 +21,7 @@ import time
 import numpy as np
 import rerun.blueprint as rrb
 
-from . import chain_view
+from . import chain_schematic, chain_view
 from . import live as viz
 
 #: The inputs shown live: both, as the paper car's live view.
@@ -33,16 +34,17 @@ class ChainLiveLogger(viz.LiveLogger):
     """
     live.LiveLogger of a chain: rows of core.chain_simulator outputs instead of samples.
 
-    names, spring_names: the Assembly's inertias and springs (the columns of
-    the rows given to add_rows). `capacity` bounds the batches queued (one a
-    cycle in real time; a fast-mode batch holds many cycles).
+    assembly: the chain's Assembly (its inertias and springs are the columns
+    of the rows given to add_rows; its machine the schematic's). `capacity`
+    bounds the batches queued (one a cycle in real time; a fast-mode batch
+    holds many cycles).
     """
 
-    def __init__(self, names, spring_names, mode='off', url=None, path=None, **kwargs):
+    def __init__(self, assembly, mode='off', url=None, path=None, **kwargs):
         """Check the arguments (ValueError) and start the sender (not for mode off)."""
         # Before the base class starts the thread whose _open reads them.
-        self.names, self.spring_names = tuple(names), tuple(spring_names)
-        super().__init__(mode, url, path, **kwargs)
+        self.names, self.spring_names = tuple(assembly.names), tuple(assembly.spring_names)
+        super().__init__(mode, url, path, machine=chain_schematic.machine(assembly), **kwargs)
 
     def add_rows(self, times, rows, vehicle_speed_mps, throttle, torque_input):
         """
@@ -66,6 +68,8 @@ class ChainLiveLogger(viz.LiveLogger):
 
     def _blueprint(self):
         left, right = chain_view.views(self.names, self.spring_names, INPUTS, self.window)
+        left = rrb.Vertical(chain_view.machine_view(self.schematic.machine), left,
+                            row_shares=[1.0, 2.0])
         right.append(viz.series_view(_SPEED.name, [_SPEED.path], self.window, legend=False))
         return rrb.Blueprint(rrb.Horizontal(left, rrb.Vertical(*right)),
                              rrb.TimePanel(timeline=viz.SIM_TIME, play_state='following'),
@@ -74,6 +78,8 @@ class ChainLiveLogger(viz.LiveLogger):
     def _log_static(self, rec):
         chain_view.log_styles(rec, self.names, self.spring_names, INPUTS)
         rec.log(_SPEED.path, viz.series_lines(_SPEED.name, _SPEED.color), static=True)
+        self.schematic.log_static(rec)
+        self.schematic.forget_sent_scale()  # a new viewer needs the 'twist ×N' label too
 
     def _send(self, items):
         started, cpu = time.perf_counter(), time.thread_time()
@@ -86,6 +92,8 @@ class ChainLiveLogger(viz.LiveLogger):
         for k, path in enumerate(INPUTS):
             viz.log_series(self.recording, path, times, np.concatenate(
                 [np.full(len(item[0]), item[3 + k]) for item in items]))
+        time.sleep(0)  # let a waiting real-time thread have the GIL (live.py)
+        self.schematic.stream_angles(self.recording, times, blocks['angles'].T)
         self._sent += len(times)
         self._batches += 1
         self._send_seconds += time.perf_counter() - started

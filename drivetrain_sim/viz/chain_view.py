@@ -9,12 +9,13 @@ entity paths named after the elements, on the sim_time timeline:
 - chain/torque/NAME: every spring's torque, N·m;
 - chain/twist/NAME: every spring's twist φa/ratio − φb, rad;
 - input/throttle (1) or input/torque (N·m): the input of each tick;
-- summary: the peak |torque| of every spring and the engine's speed range.
+- summary: the peak |torque| of every spring and the engine's speed range;
+- schematic/...: the chain's machine picture (chain_schematic.py).
 
 The blueprint has a time-series view of each group (views(): the live view
 of chain_live.py has the same), and the views are those
-of view.py's file or viewer (this module logs; view.py sinks it). The three-
-mass schematic and order map are the paper car's, not drawn here.
+of view.py's file or viewer (this module logs; view.py sinks it). The order
+map is the paper car's, not drawn here.
 """
 
 import os
@@ -23,7 +24,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from . import chain_schematic
 from . import live as viz
+from .schematic import Schematic, SCHEMATIC_ROOT
+from ..core.elements.assembly import assemble
 from ..files import description as D
 
 #: (group, unit, the ChainRun field, the names' field) of the logged series.
@@ -69,9 +73,22 @@ def views(names, spring_names, inputs, window=None):
     return left, right
 
 
+def machine_view(machine):
+    """Return the 2-D view of a chain's schematic (chain_schematic.Machine)."""
+    return rrb.Spatial2DView(origin='/' + SCHEMATIC_ROOT,
+                             name='machine (marks and bars × twist factor)',
+                             visual_bounds=rrb.VisualBounds2D(x_range=machine.bounds[0],
+                                                              y_range=machine.bounds[1]))
+
+
+def _machine(run):
+    return chain_schematic.machine(assemble(D.from_values(run.parameters)))
+
+
 def blueprint(run):
-    """Return the offline blueprint of a ChainRun: its views and the drive summary."""
+    """Return the offline blueprint of a ChainRun: its machine, views and the drive summary."""
     left, right = views(run.names, run.spring_names, [_input_path(run)])
+    left = rrb.Vertical(machine_view(_machine(run)), left, row_shares=[1.0, 2.0])
     right.append(rrb.TextDocumentView(origin='/' + viz.SUMMARY, name='summary'))
     return rrb.Blueprint(rrb.Horizontal(left, rrb.Vertical(*right)),
                          rrb.TimePanel(timeline=viz.SIM_TIME), collapse_panels=False)
@@ -129,6 +146,7 @@ def log_chain(recording, run):
     sent = log_groups(recording, t, run.names, run.spring_names,
                       {field: getattr(run, field) for _, _, field, _ in GROUPS})
     sent += viz.log_series(recording, _input_path(run), t, run.inputs)
+    Schematic(machine=_machine(run)).log_angles(recording, t, run.angles.T)
     recording.log(viz.SUMMARY, rr.TextDocument(summary_text(run), media_type='text/markdown'),
                   static=True)
     return sent

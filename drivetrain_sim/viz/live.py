@@ -328,12 +328,13 @@ class LiveLogger:
     window (s of sim_time the live plots show), twist_scale (the schematic's
     factor; None: automatic), probe_interval (s between looks for a viewer),
     flush_timeout (s a viewer may take to acknowledge a batch before it
-    counts as gone), recording_id, environ (for the display check).
+    counts as gone), recording_id, environ (for the display check), machine
+    (the schematic's schematic.Machine; None: the paper's car).
     """
 
     def __init__(self, mode='off', url=None, path=None, *, period=0.1, schematic_rate=30.0,
                  window=10.0, capacity=20_000, twist_scale=None, probe_interval=1.0,
-                 flush_timeout=2.0, recording_id=None, environ=None):
+                 flush_timeout=2.0, recording_id=None, environ=None, machine=None):
         """Check the arguments (ValueError) and start the background thread (not for off)."""
         if mode not in MODES:
             raise ValueError(f'rerun.mode must be one of {", ".join(MODES)}, got {mode!r}')
@@ -360,7 +361,8 @@ class LiveLogger:
         self.flush_timeout = float(flush_timeout)
         self.capacity = int(capacity)
         self.window = window
-        self.schematic = Schematic(rate=schematic_rate, scale=twist_scale)
+        self.schematic = Schematic(rate=schematic_rate, scale=twist_scale,
+                                   **({} if machine is None else {'machine': machine}))
         self._queue = deque()
         self._added = 0
         self._dropped_full = 0

@@ -23,8 +23,13 @@ discs, rest_marks, bars (static outlines), labels (static names),
 marks (3 strips: J1, J2, Jn), springs (6 strips: C's 3 lines then Cn's),
 readout (labels: shaft and absorber torque), scale (the 'twist ×N' label).
 All time-varying ones are logged with send_columns on sim_time.
+
+The picture is a Machine (discs, bars, where the names go): PAPER is the
+three-mass car's above; chain_schematic.py lays one out for a described
+drivetrain (any number of discs), which the same Schematic draws.
 """
 
+from dataclasses import dataclass
 import math
 import time
 
@@ -62,6 +67,32 @@ BOUNDS = ((-2.6, 7.2), (-2.9, 5.2))
 LABEL_POSITIONS = ((0.0, -1.45), (5.2, -2.0), (0.0, 4.75), (2.3, 0.65), (-1.55, 2.0))
 READOUT_POSITIONS = ((2.3, -0.9), (1.45, 2.0))
 SCALE_POSITION = (2.6, -2.45)
+
+
+@dataclass(frozen=True)
+class Machine:
+    """
+    The geometry of a picture: discs, torsion bars, rigid links, where the texts go.
+
+    discs: (name, centre, radius, colour); bars: (name, start, end, half
+    width, disc at start, disc at end); bar_colors: each bar's lines' colour;
+    links: (start, end) of static lines (rigid couplings: gears); bounds:
+    (x range, y range) a 2-D view shows.
+    """
+
+    discs: tuple
+    bars: tuple
+    bar_colors: tuple
+    label_positions: tuple
+    readout_positions: tuple
+    scale_position: tuple
+    bounds: tuple
+    links: tuple = ()
+
+
+#: The paper's three-mass car.
+PAPER = Machine(DISCS, BARS, ((240, 150, 40), (60, 170, 80)), LABEL_POSITIONS,
+                READOUT_POSITIONS, SCALE_POSITION, BOUNDS)
 
 
 def time_column(times):
@@ -155,17 +186,20 @@ def stripes(start, end, half_width, angle_start, angle_end):
     return np.array(lines)
 
 
-def frame_geometry(deviations, scale):
+def frame_geometry(deviations, scale, machine=PAPER):
     """
-    Return (marks (3, 2, 2), springs (6, STRIPE_POINTS, 2)) for one frame.
+    Return (marks (discs, 2, 2), springs (3 · bars, STRIPE_POINTS, 2)) for one frame.
 
-    deviations: the vibration angles (J1, J2, Jn), rad; scale: the factor.
+    deviations: the vibration angle of each disc (J1, J2, Jn for the
+    paper's car), rad; scale: the factor.
     """
     drawn = [scale * float(d) for d in deviations]
     marks = np.array([mark(center, radius, a)
-                      for (_, center, radius, _), a in zip(DISCS, drawn)])
+                      for (_, center, radius, _), a in zip(machine.discs, drawn)])
+    if not machine.bars:
+        return marks, np.empty((0, STRIPE_POINTS, 2))
     springs = np.concatenate([stripes(p0, p1, w, drawn[i], drawn[j])
-                              for _, p0, p1, w, i, j in BARS])
+                              for _, p0, p1, w, i, j in machine.bars])
     return marks, springs
 
 
@@ -190,8 +224,9 @@ class Schematic:
     then lowered a 1-2-5 step whenever a mark would pass 1.5 × TARGET_ANGLE).
     """
 
-    def __init__(self, rate=RATE, scale=None, window=WINDOW):
-        """Set the frame rate (1/s), the factor (None: automatic) and the fit window (s)."""
+    def __init__(self, rate=RATE, scale=None, window=WINDOW, machine=PAPER):
+        """Set the frame rate (1/s), the factor (None: automatic), the fit window (s)."""
+        self.machine = machine
         self.rate = float(rate)
         self.window = float(window)
         self.scale = scale
@@ -206,41 +241,46 @@ class Schematic:
 
     def log_static(self, recording):
         """Log the discs, rest marks, bar outlines and names (static)."""
-        root = SCHEMATIC_ROOT
+        root, m = SCHEMATIC_ROOT, self.machine
         recording.log(f'{root}/discs', rr.LineStrips2D(
-            [circle(c, r) for _, c, r, _ in DISCS], colors=[d[3] for d in DISCS],
+            [circle(c, r) for _, c, r, _ in m.discs], colors=[d[3] for d in m.discs],
             radii=0.03), static=True)
         recording.log(f'{root}/rest_marks', rr.LineStrips2D(
-            [mark(c, r, 0.0) for _, c, r, _ in DISCS], colors=[(120, 120, 120)],
+            [mark(c, r, 0.0) for _, c, r, _ in m.discs], colors=[(120, 120, 120)],
             radii=0.015), static=True)
         recording.log(f'{root}/bars', rr.LineStrips2D(
-            [bar_outline(p0, p1, w) for _, p0, p1, w, _, _ in BARS],
+            [bar_outline(p0, p1, w) for _, p0, p1, w, _, _ in m.bars],
             colors=[(170, 170, 170)], radii=0.02), static=True)
-        names = [d[0] for d in DISCS] + [b[0] for b in BARS]
+        if m.links:
+            recording.log(f'{root}/links', rr.LineStrips2D(
+                [np.array(link, float) for link in m.links], colors=[(150, 150, 150)],
+                radii=0.05), static=True)
+        names = [d[0] for d in m.discs] + [b[0] for b in m.bars]
         recording.log(f'{root}/labels', rr.Points2D(
-            LABEL_POSITIONS, labels=names, radii=0.01, colors=[(200, 200, 200)],
+            m.label_positions, labels=names, radii=0.01, colors=[(200, 200, 200)],
             show_labels=True), static=True)
         recording.log(f'{root}/marks', rr.LineStrips2D.from_fields(
-            colors=[d[3] for d in DISCS], radii=0.06), static=True)
+            colors=[d[3] for d in m.discs], radii=0.06), static=True)
         recording.log(f'{root}/springs', rr.LineStrips2D.from_fields(
-            colors=[(240, 150, 40)] * 3 + [(60, 170, 80)] * 3, radii=0.03), static=True)
-        recording.log(f'{root}/readout', rr.Points2D.from_fields(
-            positions=READOUT_POSITIONS, radii=0.01, colors=[(230, 230, 230)],
-            show_labels=True), static=True)
+            colors=[c for c in m.bar_colors for _ in STRIPE_PHASES], radii=0.03), static=True)
+        if m.readout_positions:
+            recording.log(f'{root}/readout', rr.Points2D.from_fields(
+                positions=m.readout_positions, radii=0.01, colors=[(230, 230, 230)],
+                show_labels=True), static=True)
         recording.log(f'{root}/scale', rr.Points2D.from_fields(
-            positions=[SCALE_POSITION], radii=0.01, colors=[(250, 220, 120)],
+            positions=[m.scale_position], radii=0.01, colors=[(250, 220, 120)],
             show_labels=True), static=True)
 
     # -- frames ----------------------------------------------------------------
     def send_frames(self, recording, times, deviations, shaft_torque=None,
                     absorber_torque=None):
-        """Log frames at `times` (s) for deviations (3, n) with the current scale."""
+        """Log frames at `times` (s) for deviations (discs, n) with the current scale."""
         n = len(times)
         if n == 0:
             return 0
         marks, springs = [], []
         for k in range(n):
-            m, s = frame_geometry(deviations[:, k], self.scale)
+            m, s = frame_geometry(deviations[:, k], self.scale, self.machine)
             marks.extend(m)
             springs.extend(s)
             time.sleep(0)
@@ -248,11 +288,12 @@ class Schematic:
         root = SCHEMATIC_ROOT
         recording.send_columns(f'{root}/marks', indexes=index,
                                columns=rr.LineStrips2D.columns(strips=marks).partition(
-                                   [3] * n))
+                                   [len(self.machine.discs)] * n))
         time.sleep(0)  # a live sender yields the GIL between sends (see viz/live.py)
-        recording.send_columns(f'{root}/springs', indexes=index,
-                               columns=rr.LineStrips2D.columns(strips=springs).partition(
-                                   [len(springs) // n] * n))
+        if springs:
+            recording.send_columns(f'{root}/springs', indexes=index,
+                                   columns=rr.LineStrips2D.columns(strips=springs).partition(
+                                       [len(springs) // n] * n))
         if shaft_torque is not None or absorber_torque is not None:
             labels = []
             for k in range(n):
@@ -282,9 +323,13 @@ class Schematic:
     def log_run(self, recording, times, engine_angle, vehicle_angle, absorber_angle,
                 shaft_torque=None, absorber_torque=None):
         """Log the static parts and the whole run's frames (offline); return the frame count."""
+        return self.log_angles(recording, times, (engine_angle, vehicle_angle, absorber_angle),
+                               shaft_torque, absorber_torque)
+
+    def log_angles(self, recording, times, angles, shaft_torque=None, absorber_torque=None):
+        """As log_run, for the angles of every disc of the machine, in its order."""
         times = np.asarray(times, dtype=float)
-        deviations = np.array([vibration(times, a, self.window)
-                               for a in (engine_angle, vehicle_angle, absorber_angle)])
+        deviations = np.array([vibration(times, a, self.window) for a in angles])
         if self.scale is None:
             dt = float(np.median(np.diff(times))) if times.size > 1 else 1.0
             edge = int(self.window / dt) if dt > 0 else 0
@@ -302,6 +347,13 @@ class Schematic:
 
     def stream(self, recording, times, engine_angle, vehicle_angle, absorber_angle,
                shaft_torque=None, absorber_torque=None):
+        """Log the frames of one live batch of the paper's car (stream_angles)."""
+        return self.stream_angles(recording, times,
+                                  (engine_angle, vehicle_angle, absorber_angle),
+                                  shaft_torque, absorber_torque)
+
+    def stream_angles(self, recording, times, angles, shaft_torque=None,
+                      absorber_torque=None):
         """
         Log the frames of one live batch, half a window behind its newest sample.
 
@@ -315,7 +367,8 @@ class Schematic:
         if n == 0:
             return 0
         nan = np.full(n, np.nan)
-        new = np.array([times, engine_angle, vehicle_angle, absorber_angle,
+        discs = len(angles)
+        new = np.array([times, *angles,
                         nan if shaft_torque is None else shaft_torque,
                         nan if absorber_torque is None else absorber_torque], dtype=float)
         if self._history is not None and new[0, 0] <= self._history[0, -1]:
@@ -335,16 +388,16 @@ class Schematic:
         if self.scale is None:
             if t[-1] - t[0] < 2.0 * self.window:
                 return 0
-            windows = [sliding_window_view(a, length) for a in history[1:4]]
+            windows = [sliding_window_view(a, length) for a in history[1:1 + discs]]
             peak = max(float(np.max(np.abs(a[half:t.size - half] - w @ weights)))
-                       for a, w in zip(history[1:4], windows))
+                       for a, w in zip(history[1:1 + discs], windows))
             self.scale = choose_scale(peak)
         if self._next_frame is not None:
             centres = centres[t[centres] >= self._next_frame - 1e-9]
         frames = centres[self.frame_indices(t[centres])] if centres.size else centres
         if frames.size:
-            deviations = np.empty((3, frames.size))
-            for row in range(3):
+            deviations = np.empty((discs, frames.size))
+            for row in range(discs):
                 angle = history[1 + row]
                 for j, k in enumerate(frames):
                     window = angle[k - half:k + half + 1] - angle[k]
@@ -353,7 +406,7 @@ class Schematic:
             if not self._fixed and peak > 1.5 * TARGET_ANGLE and self.scale > 1:
                 self.scale = choose_scale(peak / self.scale)
             self._next_frame = t[frames[-1]] + 1.0 / self.rate
-            torques = history[4:6, frames]
+            torques = history[1 + discs:3 + discs, frames]
             self.send_frames(recording, t[frames], deviations,
                              None if np.all(np.isnan(torques[0])) else torques[0],
                              None if np.all(np.isnan(torques[1])) else torques[1])

@@ -223,6 +223,22 @@ def test_view_of_a_described_recording_shows_every_inertia_and_spring_by_name(tm
             assert series[f'/chain/torque/{name}'][stamp] == springs[k].effort[j]
             assert series[f'/chain/twist/{name}'][stamp] == springs[k].position[j]
     assert all(len(series[f'/chain/speed/{n}']) == 200 for n in joints[0].name)
+    # The machine: a disc an inertia, its mark from the disc's centre, 30 frames a second.
+    from drivetrain_sim.core.elements.assembly import assemble
+    from drivetrain_sim.viz.chain_schematic import machine
+    frames = {}
+    for chunk in RrdReader(str(tmp_path / 'x.rrd')).store().stream():
+        if chunk.entity_path == '/schematic/marks' and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            frames.update(zip(batch.column('sim_time').cast(pa.int64()).to_numpy().tolist(),
+                              batch.column('LineStrips2D:strips').to_pylist()))
+    discs = machine(assemble(description.load('config/drivetrain_rwd.yaml'))).discs
+    assert len(discs) == 9 and 5 <= len(frames) <= 7, sorted(frames)
+    for strips in frames.values():       # rerun keeps float32: 1e-6 of the picture
+        marks = np.array(strips)
+        assert np.allclose(marks[:, 0], [d[1] for d in discs], rtol=0, atol=1e-5)
+        lengths = np.linalg.norm(marks[:, 1] - marks[:, 0], axis=1)
+        assert np.allclose(lengths, [d[2] for d in discs], rtol=0, atol=1e-5)
 
 
 def test_a_described_recording_with_a_parameter_change_reruns_it_from_the_tick_after(tmp_path):

@@ -74,3 +74,37 @@ def test_a_chain_saved_live_verifies_and_holds_every_element_as_published(tmp_pa
     times, kmh = temporal['/speed/vehicle_kmh']
     assert np.all(np.isfinite(kmh)) and kmh.size == 201
     assert '/torque/shaft' not in temporal          # the paper car's paths are not logged
+    # The chain's machine: a mark a disc a frame (30 a simulated second, the first
+    # once the fit window and the scale are there: none within this 0.2 s).
+    assert {'/schematic/discs', '/schematic/labels', '/schematic/links'} <= static
+
+
+@pytest.mark.filterwarnings('ignore:RRD file has no footer')
+def test_a_chain_in_fast_mode_streams_its_machine_live(tmp_path):
+    """1 s in fast mode: the schematic's frames stream, a mark a disc, 30 a simulated second."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+    from drivetrain_sim.viz.chain_schematic import machine
+    path = tmp_path / 'fast.rrd'
+    h = Harness(f'/chain_rerun_fast_{os.getpid()}', [
+        Parameter('model.file', value=RWD), Parameter('timing.mode', value='fast'),
+        Parameter('timing.duration', value=1.0), Parameter('rerun.mode', value='save'),
+        Parameter('rerun.path', value=str(path))])
+    try:
+        h.wait_for(h.stop_event.is_set, 60.0, 'timing.duration reached')
+    finally:
+        h.close()
+    assert verify(path).returncode == 0
+    frames = {}
+    for chunk in RrdReader(str(path)).store().stream():
+        if chunk.entity_path == '/schematic/marks' and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            frames.update(zip(batch.column('sim_time').cast(pa.int64()).to_numpy().tolist(),
+                              batch.column('LineStrips2D:strips').to_pylist()))
+    discs = machine(assemble(description.load(RWD))).discs
+    # A frame needs the 0.25-s fit window centred on it: 0.125 s .. 0.875 s, 30 a second.
+    times = np.array(sorted(frames)) / 1e9
+    assert 21 <= times.size <= 24 and np.allclose(np.diff(times), 1 / 30, atol=1.5e-3), times
+    assert abs(times[0] - 0.125) <= 2e-3 and 0.875 - 1 / 30 <= times[-1] <= 0.875, times
+    for strips in frames.values():
+        assert np.allclose(np.array(strips)[:, 0], [d[1] for d in discs], rtol=0, atol=1e-5)
