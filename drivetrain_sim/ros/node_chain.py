@@ -89,18 +89,8 @@ class ChainOutputs:
         self.clock = cdr_encode.clock_layout()
         self.absorber = _absorber(a)
         self.absorber_state = cdr_encode.joint_state_layout(('absorber_twist',))
-        # The springs acting on the load inertia: +1 where it is their b end (the
-        # spring's torque drives it), -1/ratio where it is their a end.
-        load = a.names[a.load]
-        loads = np.zeros(len(a.spring_names))
-        for k, name in enumerate(a.spring_names):
-            element = a.description.element(name)
-            between = getattr(element, 'between', ())
-            if len(between) == 2 and between[1] == load:
-                loads[k] = 1.0
-            elif len(between) == 2 and between[0] == load:
-                loads[k] = -1.0 / getattr(element, 'ratio', 1.0)
-        self.load_springs = loads
+        # The springs acting on the load inertia (drivetrain/shaft_torque).
+        self.load_springs = a.load_springs()
 
     def show(self, viewer, out, vehicle_speed, runtime):
         """Queue a batch of cycles to the node's ChainLiveLogger, with the inputs they ran on."""

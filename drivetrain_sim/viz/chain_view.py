@@ -9,13 +9,15 @@ entity paths named after the elements, on the sim_time timeline:
 - chain/torque/NAME: every spring's torque, N·m;
 - chain/twist/NAME: every spring's twist φa/ratio − φb, rad;
 - input/throttle (1) or input/torque (N·m): the input of each tick;
-- summary: the peak |torque| of every spring and the engine's speed range;
-- schematic/...: the chain's machine picture (chain_schematic.py).
+- summary: the peak |torque| of every spring, the engine's speed range and
+  the dominant order;
+- schematic/...: the chain's machine picture (chain_schematic.py);
+- order/map, order/campbell: core.order_map of the torque into the load
+  inertia (the node's drivetrain/shaft_torque) over the engine's speed.
 
 The blueprint has a time-series view of each group (views(): the live view
 of chain_live.py has the same), and the views are those
-of view.py's file or viewer (this module logs; view.py sinks it). The order
-map is the paper car's, not drawn here.
+of view.py's file or viewer (this module logs; view.py sinks it).
 """
 
 import os
@@ -86,10 +88,15 @@ def _machine(run):
 
 
 def blueprint(run):
-    """Return the offline blueprint of a ChainRun: its machine, views and the drive summary."""
+    """Return the offline blueprint of a ChainRun: its machine, views, orders and summary."""
     left, right = views(run.names, run.spring_names, [_input_path(run)])
     left = rrb.Vertical(machine_view(_machine(run)), left, row_shares=[1.0, 2.0])
-    right.append(rrb.TextDocumentView(origin='/' + viz.SUMMARY, name='summary'))
+    right.append(rrb.Tabs(
+        rrb.Spatial2DView(origin='/' + viz.ORDER_MAP,
+                          name='order map: |FFT| of the torque into the load'),
+        rrb.Spatial2DView(origin='/' + viz.CAMPBELL,
+                          name='Campbell: |FFT| over frequency and engine speed'),
+        rrb.TextDocumentView(origin='/' + viz.SUMMARY, name='summary')))
     return rrb.Blueprint(rrb.Horizontal(left, rrb.Vertical(*right)),
                          rrb.TimePanel(timeline=viz.SIM_TIME), collapse_panels=False)
 
@@ -107,8 +114,36 @@ def log_styles(recording, names, spring_names, inputs):
                                              (235, 235, 235)), static=True)
 
 
-def summary_text(run):
-    """Return the drive summary (markdown): spring peaks, engine speed range."""
+def orders_of(run):
+    """
+    Return the core.order_map.OrderMap of the torque into the load inertia, or None.
+
+    The torque: Assembly.load_springs() over the spring torques (the node's
+    drivetrain/shaft_torque; the RWD car's two tyres) against the engine
+    inertia's speed; None for a run too short for one frame.
+    """
+    from ..core.order_map import order_map
+    assembly = assemble(D.from_values(run.parameters))
+    engine = run.speeds[:, run.names.index(assembly.names[assembly.engine])]
+    if run.stamps.size <= 8:
+        return None
+    try:
+        return order_map(run.time, run.torques @ assembly.load_springs(), engine)
+    except ValueError:
+        return None
+
+
+def _log_orders(recording, orders):
+    from .view import log_map
+    speed_label = 'engine speed, rad/s (× 9.55 = rpm)'
+    log_map(recording, viz.ORDER_MAP, orders.amplitude, orders.orders, orders.speeds,
+            'order', speed_label, lambda v: f'{v:g}')
+    log_map(recording, viz.CAMPBELL, orders.campbell, orders.frequencies, orders.speeds,
+            'frequency, rad/s', speed_label, lambda v: f'{v:g}')
+
+
+def summary_text(run, orders=None):
+    """Return the drive summary (markdown): spring peaks, engine speed range, dominant order."""
     lines = ['## drive summary (a described drivetrain)', '',
              f'- file: `{os.path.basename(run.path)}`, namespace `{run.namespace or "/"}`',
              f'- {len(run.names)} inertias, {len(run.spring_names)} springs, '
@@ -120,6 +155,9 @@ def summary_text(run):
     lines.append('- peak |torque|: ' + ', '.join(
         f'{name} {np.max(np.abs(run.torques[:, k])):.1f} N·m'
         for k, name in enumerate(run.spring_names)))
+    if orders is not None:
+        lines.append(f'- torque into the load: dominant order {orders.dominant_order:g}, '
+                     f'up to {np.nanmax(orders.amplitude):.1f} N·m in the order map')
     return '\n'.join(lines)
 
 
@@ -147,6 +185,9 @@ def log_chain(recording, run):
                       {field: getattr(run, field) for _, _, field, _ in GROUPS})
     sent += viz.log_series(recording, _input_path(run), t, run.inputs)
     Schematic(machine=_machine(run)).log_angles(recording, t, run.angles.T)
-    recording.log(viz.SUMMARY, rr.TextDocument(summary_text(run), media_type='text/markdown'),
-                  static=True)
+    orders = orders_of(run)
+    if orders is not None:
+        _log_orders(recording, orders)
+    recording.log(viz.SUMMARY, rr.TextDocument(summary_text(run, orders),
+                                               media_type='text/markdown'), static=True)
     return sent

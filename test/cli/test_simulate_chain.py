@@ -316,3 +316,50 @@ def test_info_tells_element_parameters_from_the_paper_cars_of_the_same_name(tmp_
     assert as_json['element_non_default']['vehicle.inertia'] == [150.0, 139.0]
     assert 'vehicle.inertia' not in as_json['parameters']
     assert len(as_json['elements']) == 48
+
+
+STEADY = '''duration: 3.0
+parameters:
+  model: {file: config/drivetrain_rwd.yaml}
+  load: {model: constant, torque: 530.4}
+  initial: {speed: 150.0}
+points:
+  - {time: 0.0, torque: 100.0}
+'''
+
+
+def test_the_order_map_of_a_chain_reads_the_forced_response_of_each_order(tmp_path):
+    """
+    A steady drive of the RWD car at 150 rad/s: each order's torque into the vehicle.
+
+    Mg = 100 N·m against a load of 100 · 1.36 · 3.9 N·m: the speed holds. The
+    reference is the linear steady response (core.chain_analysis.forced_response)
+    to each order's amplitude of the table (amplitude + per_mean_torque · Mg)
+    through Assembly.load_springs(): within 3 % (the Hann frames' estimate).
+    The dual-mass flywheel isolates the firing order 2 so well that order 1
+    leads at the tyres. `view` draws the map and the Campbell diagram.
+    """
+    from rerun.chunk import RrdReader
+    from drivetrain_sim.core.chain_analysis import forced_response
+    from drivetrain_sim.core.elements.assembly import assemble
+    from drivetrain_sim.files.chain_recording import read_chain
+    from drivetrain_sim.viz import chain_view
+    scenario = tmp_path / 'steady.yaml'
+    scenario.write_text(STEADY)
+    rec = tmp_path / 'steady.mcap'
+    assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
+    run = read_chain(rec)
+    orders = chain_view.orders_of(run)
+    a = assemble(description.load('config/drivetrain_rwd.yaml'))
+    speed = float(np.mean(np.abs(run.speeds[run.time > 0.5, 0])))
+    assert abs(speed - 150.0) < 5.0
+    for order, amplitude in ((1.0, 0.03 * 100), (2.0, 20 + 1.1 * 100), (4.0, 5 + 0.35 * 100)):
+        response = forced_response(a, [order * speed]).torques[0] @ a.load_springs()
+        expected = abs(response) * amplitude
+        got = float(np.nanmax(orders.amplitude[np.argmin(np.abs(orders.orders - order))]))
+        assert abs(got - expected) <= 0.03 * expected, (order, got, expected)
+    assert orders.dominant_order == 1.0
+    done = _run('view', str(rec), '--save', str(tmp_path / 'x.rrd'))
+    assert done.returncode == 0, done.stderr
+    paths = {chunk.entity_path for chunk in RrdReader(str(tmp_path / 'x.rrd')).store().stream()}
+    assert {'/order/map/image', '/order/campbell/image', '/order/map/axes'} <= paths

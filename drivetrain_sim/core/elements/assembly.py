@@ -119,6 +119,24 @@ class Assembly:
         c = int(np.flatnonzero(row)[0])
         return c, float(row[c])
 
+    def load_springs(self):
+        """
+        Return the weights w (springs) of the torque into the load inertia: Σ w·spring torque.
+
+        The coupling into the vehicle side (the paper's shaft torque M; the
+        RWD car's two tyres): +1 for a spring whose b end is the load inertia
+        (its torque drives it), −1/ratio for one whose a end is.
+        """
+        load = self.names[self.load]
+        weights = np.zeros(len(self.spring_names))
+        for k, name in enumerate(self.spring_names):
+            for spring in self.description.element(name).springs():
+                if spring.b == load:
+                    weights[k] += 1.0
+                elif spring.a == load:
+                    weights[k] -= 1.0 / spring.ratio
+        return weights
+
     def state_matrix(self):
         """
         First-order form x' = A·x + B·u, x = (q1, q1', q2, q2', …), u = (Te, −Tload).
