@@ -103,10 +103,6 @@ class DrivetrainNode(ParametersMixin, InputsMixin, LoopMixin, LockstepMixin, Pub
             self.runtime = Runtime(values)
             self.chain = None
         else:
-            if values['rerun.mode'] != 'off':
-                raise ParameterError(
-                    f"rerun.mode = '{values['rerun.mode']}' is not allowed with model.file: "
-                    "the viewer shows the paper's three-mass car only; use rerun.mode off")
             values['model.description'] = text      # the recording carries the description
             self.runtime = ChainRuntime(description, values)
             self.chain = node_chain.ChainOutputs(self.runtime.assembly)

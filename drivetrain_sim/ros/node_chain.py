@@ -22,6 +22,9 @@ as CDR bytes (files/cdr_encode), stamped as the paper car's (docs/interface.md):
   name (twist φ_a/ratio − φ_b, its rate, its torque), engine and load
   torque, vehicle speed, the inputs in effect;
 - /clock in fast mode.
+
+With rerun.mode other than off the cycles also stream to rerun, every
+inertia and spring by name (viewer(), show(): viz/chain_live.py).
 """
 
 import numpy as np
@@ -56,6 +59,20 @@ def start_description(overrides):
     return description, text
 
 
+def viewer(chain, mode, url=None, path=None):
+    """
+    Return the node's rerun logger: a chain's by name (viz.chain_live), else the paper car's.
+
+    chain: the node's ChainOutputs, or None. Imported here: rerun costs
+    ~150 MiB and 1.4 s, which a node without it need not pay.
+    """
+    if chain is None:
+        from ..viz.live import LiveLogger
+        return LiveLogger(mode, url=url, path=path)
+    from ..viz.chain_live import ChainLiveLogger
+    return ChainLiveLogger(chain.assembly, mode, url=url, path=path)
+
+
 def _absorber(assembly):
     """Return the name of the absorber the three-mass topics report, or None."""
     absorbers = [a.name for a in assembly.description.absorbers]
@@ -77,18 +94,14 @@ class ChainOutputs:
         self.state = StateEncoder(a.names, a.spring_names)
         self.absorber = _absorber(a)
         self.absorber_state = cdr_encode.joint_state_layout(('absorber_twist',))
-        # The springs acting on the load inertia: +1 where it is their b end (the
-        # spring's torque drives it), -1/ratio where it is their a end.
-        load = a.names[a.load]
-        loads = np.zeros(len(a.spring_names))
-        for k, name in enumerate(a.spring_names):
-            element = a.description.element(name)
-            between = getattr(element, 'between', ())
-            if len(between) == 2 and between[1] == load:
-                loads[k] = 1.0
-            elif len(between) == 2 and between[0] == load:
-                loads[k] = -1.0 / getattr(element, 'ratio', 1.0)
-        self.load_springs = loads
+        # The springs acting on the load inertia (drivetrain/shaft_torque).
+        self.load_springs = a.load_springs()
+
+    def show(self, viewer, out, vehicle_speed, runtime):
+        """Queue a batch of cycles to the node's ChainLiveLogger, with the inputs they ran on."""
+        throttle = runtime.inputs.throttle
+        viewer.add_rows(out.time, out, vehicle_speed, 0.0 if throttle is None else throttle,
+                        runtime.sim.mean_torque)
 
     def encode(self, out, stamps, vehicle_speed, with_clock, inputs):
         """

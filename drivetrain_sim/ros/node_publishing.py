@@ -173,6 +173,8 @@ class PublishingMixin:
             self.recorder.write_block([self._chain_publishers[r].topic_name for r in roles],
                                       stamps, [datas[r] for r in roles])
         self._published += len(stamps)
+        if self.viewer is not None:
+            self.chain.show(self.viewer, out, speeds, self.runtime)
 
     def _publish_block(self, publisher, rows):
         """Publish each row of an (n, size) uint8 array: the handle held, the bytes as they are."""

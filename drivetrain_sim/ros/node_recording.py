@@ -7,6 +7,7 @@ Both run on their own threads and neither can stop the loop when it fails.
 import os
 
 from . import messages as M
+from . import node_chain
 from ..files import output_encoding as E
 from ..core.model import ParameterError
 from .recorder import default_path, Recorder
@@ -55,11 +56,9 @@ class RecordingMixin:
             base = self.recorder.status()['path'] if self.recorder is not None else None
             path = os.path.splitext(base)[0] + '.rrd' if base else \
                 os.path.splitext(default_path())[0] + '.rrd'
-        # Imported here: rerun costs ~150 MiB and 1.4 s, which a node without it need not pay.
-        from ..viz.live import LiveLogger
         try:
-            viewer = LiveLogger(values['rerun.mode'], url=values['rerun.url'] or None,
-                                path=path)
+            viewer = node_chain.viewer(self.chain, values['rerun.mode'],
+                                       url=values['rerun.url'] or None, path=path)
         except ValueError as error:
             raise ParameterError(f'rerun: {error}') from None
         status = viewer.status()

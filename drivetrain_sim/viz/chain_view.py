@@ -9,11 +9,15 @@ entity paths named after the elements, on the sim_time timeline:
 - chain/torque/NAME: every spring's torque, N·m;
 - chain/twist/NAME: every spring's twist φa/ratio − φb, rad;
 - input/throttle (1) or input/torque (N·m): the input of each tick;
-- summary: the peak |torque| of every spring and the engine's speed range.
+- summary: the peak |torque| of every spring, the engine's speed range and
+  the dominant order;
+- schematic/...: the chain's machine picture (chain_schematic.py);
+- order/map, order/campbell: core.order_map of the torque into the load
+  inertia (the node's drivetrain/shaft_torque) over the engine's speed.
 
-The blueprint has a time-series view of each group, and the views are those
-of view.py's file or viewer (this module logs; view.py sinks it). The three-
-mass schematic and order map are the paper car's, not drawn here.
+The blueprint has a time-series view of each group (views(): the live view
+of chain_live.py has the same), and the views are those
+of view.py's file or viewer (this module logs; view.py sinks it).
 """
 
 import os
@@ -22,7 +26,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from . import chain_schematic
 from . import live as viz
+from .schematic import Schematic, SCHEMATIC_ROOT
+from ..core.elements.assembly import assemble
 from ..files import description as D
 
 #: (group, unit, the ChainRun field, the names' field) of the logged series.
@@ -43,25 +50,100 @@ def _input_path(run):
     return 'input/throttle' if run.input_topic.endswith('throttle') else 'input/torque'
 
 
-def blueprint(run):
-    """Return the blueprint: speeds and spring torques on the left, angles and twists right."""
+#: (entity path, legend name, unit) of the inputs a chain's view can show.
+INPUTS = {'input/throttle': ('throttle', '1'), 'input/torque': ('torque input', 'N·m')}
+
+
+def views(names, spring_names, inputs, window=None):
+    """
+    Return the blueprint's layout of a chain: speeds and spring torques left, the rest right.
+
+    names, spring_names: the Assembly's inertias and springs (every element
+    kind's outputs show up by name); inputs: entity paths of INPUTS;
+    window: seconds of sim_time behind the cursor (a live run; None: all).
+    """
+    by_group = {'names': names, 'spring_names': spring_names}
+
     def series(group, unit):
-        names = getattr(run, dict((g, n) for g, _, _, n in GROUPS)[group])
-        return rrb.TimeSeriesView(origin='/', name=f'{group}, {unit}',
-                                  contents=['+ /' + path_of(group, n) for n in names],
-                                  plot_legend=rrb.PlotLegend(visible=True))
-    unit = '1' if run.input_topic.endswith('throttle') else 'N·m'
+        members = by_group[dict((g, n) for g, _, _, n in GROUPS)[group]]
+        return viz.series_view(f'{group}, {unit}', [path_of(group, n) for n in members],
+                               window)
     left = rrb.Vertical(series('speed', 'rad/s'), series('torque', 'N·m'))
-    right = rrb.Vertical(series('angle', 'rad'), series('twist', 'rad'),
-                         rrb.TimeSeriesView(origin='/', name=f'input, {unit}',
-                                            contents=['+ /' + _input_path(run)]),
-                         rrb.TextDocumentView(origin='/' + viz.SUMMARY, name='summary'))
-    return rrb.Blueprint(rrb.Horizontal(left, right),
+    right = [series('angle', 'rad'), series('twist', 'rad')]
+    right += [viz.series_view(f'{INPUTS[p][0]}, {INPUTS[p][1]}', [p], window, legend=False)
+              for p in inputs]
+    return left, right
+
+
+def machine_view(machine):
+    """Return the 2-D view of a chain's schematic (chain_schematic.Machine)."""
+    return rrb.Spatial2DView(origin='/' + SCHEMATIC_ROOT,
+                             name='machine (marks and bars × twist factor)',
+                             visual_bounds=rrb.VisualBounds2D(x_range=machine.bounds[0],
+                                                              y_range=machine.bounds[1]))
+
+
+def _machine(run):
+    return chain_schematic.machine(assemble(D.from_values(run.parameters)))
+
+
+def blueprint(run):
+    """Return the offline blueprint of a ChainRun: its machine, views, orders and summary."""
+    left, right = views(run.names, run.spring_names, [_input_path(run)])
+    left = rrb.Vertical(machine_view(_machine(run)), left, row_shares=[1.0, 2.0])
+    right.append(rrb.Tabs(
+        rrb.Spatial2DView(origin='/' + viz.ORDER_MAP,
+                          name='order map: |FFT| of the torque into the load'),
+        rrb.Spatial2DView(origin='/' + viz.CAMPBELL,
+                          name='Campbell: |FFT| over frequency and engine speed'),
+        rrb.TextDocumentView(origin='/' + viz.SUMMARY, name='summary')))
+    return rrb.Blueprint(rrb.Horizontal(left, rrb.Vertical(*right)),
                          rrb.TimePanel(timeline=viz.SIM_TIME), collapse_panels=False)
 
 
-def summary_text(run):
-    """Return the drive summary (markdown): spring peaks, engine speed range."""
+def log_styles(recording, names, spring_names, inputs):
+    """Log the static legend name (with unit) and colour of every series of a chain."""
+    by_group = {'names': names, 'spring_names': spring_names}
+    for group, unit, _, names_field in GROUPS:
+        for k, name in enumerate(by_group[names_field]):
+            recording.log(path_of(group, name),
+                          viz.series_lines(f'{name} {group}, {unit}',
+                                           _PALETTE[k % len(_PALETTE)]), static=True)
+    for path in inputs:
+        recording.log(path, viz.series_lines(f'{INPUTS[path][0]}, {INPUTS[path][1]}',
+                                             (235, 235, 235)), static=True)
+
+
+def orders_of(run):
+    """
+    Return the core.order_map.OrderMap of the torque into the load inertia, or None.
+
+    The torque: Assembly.load_springs() over the spring torques (the node's
+    drivetrain/shaft_torque; the RWD car's two tyres) against the engine
+    inertia's speed; None for a run too short for one frame.
+    """
+    from ..core.order_map import order_map
+    assembly = assemble(D.from_values(run.parameters))
+    engine = run.speeds[:, run.names.index(assembly.names[assembly.engine])]
+    if run.stamps.size <= 8:
+        return None
+    try:
+        return order_map(run.time, run.torques @ assembly.load_springs(), engine)
+    except ValueError:
+        return None
+
+
+def _log_orders(recording, orders):
+    from .view import log_map
+    speed_label = 'engine speed, rad/s (× 9.55 = rpm)'
+    log_map(recording, viz.ORDER_MAP, orders.amplitude, orders.orders, orders.speeds,
+            'order', speed_label, lambda v: f'{v:g}')
+    log_map(recording, viz.CAMPBELL, orders.campbell, orders.frequencies, orders.speeds,
+            'frequency, rad/s', speed_label, lambda v: f'{v:g}')
+
+
+def summary_text(run, orders=None):
+    """Return the drive summary (markdown): spring peaks, engine speed range, dominant order."""
     lines = ['## drive summary (a described drivetrain)', '',
              f'- file: `{os.path.basename(run.path)}`, namespace `{run.namespace or "/"}`',
              f'- {len(run.names)} inertias, {len(run.spring_names)} springs, '
@@ -73,24 +155,39 @@ def summary_text(run):
     lines.append('- peak |torque|: ' + ', '.join(
         f'{name} {np.max(np.abs(run.torques[:, k])):.1f} N·m'
         for k, name in enumerate(run.spring_names)))
+    if orders is not None:
+        lines.append(f'- torque into the load: dominant order {orders.dominant_order:g}, '
+                     f'up to {np.nanmax(orders.amplitude):.1f} N·m in the order map')
     return '\n'.join(lines)
+
+
+def log_groups(recording, times, names, spring_names, blocks):
+    """
+    Send every inertia's and spring's series; return the values sent.
+
+    blocks: {'speeds'|'angles'|'torques'|'twists': (ticks, n) array}, the
+    columns in the order of names (inertias) or spring_names.
+    """
+    by_group = {'names': names, 'spring_names': spring_names}
+    sent = 0
+    for group, _, field, names_field in GROUPS:
+        block = blocks[field]
+        for k, name in enumerate(by_group[names_field]):
+            sent += viz.log_series(recording, path_of(group, name), times, block[:, k])
+    return sent
 
 
 def log_chain(recording, run):
     """Log a files.chain_recording.ChainRun to `recording`; return the values sent."""
     t = run.time
-    sent = 0
-    for group, unit, field, names_field in GROUPS:
-        block = getattr(run, field)
-        for k, name in enumerate(getattr(run, names_field)):
-            path = path_of(group, name)
-            recording.log(path, viz.series_lines(f'{name} {group}, {unit}',
-                                                 _PALETTE[k % len(_PALETTE)]), static=True)
-            sent += viz.log_series(recording, path, t, block[:, k])
-    path = _input_path(run)
-    recording.log(path, viz.series_lines(run.input_topic.split('/')[-1], (235, 235, 235)),
-                  static=True)
-    sent += viz.log_series(recording, path, t, run.inputs)
-    recording.log(viz.SUMMARY, rr.TextDocument(summary_text(run), media_type='text/markdown'),
-                  static=True)
+    log_styles(recording, run.names, run.spring_names, [_input_path(run)])
+    sent = log_groups(recording, t, run.names, run.spring_names,
+                      {field: getattr(run, field) for _, _, field, _ in GROUPS})
+    sent += viz.log_series(recording, _input_path(run), t, run.inputs)
+    Schematic(machine=_machine(run)).log_angles(recording, t, run.angles.T)
+    orders = orders_of(run)
+    if orders is not None:
+        _log_orders(recording, orders)
+    recording.log(viz.SUMMARY, rr.TextDocument(summary_text(run, orders),
+                                               media_type='text/markdown'), static=True)
     return sent

@@ -234,9 +234,25 @@ def test_view_of_a_described_recording_shows_every_inertia_and_spring_by_name(tm
             assert series[f'/chain/torque/{name}'][stamp] == springs[k].effort[j]
             assert series[f'/chain/twist/{name}'][stamp] == springs[k].position[j]
     assert all(len(series[f'/chain/speed/{n}']) == 200 for n in joints[0].name)
+    # The machine: a disc an inertia, its mark from the disc's centre, 30 frames a second.
+    from drivetrain_sim.core.elements.assembly import assemble
+    from drivetrain_sim.viz.chain_schematic import machine
+    frames = {}
+    for chunk in RrdReader(str(tmp_path / 'x.rrd')).store().stream():
+        if chunk.entity_path == '/schematic/marks' and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            frames.update(zip(batch.column('sim_time').cast(pa.int64()).to_numpy().tolist(),
+                              batch.column('LineStrips2D:strips').to_pylist()))
+    discs = machine(assemble(description.load('config/drivetrain_rwd.yaml'))).discs
+    assert len(discs) == 9 and 5 <= len(frames) <= 7, sorted(frames)
+    for strips in frames.values():       # rerun keeps float32: 1e-6 of the picture
+        marks = np.array(strips)
+        assert np.allclose(marks[:, 0], [d[1] for d in discs], rtol=0, atol=1e-5)
+        lengths = np.linalg.norm(marks[:, 1] - marks[:, 0], axis=1)
+        assert np.allclose(lengths, [d[2] for d in discs], rtol=0, atol=1e-5)
 
 
-def test_a_described_recording_with_parameter_changes_is_refused_in_one_line(tmp_path):
+def test_a_described_recording_with_a_parameter_change_reruns_it_from_the_tick_after(tmp_path):
     # The same ticks written again by the recorder, with a live change of propshaft.stiffness.
     from drivetrain_sim.ros.recorder import read_parameters, Recorder
     scenario = tmp_path / 'rwd.yaml'
@@ -261,6 +277,100 @@ def test_a_described_recording_with_parameter_changes_is_refused_in_one_line(tmp
     recorder.parameter_change({'propshaft.stiffness': 9000.0}, 50_000_000)
     assert recorder.close()['state'] == 'closed'
     assert len(read_parameters(changed)[1]) == 1
-    refused = _run('simulate', str(changed), '--out', str(tmp_path / 'x.mcap'))
-    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
-    assert '1 parameter changes' in refused.stderr and not (tmp_path / 'x.mcap').exists()
+    done = _run('simulate', str(changed), '--out', str(tmp_path / 'x.mcap'), '--json')
+    assert done.returncode == 0, done.stderr
+    parted = json.loads(done.stdout)['divergence']
+    # The ticks were made without the change: the re-run parts at the first tick after it.
+    assert parted['identical'] is False and abs(parted['time'] - 0.051) < 1e-12, parted
+    changes = read_parameters(tmp_path / 'x.mcap')[1]
+    assert changes == [(50_000_000, {'propshaft.stiffness': 9000.0})]
+    # The same drive in Python, the stiffness changed after the 50th tick.
+    values = dict(P.defaults(), **{'load.final_drive_ratio': 1.0, 'load.wheel_radius': 0.31})
+    engine_map = P.engine_map(values)
+    d = description.load('config/drivetrain_rwd.yaml')
+    sim = ChainSimulator(d, step=5e-4, load=P.road_load(values), compiled=False)
+    sim.set_engine(ThrottleTorque(0.3, engine_map))
+    sim.steady_start(100.0)
+    pedal = np.interp(1e-3 * np.arange(100), [0.0, 2.0], [0.3, 0.9])
+    sim.drive(2, pedal[:50], np.zeros(50), engine_map)
+    sim.set_description(d.with_values({'propshaft.stiffness': 9000.0}))
+    out, _ = sim.drive(2, pedal[50:], np.zeros(50), engine_map)
+    joints = _joint_states(tmp_path / 'x.mcap', '/drivetrain/joint_states')
+    assert len(joints) == 100
+    assert np.allclose(joints[-1].position, out.angles[-1], rtol=1e-9, atol=1e-9)
+    assert np.allclose(joints[-1].velocity, out.speeds[-1], rtol=1e-9, atol=1e-9)
+
+
+def test_info_tells_element_parameters_from_the_paper_cars_of_the_same_name(tmp_path):
+    """The RWD car's inertias engine and vehicle name engine.inertia and vehicle.inertia."""
+    scenario = tmp_path / 'rwd.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_rwd.yaml')
+                        .replace('duration: 2.0', 'duration: 0.05'))
+    rec = tmp_path / 'rwd.mcap'
+    done = _run('simulate', str(scenario), '--out', str(rec), '--set',
+                'propshaft.stiffness=9000', '--set', 'vehicle.inertia=150')
+    assert done.returncode == 0, done.stderr
+    info = _run('info', str(rec))
+    assert info.returncode == 0, info.stderr
+    lines = info.stdout.splitlines()
+    elements = lines.index("  element parameters that differ from the description's values "
+                           '(2 of 48):')
+    assert lines[elements + 1:elements + 3] == [
+        "    propshaft.stiffness = 9000.0  (the description's 12000.0)",
+        "    vehicle.inertia = 150.0  (the description's 139.0)"]
+    # Not among the node's parameters with the paper car's default (15.5 kg·m²).
+    assert not any('(default 15.5)' in line for line in lines), info.stdout
+    (which,) = [line for line in lines if line.startswith('  which is which:')]
+    assert 'engine.inertia, vehicle.inertia here are element parameters' in which
+    as_json = json.loads(_run('info', str(rec), '--json').stdout)
+    assert as_json['shadowed'] == ['engine.inertia', 'vehicle.inertia']
+    assert as_json['element_non_default']['vehicle.inertia'] == [150.0, 139.0]
+    assert 'vehicle.inertia' not in as_json['parameters']
+    assert len(as_json['elements']) == 48
+
+
+STEADY = '''duration: 3.0
+parameters:
+  model: {file: config/drivetrain_rwd.yaml}
+  load: {model: constant, torque: 530.4}
+  initial: {speed: 150.0}
+points:
+  - {time: 0.0, torque: 100.0}
+'''
+
+
+def test_the_order_map_of_a_chain_reads_the_forced_response_of_each_order(tmp_path):
+    """
+    A steady drive of the RWD car at 150 rad/s: each order's torque into the vehicle.
+
+    Mg = 100 N·m against a load of 100 · 1.36 · 3.9 N·m: the speed holds. The
+    reference is the linear steady response (core.chain_analysis.forced_response)
+    to each order's amplitude of the table (amplitude + per_mean_torque · Mg)
+    through Assembly.load_springs(): within 3 % (the Hann frames' estimate).
+    The dual-mass flywheel isolates the firing order 2 so well that order 1
+    leads at the tyres. `view` draws the map and the Campbell diagram.
+    """
+    from rerun.chunk import RrdReader
+    from drivetrain_sim.core.chain_analysis import forced_response
+    from drivetrain_sim.core.elements.assembly import assemble
+    from drivetrain_sim.files.chain_recording import read_chain
+    from drivetrain_sim.viz import chain_view
+    scenario = tmp_path / 'steady.yaml'
+    scenario.write_text(STEADY)
+    rec = tmp_path / 'steady.mcap'
+    assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
+    run = read_chain(rec)
+    orders = chain_view.orders_of(run)
+    a = assemble(description.load('config/drivetrain_rwd.yaml'))
+    speed = float(np.mean(np.abs(run.speeds[run.time > 0.5, 0])))
+    assert abs(speed - 150.0) < 5.0
+    for order, amplitude in ((1.0, 0.03 * 100), (2.0, 20 + 1.1 * 100), (4.0, 5 + 0.35 * 100)):
+        response = forced_response(a, [order * speed]).torques[0] @ a.load_springs()
+        expected = abs(response) * amplitude
+        got = float(np.nanmax(orders.amplitude[np.argmin(np.abs(orders.orders - order))]))
+        assert abs(got - expected) <= 0.03 * expected, (order, got, expected)
+    assert orders.dominant_order == 1.0
+    done = _run('view', str(rec), '--save', str(tmp_path / 'x.rrd'))
+    assert done.returncode == 0, done.stderr
+    paths = {chunk.entity_path for chunk in RrdReader(str(tmp_path / 'x.rrd')).store().stream()}
+    assert {'/order/map/image', '/order/campbell/image', '/order/map/axes'} <= paths
