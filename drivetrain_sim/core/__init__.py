@@ -24,6 +24,7 @@ __all__ = [
     'model',
     'offline',
     'order_map',
+    'pendulum_step',
     'parameters',
     'plausibility',
     'runtime',

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import chain_step, collocation
+from . import chain_step, collocation, pendulum_step
 from . import kernel as _compiled
 from .elements.assembly import assemble, Assembly, Description
 from .loads import ConstantTorque, ThrottleTorque
@@ -44,6 +44,24 @@ class ChainOutputs:
     load_torque: np.ndarray
     twists: np.ndarray
     twist_rates: np.ndarray
+    #: The pendulum absorbers' names, and (…, pendulums) of their swing φ (rad),
+    #: its speed φ' (rad/s) and their reaction P on the host (N·m).
+    pendulum_names: tuple = ()
+    swings: np.ndarray = None
+    swing_speeds: np.ndarray = None
+    pendulum_torques: np.ndarray = None
+
+    def swing(self, name):
+        """Return the swing angle φ of the pendulum absorber `name`, rad."""
+        return self.swings[..., self.pendulum_names.index(name)]
+
+    def swing_speed(self, name):
+        """Return the swing speed φ' of the pendulum absorber `name`, rad/s."""
+        return self.swing_speeds[..., self.pendulum_names.index(name)]
+
+    def pendulum_torque(self, name):
+        """Return the reaction P of the pendulum absorber `name` on its host, N·m."""
+        return self.pendulum_torques[..., self.pendulum_names.index(name)]
 
     def angle(self, name):
         """Return the angle of the inertia `name`."""
@@ -87,6 +105,8 @@ class ChainSimulator:
         self._steps = 0
         self.time = 0.0
         self.z = np.zeros(2 * self.assembly.size + 2)
+        #: The pendulum absorbers' states, (φ, φ') a row (Assembly.pendulums order).
+        self.w = np.zeros((len(self.assembly.pendulums), 2))
         self._refresh()
 
     def _set_assembly(self, description):
@@ -94,6 +114,7 @@ class ChainSimulator:
         self.assembly = a
         self._a, self._b = a.state_matrix()
         self._matrices = None
+        self._pendulum_matrices = None
         self.engine_at = a.coordinate_of(a.engine)
         self.load_at = a.coordinate_of(a.load)
 
@@ -106,7 +127,8 @@ class ChainSimulator:
         """Change quantities from the next step on (the same elements; angles stay)."""
         old = self.assembly
         self._set_assembly(description)
-        if self.assembly.names != old.names or self.assembly.coordinates != old.coordinates:
+        if (self.assembly.names != old.names or self.assembly.coordinates != old.coordinates
+                or len(self.assembly.pendulums) != len(old.pendulums)):
             self._set_assembly(old)
             raise ValueError('set_description: the elements must stay the same '
                              '(only their quantities can change while running)')
@@ -149,14 +171,21 @@ class ChainSimulator:
         self.z[:2 * n:2] = q
         self.z[1:2 * n:2] = rigid * (speed / (fe * rigid[ce]))
         self.crank_offset = -fe * q[ce]
+        self.w[:] = 0.0
         self._set_time(0.0)
         self._refresh()
 
-    def set_state(self, x: ArrayLike, crank_angle: float = 0.0, time: float = 0.0) -> None:
-        """Set x = (q1, q1', …) and the crank angle of the present state."""
+    def set_state(self, x: ArrayLike, crank_angle: float = 0.0, time: float = 0.0,
+                  pendulums: ArrayLike | None = None) -> None:
+        """Set x = (q1, q1', …), the crank angle and the pendulums' (φ, φ') (None: kept)."""
         x = np.asarray(x, float)
         if x.shape != (2 * self.assembly.size,) or not np.all(np.isfinite(x)):
             raise ValueError(f'state must be {2 * self.assembly.size} finite numbers')
+        if pendulums is not None:
+            w = np.asarray(pendulums, float)
+            if w.shape != self.w.shape or not np.all(np.isfinite(w)):
+                raise ValueError(f'pendulums must be {self.w.shape} finite numbers')
+            self.w[:] = w
         self.z[:-2] = x
         ce, fe = self.engine_at
         self.crank_offset = crank_angle - fe * x[2 * ce]
@@ -165,7 +194,7 @@ class ChainSimulator:
 
     def is_finite(self) -> bool:
         """Tell whether every state is a finite number."""
-        return bool(np.all(np.isfinite(self.z)))
+        return bool(np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.w)))
 
     def _set_time(self, time):
         self._time_origin = float(time)
@@ -186,6 +215,13 @@ class ChainSimulator:
             self._matrices = collocation.step_matrices_of(self._a, self._b, self.h)
         return self._matrices
 
+    def pendulum_matrices(self):
+        """Return the pendulum_step.PendulumMatrices of the chain at h (cached)."""
+        if self._pendulum_matrices is None:
+            self._pendulum_matrices = pendulum_step.pendulum_matrices(
+                self.assembly, self._a, self.h)
+        return self._pendulum_matrices
+
     def torques(self):
         """Return the ChainTorques in force."""
         return chain_step.ChainTorques(self.engine, self.load, self.description.orders,
@@ -199,12 +235,16 @@ class ChainSimulator:
     @property
     def _fits(self):
         """Tell whether the kernel is there and takes a chain this long (else: Python)."""
-        return (self._kernel is not None
+        return (self._kernel is not None and not self.assembly.pendulums
                 and len(self.z) - 2 <= _compiled.CHAIN_MAX_STATES)
 
     def step(self):
         """Advance one physics step h in Python (the reference)."""
-        self.z = chain_step.step(self.z, self.step_matrices(), self.torques())
+        if self.assembly.pendulums:
+            self.z, self.w = pendulum_step.step(self.z, self.w, self.step_matrices(),
+                                                self.pendulum_matrices(), self.torques())
+        else:
+            self.z = chain_step.step(self.z, self.step_matrices(), self.torques())
         self._steps += 1
         self.time = self._time_origin + self._steps * self.h
 
@@ -225,6 +265,7 @@ class ChainSimulator:
             raise ValueError(f'n = {n} must be a multiple of every = {every}')
         count = n // every
         zs = np.empty((count, len(self.z)))
+        ws = np.empty((count,) + self.w.shape)
         start = self._steps
         if self.compiled and count:
             self._run_compiled(np.array([n], np.int64), zs, every)
@@ -233,8 +274,9 @@ class ChainSimulator:
                 for _ in range(every):
                     self.step()
                 zs[k] = self.z
+                ws[k] = self.w
         times = self._time_origin + self.h * (start + every * np.arange(1, count + 1))
-        return self.outputs_of(zs, times)
+        return self.outputs_of(zs, times, ws)
 
     def drive(self, steps_per_cycle, throttle, torque, engine_map, every=1):
         """
@@ -257,6 +299,7 @@ class ChainSimulator:
         start = self._steps
         is_throttle = ~np.isnan(throttle)
         zs = np.empty((cycles, len(self.z)))
+        ws = np.empty((cycles,) + self.w.shape)
         if self._fits and _compiled.Kernel.supports_map(engine_map, self.load):
             self._kernel.set_map(engine_map)
             done = self._run_compiled(ends, zs, 0, is_throttle.astype(np.int8),
@@ -273,12 +316,13 @@ class ChainSimulator:
                 for _ in range(int(steps[c])):
                     self.step()
                 zs[c] = self.z
+                ws[c] = self.w
                 done += 1
                 if not self.is_finite():
                     break
         rows = np.arange(every - 1, done, every)
         times = self._time_origin + self.h * (start + ends[rows])
-        return self.outputs_of(zs[rows], times), done
+        return self.outputs_of(zs[rows], times, ws[rows]), done
 
     def _run_compiled(self, ends, out, every, modes=None, values=None):
         k = self._kernel
@@ -296,10 +340,14 @@ class ChainSimulator:
     # -- outputs ---------------------------------------------------------
     def outputs(self) -> ChainOutputs:
         """Return the outputs of the present state."""
-        return self.outputs_of(self.z, self.time)
+        return self.outputs_of(self.z, self.time, self.w)
 
-    def outputs_of(self, z, time) -> ChainOutputs:
-        """Return the outputs of a state (2n+2,) or a sequence of them (m, 2n+2)."""
+    def outputs_of(self, z, time, w=None) -> ChainOutputs:
+        """
+        Return the outputs of a state (2n+2,) or a sequence of them (m, 2n+2).
+
+        w: the pendulums' states with them, (…, pendulums, 2) (None: at rest).
+        """
         a = self.assembly
         z = np.asarray(z)
         q, v = z[..., 0:-2:2], z[..., 1:-2:2]
@@ -310,10 +358,34 @@ class ChainSimulator:
         engine_angle, engine_speed = angles[..., a.engine], speeds[..., a.engine]
         t = self.torques()
         excitation = t.excitation_many(engine_angle, engine_speed, mean)
+        engine_torque = mean + excitation
+        pendulums = self._pendulum_outputs(z, w, engine_torque)
         return ChainOutputs(time=np.asarray(time, float), names=a.names,
                             spring_names=a.spring_names, angles=angles, speeds=speeds,
-                            torques=torques, engine_torque=mean + excitation,
-                            load_torque=z[..., -1], twists=twists, twist_rates=rates)
+                            torques=torques, engine_torque=engine_torque,
+                            load_torque=z[..., -1], twists=twists, twist_rates=rates,
+                            **pendulums)
+
+    def _pendulum_outputs(self, z, w, engine_torque):
+        """Return the pendulums' swings, their speeds and reactions P (the hosts' θ'' exact)."""
+        a = self.assembly
+        shape = z.shape[:-1] + (len(a.pendulums),)
+        w = np.zeros(shape + (2,)) if w is None else np.asarray(w, float).reshape(shape + (2,))
+        if not a.pendulums:
+            return dict(pendulum_names=(), swings=w[..., 0], swing_speeds=w[..., 1],
+                        pendulum_torques=np.zeros(shape))
+        pm = self.pendulum_matrices()
+        x = z[..., :-2].reshape(-1, z.shape[-1] - 2)
+        u = np.stack([np.ravel(engine_torque), -np.ravel(z[..., -1])], axis=-1)
+        rest = (x @ self._a.T + u @ self._b.T)[:, 1::2]
+        flat = w.reshape(-1, len(a.pendulums), 2)
+        reactions = np.empty(flat.shape[:2])
+        for row in range(len(x)):
+            speeds = [f * x[row, 2 * c + 1] for c, f in zip(pm.coordinate, pm.factor)]
+            _, reactions[row] = pendulum_step.host_accelerations(pm, flat[row], speeds,
+                                                                 rest[row])
+        return dict(pendulum_names=tuple(e.name for e in pm.elements), swings=w[..., 0],
+                    swing_speeds=w[..., 1], pendulum_torques=reactions.reshape(shape))
 
 
 def _rigid_mode(a: Assembly) -> np.ndarray:

@@ -7,7 +7,10 @@ The format (docs/model.md, "Described drivetrains"), SI units::
     couplings:                                              # spring_damper unless kind: gear
       - {name: propshaft, between: [gearbox_out, pinion], stiffness: 12000.0, damping: 1.0}
       - {name: final_drive, kind: gear, between: [pinion, differential], ratio: 3.9}
-    absorbers: [{name: absorber, on: engine, stiffness: 200.0, inertia: 0.005, damping: 0.05}]
+    absorbers:                                              # spring_absorber unless kind: …
+      - {name: absorber, on: engine, stiffness: 200.0, inertia: 0.005, damping: 0.05}
+      - {name: pendulum, kind: pendulum_absorber, on: flywheel, order: 2.0, mass: 1.0,
+         length: 0.02, damping: 0.001, travel: 1.0}
     excitation: {orders: [{order: 2.0, amplitude: 50.0, phase: 0.0}, …]}
     engine: engine        # where the engine torque acts (default: the first inertia)
     load: vehicle         # where the road load acts (default: the last inertia)
@@ -22,15 +25,19 @@ from ..core.elements.assembly import assemble, Description
 from ..core.elements.excitation import default_name, Order
 from ..core.elements.gear import IdealGear
 from ..core.elements.inertia import Inertia
+from ..core.elements.pendulum import PendulumAbsorber
 from ..core.elements.spring_damper import SpringDamper
 from ..core.errors import suggest, UserError
 from ..core.model import ParameterError
 
 #: The element kinds a coupling may be, by the word of its `kind` key.
 COUPLINGS = {'spring_damper': SpringDamper, 'gear': IdealGear}
+#: The element kinds an absorber may be, by the word of its `kind` key.
+ABSORBERS = {'spring_absorber': SpringAbsorber, 'pendulum_absorber': PendulumAbsorber}
 #: The keys each kind takes besides its quantities.
 _LINKS = {Inertia: ('name',), SpringDamper: ('name', 'kind', 'between'),
-          IdealGear: ('name', 'kind', 'between'), SpringAbsorber: ('name', 'on'),
+          IdealGear: ('name', 'kind', 'between'), SpringAbsorber: ('name', 'kind', 'on'),
+          PendulumAbsorber: ('name', 'kind', 'on'),
           Order: ('name', 'speeds', 'scale')}
 _TOP = ('inertias', 'couplings', 'absorbers', 'excitation', 'engine', 'load')
 
@@ -83,8 +90,9 @@ def parse(tree) -> Description:
         if key not in _TOP:
             raise ParameterError(f'unknown key {key!r}{_hint(key, _TOP)}')
     inertias = tuple(_element(Inertia, e, 'inertias') for e in _list(tree, 'inertias'))
-    couplings = tuple(_coupling(e) for e in _list(tree, 'couplings'))
-    absorbers = tuple(_element(SpringAbsorber, e, 'absorbers')
+    couplings = tuple(_kind(COUPLINGS, 'spring_damper', e, 'couplings')
+                      for e in _list(tree, 'couplings'))
+    absorbers = tuple(_kind(ABSORBERS, 'spring_absorber', e, 'absorbers')
                       for e in _list(tree, 'absorbers'))
     excitation = tree.get('excitation') or {}
     if not isinstance(excitation, dict) or set(excitation) - {'orders'}:
@@ -112,12 +120,13 @@ def _hint(name, known):
     return suggest(name, known) or f' (known: {", ".join(known)})'
 
 
-def _coupling(entry):
-    kind = entry.get('kind', 'spring_damper') if isinstance(entry, dict) else None
-    if kind not in COUPLINGS:
+def _kind(kinds, default, entry, where):
+    """One element of a list whose entries name their kind (kinds: word -> class)."""
+    kind = entry.get('kind', default) if isinstance(entry, dict) else None
+    if kind not in kinds:
         name = entry.get('name', '?') if isinstance(entry, dict) else '?'
-        raise ParameterError(f'{name}.kind = {kind!r} is not allowed{_hint(kind, COUPLINGS)}')
-    return _element(COUPLINGS[kind], entry, 'couplings')
+        raise ParameterError(f'{name}.kind = {kind!r} is not allowed{_hint(kind, kinds)}')
+    return _element(kinds[kind], entry, where)
 
 
 def _element(cls, entry, where):

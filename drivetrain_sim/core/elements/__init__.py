@@ -6,7 +6,9 @@ says what it adds to the assembled chain (assembly.py): inertias, rigid
 constraints (an ideal gear), springs and dampers, as the components of
 Modelica's Mechanics.Rotational and openTorsion's elements do. An element
 whose torque depends on the state in a way the linear matrices cannot hold
-(a clutch, backlash) will add it through Element.torque; none does yet.
+(a pendulum absorber's own states; a clutch, backlash) adds it through
+Element.torque, which the steppers take for the kinds of
+assembly.STEPPED_TORQUES.
 numpy only; no ROS, no YAML.
 """
 
@@ -17,5 +19,6 @@ __all__ = [
     'excitation',
     'gear',
     'inertia',
+    'pendulum',
     'spring_damper',
 ]

@@ -24,7 +24,11 @@ from ..model import Drivetrain, ParameterError
 from .absorber import SpringAbsorber
 from .excitation import Order
 from .inertia import Inertia
+from .pendulum import PendulumAbsorber
 from .spring_damper import SpringDamper
+
+#: The element kinds with a state-dependent torque that the steppers take.
+STEPPED_TORQUES = (PendulumAbsorber,)
 
 
 @dataclass(frozen=True)
@@ -33,7 +37,7 @@ class Description:
     A drivetrain as a user describes it (files.description reads it from YAML).
 
     inertias from the engine to the road; couplings: SpringDamper and
-    IdealGear; absorbers: SpringAbsorber; orders: the engine's Order table;
+    IdealGear; absorbers: SpringAbsorber and PendulumAbsorber; orders: the engine's Order table;
     engine, load: the inertias the engine torque and the road load act on
     (empty: the first and the last of `inertias`).
     """
@@ -107,6 +111,8 @@ class Assembly:
     spring_damping: np.ndarray
     engine: int
     load: int
+    #: The pendulum absorbers: (element, coordinate, factor) of each host, θ = factor·q.
+    pendulums: tuple = ()
 
     @property
     def size(self):
@@ -115,9 +121,7 @@ class Assembly:
 
     def coordinate_of(self, index):
         """Return (coordinate, factor) of inertia `index`: φ = factor·q[coordinate]."""
-        row = self.transform[index]
-        c = int(np.flatnonzero(row)[0])
-        return c, float(row[c])
+        return _coordinate_of(self.transform, index)
 
     def state_matrix(self):
         """
@@ -177,7 +181,7 @@ def assemble(d: Description) -> Assembly:
             if other not in names or other in {a.name for a in d.absorbers}:
                 raise ParameterError(f'{e.name}: ' + unknown_name(
                     other, [i.name for i in d.inertias], 'inertia'))
-        if e.torque() is not None:
+        if e.torque() is not None and not isinstance(e, STEPPED_TORQUES):
             raise ParameterError(f'{e.name}: a {e.KIND} adds a state-dependent torque, '
                                  'which the steppers do not take yet')
         if isinstance(e, SpringDamper) and len(set(e.between)) != 2:
@@ -205,13 +209,23 @@ def assemble(d: Description) -> Assembly:
         stiffness += s.stiffness * np.outer(g, g)
         damping += s.damping * np.outer(g, g)
     _check_connected(d, coordinates, stiffness, names)
+    pendulums = tuple((e,) + _coordinate_of(t, names.index(e.on)) for e in d.absorbers
+                      if isinstance(e, PendulumAbsorber))
     return Assembly(
         description=d, names=tuple(names), coordinates=tuple(coordinates), transform=t,
         mass=mass, damping=damping, stiffness=stiffness,
         spring_names=tuple(n for n, _ in springs), twists=twists,
         spring_stiffness=np.array([s.stiffness for _, s in springs]),
         spring_damping=np.array([s.damping for _, s in springs]),
-        engine=names.index(d.engine_inertia), load=names.index(d.load_inertia))
+        engine=names.index(d.engine_inertia), load=names.index(d.load_inertia),
+        pendulums=pendulums)
+
+
+def _coordinate_of(transform, index):
+    """Return (coordinate, factor) of inertia `index`, as Assembly.coordinate_of."""
+    row = transform[index]
+    c = int(np.flatnonzero(row)[0])
+    return c, float(row[c])
 
 
 def _check_connected(d, coordinates, stiffness, names):
