@@ -709,9 +709,440 @@ done:
     return result;
 }
 
+/* ---------------------------------------------------------------------------
+ * A chain with pendulum absorbers (pendulum_step.py): chain_step's
+ * collocation with each pendulum's reaction P one more stage torque, the
+ * swings by RK4 sub-steps against the host's speed quartic. The pendulums
+ * buffer: the PH_* header, PD_STRIDE numbers a pendulum, then their weights
+ * (count x 2 x n2), stage weights (count x 2 x 2 x n2), the quartic's map
+ * (5 x 5) and the three intervals of the step (kernel.pack_pendulums).
+ */
+enum { PH_COUNT, PH_H, PH_PHASE, PH_MAX_SUBSTEPS, PH_SIZE };
+enum {
+    PD_COORDINATE, PD_FACTOR, PD_PER_MASS, PD_RATIO, PD_SWING_INERTIA, PD_HOST_INERTIA,
+    PD_DAMPING, PD_TRAVEL, PD_STOP_STIFFNESS, PD_STRIDE
+};
+#define MAX_PENDULUMS 8
+
+typedef struct {
+    const double *e;            /* the rows, PD_STRIDE a pendulum */
+    const double *weights, *stage_weights, *poly, *intervals;
+    double *w;                  /* (count, 2): swing and its speed */
+    double h, phase;
+    int count, max_substeps;
+} Pendulums;
+
+/* PendulumAbsorber.internal: damping and the stops on the swing. */
+static inline double pd_internal(const double *e, double swing, double rate)
+{
+    double excess = fabs(swing) - e[PD_TRAVEL];
+    double stop = excess > 0.0 ? copysign(e[PD_STOP_STIFFNESS] * excess, swing) : 0.0;
+    return e[PD_DAMPING] * rate + stop;
+}
+
+/* PendulumAbsorber.swing_acceleration. */
+static inline double pd_swing_acceleration(const double *e, double swing, double rate,
+                                           double speed, double acceleration)
+{
+    double rho = e[PD_RATIO];
+    return -(1.0 + rho * cos(swing)) * acceleration - rho * speed * speed * sin(swing)
+        - pd_internal(e, swing, rate) / e[PD_SWING_INERTIA];
+}
+
+/* PendulumAbsorber.free_torque. */
+static inline double pd_free_torque(const double *e, double swing, double rate, double speed)
+{
+    double rho = e[PD_RATIO], mr2 = e[PD_SWING_INERTIA], s = sin(swing);
+    return mr2 * (1.0 + rho * cos(swing))
+        * (rho * speed * speed * s + pd_internal(e, swing, rate) / mr2)
+        + mr2 * rho * s * (2.0 * speed * rate + rate * rate);
+}
+
+/* Row r of an n2 x n2 matrix times x. */
+static inline double pd_dot(const double *e, int n2, int r, const double *x)
+{
+    const double *er = e + (Py_ssize_t)n2 * r;
+    double sum = 0.0;
+    for (int j = 0; j < n2; j++)
+        sum += er[j] * x[j];
+    return sum;
+}
+
+/* Row r of A·x + B·u. */
+static inline double pd_acceleration(const double *a, const double *b, int n2, int r,
+                                     const double *x, const double u[2])
+{
+    return pd_dot(a, n2, r, x) + (b[2 * r] * u[0] + b[2 * r + 1] * u[1]);
+}
+
+static inline double pd_host_inertia(const double *e, double swing)
+{
+    double s = sin(swing);
+    return e[PD_HOST_INERTIA] * s * s;
+}
+
+/* pendulum_step._horner: the quartic and its derivative at s. */
+static inline void pd_horner(const double c[5], double s, double *v, double *a)
+{
+    *v = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * c[4])));
+    *a = c[1] + s * (2.0 * c[2] + s * (3.0 * c[3] + s * (4.0 * c[4])));
+}
+
+/* pendulum_step.swing: (φ, φ', θ', θ'') at c1 h, c2 h and h. */
+static void pd_swing(const Pendulums *pd, const double *e, const double start[2],
+                     const double c[5], const int counts[3], double ends[3][4])
+{
+    double phi = start[0], rate = start[1], s = 0.0, h = pd->h, v, a;
+    for (int j = 0; j < 3; j++) {
+        double ds = pd->intervals[j] / counts[j], dt = ds * h;
+        for (int i = 0; i < counts[j]; i++) {
+            pd_horner(c, s, &v, &a);
+            double k1p = rate, k1v = pd_swing_acceleration(e, phi, rate, v, a / h);
+            pd_horner(c, s + 0.5 * ds, &v, &a);
+            double k2p = rate + 0.5 * dt * k1v;
+            double k2v = pd_swing_acceleration(e, phi + 0.5 * dt * k1p, k2p, v, a / h);
+            double k3p = rate + 0.5 * dt * k2v;
+            double k3v = pd_swing_acceleration(e, phi + 0.5 * dt * k2p, k3p, v, a / h);
+            pd_horner(c, s + ds, &v, &a);
+            double k4p = rate + dt * k3v;
+            double k4v = pd_swing_acceleration(e, phi + dt * k3p, k4p, v, a / h);
+            phi += dt / 6.0 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p);
+            rate += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            s += ds;
+        }
+        pd_horner(c, s, &v, &a);
+        ends[j][0] = phi;
+        ends[j][1] = rate;
+        ends[j][2] = v;
+        ends[j][3] = a / h;
+    }
+}
+
+/* pendulum_step.substeps. */
+static void pd_substeps(const Pendulums *pd, const double *e, const double w[2], double speed,
+                        int counts[3])
+{
+    double rate = e[PD_RATIO] * speed * speed;
+    if (fabs(w[0]) + fabs(w[1]) * pd->h >= e[PD_TRAVEL])
+        rate += e[PD_STOP_STIFFNESS] / e[PD_SWING_INERTIA];
+    double omega_h = sqrt(rate) * pd->h / pd->phase;
+    for (int j = 0; j < 3; j++) {
+        double n = ceil(pd->intervals[j] * omega_h);
+        counts[j] = n < 1.0 ? 1 : n > pd->max_substeps ? pd->max_substeps : (int)n;
+    }
+}
+
+/* One step of pendulum_step.step. */
+static void pendulum_chain_step(Chain *k, Pendulums *pd)
+{
+    double *z = k->base.z;
+    const double *m = k->base.m;
+    int n2 = k->n2, ie = k->ie, il = k->il, count = pd->count;
+    Py_ssize_t q = (Py_ssize_t)n2 * n2;
+    const double *expm = m, *weights = m + q, *stage_expm = weights + 4 * n2;
+    const double *stage_weights = stage_expm + 2 * q, *a = stage_weights + 8 * n2;
+    const double *b = a + q, *tau = b + 2 * n2;
+    double x[CHAIN_MAX_STATES], u[2][2], u0[2];
+    double fe = k->fe, fl = k->fl, h = pd->h;
+    memcpy(x, z, n2 * sizeof(double));
+    double start = fe * x[ie];
+    double unit = k->base.s[CS_UNIT], theta = unit * (start + k->base.s[CS_CRANK_OFFSET]);
+    Phase at_start = {start, cos(theta), sin(theta)};
+    Phase half[2] = {at_start, at_start};
+    u0[0] = z[n2] + excitation(k, &at_start, start, fe * x[ie + 1], z[n2]);
+    u0[1] = -z[n2 + 1];
+    /* The accelerations without the pendulums, A·x + B·u0 at the rows wanted. */
+    double acc_e = pd_acceleration(a, b, n2, ie + 1, x, u0);
+    double acc_l = pd_acceleration(a, b, n2, il, x, u0);
+    int host[MAX_PENDULUMS];
+    double speeds[MAX_PENDULUMS], start_acc[MAX_PENDULUMS], p[MAX_PENDULUMS][2];
+    double free_tau[MAX_PENDULUMS], top[CHAIN_MAX_STATES / 2], bottom[CHAIN_MAX_STATES / 2];
+    int seen[CHAIN_MAX_STATES / 2] = {0};
+    for (int j = 0; j < count; j++) {
+        const double *e = pd->e + PD_STRIDE * j;
+        int c = (int)e[PD_COORDINATE];
+        host[j] = 2 * c + 1;
+        speeds[j] = e[PD_FACTOR] * x[host[j]];
+        free_tau[j] = pd_free_torque(e, pd->w[2 * j], pd->w[2 * j + 1], speeds[j]);
+        if (!seen[c]) {
+            seen[c] = 1;
+            top[c] = pd_acceleration(a, b, n2, host[j], x, u0);
+            bottom[c] = 1.0;
+        }
+        top[c] += e[PD_PER_MASS] * free_tau[j];
+        bottom[c] += e[PD_PER_MASS] * e[PD_FACTOR] * pd_host_inertia(e, pd->w[2 * j]);
+    }
+    for (int j = 0; j < count; j++) {
+        const double *e = pd->e + PD_STRIDE * j;
+        int c = (int)e[PD_COORDINATE];
+        start_acc[j] = e[PD_FACTOR] * top[c] / bottom[c];
+        p[j][0] = p[j][1] = free_tau[j] - pd_host_inertia(e, pd->w[2 * j]) * start_acc[j];
+    }
+    for (int j = 0; j < count; j++) {
+        double add = pd->e[PD_STRIDE * j + PD_PER_MASS] * p[j][0];
+        if (host[j] == ie + 1)
+            acc_e += add;
+        if (host[j] == il)
+            acc_l += add;
+    }
+    int counts[MAX_PENDULUMS][3];
+    for (int j = 0; j < count; j++)
+        pd_substeps(pd, pd->e + PD_STRIDE * j, pd->w + 2 * j, speeds[j], counts[j]);
+    for (int i = 0; i < 2; i++) {
+        double t = tau[i];
+        chain_torques(k, &half[i], fe * (x[ie] + x[ie + 1] * t + 0.5 * acc_e * t * t),
+                      fe * (x[ie + 1] + acc_e * t), fl * (x[il] + acc_l * t), u[i]);
+    }
+    /* The free motion's part of the stage states and of the hosts' end speeds. */
+    const int rows[3] = {ie, ie + 1, il};
+    double free[2][3], free_host[2][MAX_PENDULUMS], free_end[MAX_PENDULUMS];
+    for (int i = 0; i < 2; i++) {
+        for (int r = 0; r < 3; r++)
+            free[i][r] = pd_dot(stage_expm + q * i, n2, rows[r], x);
+        for (int j = 0; j < count; j++)
+            free_host[i][j] = pd_dot(stage_expm + q * i, n2, host[j], x);
+    }
+    for (int j = 0; j < count; j++)
+        free_end[j] = pd_dot(expm, n2, host[j], x);
+    double ends[MAX_PENDULUMS][3][4];
+    for (int it = 0; it < ITERATIONS; it++) {
+        double stage[2][3], stage_host[2][MAX_PENDULUMS], end_host[MAX_PENDULUMS];
+        for (int i = 0; i < 2; i++) {
+            const double *w0 = stage_weights + 4 * n2 * i, *w1 = w0 + 2 * n2;
+            for (int r = 0; r < 3 + count; r++) {
+                int row = r < 3 ? rows[r] : host[r - 3];
+                double v = ((w0[2 * row] * u[0][0] + w0[2 * row + 1] * u[0][1])
+                            + (w1[2 * row] * u[1][0] + w1[2 * row + 1] * u[1][1]));
+                for (int j = 0; j < count; j++) {
+                    const double *sw = pd->stage_weights + (Py_ssize_t)4 * n2 * j
+                        + (Py_ssize_t)2 * n2 * i;
+                    v += sw[row] * p[j][0] + sw[n2 + row] * p[j][1];
+                }
+                if (r < 3)
+                    stage[i][r] = free[i][r] + v;
+                else
+                    stage_host[i][r - 3] = free_host[i][r - 3] + v;
+            }
+        }
+        for (int r = 0; r < count; r++) {
+            int row = host[r];
+            const double *w0 = weights, *w1 = weights + 2 * n2;
+            double v = ((w0[2 * row] * u[0][0] + w0[2 * row + 1] * u[0][1])
+                        + (w1[2 * row] * u[1][0] + w1[2 * row + 1] * u[1][1]));
+            for (int j = 0; j < count; j++) {
+                const double *pw = pd->weights + (Py_ssize_t)2 * n2 * j;
+                v += pw[row] * p[j][0] + pw[n2 + row] * p[j][1];
+            }
+            end_host[r] = free_end[r] + v;
+        }
+        for (int i = 0; i < 2; i++)
+            chain_torques(k, &half[i], fe * stage[i][0], fe * stage[i][1], fl * stage[i][2],
+                          u[i]);
+        for (int j = 0; j < count; j++) {
+            const double *e = pd->e + PD_STRIDE * j;
+            double f = e[PD_FACTOR];
+            double data[5] = {speeds[j], h * start_acc[j], f * stage_host[0][j],
+                              f * stage_host[1][j], f * end_host[j]};
+            double coefficients[5];
+            for (int r = 0; r < 5; r++) {
+                double c = 0.0;
+                for (int col = 0; col < 5; col++)
+                    c += pd->poly[5 * r + col] * data[col];
+                coefficients[r] = c;
+            }
+            pd_swing(pd, e, pd->w + 2 * j, coefficients, counts[j], ends[j]);
+            for (int i = 0; i < 2; i++)
+                p[j][i] = pd_free_torque(e, ends[j][i][0], ends[j][i][1], ends[j][i][2])
+                    - pd_host_inertia(e, ends[j][i][0]) * ends[j][i][3];
+        }
+    }
+    const double *expm_t = tau + 2, *w0 = weights, *w1 = weights + 2 * n2;
+    double sum[CHAIN_MAX_STATES];
+    for (int r = 0; r < n2; r++) {
+        sum[r] = (w0[2 * r] * u[0][0] + w0[2 * r + 1] * u[0][1])
+            + (w1[2 * r] * u[1][0] + w1[2 * r + 1] * u[1][1]);
+        for (int j = 0; j < count; j++) {
+            const double *pw = pd->weights + (Py_ssize_t)2 * n2 * j;
+            sum[r] += pw[r] * p[j][0] + pw[n2 + r] * p[j][1];
+        }
+    }
+    for (int j = 0; j < n2; j++) {
+        const double *column = expm_t + (Py_ssize_t)n2 * j;
+        double xj = x[j];
+        for (int r = 0; r < n2; r++)
+            sum[r] += column[r] * xj;
+    }
+    memcpy(z, sum, n2 * sizeof(double));
+    z[n2] = engine_torque(&k->base, fe * z[ie + 1]);
+    z[n2 + 1] = load_torque(k->base.s, fl * z[il]);
+    for (int j = 0; j < count; j++) {
+        pd->w[2 * j] = ends[j][2][0];
+        pd->w[2 * j + 1] = ends[j][2][1];
+    }
+}
+
+/* chain_run with the pendulums: their states' rows in wout beside z's. */
+static Py_ssize_t pendulum_chain_run(Chain *k, Pendulums *pd, double *wout,
+                                     const long long *ends, Py_ssize_t cycles, Py_ssize_t every)
+{
+    Kernel *b = &k->base;
+    double *s = b->s;
+    int size = k->n2 + 2, wsize = 2 * pd->count;
+    long long i = 0;
+    Py_ssize_t to_row = every, row_index = 0;
+    for (Py_ssize_t c = 0; c < cycles; c++) {
+        s[S_ENGINE_KIND] = b->modes[c];
+        s[S_ENGINE_VALUE] = b->values[c];
+        b->z[k->n2] = engine_torque(b, k->fe * b->z[k->ie + 1]);
+        for (; i < ends[c]; i++) {
+            pendulum_chain_step(k, pd);
+            if (every > 0 && --to_row == 0) {
+                to_row = every;
+                if (b->out != NULL && row_index < b->rows) {
+                    memcpy(b->out + size * row_index, b->z, size * sizeof(double));
+                    memcpy(wout + wsize * row_index, pd->w, wsize * sizeof(double));
+                }
+                row_index++;
+            }
+        }
+        if (every == 0 && b->out != NULL && c < b->rows) {
+            memcpy(b->out + size * c, b->z, size * sizeof(double));
+            memcpy(wout + wsize * c, pd->w, wsize * sizeof(double));
+        }
+        if (!chain_finite(b->z, size) || !chain_finite(pd->w, wsize)) {
+            s[S_FAULT] = 1.0;
+            return c + 1;
+        }
+    }
+    return cycles;
+}
+
+PyDoc_STRVAR(advance_pendulum_chain_doc,
+"advance_pendulum_chain(z, matrices, scalars, engine_map, orders, modes, values, ends, out,\n"
+"                       every, w, pendulums, wout)\n\n"
+"advance_chain() for a chain with pendulum absorbers (pendulum_step.py): w their\n"
+"(count, 2) states, advanced in place; pendulums packed by kernel.pack_pendulums;\n"
+"wout (rows, count, 2) beside out (None with it). Returns the cycles done.");
+
+static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
+{
+    PyObject *oz, *omats, *oscalars, *omap, *oorders, *omodes, *ovalues, *oends, *oout;
+    PyObject *ow, *opend, *owout;
+    Py_ssize_t every;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOnOOO", &oz, &omats, &oscalars, &omap, &oorders,
+                          &omodes, &ovalues, &oends, &oout, &every, &ow, &opend, &owout))
+        return NULL;
+    Buffer b[12];
+    memset(b, 0, sizeof(b));
+    Chain k;
+    memset(&k, 0, sizeof(k));
+    Pendulums pd;
+    memset(&pd, 0, sizeof(pd));
+    PyObject *result = NULL;
+    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d")
+        || !get(opend, &b[9], PH_SIZE, 0, "pendulums", "d"))
+        goto done;
+    k.base.s = b[2].view.buf;
+    k.n2 = (int)k.base.s[CS_STATES];
+    k.ie = 2 * (int)k.base.s[CS_ENGINE_INDEX];
+    k.il = 2 * (int)k.base.s[CS_LOAD_INDEX] + 1;
+    k.fe = k.base.s[CS_ENGINE_FACTOR];
+    k.fl = k.base.s[CS_LOAD_FACTOR];
+    int count = (int)k.base.s[CS_ORDERS];
+    const double *ph = b[9].view.buf;
+    pd.count = (int)ph[PH_COUNT];
+    if (k.n2 < 2 || k.n2 > CHAIN_MAX_STATES || k.n2 % 2 || k.ie >= k.n2 || k.il >= k.n2
+        || k.ie < 0 || k.il < 0 || count < 0
+        || k.base.s[CS_MAX_MULTIPLE] < 0 || k.base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE
+        || pd.count < 1 || pd.count > MAX_PENDULUMS || !(ph[PH_H] > 0.0)
+        || !(ph[PH_PHASE] > 0.0) || ph[PH_MAX_SUBSTEPS] < 1.0) {
+        PyErr_SetString(PyExc_ValueError,
+                        "scalars/pendulums: a chain of 1 to 32 coordinates, 1 to 8 pendulums");
+        goto done;
+    }
+    Py_ssize_t n2 = k.n2, np_ = pd.count;
+    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
+        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
+        || !get(omap, &b[3], 5, 0, "engine_map", "d")
+        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
+        || !get(omodes, &b[5], 0, 0, "modes", "b")
+        || !get(ovalues, &b[6], 0, 0, "values", "d")
+        || !get(oends, &b[7], 0, 0, "ends", "q")
+        || !get(ow, &b[10], 2 * np_, 1, "w", "d"))
+        goto done;
+    if (b[9].view.len / (Py_ssize_t)sizeof(double)
+        < PH_SIZE + np_ * PD_STRIDE + 6 * np_ * n2 + 28) {
+        PyErr_SetString(PyExc_ValueError, "pendulums: shorter than its layout");
+        goto done;
+    }
+    pd.e = ph + PH_SIZE;
+    pd.weights = pd.e + np_ * PD_STRIDE;
+    pd.stage_weights = pd.weights + 2 * np_ * n2;
+    pd.poly = pd.stage_weights + 4 * np_ * n2;
+    pd.intervals = pd.poly + 25;
+    pd.w = b[10].view.buf;
+    pd.h = ph[PH_H];
+    pd.phase = ph[PH_PHASE];
+    pd.max_substeps = (int)ph[PH_MAX_SUBSTEPS];
+    for (int j = 0; j < pd.count; j++) {
+        double c = pd.e[PD_STRIDE * j + PD_COORDINATE];
+        if (!(c >= 0.0 && 2.0 * c + 1.0 < (double)n2)) {
+            PyErr_SetString(PyExc_ValueError, "pendulums: a host coordinate out of the chain");
+            goto done;
+        }
+    }
+    k.base.z = b[0].view.buf;
+    k.base.m = b[1].view.buf;
+    k.base.map = b[3].view.buf;
+    k.base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
+    k.orders = b[4].view.buf;
+    k.base.modes = b[5].view.buf;
+    k.base.values = b[6].view.buf;
+    Py_ssize_t cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
+    const long long *ends = b[7].view.buf;
+    if (every < 0) {
+        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
+        goto done;
+    }
+    if (b[5].view.len < cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < cycles) {
+        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
+        goto done;
+    }
+    for (Py_ssize_t c = 0; c < cycles; c++)
+        if (ends[c] < (c ? ends[c - 1] : 0)) {
+            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
+            goto done;
+        }
+    double *wout = NULL;
+    if (oout != Py_None) {
+        if (!get(oout, &b[8], 0, 1, "out", "d"))
+            goto done;
+        k.base.out = b[8].view.buf;
+        k.base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (n2 + 2);
+        if (!get(owout, &b[11], k.base.rows * 2 * np_, 1, "wout", "d"))
+            goto done;
+        wout = b[11].view.buf;
+    }
+    k.base.s[S_FAULT] = 0.0;
+    Py_ssize_t cycles_done;
+    if (cycles && ends[cycles - 1] >= RELEASE_GIL_STEPS) {
+        Py_BEGIN_ALLOW_THREADS
+        cycles_done = pendulum_chain_run(&k, &pd, wout, ends, cycles, every);
+        Py_END_ALLOW_THREADS
+    } else {
+        cycles_done = pendulum_chain_run(&k, &pd, wout, ends, cycles, every);
+    }
+    result = PyLong_FromSsize_t(cycles_done);
+done:
+    release(b, 12);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"advance", advance, METH_VARARGS, advance_doc},
     {"advance_chain", advance_chain, METH_VARARGS, advance_chain_doc},
+    {"advance_pendulum_chain", advance_pendulum_chain, METH_VARARGS,
+     advance_pendulum_chain_doc},
     {NULL, NULL, 0, NULL}
 };
 
@@ -728,7 +1159,8 @@ PyMODINIT_FUNC PyInit__kernel(void)
                       || PyModule_AddIntConstant(m, "ITERATIONS", ITERATIONS) < 0
                       || PyModule_AddIntConstant(m, "CHAIN_SCALARS", CS_SIZE) < 0
                       || PyModule_AddIntConstant(m, "CHAIN_MAX_STATES", CHAIN_MAX_STATES) < 0
-                      || PyModule_AddIntConstant(m, "ORDER_STRIDE", O_STRIDE) < 0)) {
+                      || PyModule_AddIntConstant(m, "ORDER_STRIDE", O_STRIDE) < 0
+                      || PyModule_AddIntConstant(m, "PENDULUM_STRIDE", PD_STRIDE) < 0)) {
         Py_DECREF(m);
         return NULL;
     }

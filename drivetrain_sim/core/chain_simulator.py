@@ -235,8 +235,9 @@ class ChainSimulator:
     @property
     def _fits(self):
         """Tell whether the kernel is there and takes a chain this long (else: Python)."""
-        return (self._kernel is not None and not self.assembly.pendulums
-                and len(self.z) - 2 <= _compiled.CHAIN_MAX_STATES)
+        return (self._kernel is not None
+                and len(self.z) - 2 <= _compiled.CHAIN_MAX_STATES
+                and len(self.assembly.pendulums) <= _compiled.MAX_PENDULUMS)
 
     def step(self):
         """Advance one physics step h in Python (the reference)."""
@@ -268,7 +269,7 @@ class ChainSimulator:
         ws = np.empty((count,) + self.w.shape)
         start = self._steps
         if self.compiled and count:
-            self._run_compiled(np.array([n], np.int64), zs, every)
+            self._run_compiled(np.array([n], np.int64), zs, every, wout=ws)
         else:
             for k in range(count):
                 for _ in range(every):
@@ -303,7 +304,7 @@ class ChainSimulator:
         if self._fits and _compiled.Kernel.supports_map(engine_map, self.load):
             self._kernel.set_map(engine_map)
             done = self._run_compiled(ends, zs, 0, is_throttle.astype(np.int8),
-                                      np.where(is_throttle, throttle, torque))
+                                      np.where(is_throttle, throttle, torque), wout=ws)
             if done:
                 last = done - 1
                 self.engine = (ThrottleTorque(float(throttle[last]), engine_map)
@@ -324,15 +325,21 @@ class ChainSimulator:
         times = self._time_origin + self.h * (start + ends[rows])
         return self.outputs_of(zs[rows], times, ws[rows]), done
 
-    def _run_compiled(self, ends, out, every, modes=None, values=None):
+    def _run_compiled(self, ends, out, every, modes=None, values=None, wout=None):
         k = self._kernel
         if modes is None:
             k.set_engine(self.engine)
             modes, values = k.mode, k.value
         k.set_load(self.load)
-        done, _ = k.advance_chain(self.z, self.step_matrices(), self.description.orders,
-                                  self.crank_offset, self.engine_at, self.load_at, ends,
-                                  out, every, modes, values)
+        if self.assembly.pendulums:
+            done, _ = k.advance_pendulum_chain(
+                self.z, self.w, self.step_matrices(), self.pendulum_matrices(),
+                self.description.orders, self.crank_offset, self.engine_at, self.load_at,
+                ends, out, wout, every, modes, values)
+        else:
+            done, _ = k.advance_chain(self.z, self.step_matrices(), self.description.orders,
+                                      self.crank_offset, self.engine_at, self.load_at, ends,
+                                      out, every, modes, values)
         self._steps += int(ends[done - 1]) if done else 0
         self.time = self._time_origin + self._steps * self.h
         return done

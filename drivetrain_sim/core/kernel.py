@@ -171,8 +171,16 @@ class Kernel:
 #: The most states (2 a coordinate) and the highest multiple of 1/2 the kernel takes.
 CHAIN_MAX_STATES, CHAIN_MAX_MULTIPLE = 64, 64
 
+# Layout of the pendulums' buffer (PH_*, PD_* in _kernel.c) and the most a chain takes.
+PH_COUNT, PH_H, PH_PHASE, PH_MAX_SUBSTEPS, PH_SIZE = range(5)
+(PD_COORDINATE, PD_FACTOR, PD_PER_MASS, PD_RATIO, PD_SWING_INERTIA, PD_HOST_INERTIA,
+ PD_DAMPING, PD_TRAVEL, PD_STOP_STIFFNESS, PD_STRIDE) = range(10)
+MAX_PENDULUMS = 8
+
 if _kernel is not None and (getattr(_kernel, 'CHAIN_SCALARS', None), _kernel.CHAIN_MAX_STATES,
                             _kernel.ORDER_STRIDE) != (CS_SIZE, CHAIN_MAX_STATES, O_STRIDE):
+    _kernel, _MISSING = None, 'the compiled kernel is stale: rebuild the package'
+if _kernel is not None and getattr(_kernel, 'PENDULUM_STRIDE', None) != PD_STRIDE:
     _kernel, _MISSING = None, 'the compiled kernel is stale: rebuild the package'
 
 
@@ -214,6 +222,19 @@ def pack_orders(orders):
     return buffer, top, 0.5 * unit_halves
 
 
+def pack_pendulums(pm):
+    """Pack pendulum_step.PendulumMatrices in the layout advance_pendulum_chain reads."""
+    from .pendulum_step import INTERVALS, MAX_SUBSTEPS, SUBSTEP_PHASE
+    rows = np.zeros((len(pm.elements), PD_STRIDE))
+    for row, e, c, f, per_mass in zip(rows, pm.elements, pm.coordinate, pm.factor,
+                                      pm.per_mass):
+        row[:] = (c, f, per_mass, e.ratio, e.swing_inertia, e.mass * e.pivot_radius ** 2,
+                  e.damping, e.travel, e.stop_stiffness)
+    return np.ascontiguousarray(np.concatenate([
+        [len(pm.elements), pm.h, SUBSTEP_PHASE, MAX_SUBSTEPS], rows.ravel(),
+        pm.weights.ravel(), pm.stage_weights.ravel(), pm.poly.ravel(), INTERVALS]))
+
+
 class ChainKernel(Kernel):
     """The kernel's buffers for one ChainSimulator (the paper's, plus the chain's)."""
 
@@ -245,3 +266,37 @@ class ChainKernel(Kernel):
         done = _kernel.advance_chain(z, self._packed, s, self.engine_map, self._orders, modes,
                                      values, ends, out, every)
         return done, bool(s[S_FAULT])
+
+    def advance_pendulum_chain(self, z, w, matrices, pendulums, orders, crank_offset,
+                               engine_at, load_at, ends, out, wout, every, modes, values):
+        """
+        Run cycles of a chain with pendulum absorbers on z and w in place; see advance_chain.
+
+        pendulums: its pendulum_step.PendulumMatrices; w: their (count, 2)
+        states; wout: (rows, count, 2) beside out.
+        """
+        if pendulums is not getattr(self, '_pendulums_of', None):
+            self._pendulums, self._pendulums_of = pack_pendulums(pendulums), pendulums
+        self._chain_scalars(matrices, orders, crank_offset, engine_at, load_at, z, modes)
+        done = _kernel.advance_pendulum_chain(
+            z, self._packed, self.scalars, self.engine_map, self._orders, modes, values, ends,
+            out, every, w, self._pendulums, wout)
+        return done, bool(self.scalars[S_FAULT])
+
+    def _chain_scalars(self, matrices, orders, crank_offset, engine_at, load_at, z, modes):
+        """Pack what a chain's call reads as advance_chain does."""
+        if matrices is not self._matrices_of:
+            self._packed, self._matrices_of = pack_chain(matrices), matrices
+        if orders is not self._orders_of:
+            self._orders, top, unit = pack_orders(orders)
+            self._orders_of = orders
+            s = self.scalars
+            s[CS_ORDERS], s[CS_MAX_MULTIPLE], s[CS_UNIT] = len(orders), top, unit
+        if (modes is not self.mode and self.engine_map is _NO_MAP
+                and np.any(modes == ENGINE_THROTTLE)):
+            raise ValueError('a throttle schedule needs an engine map (set_map)')
+        s = self.scalars
+        s[CS_STATES] = len(z) - 2
+        s[CS_ENGINE_INDEX], s[CS_ENGINE_FACTOR] = engine_at
+        s[CS_LOAD_INDEX], s[CS_LOAD_FACTOR] = load_at
+        s[CS_CRANK_OFFSET] = crank_offset
