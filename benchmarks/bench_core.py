@@ -30,6 +30,11 @@ D  a described rear-wheel-drive car (config/drivetrain_rwd.yaml: 9 inertias, 7
    project: ChainSimulator.drive() (the chain kernel); the peer: DOP853 on a
    ladder of tolerances.
 
+E  case D's car with a centrifugal pendulum absorber on its flywheel
+   (config/drivetrain_rwd_pendulum.yaml, order 2), the same drive. Reference
+   and peer: DOP853 of the full nonlinear equations with the swing as a
+   coordinate (the mass matrix solved at every evaluation).
+
 Peers, each on a ladder of settings, cheapest first, stopping at the first
 rung that is at least as accurate as the project in every error metric
 (max angle error, rad, and max shaft-torque error, N·m) or when the ladder's
@@ -952,10 +957,80 @@ class RwdCase:
         return out.torques, best
 
 
-def case_d(duration):
-    """The RWD car: the project, the reference, DOP853 on a ladder of tolerances."""
-    log(f'case D: the described RWD car, {duration:g} s')
-    case = RwdCase(duration)
+PENDULUM_FILE = os.path.join(REPO, 'config', 'drivetrain_rwd_pendulum.yaml')
+
+
+class PendulumCase(RwdCase):
+    """
+    Case D's car with the pendulum absorber on its flywheel (order 2).
+
+    Reference: DOP853 of the full nonlinear equations, written here from
+    the kinetic energy of the chain and the point masses: the swing φ one
+    more coordinate, the mass matrix solved at every evaluation (none of
+    the project's substitution); state (q, v, φ, φ').
+    """
+
+    def __init__(self, duration):
+        """Read the description with the pendulum; as RwdCase otherwise."""
+        super().__init__(duration)
+        from drivetrain_sim.files import description
+        self.description = description.load(PENDULUM_FILE)
+
+    def rhs(self):
+        """Return f(t, x) of the full equations (see the class docstring)."""
+        from drivetrain_sim.core.loads import ThrottleTorque
+        sim = self.started(compiled=False)
+        a = sim.assembly
+        n = a.size
+        (e, c, f), = a.pendulums
+        m, r, big = e.mass, e.length, e.order ** 2 * e.length
+        te, tl = a.transform[a.engine], a.transform[a.load]
+        orders = [(o.order, o.amplitude, o.per_mean_torque, o.phase)
+                  for o in self.description.orders]
+        offset = sim.crank_offset
+        engine = ThrottleTorque(RWD_THROTTLE, self.engine_map)
+        k, d = a.stiffness, a.damping
+        mass = np.zeros((n + 1, n + 1))
+        mass[:n, :n] = a.mass
+
+        def rhs(_, x):
+            q, v, phi, dphi = x[:n], x[n:2 * n], x[2 * n], x[2 * n + 1]
+            theta, omega = te @ q, te @ v
+            mean = engine.torque(omega)
+            crank = theta + offset
+            torque = mean + sum((amp + per * mean) * math.cos(order * crank + phase)
+                                for order, amp, per, phase in orders)
+            force = np.empty(n + 1)
+            force[:n] = te * torque - tl * self.load.torque(tl @ v) - k @ q - d @ v
+            host = f * v[c]
+            cos_phi, sin_phi = math.cos(phi), math.sin(phi)
+            mass[c, c] = a.mass[c, c] + f * f * m * (big * big + r * r + 2 * big * r * cos_phi)
+            mass[c, n] = mass[n, c] = f * m * (r * r + big * r * cos_phi)
+            mass[n, n] = m * r * r
+            force[c] += f * m * big * r * sin_phi * (2.0 * host * dphi + dphi * dphi)
+            over = abs(phi) - e.travel
+            force[n] = (-m * big * r * host * host * sin_phi - e.damping * dphi
+                        - (math.copysign(e.stop_stiffness * over, phi) if over > 0 else 0.0))
+            acc = np.linalg.solve(mass, force)
+            return np.concatenate([v, acc[:n], [dphi, acc[n]]])
+        x0 = np.concatenate([sim.z[0:-2:2], sim.z[1:-2:2], sim.w[0]])
+        return rhs, x0, a
+
+    def started(self, compiled=None):
+        """As RwdCase.started, the pendulum's matrices built (once a parameter set)."""
+        sim = super().started(compiled)
+        sim.pendulum_matrices()
+        return sim
+
+    def torques(self, a, q, rest):
+        """Spring torques of coordinates and (speeds, swing, its speed)."""
+        return super().torques(a, q, rest[:, :a.size])
+
+
+def case_d(duration, kind=RwdCase):
+    """The RWD car (or kind's): the project, the reference, DOP853 on a ladder of tolerances."""
+    log(f'case {"D" if kind is RwdCase else "E"}: the described RWD car, {duration:g} s')
+    case = kind(duration)
     reference, ref_wall, ref_nfev = case.dop853(1e-12)
     peak = float(np.max(np.abs(reference)))
     torques, wall = case.project_run()
@@ -1010,6 +1085,7 @@ def main(argv=None):
     b = case_b(duration_b, size)
     c = case_c(size)
     d = case_d(SIZES[size]['rwd'])
+    e = case_d(SIZES[size]['rwd'], PendulumCase)
     per_cycle, top, files, calls = profile_cycles(SIZES[size]['cycles'])
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
@@ -1101,6 +1177,17 @@ def main(argv=None):
     for tol, wall, error, nfev in d['rungs']:
         print(f'    DOP853 {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m  {nfev} f-evals')
     print()
+    print('E. Case D\'s car with a centrifugal pendulum absorber on its flywheel, tuned to '
+          'order 2 (config/drivetrain_rwd_pendulum.yaml), the same drive.')
+    print(f'   Reference: DOP853 rtol=atol=1e-12 of the full nonlinear equations (the swing a '
+          f'coordinate, the mass matrix solved): {e["ref_wall"]:.2f} s, {e["ref_nfev"]} '
+          f'f-evals; |spring torque| up to {e["peak"]:.0f} N·m.')
+    print(f'   project ChainSimulator.drive() h={STEP * 1e3:g} ms: {e["wall"]:.3f} s, '
+          f'{e["rate"]:.0f} simulated s per wall s, torque error {e["error"]:.2e} N·m = '
+          f'{e["error"] / e["peak"]:.1e} of the peak')
+    for tol, wall, error, nfev in e['rungs']:
+        print(f'    DOP853 {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m  {nfev} f-evals')
+    print()
     print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
           f'{per_cycle * 1e6:.0f} us a cycle '
           f'without the profiler, {calls:.0f} Python-level calls a cycle.')
@@ -1139,6 +1226,15 @@ def main(argv=None):
          f'{d["ratio"]:.1f}x vs DOP853 {d["chosen"][0]:.0e}'
          + ('' if d['reached'] else ' (never as accurate: lower bound)'),
          f'>= {GOAL_RATIO:g}x', d['ratio'] >= GOAL_RATIO),
+        ('E: RWD car with pendulum, simulated s per wall s at the shipped step',
+         f'{e["rate"]:.0f}', f'>= {GOAL_RWD_RATE:g}', e['rate'] >= GOAL_RWD_RATE),
+        ('E: RWD car with pendulum, max spring-torque error at the 1-kHz samples / peak',
+         f'{e["error"] / e["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         e['error'] / e['peak'] <= GOAL_ACCURACY),
+        ('E: RWD car with pendulum, faster than DOP853 at equal accuracy',
+         f'{e["ratio"]:.1f}x vs DOP853 {e["chosen"][0]:.0e}'
+         + ('' if e['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', e['ratio'] >= GOAL_RATIO),
         ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
          f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
          f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic']))

@@ -28,6 +28,8 @@ docs/model.md ("The pendulum absorber") gives the limits. numpy only.
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 from .base import Element, Quantity
 
 
@@ -122,6 +124,17 @@ class PendulumAbsorber(Element):
         """P, N·m: the torque on the host at host acceleration θ''."""
         return (self.free_torque(swing, swing_speed, speed)
                 - self.host_inertia(swing) * acceleration)
+
+    def reaction_parts(self, swing, swing_speed, speed):
+        """Return free_torque() and host_inertia() of arrays (numpy: many outputs at once)."""
+        rho, mr2 = self.ratio, self.swing_inertia
+        s, c = np.sin(swing), np.cos(swing)
+        excess = np.abs(swing) - self.travel
+        stop = np.where(excess > 0.0, np.copysign(self.stop_stiffness * excess, swing), 0.0)
+        internal = self.damping * swing_speed + stop
+        free = (mr2 * (1.0 + rho * c) * (rho * speed * speed * s + internal / mr2)
+                + mr2 * rho * s * (2.0 * speed * swing_speed + swing_speed * swing_speed))
+        return free, self.mass * self.pivot_radius ** 2 * s * s
 
     def energy(self, swing, swing_speed, speed):
         """Return the pendulums' kinetic energy and the stops' spring energy, J."""
