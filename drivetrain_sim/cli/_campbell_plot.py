@@ -24,6 +24,15 @@ def plot_chain(result, directory):
         else:
             labels.append(([f"mode {r}: {m['frequency_hz']:.1f}"], m['frequency_hz']))
             last = m['frequency_hz']
+    pendulums = c.get('pendulum_orders') or []
+    if pendulums:
+        # Linearized at each speed, the frequencies move: drawn as curves over the lines.
+        ax.plot(rpm, np.array(c['natural_frequencies_hz']), color='tab:green', lw=1.2)
+        for p in pendulums:
+            line = p['order'] * rpm / 60.0
+            ax.plot(rpm, line, color='tab:orange', lw=1.5, ls='--')
+            ax.annotate(f"{p['name']} (order {p['order']:g})", (rpm[len(rpm) // 2],
+                        line[len(rpm) // 2]), fontsize=8, color='tab:orange')
     for texts, height in labels:
         ax.annotate(', '.join(texts) + ' Hz', (rpm[0], height), xytext=(2, 2),
                     textcoords='offset points', fontsize=8, color='tab:blue')
@@ -37,8 +46,10 @@ def plot_chain(result, directory):
     ax.set_ylim(0.0, top * 1.05)
     ax.set_xlabel('engine speed [rpm]')
     ax.set_ylabel('frequency [Hz]')
-    ax.set_title('Campbell diagram: natural frequencies (blue), engine orders (grey), '
-                 'crossings (red)', fontsize=10)
+    ax.set_title('Campbell diagram: natural frequencies (blue'
+                 + (', with the pendulums linearized: green; their orders dashed'
+                    if pendulums else '') + '), engine orders (grey), crossings (red)',
+                 fontsize=10)
     ax.grid(True, alpha=0.3)
     campbell = os.path.join(directory, 'campbell.png')
     fig.savefig(campbell, dpi=120, bbox_inches='tight')

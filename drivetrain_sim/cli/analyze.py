@@ -82,6 +82,10 @@ def chain_text(result):
                                                  x['frequency_hz']))
     if not c['crossings']:
         lines.append('  (none in the range)')
+    for p in c.get('pendulum_orders') or []:
+        lines.append(f"  pendulum absorber {p['name']}: tuned to engine order {p['order']:g} "
+                     '(the crossings above are those of the chain linearized with it, at '
+                     'each speed)')
     return '\n'.join(lines)
 
 

@@ -7,7 +7,11 @@ M^-1/2·K·M^-1/2); the shapes are given at every inertia (φ = T·v), the
 largest |component| 1. The steady response to an engine torque of one
 harmonic solves (K − ω²M + iωC)·q = Tᵀ_e. A linear chain's natural
 frequencies do not change with engine speed, so its Campbell diagram is
-flat lines, and an order k crosses mode r at engine speed ω_r/k. No ROS.
+flat lines, and an order k crosses mode r at engine speed ω_r/k. A chain
+with pendulum absorbers is linearized about rigid rotation at each engine
+speed (linearized()): the swings' centrifugal stiffness grows with the
+speed squared, so its frequencies rise with it, and each pendulum is an
+order line of its own (pendulum_orders()). No ROS.
 """
 
 from dataclasses import dataclass
@@ -78,6 +82,8 @@ class Campbell:
     frequencies: np.ndarray
     orders: tuple
     crossings: tuple
+    #: (name, order) of each pendulum absorber: its tuned order in engine revolutions.
+    absorber_orders: tuple = ()
 
     def as_json(self):
         """Return the diagram's numbers as a JSON-ready dict."""
@@ -85,7 +91,8 @@ class Campbell:
                 'natural_frequencies': self.frequencies.tolist(),
                 'orders': list(self.orders),
                 'crossings': [{'order': k, 'mode': m, 'engine_speed': s,
-                               'frequency': k * s} for k, m, s in self.crossings]}
+                               'frequency': k * s} for k, m, s in self.crossings],
+                'absorber_orders': [{'name': n, 'order': k} for n, k in self.absorber_orders]}
 
 
 def campbell(a: Assembly, speeds: ArrayLike, orders: ArrayLike | None = None) -> Campbell:
@@ -94,9 +101,120 @@ def campbell(a: Assembly, speeds: ArrayLike, orders: ArrayLike | None = None) ->
     if orders is None:
         orders = [o.order for o in a.description.orders]
     orders = tuple(float(k) for k in orders)
+    if a.pendulums:
+        return _campbell_of_pendulums(a, speeds, orders)
     f = modes(a).frequencies
     low, high = speeds.min(), speeds.max()
     crossings = tuple((k, m, float(w / k)) for k in orders for m, w in enumerate(f)
                       if low <= w / k <= high)
     return Campbell(speeds=speeds, frequencies=np.tile(f, (len(speeds), 1)), orders=orders,
                     crossings=crossings)
+
+
+# -- chains with pendulum absorbers: linearized about a steady engine speed ------------
+
+@dataclass(frozen=True)
+class LinearChain:
+    """
+    M x'' + C x' + K x = f of a chain with pendulums, about rigid rotation at one speed.
+
+    x = (the coordinates q, then each pendulum's swing φ). Linearized about
+    φ = 0 at engine speed Ω (elements.pendulum's equations): the host's row
+    gains the masses' inertia m(R + r)², host and swing are coupled by
+    m r (R + r), the swing has inertia m r², the centrifugal stiffness
+    m R r θ'², its damping c; the Coriolis terms are of second order.
+    speed: Ω, rad/s; host_speeds: each pendulum's host speed θ' there.
+    """
+
+    speed: float
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    host_speeds: tuple
+
+
+def host_speed_ratios(a: Assembly) -> tuple:
+    """Return each pendulum's host speed per engine speed in rigid rotation."""
+    if not a.pendulums:
+        return ()
+    if len(a.twists):
+        mode = np.linalg.svd(a.twists)[2][-1]
+    else:
+        mode = np.ones(a.size)
+    engine = a.transform[a.engine] @ mode
+    return tuple(float(f * mode[c] / engine) for _, c, f in a.pendulums)
+
+
+def pendulum_orders(a: Assembly) -> tuple:
+    """Return (name, order in engine revolutions) of each pendulum: its order × host ratio."""
+    return tuple((e.name, e.order * abs(r))
+                 for (e, _, _), r in zip(a.pendulums, host_speed_ratios(a)))
+
+
+def linearized(a: Assembly, speed: float) -> LinearChain:
+    """Return the LinearChain of a at engine speed `speed` (rad/s)."""
+    n, p = a.size, len(a.pendulums)
+    mass = np.zeros((n + p, n + p))
+    mass[:n, :n] = a.mass
+    damping = np.zeros_like(mass)
+    damping[:n, :n] = a.damping
+    stiffness = np.zeros_like(mass)
+    stiffness[:n, :n] = a.stiffness
+    hosts = tuple(r * speed for r in host_speed_ratios(a))
+    for k, ((e, c, f), host) in enumerate(zip(a.pendulums, hosts)):
+        s = n + k
+        mass[c, c] += f * f * e.rigid_inertia
+        mass[c, s] = mass[s, c] = f * e.mass * e.length * (e.length + e.pivot_radius)
+        mass[s, s] = e.swing_inertia
+        damping[s, s] = e.damping
+        stiffness[s, s] = e.mass * e.pivot_radius * e.length * host * host
+    return LinearChain(speed=float(speed), mass=mass, damping=damping, stiffness=stiffness,
+                       host_speeds=hosts)
+
+
+def linear_frequencies(chain: LinearChain) -> np.ndarray:
+    """Return the undamped natural frequencies (rad/s, increasing) less the rigid mode."""
+    from scipy.linalg import eigh
+    omega2 = np.clip(eigh(chain.stiffness, chain.mass, eigvals_only=True), 0.0, None)
+    keep = omega2 > _RIGID * omega2.max() if omega2.max() > 0 else np.zeros(len(omega2), bool)
+    return np.sqrt(omega2[keep])
+
+
+def order_response(a: Assembly, speeds: ArrayLike, order: float) -> ChainResponse:
+    """
+    Steady response to 1 N·m of engine order `order` at each engine speed (rad/s).
+
+    forced_response() with the pendulums: at each speed the LinearChain
+    there, excited at ω = order·speed (its centrifugal stiffness moves with
+    the speed, so the response is not one curve in ω). angles: the inertias'.
+    """
+    speeds = np.atleast_1d(np.asarray(speeds, float))
+    n = a.size
+    q = []
+    for speed in speeds:
+        lin = linearized(a, speed)
+        w = order * speed
+        force = np.zeros(len(lin.mass), complex)
+        force[:n] = a.transform[a.engine]
+        q.append(np.linalg.solve(lin.stiffness - w * w * lin.mass + 1j * w * lin.damping,
+                                 force)[:n])
+    q = np.array(q).reshape(len(speeds), n)
+    w = order * speeds
+    twist = q @ a.twists.T
+    return ChainResponse(frequency=w, angles=q @ a.transform.T,
+                         torques=twist * (a.spring_stiffness + 1j * w[:, None]
+                                          * a.spring_damping))
+
+
+def _campbell_of_pendulums(a, speeds, orders):
+    """campbell() of a chain with pendulums: the frequencies move with the speed."""
+    f = np.array([linear_frequencies(linearized(a, s)) for s in speeds])
+    crossings = []
+    for k in orders:
+        for m in range(f.shape[1]):
+            gap = f[:, m] - k * speeds
+            for i in np.flatnonzero(np.sign(gap[:-1]) * np.sign(gap[1:]) < 0):
+                t = gap[i] / (gap[i] - gap[i + 1])
+                crossings.append((k, m, float(speeds[i] + t * (speeds[i + 1] - speeds[i]))))
+    return Campbell(speeds=speeds, frequencies=f, orders=orders, crossings=tuple(crossings),
+                    absorber_orders=pendulum_orders(a))

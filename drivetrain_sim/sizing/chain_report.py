@@ -5,7 +5,10 @@ analyze_chain() gathers core.chain_analysis for one Description: the
 undamped natural frequencies with their shapes at every inertia, the
 Campbell diagram of its engine orders over an engine-speed range (the
 crossing speeds), and the steady torque in every spring per N·m of engine
-torque at each order's frequency over that range. as_json() is what
+torque at each order's frequency over that range (with pendulum
+absorbers: linearized at each engine speed, chain_analysis.order_response;
+the modes are then those with the pendulums' masses left out, the
+Campbell diagram's frequencies those with them). as_json() is what
 `analyze --json` prints. No ROS, no plotting.
 """
 
@@ -55,7 +58,9 @@ class ChainAnalysis:
                 'crossings': [{'order': k, 'mode': m + 1, 'engine_speed_rad_s': s,
                                'engine_rpm': s * _RPM,
                                'frequency_hz': k * s / (2.0 * math.pi)}
-                              for k, m, s in self.campbell.crossings]},
+                              for k, m, s in self.campbell.crossings],
+                'pendulum_orders': [{'name': n, 'order': k}
+                                    for n, k in self.campbell.absorber_orders]},
             'response': self.response,
         }
 
@@ -68,7 +73,8 @@ def analyze_chain(description: Description, rpm_range=None, points=400) -> Chain
     orders = [o.order for o in description.orders] or [1.0]
     response = {'engine_rpm': (speeds * _RPM).tolist(), 'orders': {}}
     for k in orders:
-        r = chain_analysis.forced_response(a, k * speeds)
+        r = (chain_analysis.order_response(a, speeds, k) if a.pendulums
+             else chain_analysis.forced_response(a, k * speeds))
         response['orders'][f'{k:g}'] = {
             name: np.abs(r.torques[:, i]).tolist() for i, name in enumerate(a.spring_names)}
     return ChainAnalysis(description=description, modes=chain_analysis.modes(a),

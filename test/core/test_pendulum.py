@@ -247,3 +247,62 @@ def test_a_bad_pendulum_is_one_line():
                            'absorbers': [{'name': 'pendulum', 'kind': 'pendulum_absorber',
                                           'on': 'a', 'order': 2.0, 'mass': 1.0,
                                           'lenght': 0.02}]})
+
+
+def test_the_linearized_swing_is_at_the_order_sqrt_r_over_l_to_1e_6():
+    """On a host of 1e6 kg·m² the swing's frequency over the host speed is √(R/r)."""
+    from drivetrain_sim.core import chain_analysis
+    from drivetrain_sim.core.elements.assembly import assemble
+    for order in (1.5, 2.0, 4.0, 6.0):
+        d = Description(
+            inertias=(Inertia('host', 1e6),),
+            absorbers=(PendulumAbsorber('pendulum', on='host', order=order, mass=0.5,
+                                        length=0.015),))
+        a = assemble(d)
+        for speed in (50.0, 300.0):
+            f = chain_analysis.linear_frequencies(chain_analysis.linearized(a, speed))
+            e = a.pendulums[0][0]
+            assert f / speed == pytest.approx([math.sqrt(e.pivot_radius / e.length)],
+                                              rel=1e-6)
+        assert chain_analysis.pendulum_orders(a) == (('pendulum', pytest.approx(order)),)
+
+
+def test_a_pendulum_on_a_free_rotor_has_the_closed_form_frequency():
+    """Two degrees of freedom: ω² = m R r Ω² / (m r² − (m r (R + r))² / (J + m (R + r)²))."""
+    from drivetrain_sim.core import chain_analysis
+    from drivetrain_sim.core.elements.assembly import assemble
+    j, m, r, n, speed = 0.1, 1.0, 0.02, 2.0, 200.0
+    big = n * n * r
+    d = Description(inertias=(Inertia('host', j),),
+                    absorbers=(PendulumAbsorber('pendulum', on='host', order=n, mass=m,
+                                                length=r),))
+    f = chain_analysis.linear_frequencies(chain_analysis.linearized(assemble(d), speed))
+    closed = math.sqrt(m * big * r * speed ** 2
+                       / (m * r * r - (m * r * (big + r)) ** 2 / (j + m * (big + r) ** 2)))
+    assert f == pytest.approx([closed], rel=1e-9)
+
+
+def test_the_campbell_diagram_of_the_pendulum_car_has_its_order_line(rwd):
+    """The pendulum's line is order 2, and it takes order 2 out of the input shaft."""
+    from drivetrain_sim.core import chain_analysis
+    from drivetrain_sim.core.elements.assembly import assemble
+    a = assemble(rwd)
+    c = chain_analysis.campbell(a, np.linspace(50.0, 700.0, 200))
+    assert c.absorber_orders == (('pendulum', pytest.approx(2.0)),)
+    assert c.frequencies.shape == (200, 7)
+    # A mode rides above the order-2 line at every speed (the swing on a host of finite
+    # inertia, measured 5 to 12 % above): the line itself is the swing's antiresonance.
+    above = c.frequencies / (2.0 * c.speeds[:, None]) - 1.0
+    fast = c.speeds >= 100.0          # below, it veers with the chain's own modes
+    assert np.all(np.any((above[fast] > 0.0) & (above[fast] < 0.15), axis=1))
+    response = chain_analysis.order_response(a, c.speeds, 2.0)
+    bare = chain_analysis.forced_response(assemble(description.load(
+        'config/drivetrain_rwd.yaml')), 2.0 * c.speeds)
+    i = a.spring_names.index('input_shaft')
+    # Tuned to the order, the pendulum takes most of it out of the input shaft at every
+    # speed (measured: to 0.04..0.24 of it, its damping what is left) ...
+    assert np.all(np.abs(response.torques[:, i]) < 0.25 * np.abs(bare.torques[:, i]))
+    # ... and all of it without damping: its host is a node at n·Ω exactly.
+    undamped = chain_analysis.order_response(
+        assemble(rwd.with_values({'pendulum.damping': 0.0})), c.speeds, 2.0)
+    assert np.max(np.abs(undamped.torques[:, i])) <= 1e-9 * np.max(np.abs(bare.torques[:, i]))
