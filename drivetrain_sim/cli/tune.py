@@ -149,6 +149,34 @@ def text(result):
     return '\n'.join(lines)
 
 
+def _pendulum(args, config, order):
+    """`tune` of a pendulum absorber of a described drivetrain (sizing.chain_tuning)."""
+    from ._json import finite_json
+    from ..sizing.chain_tuning import tune_pendulum
+    tuning = tune_pendulum(config.description, order, args.rpm_band or (800.0, 6000.0),
+                           absorber=args.absorber, spring=args.spring,
+                           mean_torque=config.values.get('engine.mean_torque', 0.0) or 0.0)
+    result = finite_json({'command': 'tune', 'config': args.config, **tuning.as_json()})
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    w, n = result['worst_torque_per_nm'], result['needed_torque_nm']
+    print('\n'.join([
+        f"drivetrain-sim tune: pendulum absorber {result['absorber']} against order "
+        f"{result['order']:g} over {result['rpm_band'][0]:g}..{result['rpm_band'][1]:g} rpm "
+        f"(excitation up to {result['excitation_amplitude_nm']:.4g} N*m)",
+        '  recommended: ' + ', '.join(f'{k} = {v:.6g}' for k, v in
+                                      result['recommended'].items())
+        + f" (length {result['length_m']:g} m, pivot radius {result['pivot_radius_m']:.4g} m; "
+        f"the order raised for the path's softening at the design swing "
+        f"{result['design_swing_rad']:g} rad)",
+        f"  the torque it must cancel at its host: up to {n['largest']:.4g} N*m, the most "
+        f"mass at {n['at_rpm']:.0f} rpm",
+        f"  worst torque in {result['spring']} per N*m (linearized): without it "
+        f"{w['without_absorber']:.4g}, recommended {w['recommended']:.4g}"]))
+    return 0
+
+
 def _main_chain(args, config):
     """`tune` of an absorber of a described drivetrain against one order (sizing.chain_tuning)."""
     from ._json import finite_json
@@ -166,6 +194,11 @@ def _main_chain(args, config):
                         'drivetrain takes --absorber, --spring, --order and --rpm-band')
     orders = [o.order for o in config.description.orders]
     order = args.order or (orders[0] if orders else 2.0)
+    pendulums = [e.name for e in config.description.absorbers
+                 if e.KIND == 'pendulum_absorber']
+    if args.absorber in pendulums or (not args.absorber and pendulums
+                                      and len(config.description.absorbers) == 1):
+        return _pendulum(args, config, order)
     tuning = tune_chain(config.description, order, args.rpm_band or (800.0, 3000.0),
                         absorber=args.absorber, spring=args.spring)
     result = finite_json({'command': 'tune', 'config': args.config, **tuning.as_json()})
