@@ -167,6 +167,7 @@ class ChainRuntime:
             return Cycle(None, source, changed, True)
         a = self.assembly
         self.plausibility.observe(out.speeds[0, a.engine], out.speeds[0, a.load])
+        self._observe_swings(out)
         return Cycle(out, source, changed, False)
 
     def _throttle(self, source):
@@ -198,6 +199,14 @@ class ChainRuntime:
     def _observe(self, out):
         a = self.assembly
         self.plausibility.observe_many(out.speeds[:, a.engine], out.speeds[:, a.load])
+        self._observe_swings(out)
+
+    def _observe_swings(self, out):
+        """Give the pendulums' swings to the plausibility monitor (where there are any)."""
+        if self.assembly.pendulums:
+            self.plausibility.observe_swings(
+                out.pendulum_names, [e.travel for e, _, _ in self.assembly.pendulums],
+                out.swings)
 
     def plausible(self):
         """Judge the speeds published since the last call (plausibility.Verdict)."""

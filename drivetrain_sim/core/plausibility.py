@@ -6,7 +6,9 @@ stops the engine turning backwards, or a constant load Mc pushing the car
 backwards once the drive is gone. The node keeps simulating (the equations
 hold), and reports it: the lowest engine speed φ1' and shaft speed φ2' seen
 since the last report are judged against the stall speed and the load
-(docs/model.md, "What the model does not include"). No ROS imports.
+(docs/model.md, "What the model does not include"). A pendulum absorber
+that swung onto its stops in the window is reported once, with its
+largest swing. No ROS imports.
 """
 
 from dataclasses import dataclass
@@ -22,6 +24,8 @@ class Window:
     engine_speed_min: float     # φ1', rad/s
     vehicle_speed_min: float    # φ2' (propeller shaft), rad/s
     samples: int
+    #: Each pendulum absorber's (name, largest |swing| rad, travel rad) in the window.
+    swings: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -39,6 +43,7 @@ class Monitor:
         """Start with an empty window."""
         self._engine = self._vehicle = math.inf
         self._samples = 0
+        self._swings = {}
 
     def observe(self, engine_speed, vehicle_speed):
         """Take one cycle's published φ1' and φ2', rad/s (the per-cycle path: no numpy)."""
@@ -54,9 +59,19 @@ class Monitor:
         self._vehicle = min(self._vehicle, float(np.min(vehicle_speed)))
         self._samples += int(np.size(engine_speed))
 
+    def observe_swings(self, names, travels, swings):
+        """Take a batch's pendulum swings (samples, pendulums), rad, with their travels."""
+        swings = np.asarray(swings, float).reshape(-1, len(names))
+        if not len(swings):
+            return
+        for name, travel, peak in zip(names, travels, np.max(np.abs(swings), axis=0)):
+            seen = self._swings.get(name, (0.0, travel))[0]
+            self._swings[name] = (max(seen, float(peak)), float(travel))
+
     def take(self):
         """Return the Window so far and start a new one."""
-        window = Window(self._engine, self._vehicle, self._samples)
+        window = Window(self._engine, self._vehicle, self._samples,
+                        tuple((n, s, t) for n, (s, t) in self._swings.items()))
         self.__init__()
         return window
 
@@ -88,4 +103,9 @@ def judge(window, stall_speed, constant_load, drive_torque):
             warnings.append(f'vehicle moving backwards (shaft {_speed(w2)} rad/s) under the '
                             f'constant load {constant_load:g} N·m with a drive of '
                             f'{drive_torque:.1f} N·m: a constant load is not a brake')
+    for name, swing, travel in window.swings:
+        if swing > travel:
+            warnings.append(f'pendulum absorber {name} at its stops (swing up to {swing:.3g} '
+                            f'rad, travel ±{travel:g} rad): it no longer follows its order; '
+                            'more mass or travel keeps it off them')
     return Verdict(tuple(warnings), window)

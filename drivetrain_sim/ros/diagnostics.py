@@ -114,6 +114,7 @@ def plausibility_status(verdict):
     values = {'engine_speed_min_rad_s': 'none' if not w.samples else f'{w.engine_speed_min:.3f}',
               'shaft_speed_min_rad_s': 'none' if not w.samples else f'{w.vehicle_speed_min:.3f}',
               'samples': w.samples}
+    values.update({f'{name}_swing_max_rad': f'{swing:.3f}' for name, swing, _ in w.swings})
     if verdict.warnings:
         return 'plausibility', M.WARN, '; '.join(verdict.warnings), values
     return 'plausibility', M.OK, 'plausible' if w.samples else 'no outputs', values

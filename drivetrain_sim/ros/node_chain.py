@@ -53,8 +53,9 @@ def start_description(overrides):
 
 
 def _absorber(assembly):
-    """Return the name of the absorber the three-mass topics report, or None."""
-    absorbers = [a.name for a in assembly.description.absorbers]
+    """Return the name of the spring absorber the three-mass topics report, or None."""
+    absorbers = [a.name for a in assembly.description.absorbers
+                 if a.KIND == 'spring_absorber']
     if not absorbers:
         return None
     return 'absorber' if 'absorber' in absorbers else absorbers[0]

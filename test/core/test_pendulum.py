@@ -20,6 +20,7 @@ The centrifugal pendulum absorber (elements.pendulum, pendulum_step) against ref
 """
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -306,3 +307,21 @@ def test_the_campbell_diagram_of_the_pendulum_car_has_its_order_line(rwd):
     undamped = chain_analysis.order_response(
         assemble(rwd.with_values({'pendulum.damping': 0.0})), c.speeds, 2.0)
     assert np.max(np.abs(undamped.torques[:, i])) <= 1e-9 * np.max(np.abs(bare.torques[:, i]))
+
+
+def test_a_pendulum_at_its_stops_is_reported_once_with_its_numbers(rwd):
+    """Let go at 1.2 rad (travel 0.8) in the node's runtime: one warning a window, its swing."""
+    from drivetrain_sim.core.chain_runtime import ChainRuntime
+    runtime = ChainRuntime(rwd)
+    chain = runtime.chain
+    assert runtime.plausible().warnings == ()
+    chain.set_state(chain.z[:-2], crank_angle=0.0, time=chain.time, pendulums=[[1.2, 0.0]])
+    runtime.cycles(50, 0.0)
+    warnings = [w for w in runtime.plausible().warnings if 'pendulum' in w]
+    assert len(warnings) == 1
+    (text,) = warnings
+    assert re.match(r'pendulum absorber pendulum at its stops \(swing up to 1\.[01]\d rad, '
+                    r'travel ±0\.8 rad\)', text), text
+    runtime.reset()
+    runtime.cycles(50, 0.0)
+    assert not [w for w in runtime.plausible().warnings if 'pendulum' in w]
