@@ -152,11 +152,29 @@ def text(result):
 def _pendulum(args, config, order):
     """`tune` of a pendulum absorber of a described drivetrain (sizing.chain_tuning)."""
     from ._json import finite_json
+    from ..core.errors import UserError
     from ..sizing.chain_tuning import tune_pendulum
+    paper_only = [name for name, given in (
+        ('--frequency', args.frequency), ('--speed-band', args.speed_band),
+        ('--max-inertia', args.max_inertia), ('--max-twist', args.max_twist)) if given]
+    if paper_only or (args.plot and not args.runup):
+        raise UserError(f"{', '.join(paper_only) or '--plot without --runup'}: a pendulum "
+                        'absorber takes --absorber, --spring, --order, --rpm-band and --runup '
+                        '(with --plot DIR for its figure)')
+    if args.plot:
+        _output.refuse_existing([os.path.join(args.plot, 'runup_absorbers.png')], args.force)
     tuning = tune_pendulum(config.description, order, args.rpm_band or (800.0, 6000.0),
                            absorber=args.absorber, spring=args.spring,
                            mean_torque=config.values.get('engine.mean_torque', 0.0) or 0.0)
     result = finite_json({'command': 'tune', 'config': args.config, **tuning.as_json()})
+    if args.runup:
+        from ..sizing.absorber_runup import compare_runup
+        comparison = compare_runup(config.description, order, tuning.rpm_band,
+                                   spring=tuning.spring, step=args.runup_step)
+        result['runup'] = finite_json(comparison.as_json())
+        if args.plot:
+            from ._runup_plot import plot_absorbers
+            print(f'wrote {plot_absorbers(result["runup"], args.plot)}', file=sys.stderr)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
@@ -173,8 +191,26 @@ def _pendulum(args, config, order):
         f"  the torque it must cancel at its host: up to {n['largest']:.4g} N*m, the most "
         f"mass at {n['at_rpm']:.0f} rpm",
         f"  worst torque in {result['spring']} per N*m (linearized): without it "
-        f"{w['without_absorber']:.4g}, recommended {w['recommended']:.4g}"]))
+        f"{w['without_absorber']:.4g}, recommended {w['recommended']:.4g}"]
+        + (runup_text(result['runup']) if 'runup' in result else [])))
     return 0
+
+
+def runup_text(r):
+    """Return the lines of the side-by-side run-up (sizing.absorber_runup)."""
+    s, p = r['spring_absorber'], r['pendulum_absorber']
+    lines = ['', f"Run-up at full throttle, {r['seconds']:g} s, engine order {r['order']:g} "
+             f"alone: its amplitude in {r['spring']}, N*m (order tracking)",
+             f"  spring absorber (the paper's kind): J = {s['inertia']:.4g} kg*m^2 (the "
+             f"pendulum's), k = {s['stiffness']:.4g} N*m/rad, d = {s['damping']:.4g} "
+             f"N*m*s/rad, tuned to {s['frequency_rad_s']:.1f} rad/s",
+             f"  pendulum absorber {p['name']}: order {p['order']:g}, {p['mass']:g} kg, "
+             f"length {p['length']:g} m, largest swing {p['swing_max_rad']:.3f} rad "
+             f"(travel {p['travel']:g})",
+             '  %-18s %12s %10s' % ('', 'peak, N*m', 'to rpm')]
+    for variant, peak in r['peak_amplitude_nm'].items():
+        lines.append('  %-18s %12.3f %10.0f' % (variant, peak, r['end_rpm'][variant]))
+    return lines
 
 
 def _main_chain(args, config):
@@ -185,13 +221,6 @@ def _main_chain(args, config):
     if config.description is None:
         raise UserError('--absorber, --spring and --rpm-band tune a described drivetrain: '
                         'give model.file (--set model.file=FILE.yaml)')
-    paper_only = [name for name, given in (
-        ('--frequency', args.frequency), ('--speed-band', args.speed_band),
-        ('--max-inertia', args.max_inertia), ('--max-twist', args.max_twist),
-        ('--runup', args.runup), ('--plot', args.plot)) if given]
-    if paper_only:
-        raise UserError(f"{', '.join(paper_only)}: for the paper's car; a described "
-                        'drivetrain takes --absorber, --spring, --order and --rpm-band')
     orders = [o.order for o in config.description.orders]
     order = args.order or (orders[0] if orders else 2.0)
     pendulums = [e.name for e in config.description.absorbers
@@ -199,6 +228,13 @@ def _main_chain(args, config):
     if args.absorber in pendulums or (not args.absorber and pendulums
                                       and len(config.description.absorbers) == 1):
         return _pendulum(args, config, order)
+    paper_only = [name for name, given in (
+        ('--frequency', args.frequency), ('--speed-band', args.speed_band),
+        ('--max-inertia', args.max_inertia), ('--max-twist', args.max_twist),
+        ('--runup', args.runup), ('--plot', args.plot)) if given]
+    if paper_only:
+        raise UserError(f"{', '.join(paper_only)}: for the paper's car; a described "
+                        'drivetrain takes --absorber, --spring, --order and --rpm-band')
     tuning = tune_chain(config.description, order, args.rpm_band or (800.0, 3000.0),
                         absorber=args.absorber, spring=args.spring)
     result = finite_json({'command': 'tune', 'config': args.config, **tuning.as_json()})

@@ -6,6 +6,7 @@ core only.
 """
 
 __all__ = [
+    'absorber_runup',
     'analyze',
     'chain_report',
     'chain_tuning',
