@@ -744,16 +744,19 @@ static inline double pd_internal(const double *e, double swing, double rate)
 static inline double pd_swing_acceleration(const double *e, double swing, double rate,
                                            double speed, double acceleration)
 {
-    double rho = e[PD_RATIO];
-    return -(1.0 + rho * cos(swing)) * acceleration - rho * speed * speed * sin(swing)
+    double rho = e[PD_RATIO], s, c;
+    /* One call for both (glibc's sincos is its sin and cos, the same numbers). */
+    sincos(swing, &s, &c);
+    return -(1.0 + rho * c) * acceleration - rho * speed * speed * s
         - pd_internal(e, swing, rate) / e[PD_SWING_INERTIA];
 }
 
 /* PendulumAbsorber.free_torque. */
 static inline double pd_free_torque(const double *e, double swing, double rate, double speed)
 {
-    double rho = e[PD_RATIO], mr2 = e[PD_SWING_INERTIA], s = sin(swing);
-    return mr2 * (1.0 + rho * cos(swing))
+    double rho = e[PD_RATIO], mr2 = e[PD_SWING_INERTIA], s, c;
+    sincos(swing, &s, &c);
+    return mr2 * (1.0 + rho * c)
         * (rho * speed * speed * s + pd_internal(e, swing, rate) / mr2)
         + mr2 * rho * s * (2.0 * speed * rate + rate * rate);
 }
