@@ -248,21 +248,8 @@ class ChainKernel(Kernel):
     def advance_chain(self, z, matrices, orders, crank_offset, engine_at, load_at, ends, out,
                       every, modes, values):
         """Run cycles of a chain on z in place; return (cycles done, fault); see advance()."""
-        if matrices is not self._matrices_of:
-            self._packed, self._matrices_of = pack_chain(matrices), matrices
-        if orders is not self._orders_of:
-            self._orders, top, unit = pack_orders(orders)
-            self._orders_of = orders
-            s = self.scalars
-            s[CS_ORDERS], s[CS_MAX_MULTIPLE], s[CS_UNIT] = len(orders), top, unit
-        if (modes is not self.mode and self.engine_map is _NO_MAP
-                and np.any(modes == ENGINE_THROTTLE)):
-            raise ValueError('a throttle schedule needs an engine map (set_map)')
+        self._chain_scalars(matrices, orders, crank_offset, engine_at, load_at, z, modes)
         s = self.scalars
-        s[CS_STATES] = len(z) - 2
-        s[CS_ENGINE_INDEX], s[CS_ENGINE_FACTOR] = engine_at
-        s[CS_LOAD_INDEX], s[CS_LOAD_FACTOR] = load_at
-        s[CS_CRANK_OFFSET] = crank_offset
         done = _kernel.advance_chain(z, self._packed, s, self.engine_map, self._orders, modes,
                                      values, ends, out, every)
         return done, bool(s[S_FAULT])
