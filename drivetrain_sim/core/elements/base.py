@@ -103,7 +103,8 @@ class Element:
         backlash, a pendulum absorber's own states): an object giving the
         torque between its inertias from their angles and speeds (and, with
         states of its own, their derivatives), which the steppers add to u(x)
-        as they add the engine's orders. No kind has one yet; the assembly
-        refuses an element that does until the steppers take it.
+        as they add the engine's orders. The assembly takes the kinds of
+        assembly.STEPPED_TORQUES (the pendulum absorber: pendulum_step.py) and
+        refuses the others.
         """
         return None
