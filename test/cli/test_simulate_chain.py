@@ -253,3 +253,24 @@ def test_a_described_recording_with_parameter_changes_is_refused_in_one_line(tmp
     refused = _run('simulate', str(changed), '--out', str(tmp_path / 'x.mcap'))
     assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
     assert '1 parameter changes' in refused.stderr and not (tmp_path / 'x.mcap').exists()
+
+
+def test_a_recording_with_a_pendulum_absorber_reruns_bit_for_bit_and_departs_on_a_change(
+        tmp_path):
+    """The RWD car with its pendulum: the re-run is the recording; pendulum.order moves it."""
+    scenario = tmp_path / 'pendulum.yaml'
+    scenario.write_text(SCENARIO.format(model='config/drivetrain_rwd_pendulum.yaml')
+                        .replace('duration: 2.0', 'duration: 0.5'))
+    rec = tmp_path / 'pendulum.mcap'
+    assert _run('simulate', str(scenario), '--out', str(rec)).returncode == 0
+    again = _run('simulate', str(rec), '--out', str(tmp_path / 'again.mcap'), '--json')
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)['divergence']['identical'] is True
+    ours, theirs = _messages(tmp_path / 'again.mcap'), _messages(rec)
+    assert len(ours['/drivetrain/joint_states']) == 500
+    assert ours['/drivetrain/joint_states'] == theirs['/drivetrain/joint_states']
+    detuned = _run('simulate', str(rec), '--out', str(tmp_path / 'detuned.mcap'), '--set',
+                   'pendulum.order=3.0', '--json')
+    assert detuned.returncode == 0, detuned.stderr
+    parted = json.loads(detuned.stdout)['divergence']
+    assert parted['identical'] is False and 'pendulum.order' in parted['reason']
