@@ -256,4 +256,4 @@ def _head(out, count):
     """Return the first `count` rows of a ChainOutputs of rows."""
     from dataclasses import fields, replace
     return replace(out, **{f.name: getattr(out, f.name)[:count] for f in fields(out)
-                           if f.name not in ('names', 'spring_names')})
+                           if not isinstance(getattr(out, f.name), tuple)})

@@ -211,7 +211,8 @@ def _joined(parts):
     """Return one ChainOutputs of the rows of several (offline.drive's blocks)."""
     first = parts[0]
     return replace(first, **{f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                             for f in fields(first) if f.name not in ('names', 'spring_names')})
+                             for f in fields(first)
+                             if not isinstance(getattr(first, f.name), tuple)})
 
 
 def drive(scenario, assignments=(), changes=()):
