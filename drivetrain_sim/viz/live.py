@@ -235,7 +235,7 @@ def blueprint(derived=False, window=None, collapse_panels=False, schematic_name=
         series_view('absorber twist φn − φ1, rad', ['absorber/twist'], w),
         rrb.Horizontal(series_view('throttle, 0..1', ['input/throttle'], w),
                        series_view('torque input and Mg in effect, N·m',
-                                    ['input/torque', 'input/mean_torque'], w)),
+                                   ['input/torque', 'input/mean_torque'], w)),
         row_shares=[2.2, 1.0, 1.0])
     middle = rrb.Vertical(
         series_view('torques, N·m', ['torque/shaft', 'torque/absorber', 'torque/engine'], w),

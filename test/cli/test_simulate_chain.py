@@ -376,7 +376,6 @@ def test_the_order_map_of_a_chain_reads_the_forced_response_of_each_order(tmp_pa
     assert {'/order/map/image', '/order/campbell/image', '/order/map/axes'} <= paths
 
 
-
 def test_a_recording_with_a_pendulum_absorber_reruns_bit_for_bit_and_departs_on_a_change(
         tmp_path):
     """The RWD car with its pendulum: the re-run is the recording; pendulum.order moves it."""
