@@ -12,6 +12,7 @@ import pytest
 
 from drivetrain_sim.core.loads import EngineMap
 from drivetrain_sim.core.model import ParameterError
+from drivetrain_sim.core.offline import drive, Event, INPUT, Sink, ticks_of
 from drivetrain_sim.core.runtime import fast_batch, Runtime
 
 
@@ -67,6 +68,39 @@ def test_stale_inputs_with_an_idle_governor_idle_in_a_fast_batch():
     assert cycle.source == 'stale' and not cycle.fault
     np.testing.assert_allclose(out.engine_torque,
                                [governed_torque(w) for w in out.engine_speed], rtol=1e-9)
+
+
+class Rows(Sink):
+    """Keep each tick's time, engine speed and engine torque."""
+
+    def __init__(self):
+        """Start empty."""
+        self.rows = []
+
+    def on_output(self, time, cycle):
+        """Keep one tick."""
+        out = cycle.outputs
+        self.rows.append((time, out.engine_speed, out.engine_torque))
+
+
+def test_stale_inputs_with_an_idle_governor_idle_in_an_offline_drive():
+    """
+    The offline drive (replay, simulate) of a throttle that stops: the stale ticks idle too.
+
+    A pedal of 0.05 for 20 ms, then nothing: past input_timeout (50 ms) every
+    tick runs on the governor alone, Mg = g(φ1')·T_full(φ1') worked out here,
+    and the engine is held near the idle speed instead of stalling.
+    """
+    runtime = Runtime(CHANGES)
+    events = [Event(0.001 * k, INPUT, 'engine/throttle', 0.05) for k in range(20)]
+    sink = Rows()
+    assert drive(runtime, ticks_of(0.3, runtime.period), events, sink) == (20, 0)
+    stale = [(w, mg) for t, w, mg in sink.rows if t > 0.019 + 0.05 + runtime.period]
+    assert len(stale) > 200
+    np.testing.assert_allclose([mg for _, mg in stale],
+                               [governed_torque(w) for w, _ in stale], rtol=1e-9)
+    assert all(mg > 0.0 for _, mg in stale)
+    assert 0.9 * 80.0 < stale[-1][0] < 80.0
 
 
 def test_a_drive_that_turns_non_finite_keeps_only_the_good_cycles():

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from drivetrain_sim.core.inputs import THROTTLE
+from drivetrain_sim.core.loads import EngineMap
 from drivetrain_sim.core.model import ParameterError
-from drivetrain_sim.core.offline import drive, Event, INPUT, PARAMETERS, scenario_inputs, Sink, \
-    ticks_of
+from drivetrain_sim.core.offline import drive, Event, INPUT, Inputs, PARAMETERS, \
+    scenario_inputs, Sink, ticks_of
 from drivetrain_sim.core.runtime import Runtime
 from drivetrain_sim.files.scenario import load, parse
 
@@ -143,6 +144,71 @@ def test_bulk_drive_equals_the_tick_by_tick_loop_on_random_inputs(seed):
         (b.received, b.refused, b.stale_events, b.stale, b.last_refusal)
     assert b.stale_events > 0
     assert (a.torque, a.throttle, a.age(0.6)) == (b.torque, b.throttle, b.age(0.6))
+
+
+def test_ticks_within_rounding_of_a_step_take_the_steps_the_node_takes():
+    """
+    A recording's clock stamped 1e-6 of a step short of its steps: the node's step counts.
+
+    The node runs steps_until(tick) at each tick, a floor with a tolerance of
+    1e-6 step; at such stamps the rounding of (tick − now)/h decides, and the
+    offline drive must take the same steps, tick after tick (the times and
+    the numbers of that loop, bit for bit), not a count from the start.
+    """
+    period, h = 1e-3, 5e-4
+    ticks = [(2 * k - 1e-6) * h for k in range(1, 301)]
+    events = [Event(0.0, INPUT, THROTTLE, 0.6), Event(0.07, INPUT, THROTTLE, 0.2)]
+    rows = []
+
+    class Times(Sink):
+        """Keep each tick's time and shaft torque."""
+
+        def on_output(self, time, cycle):
+            """Keep one tick."""
+            rows.append((cycle.outputs.time, float(cycle.outputs.shaft_torque)))
+
+    bulk = Runtime({'timing.step': h, 'publish_rate': 1.0 / period})
+    drive(bulk, ticks, events, Times())
+    loop = Runtime({'timing.step': h, 'publish_rate': 1.0 / period})
+    manual, counts, waiting = [], [], list(events)
+    for tick in ticks:
+        while waiting and waiting[0].time < tick - 0.5 * h:
+            e = waiting.pop(0)
+            loop.offer(e.topic, e.value, e.time)
+        counts.append(loop.steps_until(tick))
+        out = loop.advance(counts[-1], tick).outputs
+        manual.append((out.time, float(out.shaft_torque)))
+    # Some ticks get one step, the next three (the rounding of the tick's stamp decides);
+    # the last, at 600 − 1e-6 steps, is at step 600 within the tolerance.
+    assert set(counts) == {1, 2, 3} and sum(counts) == 600
+    assert rows == manual
+
+
+def test_of_two_input_blocks_stamped_alike_the_one_listed_last_wins_at_every_time():
+    """
+    Two throttle blocks with the same five stamps: the later-listed pedal is the latest each time.
+
+    Equal times keep the order they are listed in, so every tick runs on
+    0.7, not 0.2: Mg = 0.7·T_full(|φ1'|) worked out from the table here.
+    """
+    times = np.arange(5) * 0.01
+    first, second = (Inputs(THROTTLE, times, np.full(5, pedal)) for pedal in (0.2, 0.7))
+    rows = []
+
+    class Engine(Sink):
+        """Keep each tick's engine speed and torque."""
+
+        def on_output(self, time, cycle):
+            """Keep one tick."""
+            rows.append((cycle.outputs.engine_speed, cycle.outputs.engine_torque))
+
+    runtime = Runtime({'excitation.amplitude': 0.0})     # engine_torque: Mg alone
+    assert drive(runtime, ticks_of(0.06, 1e-3), [first, second], Engine()) == (10, 0)
+    speed, torque = np.array(rows).T
+    table = EngineMap()
+    full = np.interp(np.abs(speed) * 60.0 / (2.0 * np.pi), table.speeds_rpm, table.torques)
+    assert len(rows) == 60
+    np.testing.assert_allclose(torque, 0.7 * full, rtol=1e-12)
 
 
 def test_inputs_stamped_with_a_parameter_change_apply_before_it_counted_and_reported():
