@@ -92,8 +92,8 @@ def test_realtime_stamps_are_the_wall_clock_from_the_first_output(harness, tmp_p
     """
     A node started 1 s after it was made (as the duplicate-name wait does): no 1-s lag.
 
-    The first output's stamp is at most the wall time it was seen at, and
-    a few ms before it; /diagnostics carries the same time base; the
+    The first output's stamp lies between the start and the wall time it was
+    seen at (printed: how far before); /diagnostics carries the same time base; the
     recording's epoch is the one the stamps were made with (stamp = epoch +
     simulated time: the first output, 1 ms in, is epoch + 1 ms, not + 1 s).
     """
@@ -102,19 +102,31 @@ def test_realtime_stamps_are_the_wall_clock_from_the_first_output(harness, tmp_p
     h = harness([Parameter('recording.enabled', value=True),
                  Parameter('recording.path', value=str(path))], start=False)
     time.sleep(1.0)
+    # The probe matched first, so the first output is received (discovery took 3 s under load).
+    h.wait_for(lambda: h.node.pub_joints.get_subscription_count() > 0, 30.0, 'the probe')
+    started = time.time_ns()
     h.node.start()
     h.wait_for(lambda: h.joints, 10.0, 'the first output')
     seen = time.time_ns()
     first = to_ns(h.joints[0].header.stamp)
-    lag = (seen - first) / 1e6
-    print(f'\nfirst output stamped {lag:.3f} ms before it was seen here')
-    assert 0.0 <= lag < 50.0, lag       # it trailed by the 1-s wait before
+    print(f'\nfirst output stamped {(seen - first) / 1e6:.3f} ms before it was seen here, '
+          f'{(first - started) / 1e6:.3f} ms after the start')
+    # Made after the start and before it was seen, however slow the loopback: it trailed
+    # by the 1-s wait before (stamped before the start), which no load can make up.
+    assert started <= first <= seen, (started, first, seen)
     since = len(h.diagnostics)
     h.wait_for(lambda: len(h.diagnostics) > since, 5.0, 'a report')
     seen = time.time_ns()
     report = to_ns(h.diagnostics[-1].header.stamp)
     assert 0 <= (seen - report) / 1e6 < 1000.0 + 50.0
-    time.sleep(1.5)                     # the recorder flushes once a second
+
+    def flushed():
+        """Read the .part as it grows: the epoch once a flush (once a second) holds it."""
+        try:
+            return 'run.epoch_ns' in read_parameters(f'{path}.part')[0]
+        except OSError:                  # not written yet
+            return False
+    h.wait_for(flushed, 30.0, 'the epoch flushed into the .part')
     initial, changes = read_parameters(f'{path}.part')
     since = first - int(initial['run.epoch_ns'])
     # The first one seen: the first output (1 ms) unless the loopback lost it.
@@ -298,12 +310,13 @@ def test_time_paused_is_not_counted_as_clock_silence(harness):
         h.tick(k * MS)
     assert h._call(Trigger, f'{h.ns}/drivetrain/pause', Trigger.Request()).success
     time.sleep(1.5)
+    resumed = time.monotonic()               # before the node resumes: a lower bound
     assert h._call(Trigger, f'{h.ns}/drivetrain/resume', Trigger.Request()).success
-    resumed = time.monotonic()
-    time.sleep(0.5)
-    assert h.node.clock_silences == 0        # it was 1 at once: 1.5 s paused counted
-    h.wait_for(lambda: h.node.clock_silences == 1, 5.0, 'the silence after the resume')
+    # It was 1 at once (1.5 s paused counted); now it comes a clock_timeout after the
+    # resume, however late the machine lets this thread look.
+    h.wait_for(lambda: h.node.clock_silences >= 1, 30.0, 'the silence after the resume')
     assert time.monotonic() - resumed > 1.0
+    assert h.node.clock_silences == 1
 
 
 # -- a params file for another node -------------------------------------------------------

@@ -180,9 +180,9 @@ class Probe:
         self.node.destroy_node()
 
 
-def assert_every_cycle(joints):
+def assert_every_cycle(joints, period=MS):
     """
-    Assert the samples received are in order on the 1-ms grid, with finite values.
+    Assert the samples received are in order on the grid of `period` (ns), with finite values.
 
     A sample the probe did not get (its reader fell behind the writer's history
     on a loaded machine) is not the node's fault: the count of those is printed.
@@ -190,10 +190,11 @@ def assert_every_cycle(joints):
     stamps = np.array([to_ns(m.header.stamp) for m in joints])
     assert stamps.size > 1
     steps = np.diff(stamps)
-    assert np.all(steps > 0) and np.all(steps % MS == 0), np.unique(steps, return_counts=True)
+    assert np.all(steps > 0) and np.all(steps % period == 0), \
+        np.unique(steps, return_counts=True)
     values = np.array([(*m.position, *m.velocity, *m.effort) for m in joints])
     assert np.all(np.isfinite(values))
-    span = int((stamps[-1] - stamps[0]) // MS) + 1
+    span = int((stamps[-1] - stamps[0]) // period) + 1
     print(f'\nreceived {stamps.size} of the {span} cycles between the first and last')
 
 
@@ -283,41 +284,59 @@ def test_killed_input_publisher_times_out_and_a_new_one_brings_it_back():
 
     effort[0] of joint 'engine' is the engine torque Te = Mg with
     excitation.amplitude 0: exactly the input, then exactly 0 once the input
-    is older than input_timeout (0.2 s), then the new publisher's value.
+    is older than input_timeout (0.5 s: a publisher process stalled for 0.2 s
+    under load made one stale blip), then the new publisher's value.
+    Published at 100 Hz: the in-process probe takes five output topics, which
+    at 1 kHz it could not keep pace with on a loaded machine (measured: 330
+    cycles/s, its newest sample 8 s old after 12 s). Each value is looked for
+    in the samples stamped after the /diagnostics report that announced it.
     """
     ns = namespace()
-    h = Harness(ns, [Parameter('input_timeout', value=0.2),
-                     Parameter('excitation.amplitude', value=0.0)])
+    h = Harness(ns, [Parameter('input_timeout', value=0.5),
+                     Parameter('excitation.amplitude', value=0.0),
+                     Parameter('publish_rate', value=100.0)])
     procs = []
+
+    def inputs_report(level):
+        """Wait for the inputs status at `level`; return it and its report's stamp, ns."""
+        h.wait_for(lambda: (h.diagnostic('drivetrain_sim: inputs') or (None,))[0] == level,
+                   30.0, f'inputs at level {level} in /diagnostics')
+        stamp = next(to_ns(a.header.stamp) for a in reversed(h.diagnostics)
+                     if newest_status([a], h.node.get_fully_qualified_name(), 'inputs'))
+        return h.diagnostic('drivetrain_sim: inputs'), stamp
+
+    def sample_after(stamp):
+        """Wait for a joint_states sample stamped after `stamp`; return it."""
+        h.wait_for(lambda: h.joints and to_ns(h.joints[-1].header.stamp) > stamp, 60.0,
+                   'a sample stamped after the report')
+        return next(m for m in h.joints if to_ns(m.header.stamp) > stamp)
+
     try:
         h.wait_connected()
         procs.append(publisher(ns, 'engine/torque', 50, 1, 0, 150.0))
-        h.wait_for(lambda: h.joints and h.joints[-1].effort[0] == 150.0, 10.0, 'Te = 150')
         h.wait_for(lambda: (h.diagnostic('drivetrain_sim: inputs') or (0, ''))[1]
-                   == 'from engine/torque', 5.0, 'inputs from engine/torque')
-        assert h.diagnostic('drivetrain_sim: inputs')[0] == OK
+                   == 'from engine/torque', 30.0, 'inputs from engine/torque')
+        (level, _, _), stamp = inputs_report(OK)
+        assert sample_after(stamp).effort[0] == 150.0
         procs[0].kill()
         procs[0].wait(10)
         killed_at = len(h.joints)
-        h.wait_for(lambda: h.joints[-1].effort[0] == 0.0, 5.0, 'Te = 0 after the timeout')
-        h.wait_for(lambda: h.diagnostic('drivetrain_sim: inputs')[0] == WARN, 5.0,
-                   'stale WARN in /diagnostics')
-        level, message, values = h.diagnostic('drivetrain_sim: inputs')
+        (level, message, values), stamp = inputs_report(WARN)
         assert message == 'stale: zero torque' and values['source'] == 'stale'
-        assert values['stale_events'] == '1' and float(values['age_s']) > 0.2
+        assert values['stale_events'] == '1' and float(values['age_s']) > 0.5
+        assert sample_after(stamp).effort[0] == 0.0
         stale_at = len(h.joints)
         procs.append(publisher(ns, 'engine/torque', 50, 1, 0, 120.0))
-        h.wait_for(lambda: h.joints[-1].effort[0] == 120.0, 10.0, 'Te = 120 from the new one')
-        h.wait_for(lambda: h.diagnostic('drivetrain_sim: inputs')[0] == OK, 5.0, 'OK again')
-        level, message, values = h.diagnostic('drivetrain_sim: inputs')
+        (level, message, values), stamp = inputs_report(OK)
         assert message == 'from engine/torque' and values['stale_events'] == '1'
+        assert sample_after(stamp).effort[0] == 120.0
         joints = list(h.joints)
     finally:
         for proc in procs:
             proc.kill()
             proc.communicate()
         h.close()
-    assert_every_cycle(joints)
+    assert_every_cycle(joints, period=10 * MS)
     # After the kill: 150 until the timeout, then 0 until the new publisher, then 120.
     after = [m.effort[0] for m in joints[killed_at:]]
     changes = [after[0]] + [b for a, b in zip(after, after[1:]) if b != a]
@@ -333,14 +352,18 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
 
     With node.allow_duplicate_name:=true it runs beside the first (ROS 2
     itself does not refuse a duplicate name): each process keeps its own loop
-    (its own 1-ms stamps on drivetrain/joint_states, told apart by publisher
+    (its own stamps on drivetrain/joint_states, told apart by publisher
     gid, and its own count in /diagnostics) and stops cleanly.
     A parameter set by the node's name is sent to whichever of the two the
     service matched: the test only checks that what each node says it applied
     is what its outputs show (docs/reliability.md has the numbers).
+    Both publish at 100 Hz: two 1-kHz streams into one Python probe fell
+    behind by a second every second on a loaded machine (the second node's
+    samples queued behind a minute of the first's).
     """
     ns = namespace()
-    nodes = [node_process(ns)]
+    rate = 'publish_rate:=100.0'
+    nodes = [node_process(ns, rate)]
     refused = None          # the second node: stopped in `finally` whatever it did
     probe = Probe(ns)
 
@@ -360,8 +383,8 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
         assert len(lines) == 1 and f'{ns}/drivetrain_sim' in lines[0] \
             and 'node.allow_duplicate_name' in lines[0], refusal
         assert nodes[0].poll() is None
-        nodes.append(node_process(ns, 'node.allow_duplicate_name:=true'))
-        wait_for(lambda: len(streams()) == 2 and min(map(len, streams().values())) > 500,
+        nodes.append(node_process(ns, rate, 'node.allow_duplicate_name:=true'))
+        wait_for(lambda: len(streams()) == 2 and min(map(len, streams().values())) > 200,
                  60.0, 'joint_states from both processes')
         assert probe.node.count_publishers(f'{ns}/drivetrain/joint_states') == 2
         assert probe.node.get_node_names_and_namespaces().count(('drivetrain_sim', ns)) == 2
@@ -399,13 +422,12 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
         assert code == 0, err
         assert 'Traceback' not in err + out
     assert len(found) == 2
-    # Each keeps its own loop: its own stamps, 1 ms apart. Two 1-kHz streams into one
-    # Python probe on 2 cores: a burst of samples is sometimes lost on the way
-    # (seen: 11 in a row), so steps of whole milliseconds, not exactly one.
+    # Each keeps its own loop: its own stamps, 10 ms apart (a burst lost on the way,
+    # seen at 1 kHz, would be a step of several periods).
     for msgs in found.values():
         steps = np.diff([to_ns(m.header.stamp) for m in msgs])
-        assert np.all(steps > 0) and np.all(steps % MS == 0)
-        assert np.count_nonzero(steps == MS) > 0.9 * steps.size
+        assert np.all(steps > 0) and np.all(steps % (10 * MS) == 0)
+        assert np.count_nonzero(steps == 10 * MS) > 0.9 * steps.size
     # ... and by their own counts in /diagnostics, both published on.
     published = {}
     for gid, array in zip(diagnostic_gids, diagnostics):
@@ -413,7 +435,8 @@ def test_a_second_node_of_the_same_name_is_refused_unless_allowed():
         if status:
             published.setdefault(gid, []).append(int(status[2]['published']))
     assert len(published) == 2
-    assert all(counts[-1] > counts[0] + 500 for counts in published.values()), published
+    # Two reports of each at least, 1 s apart: half a second of cycles at the least.
+    assert all(counts[-1] > counts[0] + 50 for counts in published.values()), published
     # Te = Mg + MB cos(phase) with Mg = 0: exactly 0 where MB = 0 was applied.
     said = sum('parameters changed: excitation.amplitude=0.0' in err for _, _, err in results)
     shown = sum(msgs[-1].effort[0] == 0.0 for msgs in found.values())
