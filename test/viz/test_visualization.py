@@ -141,7 +141,10 @@ def test_connect_to_nothing_never_blocks_nor_raises(out):
     logger = viz.LiveLogger('connect', url=url, period=0.02, probe_interval=0.2)
     started = time.perf_counter() - begin
     costs = feed(logger, out, pace=0.001)
-    time.sleep(0.3)
+    # Its thread finds no viewer there and drops what came meanwhile (however late it
+    # runs): it waits for one.
+    assert viz.wait_until(lambda: logger.status()['state'].startswith('waiting')
+                          and logger.status()['samples_dropped_no_viewer'] > 0, 30.0)
     status = logger.status()
     begin = time.perf_counter()
     final = logger.close()
