@@ -98,8 +98,11 @@ class Harness:
         self.throttle_pub = self.probe.create_publisher(Float64, 'engine/throttle', 10)
         self.clock_pub = self.probe.create_publisher(Clock, '/clock', 100)
         self.spinner = Spinner(self.node, self.probe)
-        self.wait_for(lambda: self.clock_pub.get_subscription_count() > 0
-                      or self.node.mode != 'external', 10.0, 'discovery')
+        # The probe's outputs matched before the loop starts, so it receives the run from
+        # its first cycle (discovery took 3 s under load; a realtime run is 3000 cycles on).
+        self.wait_for(lambda: (self.clock_pub.get_subscription_count() > 0
+                               or self.node.mode != 'external')
+                      and self.node.pub_joints.get_subscription_count() > 0, 30.0, 'discovery')
         if start:
             self.node.start()
 
