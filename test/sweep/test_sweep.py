@@ -28,6 +28,7 @@ import pytest
 
 from drivetrain_sim.core.drive_metrics import summarize
 from drivetrain_sim.files.recording import read_run
+from testkit import stop_process
 
 REPO = Path(__file__).resolve().parents[2]
 # Rows reach the part files every 0.2 s, not every second: the interrupts and kills
@@ -228,6 +229,22 @@ def listening_hosts(pid):
     return hosts
 
 
+def _stop_tree(process):
+    """Stop a sweep still running and its workers: a failing test must not leave them."""
+    if process.poll() is not None:
+        return
+    try:
+        children = psutil.Process(process.pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        children = []
+    stop_process(process, timeout=30)
+    for child in children:
+        try:
+            child.kill()
+        except psutil.NoSuchProcess:
+            pass
+
+
 def _wait_for_parts(process, out, timeout=120):
     """Wait until the sweep has written a part file; it must still be running then."""
     deadline = time.monotonic() + timeout
@@ -244,9 +261,12 @@ def interrupted(folder):
                'big.parquet', '--serial']
     process = subprocess.Popen(command, cwd=folder, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, env=ENV)
-    _wait_for_parts(process, folder / 'big.parquet')
-    process.send_signal(signal.SIGINT)
-    out, err = process.communicate(timeout=60)
+    try:
+        _wait_for_parts(process, folder / 'big.parquet')
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        _stop_tree(process)
     parts = rows(f"{folder / 'big.parquet.parts'}/*.parquet", order='key')
     again = sweep('big.yaml', '--out', 'big.parquet', '--serial', cwd=folder)
     return process.returncode, err, parts, again, rows(folder / 'big.parquet')
@@ -274,15 +294,18 @@ def test_a_killed_worker_loses_nothing_and_counts_nothing_twice(folder, interrup
         [sys.executable, '-m', 'drivetrain_sim.cli.main', 'sweep', 'big.yaml', '--out',
          'killed.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, env=ENV)
-    _wait_for_parts(process, folder / 'killed.parquet')
-    workers = [p for p in psutil.Process(process.pid).children(recursive=True)
-               if 'spawn_main' in ' '.join(p.cmdline()) and 'resource_tracker'
-               not in ' '.join(p.cmdline())]
-    assert len(workers) == 2, [p.cmdline() for p in workers]
-    assert listening_hosts(process.pid) == {'127.0.0.1'}     # no traffic off the machine
-    workers[0].kill()
-    assert not (folder / 'killed.parquet').exists()     # killed mid-sweep
-    out, err = process.communicate(timeout=180)
+    try:
+        _wait_for_parts(process, folder / 'killed.parquet')
+        workers = [p for p in psutil.Process(process.pid).children(recursive=True)
+                   if 'spawn_main' in ' '.join(p.cmdline()) and 'resource_tracker'
+                   not in ' '.join(p.cmdline())]
+        assert len(workers) == 2, [p.cmdline() for p in workers]
+        assert listening_hosts(process.pid) == {'127.0.0.1'}     # no traffic off the machine
+        workers[0].kill()
+        assert not (folder / 'killed.parquet').exists()     # killed mid-sweep
+        out, err = process.communicate(timeout=180)
+    finally:
+        _stop_tree(process)
     assert process.returncode == 0, err[-3000:]
     table = rows(folder / 'killed.parquet')
     assert len({r['key'] for r in table}) == len(table) == 40 * 4
@@ -295,10 +318,13 @@ def test_ctrl_c_in_a_terminal_stops_local_workers_with_one_line(folder):
         [sys.executable, '-m', 'drivetrain_sim.cli.main', 'sweep', 'big.yaml', '--out',
          'group.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, start_new_session=True, env=ENV)
-    _wait_for_parts(process, folder / 'group.parquet')
-    workers = psutil.Process(process.pid).children(recursive=True)
-    os.killpg(process.pid, signal.SIGINT)
-    out, err = process.communicate(timeout=60)
+    try:
+        _wait_for_parts(process, folder / 'group.parquet')
+        workers = psutil.Process(process.pid).children(recursive=True)
+        os.killpg(process.pid, signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        _stop_tree(process)
     assert process.returncode == 130, err[-3000:]
     assert len(err.strip().splitlines()) == 1 and 'interrupted' in err, err[-3000:]
     psutil.wait_procs(workers, timeout=30)
@@ -312,12 +338,15 @@ def test_runs_lost_with_a_worker_are_not_rows_and_a_rerun_computes_them(folder, 
         [sys.executable, '-m', 'drivetrain_sim.cli.main', 'sweep', 'big.yaml', '--out',
          'lost.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, env=environment)
-    _wait_for_parts(process, folder / 'lost.parquet')
-    worker = next(p for p in psutil.Process(process.pid).children(recursive=True)
-                  if 'spawn_main' in ' '.join(p.cmdline())
-                  and 'resource_tracker' not in ' '.join(p.cmdline()))
-    worker.kill()
-    out, err = process.communicate(timeout=180)
+    try:
+        _wait_for_parts(process, folder / 'lost.parquet')
+        worker = next(p for p in psutil.Process(process.pid).children(recursive=True)
+                      if 'spawn_main' in ' '.join(p.cmdline())
+                      and 'resource_tracker' not in ' '.join(p.cmdline()))
+        worker.kill()
+        out, err = process.communicate(timeout=180)
+    finally:
+        _stop_tree(process)
     assert process.returncode == 1, (out, err[-3000:])
     lost = int(re.search(r'(\d+) runs lost with their workers', out).group(1))
     assert 'first loss: KilledWorker' in out, out
@@ -363,11 +392,14 @@ def test_ctrl_c_stops_a_local_sweep_within_a_second(folder):
         [sys.executable, '-m', 'drivetrain_sim.cli.main', 'sweep', 'long.yaml', '--out',
          'long.parquet', '--workers', '2'], cwd=folder, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, env=ENV)
-    _wait_for_parts(process, folder / 'long.parquet')
-    workers = psutil.Process(process.pid).children(recursive=True)
-    sent = time.monotonic()
-    process.send_signal(signal.SIGINT)
-    process.wait(timeout=60)
+    try:
+        _wait_for_parts(process, folder / 'long.parquet')
+        workers = psutil.Process(process.pid).children(recursive=True)
+        sent = time.monotonic()
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=60)
+    finally:
+        _stop_tree(process)
     took = time.monotonic() - sent
     out, err = process.communicate()
     print(f'sweep stopped {took:.2f} s after SIGINT')
