@@ -62,8 +62,9 @@ def test_a_duplicate_is_refused_or_noticed_when_discovery_is_slow():
     procs = [first]
     first_err = _collect(first)
     try:
-        _wait(lambda: any('kernel' in line for line in first_err), 30.0, 'the first node')
-        time.sleep(1.5)                       # its discovery wait is over: it runs
+        # Its loop started (the line it logs then): its discovery wait is over, it runs.
+        _wait(lambda: any('realtime.priority' in line for line in first_err), 30.0,
+              'the first node running')
         first.send_signal(signal.SIGSTOP)
         waited = node_process(ns, 'node.discovery_wait:=5.0')
         procs.append(waited)
@@ -78,8 +79,9 @@ def test_a_duplicate_is_refused_or_noticed_when_discovery_is_slow():
         late = node_process(ns)               # node.discovery_wait 1 s: it misses the first
         procs.append(late)
         late_err = _collect(late)
-        _wait(lambda: any('kernel' in line for line in late_err), 30.0, 'the late node')
-        time.sleep(2.0)
+        # Past its discovery wait (however slowly it started): it missed the first.
+        _wait(lambda: any('realtime.priority' in line for line in late_err), 30.0,
+              'the late node running')
         first.send_signal(signal.SIGCONT)
         continued = time.monotonic()
         assert late.poll() is None, late_err
