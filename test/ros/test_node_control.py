@@ -18,7 +18,9 @@ import pytest
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from drivetrain_sim.ros.node import FAST_SWITCH_INTERVAL
@@ -189,8 +191,16 @@ def test_sigint_in_a_long_catch_up_stops_the_node_at_once():
         while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
             time.sleep(0.05)
         assert pub.get_subscription_count() > 0, 'the node never subscribed /clock'
-        pub.publish(clock(MS))
-        time.sleep(0.3)
+        # The start at 1 ms taken (its output came; /clock is best effort: sent again until
+        # then), so the next /clock is a catch-up, not a start.
+        started = []
+        probe.create_subscription(JointState, 'drivetrain/joint_states', started.append,
+                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        deadline = time.monotonic() + 30.0
+        while not started and time.monotonic() < deadline:
+            pub.publish(clock(MS))
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert started and to_ns(started[0].header.stamp) == MS, 'no output of the start'
         pub.publish(clock(100_000 * 1_000_000_000))   # 2e8 steps: tens of minutes
         time.sleep(1.0)
         assert proc.poll() is None
