@@ -127,3 +127,13 @@ def test_a_publish_period_of_one_physics_step_is_allowed():
     assert Runtime({'timing.step': 1e-3}).cycle_steps == 1
     with pytest.raises(ParameterError, match='whole number of steps'):
         Runtime({'timing.step': 1e-4, 'publish_rate': 300.0})
+
+
+def test_a_misspelled_parameter_is_refused_with_the_closest_name_first():
+    """One line naming the name given and, first, the parameter it was meant to be."""
+    with pytest.raises(ParameterError) as refused:
+        Runtime({'absorber.inertai': 0.005})
+    message = str(refused.value)
+    assert message.startswith("unknown parameter 'absorber.inertai' "
+                              '(did you mean absorber.inertia'), message
+    assert '\n' not in message

@@ -39,6 +39,8 @@ def test_step_interpolation_holds_each_point():
     ({'points': [{'time': 2, 'throttle': 0.1}, {'time': 1, 'throttle': 0.2}]}, 'in order'),
     ({'duration': -1, 'points': [{'time': 0, 'throttle': 0.1}]}, 'duration'),
     ({'interpolation': 'cubic', 'points': [{'time': 0, 'throttle': 0.1}]}, 'interpolation'),
+    ({'point': [{'time': 0, 'throttle': 0.1}]},
+     r"unknown scenario key 'point' \(did you mean points\?\)"),
 ])
 def test_bad_scenarios_are_refused_with_the_reason(document, words):
     """Each malformed scenario is refused, the message says what is wrong."""
