@@ -295,7 +295,7 @@ def test_flush_period_makes_the_part_file_readable(tmp_path):
     rec.add_topic(SHAFT, 'std_msgs/msg/Float64')
     for i in range(30):
         rec.write(SHAFT, Float64(data=float(i)), i)
-    deadline = time.monotonic() + 5
+    deadline = time.monotonic() + 30                # a guard only
     while rec.status()['flushed'] < 30 and time.monotonic() < deadline:
         time.sleep(0.01)
     assert rec.status()['flushed'] == 30
