@@ -18,6 +18,8 @@ __all__ = [
     'drive_metrics',
     'elements',
     'errors',
+    'hybrid',
+    'hybrid_modes',
     'inputs',
     'kernel',
     'loads',

@@ -90,17 +90,17 @@ def step_matrices(params: Drivetrain, h: float, frequency: float = 0.0) -> StepM
 
 def step_matrices_of(a: np.ndarray, b: np.ndarray, h: float,
                      frequency: float = 0.0) -> StepMatrices:
-    """Build the StepMatrices of x' = A·x + B·u, any size (n states, 2 inputs); see above."""
-    n = a.shape[0]
-    m = np.zeros((n + 4, n + 4))
+    """Build the StepMatrices of x' = A·x + B·u, any size (n states, k inputs); see above."""
+    n, k = a.shape[0], b.shape[1]
+    m = np.zeros((n + 2 * k, n + 2 * k))
     m[:n, :n] = a
-    m[:n, n:n + 2] = b
-    m[n:n + 2, n + 2:n + 4] = np.eye(2)
+    m[:n, n:n + k] = b
+    m[n:n + k, n + k:n + 2 * k] = np.eye(k)
     lines = _lagrange()
 
     def blocks(t):
         x = expm(m * t)
-        p0, p1 = x[:n, n:n + 2], x[:n, n + 2:n + 4]
+        p0, p1 = x[:n, n:n + k], x[:n, n + k:n + 2 * k]
         return x[:n, :n].copy(), np.array([p0 * l0 + p1 * (l1 / h) for l0, l1 in lines])
 
     expm_h, weights = blocks(h)

@@ -5,8 +5,9 @@ Each element has a name, its quantities (Quantity: key, unit, range), and
 says what it adds to the assembled chain (assembly.py): inertias, rigid
 constraints (an ideal gear), springs and dampers, as the components of
 Modelica's Mechanics.Rotational and openTorsion's elements do. An element
-whose torque depends on the state in a way the linear matrices cannot hold
-(a clutch, backlash) will add it through Element.torque; none does yet.
+that is linear in pieces (a clutch, backlash, a gearbox's gears) says so
+through Element.piecewise(): hybrid.HybridSimulator steps its pieces as
+modes, and its constraints() and springs() are its linearization.
 numpy only; no ROS, no YAML.
 """
 
@@ -14,8 +15,11 @@ __all__ = [
     'absorber',
     'assembly',
     'base',
+    'clutch',
+    'elasto_backlash',
     'excitation',
     'gear',
+    'gearbox',
     'inertia',
     'spring_damper',
 ]

@@ -107,3 +107,15 @@ class Element:
         refuses an element that does until the steppers take it.
         """
         return None
+
+    def piecewise(self):
+        """
+        Return what the stepper switches in this element, or None (every smooth kind).
+
+        A clutch (stuck, slipping), backlash (its branches) and a gearbox
+        (its gear) are linear in pieces: hybrid.HybridSimulator steps each
+        piece exactly as a mode of its own (docs/model.md, "Clutch, backlash,
+        gearbox"); their constraints() and springs() are the linearization
+        the frequency tools take.
+        """
+        return None

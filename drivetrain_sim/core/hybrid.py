@@ -1,0 +1,542 @@
+"""
+Stepping a chain with clutches, backlash and gearboxes at a fixed step, mode by mode.
+
+Each mode (hybrid_modes) is linear, so a step inside one is the chain's
+exponential collocation (chain_step: the linear part exact, the engine,
+the load and the slipping clutches' friction torques by two Gauss points
+at fourth order), with the mode's constant forces as constant inputs. At
+the step's end every switching element is checked against its mode:
+
+- a backlash's branch is a function of its twist and twist rate
+  (elasto_backlash.ElastoBacklash.branch);
+- a slipping clutch whose slip speed changed sign sticks if the torque that
+  keeps it stuck is within its static limit, else slips the other way;
+- a stuck clutch whose holding torque passes the static limit breaks away
+  (its sign the direction of slip).
+
+If nothing changed the step stands. Else it is done again as SUBSTEPS equal
+substeps (their step matrices cached per mode, like the step's): after the
+substep where the mode changes, the crossing is located by the line
+through its guard function at the substep's two ends, the state taken back
+along the old mode's motion to the crossing (to first order), mapped into
+the new mode (hybrid_modes.Mode.project: the momentum Pᵀ·M_f·q_f' is kept,
+so a sticking clutch or a synchronizing gear conserves it, and the angles
+are kept through the offsets r) and taken forward along the new mode's
+motion for the rest of the substep. The work per step is bounded (at most
+1 + SUBSTEPS collocation steps, no event search); the error of a switch is
+second order in the substep (docs/model.md, "Clutch, backlash, gearbox").
+No ROS: this is the pure-Python reference.
+"""
+
+from dataclasses import dataclass, fields
+import math
+
+import numpy as np
+
+from . import chain_simulator
+from .chain_simulator import ChainOutputs, ChainSimulator
+from .collocation import ITERATIONS, NODES
+from .elements.assembly import Description
+from . import hybrid_modes as H
+from .loads import ConstantTorque, ThrottleTorque
+
+#: Substeps a step with a switch is done again in.
+SUBSTEPS = 8
+#: Clutch states.
+STUCK, FORWARD, BACKWARD = 0, 1, -1
+
+
+def has_switching(d: Description) -> bool:
+    """Tell whether a Description holds a clutch, backlash or a gearbox (HybridSimulator)."""
+    return any(e.piecewise() for e in d.elements)
+
+
+@dataclass(frozen=True)
+class HybridOutputs(ChainOutputs):
+    """
+    ChainOutputs plus each clutch's state, slip speed, torque and slip energy.
+
+    clutch_names: the clutches; clutch_state: (…, clutches) 0 stuck, ±1
+    slipping forward/backward; slip_speed: φa' − φb', rad/s; clutch_torque:
+    from a to b, N·m; slip_energy: dissipated since the start, J.
+    """
+
+    clutch_names: tuple = ()
+    clutch_state: np.ndarray = None
+    slip_speed: np.ndarray = None
+    clutch_torque: np.ndarray = None
+    slip_energy: np.ndarray = None
+
+
+class HybridSimulator(ChainSimulator):
+    """
+    A ChainSimulator of a chain with switching elements (Python; the fine state in z).
+
+    z = (q_f, q_f', Mg, Tload) in the fine coordinates (hybrid_modes.Fine):
+    every clutch's and gearbox's two sides their own coordinates.
+    """
+
+    def __init__(self, description, step=5e-4, load=None, compiled=None):
+        """Start at rest; see ChainSimulator (compiled is ignored: Python only)."""
+        self.slip_energy = None
+        super().__init__(description, step=step, load=load, compiled=False)
+
+    # -- the chain -------------------------------------------------------
+    def _set_assembly(self, description):
+        f = H.fine(description)
+        self.fine = f
+        self.assembly = _FineAssembly(f)
+        self.engine_at, self.load_at = f.engine, f.load
+        self._modes = {}
+        self._generalized_cache = None
+        self._clutch_rows = H.clutch_rows(f)
+        self._lash_rows = f.twists[list(f.lashes)] if f.lashes else np.zeros((0, f.size))
+        if self.slip_energy is None or len(self.slip_energy) != len(f.clutches):
+            self.slip_energy = np.zeros(len(f.clutches))
+        self._key = None
+
+    def set_description(self, description):
+        """Change quantities, engagement or gears from the next step on (a gear: synchronized)."""
+        old = self.fine
+        f = H.fine(description)
+        if f.names != old.names or f.coordinates != old.coordinates or len(
+                f.clutches) != len(old.clutches):
+            raise ValueError('set_description: the elements must stay the same '
+                             '(only their quantities can change while running)')
+        key = self._key
+        self._set_assembly(description)
+        if key is not None:
+            gears = tuple(g.gear for g in f.gearboxes)
+            self._enter((key[0], key[1], gears), 0.0)
+        self._refresh()
+
+    def set_engagement(self, clutch, engagement):
+        """Set a clutch's engagement 0..1 (the pedal) from the next step on."""
+        self.set_description(self.description.with_values({f'{clutch}.engagement': engagement}))
+
+    def set_gear(self, gearbox, gear):
+        """Select a gear (0: neutral) from the next step on; the motion is synchronized."""
+        self.set_description(self.description.with_values({f'{gearbox}.gear': gear}))
+
+    @property
+    def compiled(self):
+        """Tell whether it steps compiled: never (the Python reference)."""
+        return False
+
+    @property
+    def _fits(self):
+        return False
+
+    def mode(self, key):
+        """Return the hybrid_modes.Mode of a key (cached)."""
+        m = self._modes.get(key)
+        if m is None:
+            m = self._modes[key] = H.build(self.fine, key)
+        return m
+
+    # -- state -----------------------------------------------------------
+    def steady_start(self, speed=0.0, mean_torque=None):
+        """
+        Put the chain in rigid rotation at engine speed `speed`, twisted by Mg, t = 0.
+
+        As ChainSimulator.steady_start on the linearization (clutches stuck,
+        backlash in contact, the gears selected; neutral gears and the gap
+        are then entered from that state).
+        """
+        d = self.description
+        lin = Description(d.inertias, tuple(_linear(c) for c in d.couplings), d.absorbers,
+                          d.orders, d.engine, d.load)
+        rigid = ChainSimulator(lin, step=self.h, load=self.load, compiled=False)
+        rigid.set_engine(self.engine)
+        rigid.steady_start(speed, mean_torque)
+        a = rigid.assembly
+        x = rigid.z[:-2]
+        phi, omega = a.transform @ x[0::2], a.transform @ x[1::2]
+        self._set_fine(phi, omega, time=0.0)
+        self.crank_offset = rigid.crank_offset
+        self._refresh()
+
+    def set_state(self, x, crank_angle=0.0, time=0.0):
+        """Set the fine state x = (q_f1, q_f1', …) and the crank angle; the mode from it."""
+        super().set_state(x, crank_angle, time)
+        self._key = None
+        self._classify_start()
+
+    def _set_fine(self, phi, omega, time):
+        f = self.fine
+        rows = [f.names.index(c) for c in f.coordinates]
+        factors = np.array([f.transform[r, i] for i, r in enumerate(rows)])
+        self.z[:-2:2] = phi[rows] / factors
+        self.z[1:-2:2] = omega[rows] / factors
+        self._set_time(time)
+        self._key = None
+        self._classify_start()
+
+    def _classify_start(self):
+        """Find the mode of the present fine state (a clutch at w = 0 sticks if it holds)."""
+        f = self.fine
+        self.torques_now = self.torques()
+        q, v = self.z[:-2:2], self.z[1:-2:2]
+        states = []
+        for i, c in enumerate(f.clutches):
+            w = self._clutch_rows[i][1] @ v
+            states.append(FORWARD if w > 0 else BACKWARD if w < 0 else STUCK)
+        gears = tuple(g.gear for g in f.gearboxes)
+        key = (tuple(states), self._branches(q, v), gears)
+        # A clutch at w = 0: stuck unless its holding torque passes the static limit.
+        for i, s in enumerate(states):
+            if s == STUCK:
+                tau = self._holding(key, i, q, v, self._inputs(q, v, key))
+                c = f.clutches[i]
+                if abs(tau) > c.static:
+                    states[i] = FORWARD if tau > 0 else BACKWARD
+        key = (tuple(states), key[1], gears)
+        self._enter(key, 0.0)
+
+    def _enter(self, key, _):
+        """Make `key` the mode of the present fine state (projected: momentum kept)."""
+        m = self.mode(key)
+        f = self.fine
+        q_f, v_f = self.z[:-2:2].copy(), self.z[1:-2:2].copy()
+        q, v, r = m.project(q_f, v_f, f.mass)
+        self._key, self._q, self._v, self._r = key, q, v, r
+        self._force = m.constant_force(r)
+        self._store()
+
+    def _store(self):
+        m = self.mode(self._key)
+        self.z[:-2:2] = m.p @ self._q + self._r
+        self.z[1:-2:2] = m.p @ self._v
+
+    # -- torques ---------------------------------------------------------
+    def _branches(self, q_f, v_f):
+        f = self.fine
+        return tuple(f.springs[i][0].branch(g @ q_f, g @ v_f)
+                     for i, g in zip(f.lashes, self._lash_rows))
+
+    def _inputs(self, q_f, v_f, key):
+        """Return u = (Te, −Tload, τ of each clutch) at a fine state in mode `key`."""
+        (ce, fe), (cl, fl) = self.engine_at, self.load_at
+        mean = self.engine.torque(fe * v_f[ce])
+        te = mean + self.torques_now.excitation(fe * q_f[ce], fe * v_f[ce], mean)
+        u = [te, -self.load.torque(fl * v_f[cl])]
+        for c, state, (_, w_row) in zip(self.fine.clutches, key[0], self._clutch_rows):
+            u.append(0.0 if state == STUCK else
+                     state * abs(c.kinetic(w_row @ v_f)))
+        return np.array(u)
+
+    def _fine_force(self, key, q_f, v_f, u):
+        """Return the generalized force on q_f of mode key's springs and the inputs u."""
+        m = self.mode(key)
+        return (m.lash_force - m.fine_stiffness @ q_f - m.fine_damping @ v_f
+                + self._generalized @ u)
+
+    @property
+    def _generalized(self):
+        if self._generalized_cache is not None:
+            return self._generalized_cache
+        f = self.fine
+        (ce, fe), (cl, fl) = f.engine, f.load
+        e_col, l_col = np.zeros(f.size), np.zeros(f.size)
+        e_col[ce], l_col[cl] = fe, fl
+        self._generalized_cache = np.column_stack([e_col, l_col]
+                                                  + [c for c, _ in self._clutch_rows])
+        return self._generalized_cache
+
+    def _holding(self, key, i, q_f, v_f, u):
+        """Return the torque clutch i must pass to stay stuck in mode key (a to b, N·m)."""
+        states = list(key[0])
+        states[i] = FORWARD
+        free = (tuple(states), key[1], key[2])
+        m = self.mode(free)
+        u = u.copy()
+        u[2 + i] = 0.0
+        force = self._fine_force(free, q_f, v_f, u)
+        c_row, w_row = self._clutch_rows[i]
+        wp = w_row @ m.p
+        alpha = wp @ (m.mass_inverse @ (m.p.T @ force))
+        beta = wp @ (m.mass_inverse @ (m.p.T @ c_row))
+        return -alpha / beta
+
+    # -- stepping --------------------------------------------------------
+    def step(self):
+        """Advance one physics step h (see the module docstring)."""
+        self.torques_now = self.torques()
+        if self._key is None:
+            self._classify_start()
+        self._check_stuck()
+        saved = (self._key, self._q.copy(), self._v.copy(), self._r.copy(), self._force)
+        energy = self.slip_energy.copy()
+        q, v, spent = self._collocate(self._key, self._q, self._v, self._force, self.h)
+        if self._switches(self._key, q, v) is None:
+            self._q, self._v = q, v
+            self.slip_energy = energy + spent
+        else:
+            self._key, self._q, self._v, self._r, self._force = saved
+            self.slip_energy = energy
+            self._substeps()
+        self._store()
+        self._steps += 1
+        self.time = self._time_origin + self._steps * self.h
+        self._refresh()
+
+    def _check_stuck(self):
+        """Break away a stuck clutch whose holding torque passes its limit now (engagement)."""
+        key = self._key
+        if STUCK not in key[0]:
+            return
+        q_f, v_f = self.z[:-2:2], self.z[1:-2:2]
+        u = self._inputs(q_f, v_f, key)
+        states = list(key[0])
+        for i, s in enumerate(states):
+            if s == STUCK:
+                tau = self._holding(key, i, q_f, v_f, u)
+                if abs(tau) > self.fine.clutches[i].static:
+                    states[i] = FORWARD if tau > 0 else BACKWARD
+        if tuple(states) != key[0]:
+            self._enter((tuple(states), key[1], key[2]), 0.0)
+
+    def _collocate(self, key, q, v, force, h):
+        """One collocation step of h in mode key: (q, v, slip energy per clutch)."""
+        m = self.mode(key)
+        sm = m.step_matrices(h)
+        x = np.empty(2 * m.size)
+        x[0::2], x[1::2] = q, v
+        p, r = m.p, self._r
+        nv = m.inputs.shape[1]
+
+        def inputs(s):
+            return self._inputs(p @ s[0::2] + r, p @ s[1::2], key)
+
+        def full(u):
+            return np.concatenate([u, force])
+
+        u0 = inputs(x)
+        acc = sm.a @ x + sm.b @ full(u0)
+        us = []
+        for c in NODES:
+            tau = c * h
+            s = x + x * 0.0
+            s[0::2] = x[0::2] + x[1::2] * tau + 0.5 * acc[1::2] * tau * tau
+            s[1::2] = x[1::2] + acc[1::2] * tau
+            us.append(inputs(s))
+        stages = None
+        for _ in range(ITERATIONS):
+            stages = [sm.stage_expm[i] @ x + sm.stage_weights[i, 0] @ full(us[0])
+                      + sm.stage_weights[i, 1] @ full(us[1]) for i in range(2)]
+            us = [inputs(s) for s in stages]
+        out = sm.expm_h @ x + sm.weights[0] @ full(us[0]) + sm.weights[1] @ full(us[1])
+        spent = np.zeros(len(self.fine.clutches))
+        for s, u in zip(stages, us):
+            w = np.array([w_row @ (p @ s[1::2]) for _, w_row in self._clutch_rows])
+            spent += 0.5 * h * u[2:nv] * w if len(w) else 0.0
+        return out[0::2], out[1::2], spent
+
+    def _switches(self, key, q, v):
+        """Return the mode key the state (q, v) of mode key belongs in, or None if key."""
+        m = self.mode(key)
+        q_f, v_f = m.p @ q + self._r, m.p @ v
+        branches = self._branches(q_f, v_f)
+        states = list(key[0])
+        u = None
+        for i, (c, s) in enumerate(zip(self.fine.clutches, key[0])):
+            w = self._clutch_rows[i][1] @ v_f
+            if s != STUCK and s * w <= 0.0:
+                # It stops slipping: it sticks if it can hold, else it slips back.
+                u = self._inputs(q_f, v_f, key) if u is None else u
+                tau = self._holding(key, i, q_f, v_f, u)
+                states[i] = (STUCK if abs(tau) <= c.static
+                             else FORWARD if tau > 0 else BACKWARD)
+            elif s == STUCK:
+                u = self._inputs(q_f, v_f, key) if u is None else u
+                tau = self._holding(key, i, q_f, v_f, u)
+                if abs(tau) > c.static:
+                    states[i] = FORWARD if tau > 0 else BACKWARD
+        new = (tuple(states), branches, key[2])
+        return None if new == key else new
+
+    def _guards(self, key, q, v):
+        """Return every guard function's value at (q, v) of mode key (signs flip at switches)."""
+        m = self.mode(key)
+        q_f, v_f = m.p @ q + self._r, m.p @ v
+        values = []
+        for i, g in zip(self.fine.lashes, self._lash_rows):
+            e = self.fine.springs[i][0]
+            t, rate = g @ q_f, g @ v_f
+            half = 0.5 * e.lash
+            td = e.damping * rate
+            for side in (1, -1):
+                tc = e.stiffness * (t - side * half)
+                values += [side * t - half, side * (tc + td), side * (td - tc)]
+        u = None
+        for i, (c, s) in enumerate(zip(self.fine.clutches, key[0])):
+            if s == STUCK:
+                u = self._inputs(q_f, v_f, key) if u is None else u
+                values.append(abs(self._holding(key, i, q_f, v_f, u)) - c.static)
+            else:
+                values.append(self._clutch_rows[i][1] @ v_f)
+        return np.array(values)
+
+    def _substeps(self):
+        """Do the step again as SUBSTEPS substeps, switching where a guard crosses."""
+        h = self.h / SUBSTEPS
+        for _ in range(SUBSTEPS):
+            key = self._key
+            q0, v0 = self._q, self._v
+            q, v, spent = self._collocate(key, q0, v0, self._force, h)
+            self.slip_energy = self.slip_energy + spent
+            new = self._switches(key, q, v)
+            self._q, self._v = q, v
+            if new is None:
+                continue
+            g0, g1 = self._guards(key, q0, v0), self._guards(key, q, v)
+            crossing = (g0 * g1 < 0.0) & (g0 != g1)
+            theta = np.min(g0[crossing] / (g0[crossing] - g1[crossing]), initial=1.0)
+            self._switch(key, new, (1.0 - theta) * h)
+
+    def _switch(self, key, new, late):
+        """Enter mode new from mode key's state, `late` s after the crossing (first order)."""
+        m = self.mode(key)
+        x = np.empty(2 * m.size)
+        x[0::2], x[1::2] = self._q, self._v
+        q_f, v_f = m.p @ self._q + self._r, m.p @ self._v
+        u = self._inputs(q_f, v_f, key)
+        dx = m.a @ x + m.b @ np.concatenate([u, self._force])
+        back_q, back_v = x[0::2] - late * dx[0::2], x[1::2] - late * dx[1::2]
+        self._store_state(m, back_q, back_v)
+        self._enter(new, 0.0)
+        n = self.mode(new)
+        y = np.empty(2 * n.size)
+        y[0::2], y[1::2] = self._q, self._v
+        q_f, v_f = n.p @ self._q + self._r, n.p @ self._v
+        dy = n.a @ y + n.b @ np.concatenate([self._inputs(q_f, v_f, new), self._force])
+        self._q, self._v = self._q + late * dy[0::2], self._v + late * dy[1::2]
+
+    def _store_state(self, m, q, v):
+        self.z[:-2:2] = m.p @ q + self._r
+        self.z[1:-2:2] = m.p @ v
+
+    # -- bulk ------------------------------------------------------------
+    def run(self, n, every=1):
+        """Advance n steps; return the outputs at every `every`-th step (HybridOutputs)."""
+        n, every = int(n), int(every)
+        if n % every:
+            raise ValueError(f'n = {n} must be a multiple of every = {every}')
+        rows, times, extra = [], [], []
+        for _ in range(n // every):
+            for _ in range(every):
+                self.step()
+            rows.append(self.z.copy())
+            times.append(self.time)
+            extra.append(self._clutch_record())
+        return self.outputs_of(np.array(rows).reshape(-1, len(self.z)), np.array(times),
+                               np.array(extra).reshape(-1, 3, len(self.slip_energy)))
+
+    def drive(self, steps_per_cycle, throttle, torque, engine_map, every=1):
+        """As ChainSimulator.drive, in Python (HybridOutputs, cycles done)."""
+        throttle, torque = np.asarray(throttle, float), np.asarray(torque, float)
+        steps = (np.full(len(throttle), int(steps_per_cycle), np.int64)
+                 if np.ndim(steps_per_cycle) == 0 else np.asarray(steps_per_cycle, np.int64))
+        rows, times, extra, done = [], [], [], 0
+        for c in range(len(throttle)):
+            self.set_engine(ThrottleTorque(float(throttle[c]), engine_map)
+                            if not math.isnan(throttle[c]) else ConstantTorque(float(torque[c])))
+            for _ in range(int(steps[c])):
+                self.step()
+            done += 1
+            if (c + 1) % every == 0:
+                rows.append(self.z.copy())
+                times.append(self.time)
+                extra.append(self._clutch_record())
+            if not self.is_finite():
+                break
+        return self.outputs_of(np.array(rows).reshape(-1, len(self.z)), np.array(times),
+                               np.array(extra).reshape(-1, 3, len(self.slip_energy))), done
+
+    # -- outputs ---------------------------------------------------------
+    def _clutch_record(self):
+        """Return (slip energy, state, torque from a to b) of each clutch now, (3, clutches)."""
+        f = self.fine
+        if self._key is None:
+            self._classify_start()
+        q_f, v_f = self.z[:-2:2], self.z[1:-2:2]
+        self.torques_now = self.torques()
+        u = self._inputs(q_f, v_f, self._key)
+        torque = [self._holding(self._key, i, q_f, v_f, u) if s == STUCK else u[2 + i]
+                  for i, s in enumerate(self._key[0])]
+        return np.array([self.slip_energy, np.array(self._key[0], float),
+                         np.array(torque)]).reshape(3, len(f.clutches))
+
+    def outputs(self):
+        """Return the outputs of the present state."""
+        return self.outputs_of(self.z, self.time, self._clutch_record())
+
+    def outputs_of(self, z, time, record=None):
+        """
+        Return the HybridOutputs of fine states (2n+2,) or (m, 2n+2).
+
+        record: _clutch_record() of each state (…, 3, clutches); None: the
+        clutch state from the sign of the slip, its torque the kinetic one.
+        """
+        base = chain_simulator.ChainSimulator.outputs_of(self, z, time)
+        f = self.fine
+        z = np.asarray(z)
+        v = z[..., 1:-2:2]
+        torques = base.torques.copy()
+        for i in f.lashes:
+            e = f.springs[i][0]
+            t, rate = base.twists[..., i], base.twist_rates[..., i]
+            torques[..., i] = np.vectorize(e.torque_at, otypes=[float])(t, rate)
+        slip = (v @ np.array([w for _, w in self._clutch_rows]).T if f.clutches
+                else np.zeros(v.shape[:-1] + (0,)))
+        if record is None:
+            state = np.sign(slip)
+            clutch = np.array([[c.kinetic(w) for c, w in zip(f.clutches, row)]
+                               for row in np.atleast_2d(slip)]).reshape(slip.shape)
+            energy = np.zeros(slip.shape)
+        else:
+            record = np.asarray(record, float)
+            energy, state, clutch = record[..., 0, :], record[..., 1, :], record[..., 2, :]
+        values = {fl.name: getattr(base, fl.name) for fl in fields(base)}
+        values['torques'] = torques
+        return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
+                             clutch_state=state, slip_speed=slip, clutch_torque=clutch,
+                             slip_energy=energy)
+
+
+def _linear(coupling):
+    """Return a coupling's linearization as a plain element (clutch stuck, gear in)."""
+    from .elements.clutch import Clutch
+    from .elements.gear import IdealGear
+    from .elements.gearbox import Gearbox
+    if isinstance(coupling, Clutch):
+        return IdealGear(coupling.name, between=coupling.between, ratio=1.0)
+    if isinstance(coupling, Gearbox):
+        ratio = coupling.ratios[max(coupling.gear, 1) - 1]
+        return IdealGear(coupling.name, between=coupling.between, ratio=ratio)
+    return coupling
+
+
+class _FineAssembly:
+    """The Assembly interface ChainSimulator.outputs_of reads, of the fine coordinates."""
+
+    def __init__(self, f):
+        self.description = f.description
+        self.names = f.names
+        self.coordinates = f.coordinates
+        self.transform = f.transform
+        self.spring_names = tuple(e.name for e, _ in f.springs)
+        self.twists = f.twists
+        self.spring_stiffness = np.array([s.stiffness for _, s in f.springs])
+        self.spring_damping = np.array([s.damping for _, s in f.springs])
+        self.engine = f.names.index(f.description.engine_inertia)
+        self.load = f.names.index(f.description.load_inertia)
+
+    @property
+    def size(self):
+        return len(self.coordinates)
+
+    def coordinate_of(self, index):
+        row = self.transform[index]
+        c = int(np.flatnonzero(row)[0])
+        return c, float(row[c])
