@@ -17,7 +17,7 @@ import numpy as np
 
 from . import parameters as P
 from .chain_analysis import modes
-from .chain_simulator import ChainSimulator
+from .hybrid import simulator_for
 from .elements.assembly import assemble
 from .inputs import InputArbiter, STALE, THROTTLE
 from .loads import ConstantTorque, IdleGovernor, ThrottleTorque
@@ -95,8 +95,8 @@ class ChainRuntime:
         self.fast_batch = fast_batch(self.values)
         self.step = self.values['timing.step']
         self.period = self.cycle_steps * self.step
-        self.chain = ChainSimulator(self.components.description, step=self.step,
-                                    load=self.components.load)
+        self.chain = simulator_for(self.components.description, step=self.step,
+                                   load=self.components.load)
         self.sim = _State(self.chain)
         self.inputs = InputArbiter(self.values['input_timeout'])
         self.faults = 0

@@ -37,6 +37,7 @@ from . import chain_simulator
 from .chain_simulator import ChainOutputs, ChainSimulator
 from .collocation import ITERATIONS, NODES
 from .elements.assembly import Description
+from .elements.gearbox import Gearbox
 from . import hybrid_modes as H
 from .loads import ConstantTorque, ThrottleTorque
 
@@ -49,6 +50,12 @@ STUCK, FORWARD, BACKWARD = 0, 1, -1
 def has_switching(d: Description) -> bool:
     """Tell whether a Description holds a clutch, backlash or a gearbox (HybridSimulator)."""
     return any(e.piecewise() for e in d.elements)
+
+
+def simulator_for(description, step=5e-4, load=None, compiled=None):
+    """Return a Description's simulator: HybridSimulator if it switches, else ChainSimulator."""
+    cls = HybridSimulator if has_switching(description) else ChainSimulator
+    return cls(description, step=step, load=load, compiled=compiled)
 
 
 @dataclass(frozen=True)
@@ -87,7 +94,12 @@ class HybridSimulator(ChainSimulator):
         self.fine = f
         self.assembly = _FineAssembly(f)
         self.engine_at, self.load_at = f.engine, f.load
-        self._modes = {}
+        # The modes' matrices hold no clutch torque, engagement or gear choice: a
+        # pedal or a gear change keeps them.
+        signature = _matrix_signature(description)
+        if signature != getattr(self, '_signature', None):
+            self._modes = {}
+        self._signature = signature
         self._generalized_cache = None
         self._clutch_rows = H.clutch_rows(f)
         self._lash_rows = f.twists[list(f.lashes)] if f.lashes else np.zeros((0, f.size))
@@ -141,9 +153,13 @@ class HybridSimulator(ChainSimulator):
 
         As ChainSimulator.steady_start on the linearization (clutches stuck,
         backlash in contact, the gears selected; neutral gears and the gap
-        are then entered from that state).
+        are then entered from that state). With a clutch released
+        (engagement 0) it is a launch's start instead (launch_start).
         """
         d = self.description
+        if any(c.engagement == 0.0 for c in self.fine.clutches):
+            self.launch_start(speed)
+            return
         lin = Description(d.inertias, tuple(_linear(c) for c in d.couplings), d.absorbers,
                           d.orders, d.engine, d.load)
         rigid = ChainSimulator(lin, step=self.h, load=self.load, compiled=False)
@@ -154,6 +170,41 @@ class HybridSimulator(ChainSimulator):
         phi, omega = a.transform @ x[0::2], a.transform @ x[1::2]
         self._set_fine(phi, omega, time=0.0)
         self.crank_offset = rigid.crank_offset
+        self._refresh()
+
+    def launch_start(self, speed):
+        """
+        Put the engine's side of the released clutches at `speed`, the rest at rest, t = 0.
+
+        Every inertia the engine reaches without crossing a released clutch
+        (engagement 0) turns rigidly at the engine's speed (scaled by its
+        gears), untwisted; every other stands still: a car waiting at idle.
+        """
+        f = self.fine
+        d = self.description
+        reach = {d.engine_inertia: 1.0}
+        links = []
+        for e in d.couplings + d.absorbers:
+            if getattr(e, 'engagement', 1.0) == 0.0:
+                continue
+            ends = tuple(e.between) if hasattr(e, 'between') else (e.on, e.name)
+            if isinstance(e, Gearbox):
+                if e.gear:
+                    links.append((ends, e.ratios[e.gear - 1]))
+            else:
+                # φb = φa/ratio untwisted (a spring behind its gear, an ideal gear).
+                links.append((ends, getattr(e, 'ratio', 1.0)))
+        grown = True
+        while grown:
+            grown = False
+            for (a, b), ratio in links:
+                if a in reach and b not in reach:
+                    reach[b], grown = reach[a] / ratio, True
+                elif b in reach and a not in reach:
+                    reach[a], grown = reach[b] * ratio, True
+        omega = np.array([speed * reach.get(n, 0.0) for n in f.names])
+        self._set_fine(np.zeros(len(f.names)), omega, time=0.0)
+        self.crank_offset = 0.0
         self._refresh()
 
     def set_state(self, x, crank_angle=0.0, time=0.0):
@@ -432,13 +483,27 @@ class HybridSimulator(ChainSimulator):
         return self.outputs_of(np.array(rows).reshape(-1, len(self.z)), np.array(times),
                                np.array(extra).reshape(-1, 3, len(self.slip_energy)))
 
-    def drive(self, steps_per_cycle, throttle, torque, engine_map, every=1):
-        """As ChainSimulator.drive, in Python (HybridOutputs, cycles done)."""
+    def drive(self, steps_per_cycle, throttle, torque, engine_map, every=1, clutch=None,
+              gear=None):
+        """
+        As ChainSimulator.drive, in Python (HybridOutputs, cycles done).
+
+        clutch, gear: the first clutch's engagement and the first gearbox's
+        gear of each cycle (None: as they are).
+        """
         throttle, torque = np.asarray(throttle, float), np.asarray(torque, float)
         steps = (np.full(len(throttle), int(steps_per_cycle), np.int64)
                  if np.ndim(steps_per_cycle) == 0 else np.asarray(steps_per_cycle, np.int64))
         rows, times, extra, done = [], [], [], 0
+        f = self.fine
         for c in range(len(throttle)):
+            changes = {}
+            if clutch is not None and f.clutches:
+                changes[f'{f.clutches[0].name}.engagement'] = float(clutch[c])
+            if gear is not None and f.gearboxes:
+                changes[f'{f.gearboxes[0].name}.gear'] = int(gear[c])
+            if any(self._quantity(k) != v for k, v in changes.items()):
+                self.set_description(self.description.with_values(changes))
             self.set_engine(ThrottleTorque(float(throttle[c]), engine_map)
                             if not math.isnan(throttle[c]) else ConstantTorque(float(torque[c])))
             for _ in range(int(steps[c])):
@@ -452,6 +517,11 @@ class HybridSimulator(ChainSimulator):
                 break
         return self.outputs_of(np.array(rows).reshape(-1, len(self.z)), np.array(times),
                                np.array(extra).reshape(-1, 3, len(self.slip_energy))), done
+
+    def _quantity(self, full):
+        """Return the value of 'element.key' in the description in force."""
+        name, _, key = full.rpartition('.')
+        return getattr(self.description.element(name), key)
 
     # -- outputs ---------------------------------------------------------
     def _clutch_record(self):
@@ -502,6 +572,21 @@ class HybridSimulator(ChainSimulator):
         return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
                              clutch_state=state, slip_speed=slip, clutch_torque=clutch,
                              slip_energy=energy)
+
+
+def _matrix_signature(d):
+    """Return what the modes' matrices depend on: every element but the clutches' torques."""
+    from .elements.clutch import Clutch
+    parts = []
+    for e in d.elements:
+        if isinstance(e, Clutch):
+            parts.append((e.name, tuple(e.between)))
+        elif isinstance(e, Gearbox):
+            parts.append((e.name, tuple(e.between), e.ratios))
+        elif e.KIND != 'order':
+            parts.append((e.name, tuple(sorted(e.values().items())),
+                          tuple(getattr(e, 'between', ())), getattr(e, 'on', '')))
+    return tuple(parts)
 
 
 def _linear(coupling):

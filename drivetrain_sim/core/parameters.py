@@ -369,6 +369,11 @@ def element_specs(description) -> dict:
             name = f'{e.name}.{q.key}'
             specs[name] = ParameterSpec(name, None, getattr(e, q.key), q.unit,
                                         f'{e.KIND} {e.name}: {q.description}', q.low, q.high)
+        # Whole-number quantities (a gearbox's gear) are integer parameters.
+        for key, low, high, meaning in getattr(e, 'whole_quantities', lambda: ())():
+            name = f'{e.name}.{key}'
+            specs[name] = ParameterSpec(name, None, int(getattr(e, key)), '',
+                                        f'{e.KIND} {e.name}: {meaning}', low, high)
     return specs
 
 

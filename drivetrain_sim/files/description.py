@@ -4,8 +4,13 @@ Reading a drivetrain description (YAML) into core.elements.assembly.Description.
 The format (docs/model.md, "Described drivetrains"), SI units::
 
     inertias:  [{name: engine, inertia: 0.22}, …]          # from the engine to the road
-    couplings:                                              # spring_damper unless kind: gear
-      - {name: propshaft, between: [gearbox_out, pinion], stiffness: 12000.0, damping: 1.0}
+    couplings:                                              # spring_damper unless kind: …
+      - {name: clutch, kind: clutch, between: [flywheel, gearbox_in], capacity: 300.0,
+         peak: 1.25, engagement: 0.0, slip_speeds: [0.0, 50.0], friction: [1.0, 0.9]}
+      - {name: gearbox, kind: gearbox, between: [gearbox_in, gearbox_out],
+         ratios: [3.6, 2.1, 1.4, 1.0, 0.8], gear: 1}
+      - {name: propshaft, between: [gearbox_out, pinion], stiffness: 12000.0, damping: 1.0,
+         lash: 0.002}                                       # lash: an ElastoBacklash
       - {name: final_drive, kind: gear, between: [pinion, differential], ratio: 3.9}
     absorbers: [{name: absorber, on: engine, stiffness: 200.0, inertia: 0.005, damping: 0.05}]
     excitation: {orders: [{order: 2.0, amplitude: 50.0, phase: 0.0}, …]}
@@ -19,18 +24,25 @@ unknown names). No ROS imports.
 from . import yamlfile
 from ..core.elements.absorber import SpringAbsorber
 from ..core.elements.assembly import assemble, Description
+from ..core.elements.clutch import Clutch
+from ..core.elements.elasto_backlash import ElastoBacklash
 from ..core.elements.excitation import default_name, Order
 from ..core.elements.gear import IdealGear
+from ..core.elements.gearbox import Gearbox
 from ..core.elements.inertia import Inertia
 from ..core.elements.spring_damper import SpringDamper
 from ..core.errors import suggest, UserError
 from ..core.model import ParameterError
 
 #: The element kinds a coupling may be, by the word of its `kind` key.
-COUPLINGS = {'spring_damper': SpringDamper, 'gear': IdealGear}
+COUPLINGS = {'spring_damper': SpringDamper, 'gear': IdealGear, 'clutch': Clutch,
+             'gearbox': Gearbox}
 #: The keys each kind takes besides its quantities.
 _LINKS = {Inertia: ('name',), SpringDamper: ('name', 'kind', 'between'),
+          ElastoBacklash: ('name', 'kind', 'between'),
           IdealGear: ('name', 'kind', 'between'), SpringAbsorber: ('name', 'on'),
+          Clutch: ('name', 'kind', 'between', 'slip_speeds', 'friction'),
+          Gearbox: ('name', 'kind', 'between', 'ratios', 'gear'),
           Order: ('name', 'speeds', 'scale')}
 _TOP = ('inertias', 'couplings', 'absorbers', 'excitation', 'engine', 'load')
 
@@ -117,7 +129,10 @@ def _coupling(entry):
     if kind not in COUPLINGS:
         name = entry.get('name', '?') if isinstance(entry, dict) else '?'
         raise ParameterError(f'{name}.kind = {kind!r} is not allowed{_hint(kind, COUPLINGS)}')
-    return _element(COUPLINGS[kind], entry, 'couplings')
+    cls = COUPLINGS[kind]
+    if cls is SpringDamper and 'lash' in entry:
+        cls = ElastoBacklash
+    return _element(cls, entry, 'couplings')
 
 
 def _element(cls, entry, where):
@@ -143,7 +158,10 @@ def _element(cls, entry, where):
             raise ParameterError(f'{name}.between = {between!r} is not allowed: '
                                  'a list of two inertia names')
         values['between'] = tuple(str(b) for b in between)
-    for key in ('speeds', 'scale'):
+    for key in ('speeds', 'scale', 'slip_speeds', 'friction', 'ratios'):
         if key in values:
+            if not isinstance(values[key], (list, tuple, type(None))):
+                raise ParameterError(f'{name}.{key} = {values[key]!r} is not allowed: '
+                                     'a list of numbers')
             values[key] = tuple(values[key] or ())
     return cls(**values)

@@ -11,6 +11,12 @@ A scenario file (see config/scenario_runup.yaml)::
       - {time: 0.0, throttle: 0.3}
       - {time: 20.0, throttle: 0.8}
 
+A drivetrain with a clutch and a gearbox (config/drivetrain_rwd_launch.yaml)
+takes two more columns, in every point or none: clutch, the engagement
+0 (pedal down) … 1 (pedal up), read between points as the throttle is;
+gear, 0 (neutral) … the gearbox's gears, held from its point to the next
+(config/scenario_launch.yaml).
+
 No ROS imports.
 """
 
@@ -27,7 +33,9 @@ from ..core.parameters import flatten, number
 
 #: The keys of a scenario file, and of each of its points.
 KEYS = ('duration', 'interpolation', 'parameters', 'points')
-POINT_KEYS = ('time', 'throttle', 'torque')
+POINT_KEYS = ('time', 'throttle', 'torque', 'clutch', 'gear')
+#: The optional columns of a drivetrain with a clutch and a gearbox.
+DRIVER_KEYS = ('clutch', 'gear')
 
 
 @dataclass(frozen=True)
@@ -40,6 +48,25 @@ class Scenario:
     values: tuple
     interpolation: str = 'linear'
     parameters: dict = field(default_factory=dict)
+    #: The clutch engagement 0..1 at each point (empty: none in the scenario).
+    clutch: tuple = ()
+    #: The gear at each point, held to the next (empty: none).
+    gear: tuple = ()
+
+    def clutch_at(self, t):
+        """Return the clutch engagement at the times t, read as the main input is."""
+        return self._column(self.clutch, t, self.interpolation)
+
+    def gear_at(self, t):
+        """Return the gear at the times t, each point's held until the next."""
+        return self._column(self.gear, t, 'step').astype(int)
+
+    def _column(self, column, t, interpolation):
+        times, values = np.asarray(self.times, dtype=float), np.asarray(column, dtype=float)
+        t = np.asarray(t, dtype=float)
+        if interpolation == 'step':
+            return values[np.maximum(np.searchsorted(times, t, side='right') - 1, 0)]
+        return np.interp(t, times, values)
 
     def value_at(self, t):
         """Return the input at time t, s (held before the first and after the last point)."""
@@ -79,7 +106,7 @@ def parse(document, source='scenario'):
             if key not in POINT_KEYS:
                 raise ParameterError(f'{source}: ' + unknown_name(key, POINT_KEYS,
                                                                   'point key'))
-    kinds = {k for p in points for k in p if k != 'time'}
+    kinds = {k for p in points for k in p if k not in ('time',) + DRIVER_KEYS}
     if len(kinds) != 1 or not kinds <= {'throttle', 'torque'}:
         raise ParameterError(f'{source}: every point needs a time and one of throttle or '
                              f'torque, the same in all points (got {sorted(kinds)})')
@@ -97,10 +124,33 @@ def parse(document, source='scenario'):
     duration = number(document.get('duration', times[-1]))
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
         raise ParameterError(f'{source}: duration = {duration!r} must be a number > 0 (s)')
+    columns = {key: _driver_column(points, key, source) for key in DRIVER_KEYS}
     return Scenario(duration=float(duration), times=tuple(times),
                     topic=THROTTLE if kind == 'throttle' else TORQUE, values=tuple(values),
                     interpolation=interpolation,
-                    parameters=_parameters(document.get('parameters'), source))
+                    parameters=_parameters(document.get('parameters'), source), **columns)
+
+
+def _driver_column(points, key, source):
+    """Return the clutch or gear column of the points (every point has it, or none)."""
+    having = [key in p for p in points]
+    if not any(having):
+        return ()
+    if not all(having):
+        raise ParameterError(f'{source}: {key} is in some points only: give it in every '
+                             'point or in none')
+    values = []
+    for p in points:
+        v = number(p[key])
+        if key == 'clutch' and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                or not 0.0 <= v <= 1.0):
+            raise ParameterError(f'{source}: clutch = {v!r} is not allowed: an engagement '
+                                 'from 0 (pedal down) to 1 (pedal up)')
+        if key == 'gear' and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
+            raise ParameterError(f'{source}: gear = {v!r} is not allowed: a whole number, '
+                                 '0 (neutral) or a gear of the gearbox')
+        values.append(float(v) if key == 'clutch' else int(v))
+    return tuple(values)
 
 
 def _parameters(tree, source):

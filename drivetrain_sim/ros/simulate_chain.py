@@ -14,7 +14,13 @@ message a tick on the node's topics:
   name, twist (rad), twist rate (rad/s) and torque (N·m);
 - drivetrain/shaft_torque, drivetrain/absorber_torque (Float64) where the
   description has a spring named shaft or absorber (the paper's roles);
-- the input topic, as received.
+- drivetrain/clutch (JointState), where the description has clutches: each
+  by name, position: its slip angle φa − φb (rad), velocity: its slip speed
+  (rad/s, 0 while stuck), effort: the torque it passes from a to b (N·m);
+  drivetrain/clutch_slip_energy (Float64): the first clutch's slip energy
+  dissipated since the start, J;
+- the input topic, as received; driver/clutch (Float64, the engagement)
+  where the scenario gives it.
 
 The recording's parameters hold model.description (the description's text)
 and the element quantities, so `analyze --config REC.mcap` needs no other
@@ -28,7 +34,7 @@ import os
 import numpy as np
 
 from ..core import parameters as P
-from ..core.chain_simulator import ChainSimulator
+from ..core.hybrid import HybridSimulator, simulator_for
 from ..core.errors import UserError
 from ..core.inputs import THROTTLE
 from ..core.loads import ConstantTorque, ThrottleTorque
@@ -110,7 +116,9 @@ def drive(scenario, assignments=()):
     engine_map = P.engine_map(values)
     load = (ConstantTorque(values['load.torque']) if values['load.model'] == 'constant'
             else P.road_load(values))
-    sim = ChainSimulator(description, step=step, load=load)
+    sim = simulator_for(description, step=step, load=load)
+    driver = _driver_inputs(scenario, starts, sim)
+    sim.driver_inputs = driver
     if scenario.topic == THROTTLE:
         throttle, torque = inputs, np.zeros(ticks)
         sim.set_engine(ThrottleTorque(float(inputs[0]), engine_map))
@@ -118,8 +126,36 @@ def drive(scenario, assignments=()):
         throttle, torque = np.full(ticks, np.nan), inputs
         sim.set_mean_torque(float(inputs[0]))
     sim.steady_start(values['initial.speed'])
-    outputs, done = sim.drive(cycle_steps, throttle, torque, engine_map)
+    outputs, done = sim.drive(cycle_steps, throttle, torque, engine_map, **driver)
     return values, sim, outputs, inputs, done
+
+
+def _driver_inputs(scenario, starts, sim):
+    """Return the clutch and gear of each tick for HybridSimulator.drive (checked)."""
+    if not (scenario.clutch or scenario.gear):
+        return {}
+    if not isinstance(sim, HybridSimulator) or (
+            scenario.clutch and not sim.fine.clutches) or (
+            scenario.gear and not sim.fine.gearboxes):
+        raise UserError('the scenario gives clutch or gear points, but the drivetrain has no '
+                        'clutch or gearbox to take them (model.file)')
+    clutch = scenario.clutch_at(starts) if scenario.clutch else None
+    gear = scenario.gear_at(starts) if scenario.gear else None
+    if gear is not None:
+        box = sim.fine.gearboxes[0]
+        bad = [int(g) for g in gear if not 0 <= g <= len(box.ratios)]
+        if bad:
+            raise UserError(f'gear = {bad[0]} is not allowed: {box.name} has gears 0 '
+                            f'(neutral) to {len(box.ratios)}')
+        engaged = clutch if clutch is not None else np.full(len(gear), sim.fine.clutches[
+            0].engagement if sim.fine.clutches else 0.0)
+        changes = np.flatnonzero(np.diff(gear)) + 1
+        wrong = [k for k in changes if engaged[k] > 0.0]
+        if wrong:
+            raise UserError(f'gear {gear[wrong[0] - 1]} to {gear[wrong[0]]} at '
+                            f'{starts[wrong[0]]:g} s with the clutch engaged '
+                            f'({engaged[wrong[0]]:g}): release it (clutch 0) to change gear')
+    return {'clutch': clutch, 'gear': gear}
 
 
 def simulate_chain(source, scenario, assignments=(), out=None, namespace='', recorded=None):
@@ -141,7 +177,8 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace='', rec
         status = recorder.status()
         if status['error']:
             raise UserError(f"cannot write the output: {status['error']}")
-        topics, datas = _messages(sim, outputs, scenario.topic, inputs[:done], ns)
+        topics, datas = _messages(sim, outputs, scenario.topic, inputs[:done], ns,
+                                  getattr(sim, 'driver_inputs', None))
         for topic, type_name in topics:
             recorder.add_topic(topic, type_name)
         stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
@@ -160,6 +197,13 @@ def simulate_chain(source, scenario, assignments=(), out=None, namespace='', rec
                                                          map(float, peaks))),
                           'engine_speed_range': [float(outputs.speeds[:, 0].min()),
                                                  float(outputs.speeds[:, 0].max())]}}
+    if getattr(outputs, 'clutch_names', ()):
+        stuck = np.flatnonzero(outputs.clutch_state[:, 0] == 0)
+        result['summary']['clutch'] = {
+            'name': outputs.clutch_names[0],
+            'slip_energy': float(outputs.slip_energy[-1, 0]),
+            'first_stuck': float(outputs.time[stuck[0]]) if stuck.size else None,
+            'slip_speed_peak': float(np.max(np.abs(outputs.slip_speed[:, 0])))}
     if recorded is not None:
         result.update(divergence(outputs, recorded, assignments))
     return result
@@ -207,9 +251,10 @@ def divergence(outputs, recorded, assignments=()):
     return {'difference_to_recording': largest, 'divergence': report}
 
 
-def _messages(sim, outputs, input_topic, inputs, ns):
+def _messages(sim, outputs, input_topic, inputs, ns, driver=None):
     """Return [(topic, type)] and the (ticks, size) byte arrays of their messages."""
     a = sim.assembly
+    driver = driver or {}
     n = len(outputs.time)
     stamps = np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
     sec, nanosec = np.divmod(stamps, _NS)
@@ -230,8 +275,26 @@ def _messages(sim, outputs, input_topic, inputs, ns):
         if role in a.spring_names:
             topics.append((f'{ns}/drivetrain/{role}_torque', 'std_msgs/msg/Float64'))
             datas.append(float64.encode_many(n, data=outputs.torque(role)))
+    clutches = getattr(outputs, 'clutch_names', ())
+    if clutches:
+        f = sim.fine
+        slip_angle = np.column_stack([
+            outputs.angle(c.between[0]) - outputs.angle(c.between[1]) for c in f.clutches])
+        topics.append((f'{ns}/drivetrain/clutch', 'sensor_msgs/msg/JointState'))
+        # A one-name layout holds a number a field, not a row of one.
+        shape = (n,) if len(clutches) == 1 else (n, len(clutches))
+        datas.append(cdr_encode.joint_state_layout(clutches).encode_many(
+            n, sec=sec, nanosec=nanosec, position=slip_angle.reshape(shape),
+            velocity=outputs.slip_speed.reshape(shape),
+            effort=outputs.clutch_torque.reshape(shape)))
+        topics.append((f'{ns}/drivetrain/clutch_slip_energy', 'std_msgs/msg/Float64'))
+        datas.append(float64.encode_many(n, data=outputs.slip_energy[:, 0]))
     topics.append((f'{ns}/{input_topic}', 'std_msgs/msg/Float64'))
     datas.append(float64.encode_many(n, data=np.asarray(inputs, float)))
+    for topic, column in (('driver/clutch', driver.get('clutch')),):
+        if column is not None:
+            topics.append((f'{ns}/{topic}', 'std_msgs/msg/Float64'))
+            datas.append(float64.encode_many(n, data=np.asarray(column[:n], float)))
     return topics, datas
 
 
@@ -245,6 +308,10 @@ def text(result):
              f"{s['engine_speed_range'][1]:.1f} rad/s",
              '  peak |spring torque|: ' + ', '.join(
                  f'{k} {v:.1f} N*m' for k, v in s['spring_torque_peak'].items()),
+             *([f"  clutch {s['clutch']['name']}: slip energy {s['clutch']['slip_energy']:.0f} J, "
+                + (f"stuck from {s['clutch']['first_stuck']:.3f} s"
+                   if s['clutch']['first_stuck'] is not None else 'never stuck')]
+               if 'clutch' in s else []),
              f"  wrote {result['output']} ({result['recorder']['written']} messages, "
              f"{result['recorder']['dropped']} dropped)"]
     diff = result.get('difference_to_recording')

@@ -46,6 +46,10 @@ class Gearbox(Element):
                                  f'0 (neutral) to {len(self.ratios)}')
         return gear
 
+    def whole_quantities(self):
+        """Return (key, low, high, meaning) of its whole-number quantities: the gear."""
+        return (('gear', 0, len(self.ratios), 'gear selected (0: neutral)'),)
+
     def constraints(self):
         """Return φa = ratio·φb of the gear selected (none in neutral)."""
         if self.gear == 0:
