@@ -76,15 +76,27 @@ static inline double interp(double x, const double *xp, const double *fp,
     return slopes[lo] * (x - xp[lo]) + fp[lo];
 }
 
-/* Mg at an engine speed: a constant, or EngineMap.mean_torque(throttle, speed). */
+/*
+ * Mg at an engine speed: a constant, or EngineMap.mean_torque(throttle, speed),
+ * governed (loads.IdleGovernor) where the map's buffer ends in an idle speed > 0
+ * and the governor's band: Mg = max(u, clamp((idle - speed) / band, 0, 1))·T_full.
+ */
 static inline double engine_torque(const Kernel *k, double speed)
 {
     const double *s = k->s;
     if ((int)s[S_ENGINE_KIND] == ENGINE_CONSTANT)
         return s[S_ENGINE_VALUE];
     double rpm = fabs(speed) * (60.0 / (2.0 * M_PI));
-    return s[S_ENGINE_VALUE] * interp(rpm, k->map, k->map + k->map_points,
-                                      k->map + 2 * k->map_points, k->map_points);
+    double u = s[S_ENGINE_VALUE];
+    const double *idle = k->map + 3 * k->map_points - 1;
+    if (idle[0] > 0.0) {
+        double g = (idle[0] - speed) / idle[1];
+        g = 0.0 > g ? 0.0 : g;          /* max(0.0, g), then min(1.0, ·), as Python */
+        g = 1.0 < g ? 1.0 : g;
+        u = u >= g ? u : g;
+    }
+    return u * interp(rpm, k->map, k->map + k->map_points,
+                      k->map + 2 * k->map_points, k->map_points);
 }
 
 /* Tload at a shaft speed: a constant, or RoadLoad.torque(speed). */

@@ -22,7 +22,8 @@ import os
 import numpy as np
 
 from .collocation import ITERATIONS, NODES
-from .loads import ConstantTorque, EngineMap, RoadLoad, ThrottleTorque, _ROLLING_RAMP
+from .loads import (ConstantTorque, EngineMap, IdleGovernor, RoadLoad, ThrottleTorque,
+                    _ROLLING_RAMP)
 from .model import STANDARD_GRAVITY
 
 try:
@@ -38,7 +39,7 @@ except ImportError as error:      # not built (no compiler) or not importable he
  S_FAULT, S_SIZE) = range(16)
 MATRICES = 236
 ENGINE_CONSTANT, ENGINE_THROTTLE = 0, 1
-_NO_MAP = np.zeros(5)            # two points: speeds, torques, one slope
+_NO_MAP = np.zeros(7)            # two points: speeds, torques, one slope; no governor
 
 if _kernel is not None and (_kernel.SCALARS, _kernel.MATRICES, _kernel.ITERATIONS) != (
         S_SIZE, MATRICES, ITERATIONS):
@@ -92,7 +93,9 @@ class Kernel:
     @staticmethod
     def supports_map(engine_map, load):
         """Tell whether the kernel knows a throttle through this map, with this load."""
-        return type(engine_map) is EngineMap and type(load) in (ConstantTorque, RoadLoad)
+        governed = type(engine_map) is IdleGovernor and type(engine_map.engine_map) is EngineMap
+        return ((type(engine_map) is EngineMap or governed)
+                and type(load) in (ConstantTorque, RoadLoad))
 
     @classmethod
     def supports(cls, engine, load):
@@ -110,13 +113,23 @@ class Kernel:
             self.mode[0], self.value[0] = ENGINE_CONSTANT, engine.value
 
     def set_map(self, engine_map):
-        """Use this engine map's full-load table (speeds rpm, torques N·m, the slopes)."""
+        """
+        Use this engine map's full-load table (speeds rpm, torques N·m, the slopes).
+
+        Then the idle governor's speed and band (loads.IdleGovernor; 0, 0: none):
+        two numbers more, so the kernel's (length + 1) // 3 is still the
+        table's points.
+        """
         if engine_map is not self._map_of:
-            speeds = np.asarray(engine_map.speeds_rpm, float)
-            torques = np.asarray(engine_map.torques, float)
+            governed = type(engine_map) is IdleGovernor
+            table = engine_map.engine_map if governed else engine_map
+            speeds = np.asarray(table.speeds_rpm, float)
+            torques = np.asarray(table.torques, float)
             # The slopes as np.interp computes them: (f[j+1] - f[j]) / (x[j+1] - x[j]).
             slopes = (torques[1:] - torques[:-1]) / (speeds[1:] - speeds[:-1])
-            self.engine_map = np.ascontiguousarray(np.concatenate([speeds, torques, slopes]))
+            idle = [engine_map.idle_speed, engine_map.band] if governed else [0.0, 0.0]
+            self.engine_map = np.ascontiguousarray(np.concatenate([speeds, torques, slopes,
+                                                                   idle]))
             self._map_of = engine_map
 
     def set_load(self, load):
