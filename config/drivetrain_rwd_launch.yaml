@@ -15,9 +15,11 @@ inertias:
   - {name: vehicle, inertia: 139.0}        # 1450 kg at r = 0.31 m: m*r^2
 couplings:
   - {name: dual_mass_flywheel, between: [engine, flywheel], stiffness: 600.0, damping: 2.0}
+  # Coulomb friction, static 1.25 x kinetic. A table of mu over slip speed
+  # (slip_speeds: [0.0, 20.0, 100.0], friction: [1.0, 0.92, 0.85]) is allowed: the
+  # slipping clutch then steps in Python, about 10x slower (docs/model.md).
   - {name: clutch, kind: clutch, between: [flywheel, gearbox_in], capacity: 280.0,
-     peak: 1.25, engagement: 0.0, slip_speeds: [0.0, 20.0, 100.0],
-     friction: [1.0, 0.92, 0.85]}          # kinetic mu falls with slip: static above
+     peak: 1.25, engagement: 0.0}
   - {name: gearbox, kind: gearbox, between: [gearbox_in, gearbox_out],
      ratios: [3.6, 2.1, 1.36, 1.0, 0.82], gear: 1}
   - {name: propshaft, between: [gearbox_out, pinion], stiffness: 12000.0, damping: 1.0,

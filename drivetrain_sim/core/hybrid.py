@@ -25,15 +25,18 @@ are kept through the offsets r) and taken forward along the new mode's
 motion for the rest of the substep. The work per step is bounded (at most
 1 + SUBSTEPS collocation steps, no event search); the error of a switch is
 second order in the substep (docs/model.md, "Clutch, backlash, gearbox").
-No ROS: this is the pure-Python reference.
+
+A mode whose clutches are stuck, open or of a flat friction table steps in
+the compiled chain kernel, many steps a call (_compiled_block); compiled=False
+keeps every step in Python, the reference it is held to
+(test/core/test_hybrid_kernel.py). No ROS.
 """
 
-from dataclasses import dataclass, fields
-import math
-
+from dataclasses import dataclass, fields, replace
 import numpy as np
 
-from . import chain_simulator
+from . import chain_simulator, collocation
+from . import kernel as _compiled
 from .chain_simulator import ChainOutputs, ChainSimulator
 from .collocation import ITERATIONS, NODES
 from .elements.assembly import Description
@@ -84,13 +87,33 @@ class HybridSimulator(ChainSimulator):
     """
 
     def __init__(self, description, step=5e-4, load=None, compiled=None):
-        """Start at rest; see ChainSimulator (compiled is ignored: Python only)."""
+        """
+        Start at rest; see ChainSimulator.
+
+        compiled: None steps the modes the kernel takes in it where it is
+        built (_compiled_step), False in Python only (the reference), True
+        requires the kernel.
+        """
         self.slip_energy = None
         super().__init__(description, step=step, load=load, compiled=False)
+        if compiled is None:
+            compiled = _compiled.available()
+        elif compiled and not _compiled.available():
+            raise RuntimeError(_compiled.status())
+        self._hybrid_kernel = _compiled.ChainKernel() if compiled else None
+        self._segment = None
+        self.compiled_steps = 0
 
     # -- the chain -------------------------------------------------------
     def _set_assembly(self, description):
-        f = H.fine(description)
+        old = getattr(self, 'fine', None)
+        if old is not None and _matrix_signature(description) == self._signature:
+            # A pedal or a gear: the same fine chain with its clutches and gearboxes anew.
+            f = replace(old, description=description, clutches=tuple(
+                description.element(c.name) for c in old.clutches), gearboxes=tuple(
+                description.element(g.name) for g in old.gearboxes))
+        else:
+            f = H.fine(description)
         self.fine = f
         self.assembly = _FineAssembly(f)
         self.engine_at, self.load_at = f.engine, f.load
@@ -110,7 +133,7 @@ class HybridSimulator(ChainSimulator):
     def set_description(self, description):
         """Change quantities, engagement or gears from the next step on (a gear: synchronized)."""
         old = self.fine
-        f = H.fine(description)
+        f = H.fine(description) if _matrix_signature(description) != self._signature else old
         if f.names != old.names or f.coordinates != old.coordinates or len(
                 f.clutches) != len(old.clutches):
             raise ValueError('set_description: the elements must stay the same '
@@ -118,7 +141,7 @@ class HybridSimulator(ChainSimulator):
         key = self._key
         self._set_assembly(description)
         if key is not None:
-            gears = tuple(g.gear for g in f.gearboxes)
+            gears = tuple(g.gear for g in self.fine.gearboxes)
             self._enter((key[0], key[1], gears), 0.0)
         self._refresh()
 
@@ -310,12 +333,18 @@ class HybridSimulator(ChainSimulator):
         return -alpha / beta
 
     # -- stepping --------------------------------------------------------
-    def step(self):
-        """Advance one physics step h (see the module docstring)."""
+    def step(self, python=False):
+        """Advance one physics step h (see the module docstring); python: not compiled."""
         self.torques_now = self.torques()
         if self._key is None:
             self._classify_start()
         self._check_stuck()
+        if not python and self._compiled_step():
+            self._store()
+            self._steps += 1
+            self.time = self._time_origin + self._steps * self.h
+            self._refresh()
+            return
         saved = (self._key, self._q.copy(), self._v.copy(), self._r.copy(), self._force)
         energy = self.slip_energy.copy()
         q, v, spent = self._collocate(self._key, self._q, self._v, self._force, self.h)
@@ -330,6 +359,208 @@ class HybridSimulator(ChainSimulator):
         self._steps += 1
         self.time = self._time_origin + self._steps * self.h
         self._refresh()
+
+    # -- the compiled path -------------------------------------------------
+    def _constant_inputs(self, key):
+        """Return the clutch torques of mode key if each is constant there (else None)."""
+        torques = []
+        for c, state in zip(self.fine.clutches, key[0]):
+            if state == STUCK or c.engagement * c.capacity == 0.0:
+                torques.append(0.0)
+            elif not c.slip_speeds or all(mu == 1.0 for mu in c.friction):
+                torques.append(state * c.engagement * c.capacity)
+            else:
+                return None
+        return torques
+
+    def _compiled_step(self):
+        """
+        Take the step in the compiled chain kernel if the mode allows; tell whether it did.
+
+        A mode whose clutches are stuck, open or of a flat friction table has
+        only the engine and the load as state-dependent torques: with its
+        constant forces as the motion of one more coordinate held at 1
+        (x_aug = (q, q', 1, 0), their weights folded into its column of
+        e^{Ah}), it is a chain kernel.advance_chain steps. The guards are
+        checked after it as after a Python step; a step that switches is
+        done again in Python (its substeps).
+        """
+        k = self._hybrid_kernel
+        if k is None or not k.supports(self.engine, self.load):
+            return False
+        if self._segment is None or self._segment[0] is not self._force:
+            torques = self._constant_inputs(self._key)
+            if torques is None:
+                return False
+            self._segment = (self._force, self._augmented(torques), torques)
+        _, (matrices, engine_at, load_at, offset), torques = self._segment
+        m = self.mode(self._key)
+        n2 = 2 * m.size
+        z = np.empty(n2 + 4)
+        z[0:n2:2], z[1:n2:2] = self._q, self._v
+        z[n2:n2 + 2] = 1.0, 0.0
+        z[n2 + 2:] = self.z[-2:]
+        k.set_engine(self.engine)
+        k.set_load(self.load)
+        done, _ = k.advance_chain(z, matrices, self.description.orders,
+                                  self.crank_offset + offset, engine_at, load_at,
+                                  np.array([1], np.int64), None, 1, k.mode, k.value)
+        q, v = z[0:n2:2], z[1:n2:2]
+        if not done or self._switches(self._key, q, v) is not None:
+            return False
+        w0 = np.array([w @ (m.p @ self._v) for _, w in self._clutch_rows])
+        w1 = np.array([w @ (m.p @ v) for _, w in self._clutch_rows])
+        self.slip_energy = self.slip_energy + np.asarray(torques) * 0.5 * self.h * (w0 + w1)
+        self._q, self._v = q.copy(), v.copy()
+        self.compiled_steps += 1
+        return True
+
+    def _advance(self, n):
+        """Advance n steps: in blocks in the kernel where the modes allow, else step()."""
+        while n > 0:
+            done = self._compiled_block(n)
+            n -= done
+            if n > 0:
+                self.step(python=done > 0)
+                n -= 1
+
+    def _compiled_block(self, n, schedule=None):
+        """
+        Step up to n steps in one kernel call, as long as the mode holds; return how many.
+
+        The kernel gives every step's state; the guards are checked on all of
+        them at once (as _switches does, vectorized) and the steps up to the
+        first that switches stand; that one is done again in Python (its
+        substeps) by the caller. schedule: (ends, modes, values, engine map)
+        of the cycles (kernel.advance_chain's), else the engine in force.
+        self.block_rows holds the fine states (q_f, q_f', Mg, Tload) and the
+        slip energies after each step that stands.
+        """
+        k = self._hybrid_kernel
+        self.block_rows = None
+        if ((n < 2 and schedule is None) or k is None
+                or not k.supports(self.engine, self.load)):
+            return 0
+        self.torques_now = self.torques()
+        if self._key is None:
+            self._classify_start()
+        self._check_stuck()
+        if self._segment is None or self._segment[0] is not self._force:
+            torques = self._constant_inputs(self._key)
+            if torques is None:
+                return 0
+            self._segment = (self._force, self._augmented(torques), torques)
+        _, (matrices, engine_at, load_at, offset), torques = self._segment
+        m = self.mode(self._key)
+        n2 = 2 * m.size
+        z = np.empty(n2 + 4)
+        z[0:n2:2], z[1:n2:2] = self._q, self._v
+        z[n2:n2 + 2] = 1.0, 0.0
+        z[n2 + 2:] = self.z[-2:]
+        rows = np.empty((n, n2 + 4))
+        if schedule is None:
+            k.set_engine(self.engine)
+            ends, modes, values = np.array([n], np.int64), k.mode, k.value
+        else:
+            ends, modes, values, engine_map = schedule
+            k.set_map(engine_map)
+        k.set_load(self.load)
+        k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
+                        engine_at, load_at, ends, rows, 1, modes, values)
+        good = self._holding_rows(m, rows, n2, torques)
+        if good == 0:
+            return 0
+        q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
+        w = np.array([w for _, w in self._clutch_rows]).reshape(-1, self.fine.size)
+        speeds = np.vstack([self._v, v]) @ m.p.T @ w.T
+        energies = self.slip_energy + np.asarray(torques) * 0.5 * self.h * np.cumsum(
+            speeds[1:] + speeds[:-1], axis=0)
+        self.slip_energy = energies[-1].copy()
+        fine = np.empty((good, 2 * self.fine.size + 2))
+        fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
+        fine[:, -2:] = rows[:good, -2:]
+        self.block_rows = (fine, energies, torques)
+        self._q, self._v = q[-1].copy(), v[-1].copy()
+        self._store()
+        self._steps += good
+        self.compiled_steps += good
+        self.time = self._time_origin + self._steps * self.h
+        self._refresh()
+        return good
+
+    def _holding_rows(self, m, rows, n2, torques):
+        """Return how many leading rows (states of mode m) stay in it: _switches, vectorized."""
+        key, f = self._key, self.fine
+        q_f = rows[:, 0:n2:2] @ m.p.T + self._r
+        v_f = rows[:, 1:n2:2] @ m.p.T
+        ok = np.all(np.isfinite(rows), axis=1)
+        for i, g, want in zip(f.lashes, self._lash_rows, key[1]):
+            e = f.springs[i][0]
+            ok &= _branches(e, q_f @ g, v_f @ g) == want
+        stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
+        for i, s in enumerate(key[0]):
+            if s != STUCK:
+                ok &= s * (v_f @ self._clutch_rows[i][1]) > 0.0
+        if stuck:
+            ce, fe = self.engine_at
+            mean = rows[:, -2]
+            te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
+            u = np.column_stack([te, -rows[:, -1]] + [np.full(len(rows), t) for t in torques])
+            for i in stuck:
+                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u)) <= f.clutches[i].static
+        bad = np.flatnonzero(~ok)
+        return int(bad[0]) if bad.size else len(rows)
+
+    def _holding_many(self, key, i, q_f, v_f, u):
+        """Return _holding at many fine states (rows) at once."""
+        states = list(key[0])
+        states[i] = FORWARD
+        free = (tuple(states), key[1], key[2])
+        m = self.mode(free)
+        u = u.copy()
+        u[:, 2 + i] = 0.0
+        force = (m.lash_force - q_f @ m.fine_stiffness.T - v_f @ m.fine_damping.T
+                 + u @ self._generalized.T)
+        c_row, w_row = self._clutch_rows[i]
+        wp = w_row @ m.p
+        row = wp @ (m.mass_inverse @ m.p.T)
+        return -(force @ row) / (row @ c_row)
+
+    def _augmented(self, torques):
+        """Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented."""
+        m = self.mode(self._key)
+        sm = m.step_matrices(self.h)
+        n2, nv = 2 * m.size, m.inputs.shape[1]
+        u = np.zeros(sm.b.shape[1])
+        u[2:nv] = torques
+        u[nv:] = self._force
+
+        def grow(e, column, pair):
+            out = np.zeros((n2 + 2, n2 + 2))
+            out[:n2, :n2], out[:n2, n2] = e, column
+            out[n2:, n2:] = pair
+            return out
+
+        def inputs(w):
+            out = np.zeros(w.shape[:-2] + (n2 + 2, 2))
+            out[..., :n2, :] = w[..., :2]
+            return out
+
+        expm_h = grow(sm.expm_h, (sm.weights[0] + sm.weights[1]) @ u,
+                      [[1.0, self.h], [0.0, 1.0]])
+        stage_expm = np.array([grow(sm.stage_expm[i], (sm.stage_weights[i, 0]
+                                                       + sm.stage_weights[i, 1]) @ u,
+                                    [[1.0, c * self.h], [0.0, 1.0]])
+                               for i, c in enumerate(NODES)])
+        a = grow(sm.a, sm.b @ u, [[0.0, 1.0], [0.0, 0.0]])
+        matrices = collocation.StepMatrices(
+            h=self.h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
+            stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
+            rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
+        (ce, fe), (cl, fl) = self.fine.engine, self.fine.load
+        je, jl = int(np.flatnonzero(m.p[ce])[0]), int(np.flatnonzero(m.p[cl])[0])
+        return (matrices, (je, fe * m.p[ce, je]), (jl, fl * m.p[cl, jl]),
+                fe * self._r[ce])
 
     def _check_stuck(self):
         """Break away a stuck clutch whose holding torque passes its limit now (engagement)."""
@@ -475,8 +706,7 @@ class HybridSimulator(ChainSimulator):
             raise ValueError(f'n = {n} must be a multiple of every = {every}')
         rows, times, extra = [], [], []
         for _ in range(n // every):
-            for _ in range(every):
-                self.step()
+            self._advance(every)
             rows.append(self.z.copy())
             times.append(self.time)
             extra.append(self._clutch_record())
@@ -494,9 +724,10 @@ class HybridSimulator(ChainSimulator):
         throttle, torque = np.asarray(throttle, float), np.asarray(torque, float)
         steps = (np.full(len(throttle), int(steps_per_cycle), np.int64)
                  if np.ndim(steps_per_cycle) == 0 else np.asarray(steps_per_cycle, np.int64))
-        rows, times, extra, done = [], [], [], 0
+        self._rows, self._times, self._extra = [], [], []
         f = self.fine
-        for c in range(len(throttle)):
+        c, cycles = 0, len(throttle)
+        while c < cycles:
             changes = {}
             if clutch is not None and f.clutches:
                 changes[f'{f.clutches[0].name}.engagement'] = float(clutch[c])
@@ -504,19 +735,93 @@ class HybridSimulator(ChainSimulator):
                 changes[f'{f.gearboxes[0].name}.gear'] = int(gear[c])
             if any(self._quantity(k) != v for k, v in changes.items()):
                 self.set_description(self.description.with_values(changes))
-            self.set_engine(ThrottleTorque(float(throttle[c]), engine_map)
-                            if not math.isnan(throttle[c]) else ConstantTorque(float(torque[c])))
-            for _ in range(int(steps[c])):
-                self.step()
-            done += 1
-            if (c + 1) % every == 0:
-                rows.append(self.z.copy())
-                times.append(self.time)
-                extra.append(self._clutch_record())
-            if not self.is_finite():
+            # The cycles up to the next change of the clutch or the gear: one run.
+            end = c + 1
+            while end < cycles and all(
+                    column is None or column[end] == column[c] for column in (clutch, gear)):
+                end += 1
+            c = self._drive_run(c, end, steps, throttle, torque, engine_map, every)
+            if c < end or not self.is_finite():
                 break
+        done = c
+        rows, times, extra = self._rows, self._times, self._extra
         return self.outputs_of(np.array(rows).reshape(-1, len(self.z)), np.array(times),
                                np.array(extra).reshape(-1, 3, len(self.slip_energy))), done
+
+    def _drive_run(self, first, end, steps, throttle, torque, engine_map, every):
+        """Drive cycles first…end−1 (no clutch or gear change); return the cycle reached."""
+        ends = np.cumsum(steps[first:end])
+        total = int(ends[-1]) if len(ends) else 0
+        is_throttle = ~np.isnan(throttle[first:end])
+        modes = is_throttle.astype(np.int8)
+        values = np.where(is_throttle, throttle[first:end], torque[first:end])
+
+        def engine(c):
+            return (ThrottleTorque(float(throttle[c]), engine_map) if is_throttle[c - first]
+                    else ConstantTorque(float(torque[c])))
+
+        def record(c):
+            if (c + 1) % every == 0:
+                self._rows.append(self.z.copy())
+                self._times.append(self.time)
+                self._extra.append(self._clutch_record())
+
+        pos = 0
+        for c in range(first, end):
+            if ends[c - first] == 0:
+                self.set_engine(engine(c))
+                record(c)
+        while pos < total:
+            cc = first + int(np.searchsorted(ends, pos, side='right'))
+            self.set_engine(engine(cc))
+            start = self._steps
+            rest = slice(cc - first, end - first)
+            schedule = (ends[rest] - pos, modes[rest], values[rest], engine_map)
+            good = self._compiled_block(total - pos, schedule)
+            if good:
+                fine, energies, torques = self.block_rows
+                for j in range(cc - first, end - first):
+                    row = int(ends[j]) - pos - 1
+                    if row >= good:
+                        break
+                    if (first + j + 1) % every == 0:
+                        self._rows.append(fine[row].copy())
+                        self._times.append(self._time_origin + self.h * (start + row + 1))
+                        self._extra.append(self._record_of(fine[row], energies[row], torques))
+                pos += good
+                if not self.is_finite():
+                    return first + int(np.searchsorted(ends, pos, side='left'))
+                if pos >= total:
+                    break
+                cc = first + int(np.searchsorted(ends, pos, side='right'))
+                self.set_engine(engine(cc))
+            self.step(python=good > 0)
+            pos += 1
+            if pos == ends[cc - first]:
+                record(cc)
+            if not self.is_finite():
+                return cc + 1
+        return end
+
+    def _record_of(self, z, energy, torques):
+        """Return _clutch_record() of a fine state z of the present mode."""
+        key = self._key
+        q_f, v_f = z[:-2:2], z[1:-2:2]
+        u = None
+        torque = []
+        for i, s in enumerate(key[0]):
+            if s == STUCK:
+                if u is None:
+                    self.torques_now = self.torques()
+                    u = self._inputs(q_f, v_f, key)
+                    u[0] = z[-2] + self.torques_now.excitation(
+                        self.engine_at[1] * q_f[self.engine_at[0]],
+                        self.engine_at[1] * v_f[self.engine_at[0]], z[-2])
+                torque.append(self._holding(key, i, q_f, v_f, u))
+            else:
+                torque.append(torques[i])
+        return np.array([energy, np.array(key[0], float),
+                         np.array(torque)]).reshape(3, len(self.fine.clutches))
 
     def _quantity(self, full):
         """Return the value of 'element.key' in the description in force."""
@@ -572,6 +877,20 @@ class HybridSimulator(ChainSimulator):
         return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
                              clutch_state=state, slip_speed=slip, clutch_torque=clutch,
                              slip_energy=energy)
+
+
+def _branches(e, twist, rate):
+    """Return ElastoBacklash.branch of arrays of twists and rates."""
+    from .elements.elasto_backlash import DOUBLED, LINEAR
+    if e.lash == 0.0:
+        return np.full(np.shape(twist), LINEAR)
+    half = 0.5 * e.lash
+    side = np.where(twist > half, 1, np.where(twist < -half, -1, 0))
+    tc = e.stiffness * (twist - side * half)
+    td = e.damping * rate
+    gap = (side == 0) | (side * (tc + td) <= 0.0)
+    doubled = side * td > side * tc
+    return np.where(gap, 0, side * np.where(doubled, DOUBLED, LINEAR))
 
 
 def _matrix_signature(d):
