@@ -23,6 +23,11 @@ B  a throttle run-up of the node's built-in car (Runtime() defaults: engine
    a node receives), Tload = road load(phi2'). The project: Simulator.drive()
    (the whole drive in one kernel call) and Runtime.cycle() in a loop.
 
+E  a clutch launch through backlash (benchmarks/_launch_case.py): the car of
+   test/core/hybrid_reference.py, 1.6 s (0.3 s with --smoke); reference and
+   peer its DOP853 with events (clutch switches, lash kinks located); the
+   project HybridSimulator.drive() at 1 ms.
+
 D  a described rear-wheel-drive car (config/drivetrain_rwd.yaml: 9 inertias, 7
    coordinates once its gears are eliminated, orders 2, 4, 6 and 1), throttle
    held through the engine map, road load at the wheels, 10 s (1 s with
@@ -61,6 +66,7 @@ from scipy.linalg import eigh
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
+import _launch_case  # noqa: E402 (benchmarks/: case E)
 import _results  # noqa: E402 (benchmarks/, the script's own folder)
 import drivetrain_sim  # noqa: E402
 from drivetrain_sim.core import parameters as P  # noqa: E402
@@ -82,11 +88,11 @@ GOAL_ACCURACY = 1e-3      # case B: max shaft-torque error / peak |shaft torque|
 GOAL_SIMULATE = 200.0     # case C: simulated s per wall s of a longer drive
 #: Durations (s simulated), ladder budgets (s wall) and profiled cycles of each size.
 SIZES = {'full': dict(a=10.0, b=60.0, budget_a=15.0, budget_b=60.0, simulate=(20.0, 120.0),
-                      cycles=2000, rwd=10.0),
+                      cycles=2000, rwd=10.0, launch=1.6),
          'quick': dict(a=1.0, b=2.0, budget_a=4.0, budget_b=6.0, simulate=(5.0, 20.0),
-                       cycles=300, rwd=1.0),
+                       cycles=300, rwd=1.0, launch=1.6),
          'smoke': dict(a=0.2, b=0.2, budget_a=0.3, budget_b=0.3, simulate=(1.0, 2.0),
-                       cycles=50, rwd=0.1)}
+                       cycles=50, rwd=0.1, launch=0.3)}
 STALL = 1.25               # progress a rung must make on the best torque error
 
 
@@ -1010,6 +1016,8 @@ def main(argv=None):
     b = case_b(duration_b, size)
     c = case_c(size)
     d = case_d(SIZES[size]['rwd'])
+    log(f"case E: a clutch launch through backlash, {SIZES[size]['launch']:g} s")
+    e = _launch_case.case_e(SIZES[size]['launch'])
     per_cycle, top, files, calls = profile_cycles(SIZES[size]['cycles'])
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
@@ -1101,6 +1109,17 @@ def main(argv=None):
     for tol, wall, error, nfev in d['rungs']:
         print(f'    DOP853 {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m  {nfev} f-evals')
     print()
+    print(f'E. A clutch launch through backlash (test/core/hybrid_reference.py\'s car: '
+          f'clutch, first gear, lash 0.02 rad), {e["duration"]:g} s at 1 ms, inputs held '
+          'per 10-ms cycle.')
+    print(f'   Reference: DOP853 with events (every clutch switch and lash kink), rtol=atol='
+          f'1e-11: {e["ref_wall"]:.2f} s; |shaft torque| up to {e["peak"]:.0f} N·m.')
+    print(f'   project HybridSimulator.drive() h=1 ms: {e["wall"]:.3f} s, {e["rate"]:.1f} '
+          f'simulated s per wall s ({e["compiled"] * 100:.0f} % of the steps compiled), '
+          f'torque error {e["error"]:.2e} N·m = {e["error"] / e["peak"]:.1e} of the peak')
+    for tol, wall, error in e['rungs']:
+        print(f'    DOP853+events {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m')
+    print()
     print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
           f'{per_cycle * 1e6:.0f} us a cycle '
           f'without the profiler, {calls:.0f} Python-level calls a cycle.')
@@ -1139,6 +1158,15 @@ def main(argv=None):
          f'{d["ratio"]:.1f}x vs DOP853 {d["chosen"][0]:.0e}'
          + ('' if d['reached'] else ' (never as accurate: lower bound)'),
          f'>= {GOAL_RATIO:g}x', d['ratio'] >= GOAL_RATIO),
+        ('E: clutch launch through lash, max shaft-torque error / peak, at 1 ms',
+         f'{e["error"] / e["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         e['error'] / e['peak'] <= GOAL_ACCURACY),
+        ('E: clutch launch through lash, simulated s per wall s (HybridSimulator.drive())',
+         f'{e["rate"]:.1f}', f'>= {GOAL_RWD_RATE:g}', e['rate'] >= GOAL_RWD_RATE),
+        ('E: clutch launch through lash, faster than DOP853 with events at equal accuracy',
+         f'{e["ratio"]:.2f}x vs DOP853+events {e["chosen"][0]:.0e}'
+         + ('' if e['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', e['ratio'] >= GOAL_RATIO),
         ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
          f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
          f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic']))

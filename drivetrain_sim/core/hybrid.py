@@ -48,6 +48,10 @@ from .loads import ConstantTorque, ThrottleTorque
 SUBSTEPS = 8
 #: Clutch states.
 STUCK, FORWARD, BACKWARD = 0, 1, -1
+#: Modes (their matrices) by (chain signature, mode key), shared by the simulators of
+#: equal chains (a sweep's runs, a re-run): a mode's exponentials are built once.
+_SHARED_MODES = {}
+_SHARED_LIMIT = 4096
 
 
 def has_switching(d: Description) -> bool:
@@ -163,10 +167,17 @@ class HybridSimulator(ChainSimulator):
         return False
 
     def mode(self, key):
-        """Return the hybrid_modes.Mode of a key (cached)."""
+        """Return the hybrid_modes.Mode of a key (cached, and shared by equal chains)."""
         m = self._modes.get(key)
         if m is None:
-            m = self._modes[key] = H.build(self.fine, key)
+            shared = (self._signature, key)
+            m = _SHARED_MODES.get(shared)
+            if m is None:
+                m = H.build(self.fine, key)
+                if len(_SHARED_MODES) >= _SHARED_LIMIT:
+                    _SHARED_MODES.pop(next(iter(_SHARED_MODES)))
+                _SHARED_MODES[shared] = m
+            self._modes[key] = m
         return m
 
     # -- state -----------------------------------------------------------
@@ -463,7 +474,8 @@ class HybridSimulator(ChainSimulator):
             ends, modes, values = np.array([n], np.int64), k.mode, k.value
         else:
             ends, modes, values, engine_map = schedule
-            k.set_map(engine_map)
+            if engine_map is not None:
+                k.set_map(engine_map)
         k.set_load(self.load)
         k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
                         engine_at, load_at, ends, rows, 1, modes, values)

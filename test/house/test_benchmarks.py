@@ -83,11 +83,12 @@ def test_performance_doc_table_is_generated_from_the_committed_results():
 
 
 def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
-    """Cases A to D, the convergence and the profile: a verdict for each goal."""
+    """Cases A to E, the convergence and the profile: a verdict for each goal."""
     out, doc = smoke('bench_core.py', tmp_path)
-    assert len(doc['goals']) == 9
+    assert len(doc['goals']) == 12
     for heading in ('A. Paper case', 'B. Throttle run-up', 'C. drivetrain-sim simulate',
-                    'D. The described rear-wheel-drive car', 'convergence:',
+                    'D. The described rear-wheel-drive car',
+                    'E. A clutch launch through backlash', 'convergence:',
                     'Goals (speed and accuracy)'):
         assert heading in out, heading
     # The simulated file of case C holds every output at every tick.
