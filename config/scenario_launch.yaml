@@ -14,7 +14,6 @@ parameters:
   engine: {idle_speed: 84.0, stall_speed: 50.0}
   initial: {speed: 84.0}
   load: {model: road, final_drive_ratio: 1.0, wheel_radius: 0.31, vehicle_mass: 1450.0}
-  timing: {step: 0.001}
 points:                   # throttle 0..1, clutch engagement 0 (down) .. 1 (up), gear
   - {time: 0.0, throttle: 0.0, clutch: 0.0, gear: 1}
   - {time: 0.5, throttle: 0.0, clutch: 0.0, gear: 1}

@@ -15,7 +15,6 @@ parameters:
   engine: {idle_speed: 84.0, stall_speed: 50.0}
   initial: {speed: 150.0}
   load: {model: road, final_drive_ratio: 1.0, wheel_radius: 0.31, vehicle_mass: 1450.0}
-  timing: {step: 0.001}
 points:                   # engine mean torque, N*m
   - {time: 0.0, torque: -15.0}
   - {time: 1.0, torque: -15.0}

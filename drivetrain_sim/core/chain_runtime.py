@@ -22,7 +22,7 @@ from .elements.assembly import assemble
 from .inputs import InputArbiter, STALE, THROTTLE
 from .loads import ConstantTorque, IdleGovernor, ThrottleTorque
 from .model import ParameterError
-from .plausibility import judge, Monitor
+from .plausibility import judge, judge_clutches, Monitor, Verdict
 from .runtime import Cycle, fast_batch, RESOLUTION_LIMIT, steps_per_cycle
 
 
@@ -101,6 +101,7 @@ class ChainRuntime:
         self.inputs = InputArbiter(self.values['input_timeout'])
         self.faults = 0
         self.plausibility = Monitor()
+        self._reported = set()
         self.reset()
 
     @property
@@ -203,8 +204,13 @@ class ChainRuntime:
         """Judge the speeds published since the last call (plausibility.Verdict)."""
         values = self.values
         load = values['load.torque'] if values['load.model'] == 'constant' else None
-        return judge(self.plausibility.take(), values['engine.stall_speed'], load,
-                     self.sim.mean_torque)
+        verdict = judge(self.plausibility.take(), values['engine.stall_speed'], load,
+                        self.sim.mean_torque)
+        clutches = getattr(self.chain, 'fine', None)
+        if clutches is None or not clutches.clutches:
+            return verdict
+        extra = judge_clutches(clutches.clutches, self.chain.slip_energy, self._reported)
+        return Verdict(verdict.warnings + tuple(extra), verdict.window)
 
     def steps_until(self, time: float) -> int:
         """Whole physics steps from the present simulation time to `time` (>= 0)."""

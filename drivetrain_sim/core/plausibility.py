@@ -89,3 +89,20 @@ def judge(window, stall_speed, constant_load, drive_torque):
                             f'constant load {constant_load:g} N·m with a drive of '
                             f'{drive_torque:.1f} N·m: a constant load is not a brake')
     return Verdict(tuple(warnings), window)
+
+
+def judge_clutches(clutches, energies, reported):
+    """
+    Return the warnings of clutches whose slip energy passed their limit, each once.
+
+    clutches: the Clutch elements; energies: their slip energies since the
+    start, J; reported: the names already warned of (updated in place).
+    """
+    warnings = []
+    for c, energy in zip(clutches, energies):
+        if c.energy_limit > 0.0 and energy > c.energy_limit and c.name not in reported:
+            reported.add(c.name)
+            warnings.append(f'clutch {c.name} dissipated {energy / 1e3:.1f} kJ slipping, '
+                            f'beyond its limit {c.name}.energy_limit = '
+                            f'{c.energy_limit / 1e3:g} kJ: a real lining would overheat')
+    return warnings

@@ -231,3 +231,21 @@ def test_a_gear_beyond_the_box_is_refused():
     """Gear 3 of two ratios: one line with what is allowed."""
     with pytest.raises(ParameterError, match='0 .neutral. to 2'):
         Gearbox('box', between=('a', 'b'), ratios=(3.5, 2.1), gear=3)
+
+
+def test_a_clutch_past_its_slip_energy_limit_is_reported_once_with_its_numbers():
+    """plausibility.judge_clutches through a ChainRuntime running the launch car."""
+    from drivetrain_sim.core.chain_runtime import ChainRuntime
+    from drivetrain_sim.files import description
+    d = description.load('config/drivetrain_rwd_launch.yaml')
+    runtime = ChainRuntime(d, {'clutch.engagement': 0.5, 'clutch.energy_limit': 500.0,
+                               'engine.mean_torque': 150.0, 'initial.speed': 150.0,
+                               'load.final_drive_ratio': 1.0})
+    first = []
+    for k in range(400):
+        runtime.cycle(0.0)
+        first += list(runtime.plausible().warnings)
+    energy = runtime.chain.slip_energy[0]
+    assert energy > 500.0
+    said = [w for w in first if w.startswith('clutch clutch dissipated')]
+    assert len(said) == 1 and 'limit clutch.energy_limit = 0.5 kJ' in said[0]

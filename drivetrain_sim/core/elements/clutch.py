@@ -33,11 +33,14 @@ class Clutch(Element):
         Quantity('peak', '', 1.0, 10.0, 'static torque / kinetic torque at zero slip', 1.0),
         Quantity('engagement', '', 0.0, 1.0,
                  'normal force / its maximum (1: pedal released)', 1.0),
+        Quantity('energy_limit', 'J', 0.0, 1e9,
+                 'slip energy /diagnostics WARNs beyond, once (0: none)', 30000.0),
     )
     between: tuple = ('', '')
     capacity: float = 0.0
     peak: float = 1.0
     engagement: float = 1.0
+    energy_limit: float = 30000.0
     #: Slip speeds, rad/s, increasing from 0, of the friction table (empty: μ = 1).
     slip_speeds: tuple = ()
     #: μ(w)/μ(0) at each of slip_speeds (the first is 1).
