@@ -15,6 +15,7 @@ __all__ = [
     'chain_step',
     'collocation',
     'divergence',
+    'driver_inputs',
     'drive_metrics',
     'elements',
     'errors',

@@ -19,6 +19,7 @@ from . import parameters as P
 from .chain_analysis import modes
 from .hybrid import simulator_for
 from .elements.assembly import assemble
+from .driver_inputs import CLUTCH, DriverInputs, GEAR
 from .inputs import InputArbiter, STALE, THROTTLE
 from .loads import ConstantTorque, IdleGovernor, ThrottleTorque
 from .model import ParameterError
@@ -99,6 +100,11 @@ class ChainRuntime:
                                    load=self.components.load)
         self.sim = _State(self.chain)
         self.inputs = InputArbiter(self.values['input_timeout'])
+        d = self.components.description
+        self.driver = DriverInputs(
+            next((e for e in d.couplings if e.KIND == 'clutch'), None),
+            next((e for e in d.couplings if e.KIND == 'gearbox'), None),
+            self.values['input_timeout'])
         self.faults = 0
         self.plausibility = Monitor()
         self._reported = set()
@@ -128,6 +134,7 @@ class ChainRuntime:
         self.chain.set_description(components.description)
         self.chain.set_load(components.load)
         self.inputs.timeout = values['input_timeout']
+        self.driver.timeout = values['input_timeout']
 
     # -- state ---------------------------------------------------------------
     def reset(self) -> None:
@@ -137,8 +144,28 @@ class ChainRuntime:
         self.chain.set_state(self.chain.z[:-2].copy(), crank_angle=0.0, time=time)
 
     def offer(self, topic: str, value: float, now: float) -> None:
-        """Take an input from engine/torque or engine/throttle; raise ParameterError if refused."""
+        """Take an engine or driver input (driver_inputs); raise ParameterError if refused."""
+        if topic in (CLUTCH, GEAR):
+            clutch = self.driver.clutch
+            engaged = (self.chain.description.element(clutch.name).engagement
+                       if clutch is not None else 0.0)
+            self.driver.offer(topic, value, now, engaged)
+            return
         self.inputs.offer(topic, value, now)
+
+    def _apply_driver(self, now):
+        """Put the driver's clutch engagement and gear in force for the next steps."""
+        changes = {}
+        d = self.driver
+        if d.clutch is not None:
+            key = f'{d.clutch.name}.engagement'
+            changes[key] = d.engagement_at(now, self.values[key])
+        if d.gearbox is not None and d.gear is not None:
+            changes[f'{d.gearbox.name}.gear'] = d.gear
+        described = self.chain.description
+        if any(getattr(described.element(k.rpartition('.')[0]), k.rpartition('.')[2]) != v
+               for k, v in changes.items()):
+            self.chain.set_description(described.with_values(changes))
 
     def cycle(self, now: float) -> Cycle:
         """Advance one publish period with the mean torque the inputs give at `now`."""
@@ -152,6 +179,7 @@ class ChainRuntime:
     def advance(self, steps: int, now: float) -> Cycle:
         """Advance `steps` physics steps with the torque chosen at `now` (outputs: one row)."""
         torque, source, changed, pedal = self._engine(now)
+        self._apply_driver(now)
         engine = self.chain.engine
         if pedal is not None:
             if not (type(engine) is ThrottleTorque and engine.throttle == pedal
@@ -180,6 +208,7 @@ class ChainRuntime:
     def cycles(self, count: int, now: float):
         """Advance `count` publish periods in one kernel call; (ChainOutputs rows, Cycle)."""
         torque, source, changed, pedal = self._engine(now)
+        self._apply_driver(now)
         if pedal is not None:
             throttle, torques = np.full(count, pedal), np.zeros(count)
         else:

@@ -10,6 +10,7 @@ __all__ = [
     'messages',
     'node',
     'node_chain',
+    'node_driver',
     'node_usage',
     'realtime_settings',
     'recorder',

@@ -66,7 +66,7 @@ from ..files import output_encoding as E
 from . import realtime_settings
 from . import messages as M
 from ..core.errors import unknown_name
-from .take import clock_ns, float64, Taker
+from .take import clock_ns, Taker
 from ..core.inputs import STALE, THROTTLE, TORQUE
 from ..core.model import ParameterError
 from .recorder import default_path, Recorder
@@ -74,6 +74,7 @@ from .simulation_services import SimulationServices
 from ..core.runtime import Runtime
 from ..core.chain_runtime import ChainRuntime
 from . import node_chain
+from . import node_driver
 from ..core.timing import Pacer
 
 DIAGNOSTICS_PERIOD = 1.0
@@ -247,7 +248,8 @@ class DrivetrainNode(Node):
         self.sub_throttle = self.taker.subscribe(Float64, 'engine/throttle', M.INPUT_QOS)
         self.sub_clock = (self.taker.subscribe(Clock, '/clock', M.CLOCK_IN_QOS)
                           if self.mode == 'external' else None)
-        self._inputs = ((TORQUE, self.sub_torque), (THROTTLE, self.sub_throttle))
+        self._inputs = ((TORQUE, self.sub_torque), (THROTTLE, self.sub_throttle)) + \
+            node_driver.subscribe(self)
         self.create_service(Trigger, 'drivetrain/reset', self._on_reset)
         self.create_service(Trigger, 'drivetrain/pause', self._on_pause)
         self.create_service(Trigger, 'drivetrain/resume', self._on_resume)
@@ -375,7 +377,8 @@ class DrivetrainNode(Node):
                 (self.sub_throttle, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.pub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_OUT_QOS),
                 (self.sub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_IN_QOS),
-                (self.pub_diag, 'diagnostic_msgs/msg/DiagnosticArray', M.DIAGNOSTICS_QOS)):
+                (self.pub_diag, 'diagnostic_msgs/msg/DiagnosticArray', M.DIAGNOSTICS_QOS),
+                *node_driver.recorded(self)):
             if endpoint is not None and endpoint not in self._silent:
                 recorder.add_topic(endpoint.topic_name, type_name, qos)
         status = recorder.status()
@@ -543,7 +546,7 @@ class DrivetrainNode(Node):
             stamp_ns = self._stamp_ns()
             for k, (_, topic, sub, data) in enumerate(taken):
                 try:
-                    value = float64(data)
+                    value = node_driver.decode(topic, data)
                 except (struct.error, IndexError):
                     value = None
                 try:

@@ -249,3 +249,36 @@ def test_a_clutch_past_its_slip_energy_limit_is_reported_once_with_its_numbers()
     assert energy > 500.0
     said = [w for w in first if w.startswith('clutch clutch dissipated')]
     assert len(said) == 1 and 'limit clutch.energy_limit = 0.5 kJ' in said[0]
+
+
+def test_the_driver_s_clutch_and_gear_through_the_chain_runtime():
+    """Latest wins, refusals in one line, a gear change only with the clutch released."""
+    from drivetrain_sim.core.chain_runtime import ChainRuntime
+    from drivetrain_sim.files import description
+    runtime = ChainRuntime(description.load('config/drivetrain_rwd_launch.yaml'),
+                           {'initial.speed': 84.0, 'input_timeout': 0.5})
+    chain = runtime.chain
+    runtime.offer('driver/clutch', 0.6, 0.0)
+    runtime.cycle(0.01)
+    assert chain.description.element('clutch').engagement == 0.6
+    with pytest.raises(ParameterError, match='refused: the clutch is engaged .0.6.'):
+        runtime.offer('driver/gear', 2, 0.02)
+    for bad, message in ((1.5, r'driver/clutch = 1\.5 is not allowed'),
+                         (float('nan'), 'driver/clutch = nan is not allowed')):
+        with pytest.raises(ParameterError, match=message):
+            runtime.offer('driver/clutch', bad, 0.03)
+    with pytest.raises(ParameterError, match=r'driver/gear = 7 is not allowed: a whole number '
+                                             '0 .neutral. to 5'):
+        runtime.offer('driver/gear', 7, 0.03)
+    runtime.offer('driver/clutch', 0.0, 0.04)
+    runtime.cycle(0.05)
+    runtime.offer('driver/gear', 2, 0.06)
+    runtime.cycle(0.07)
+    assert chain.description.element('gearbox').gear == 2
+    assert runtime.driver.refused == 4
+    # Stale: the engagement falls back to the parameter clutch.engagement (0).
+    runtime.offer('driver/clutch', 1.0, 0.08)
+    runtime.cycle(0.1)
+    assert chain.description.element('clutch').engagement == 1.0
+    runtime.cycle(0.9)
+    assert chain.description.element('clutch').engagement == 0.0
