@@ -1110,6 +1110,7 @@ class DrivetrainNode(Node):
                 None if self._fault_time is None else time.monotonic() - self._fault_time)
             verdict = rt.plausible()
             plausibility = D.plausibility_status(verdict)
+            driver = node_driver.status(rt)
         wall, count = time.monotonic(), self._published
         rate = (count - self._last_diag[1]) / max(wall - self._last_diag[0], 1e-9)
         late = self.pacer.late if self.pacer is not None else 0
@@ -1126,7 +1127,7 @@ class DrivetrainNode(Node):
                                    else time.monotonic() - self._clock_wall, self.duplicates)
         parts = [timing, control, inputs, simulation, plausibility,
                  D.recorder_status(self.recorder.status() if self.recorder else None),
-                 D.viewer_status(self.viewer.status() if self.viewer else None)]
+                 D.viewer_status(self.viewer.status() if self.viewer else None)] + driver
         if verdict.warnings:
             self.get_logger().warning('; '.join(verdict.warnings), throttle_duration_sec=10.0)
         self.get_logger().debug(

@@ -47,3 +47,31 @@ def decode(topic, data):
     if topic == GEAR:
         return (_LE_INT if data[1] & 1 else _BE_INT).unpack_from(data, 4)[0]
     return float64(data)
+
+
+def status(runtime):
+    """
+    Return [the /diagnostics part 'driver'] of a chain with clutches (else []).
+
+    Its values: each clutch's state (stuck, slipping forward/backward), slip
+    speed (rad/s), slip energy dissipated since the start (J) and
+    engagement, the gear, and the driver inputs refused so far.
+    """
+    chain = getattr(runtime, 'chain', None)
+    fine = getattr(chain, 'fine', None)
+    if fine is None or not (fine.clutches or fine.gearboxes):
+        return []
+    record = chain.outputs()
+    words = {0.0: 'stuck', 1.0: 'slipping forward', -1.0: 'slipping backward'}
+    values = {}
+    for i, c in enumerate(fine.clutches):
+        values[f'{c.name}.state'] = words.get(float(record.clutch_state[i]), '?')
+        values[f'{c.name}.slip_speed_rad_s'] = f'{float(record.slip_speed[i]):.3f}'
+        values[f'{c.name}.slip_energy_j'] = f'{float(record.slip_energy[i]):.1f}'
+        values[f'{c.name}.engagement'] = f'{c.engagement:g}'
+    for g in fine.gearboxes:
+        values[f'{g.name}.gear'] = g.gear
+    values['refused'] = runtime.driver.refused
+    summary = ', '.join(f'{c.name} {values[c.name + ".state"]}' for c in fine.clutches)
+    gears = ', '.join(f'{g.name} in {g.gear or "neutral"}' for g in fine.gearboxes)
+    return [('driver', M.OK, '; '.join(p for p in (summary, gears) if p), values)]

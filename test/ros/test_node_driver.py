@@ -6,7 +6,8 @@ driver/clutch (Float64) moves the clutch's engagement from the next period
 on, a bad value and a gear change with the clutch engaged are refused (the
 gear stays), the change with the clutch released is taken (the gearbox's
 two sides then turn at the new ratio, synchronized), and the recording
-holds both topics as they arrived, refused ones too.
+holds both topics as they arrived, refused ones too; /diagnostics says the
+clutch's state, slip speed and energy and the gear.
 """
 
 import os
@@ -57,6 +58,14 @@ def test_clutch_and_gear_inputs_refusals_and_the_recording(tmp_path):
         ratio = m.velocity[names.index('gearbox_in')] / m.velocity[names.index('gearbox_out')]
         assert ratio == pytest.approx(2.1, rel=1e-9)
         assert driver.refused == 2
+        # /diagnostics: the clutch's state, slip speed and energy, the gear, the refusals.
+        h.wait_for(lambda: (h.diagnostic('drivetrain_sim: driver') or (0, '', {}))[2].get(
+            'gearbox.gear') == '2', 10.0, 'the driver diagnostics in second gear')
+        level, message, values = h.diagnostic('drivetrain_sim: driver')
+        assert message == 'clutch slipping forward; gearbox in 2'
+        assert values['clutch.engagement'] == '0' and values['refused'] == '2'
+        assert float(values['clutch.slip_speed_rad_s']) > 0.0
+        assert float(values['clutch.slip_energy_j']) >= 0.0
     finally:
         h.close()
     data = read_back(rec)
