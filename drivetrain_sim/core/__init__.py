@@ -20,6 +20,7 @@ __all__ = [
     'elements',
     'errors',
     'hybrid',
+    'hybrid_compiled',
     'hybrid_modes',
     'inputs',
     'kernel',

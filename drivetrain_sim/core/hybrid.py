@@ -33,11 +33,13 @@ keeps every step in Python, the reference it is held to
 """
 
 from dataclasses import dataclass, fields, replace
+
 import numpy as np
 
-from . import chain_simulator, collocation
+from . import chain_simulator
 from . import kernel as _compiled
 from .chain_simulator import ChainOutputs, ChainSimulator
+from .hybrid_compiled import CompiledModes
 from .collocation import ITERATIONS, NODES
 from .elements.assembly import Description
 from .elements.gearbox import Gearbox
@@ -46,8 +48,7 @@ from .loads import ConstantTorque, ThrottleTorque
 
 #: Substeps a step with a switch is done again in.
 SUBSTEPS = 8
-#: Clutch states.
-STUCK, FORWARD, BACKWARD = 0, 1, -1
+STUCK, FORWARD, BACKWARD = H.STUCK, H.FORWARD, H.BACKWARD
 #: Modes (their matrices) by (chain signature, mode key), shared by the simulators of
 #: equal chains (a sweep's runs, a re-run): a mode's exponentials are built once.
 _SHARED_MODES = {}
@@ -82,7 +83,7 @@ class HybridOutputs(ChainOutputs):
     slip_energy: np.ndarray = None
 
 
-class HybridSimulator(ChainSimulator):
+class HybridSimulator(CompiledModes, ChainSimulator):
     """
     A ChainSimulator of a chain with switching elements (Python; the fine state in z).
 
@@ -370,209 +371,6 @@ class HybridSimulator(ChainSimulator):
         self._steps += 1
         self.time = self._time_origin + self._steps * self.h
         self._refresh()
-
-    # -- the compiled path -------------------------------------------------
-    def _constant_inputs(self, key):
-        """Return the clutch torques of mode key if each is constant there (else None)."""
-        torques = []
-        for c, state in zip(self.fine.clutches, key[0]):
-            if state == STUCK or c.engagement * c.capacity == 0.0:
-                torques.append(0.0)
-            elif not c.slip_speeds or all(mu == 1.0 for mu in c.friction):
-                torques.append(state * c.engagement * c.capacity)
-            else:
-                return None
-        return torques
-
-    def _compiled_step(self):
-        """
-        Take the step in the compiled chain kernel if the mode allows; tell whether it did.
-
-        A mode whose clutches are stuck, open or of a flat friction table has
-        only the engine and the load as state-dependent torques: with its
-        constant forces as the motion of one more coordinate held at 1
-        (x_aug = (q, q', 1, 0), their weights folded into its column of
-        e^{Ah}), it is a chain kernel.advance_chain steps. The guards are
-        checked after it as after a Python step; a step that switches is
-        done again in Python (its substeps).
-        """
-        k = self._hybrid_kernel
-        if k is None or not k.supports(self.engine, self.load):
-            return False
-        if self._segment is None or self._segment[0] is not self._force:
-            torques = self._constant_inputs(self._key)
-            if torques is None:
-                return False
-            self._segment = (self._force, self._augmented(torques), torques)
-        _, (matrices, engine_at, load_at, offset), torques = self._segment
-        m = self.mode(self._key)
-        n2 = 2 * m.size
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = self._q, self._v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.z[-2:]
-        k.set_engine(self.engine)
-        k.set_load(self.load)
-        done, _ = k.advance_chain(z, matrices, self.description.orders,
-                                  self.crank_offset + offset, engine_at, load_at,
-                                  np.array([1], np.int64), None, 1, k.mode, k.value)
-        q, v = z[0:n2:2], z[1:n2:2]
-        if not done or self._switches(self._key, q, v) is not None:
-            return False
-        w0 = np.array([w @ (m.p @ self._v) for _, w in self._clutch_rows])
-        w1 = np.array([w @ (m.p @ v) for _, w in self._clutch_rows])
-        self.slip_energy = self.slip_energy + np.asarray(torques) * 0.5 * self.h * (w0 + w1)
-        self._q, self._v = q.copy(), v.copy()
-        self.compiled_steps += 1
-        return True
-
-    def _advance(self, n):
-        """Advance n steps: in blocks in the kernel where the modes allow, else step()."""
-        while n > 0:
-            done = self._compiled_block(n)
-            n -= done
-            if n > 0:
-                self.step(python=done > 0)
-                n -= 1
-
-    def _compiled_block(self, n, schedule=None):
-        """
-        Step up to n steps in one kernel call, as long as the mode holds; return how many.
-
-        The kernel gives every step's state; the guards are checked on all of
-        them at once (as _switches does, vectorized) and the steps up to the
-        first that switches stand; that one is done again in Python (its
-        substeps) by the caller. schedule: (ends, modes, values, engine map)
-        of the cycles (kernel.advance_chain's), else the engine in force.
-        self.block_rows holds the fine states (q_f, q_f', Mg, Tload) and the
-        slip energies after each step that stands.
-        """
-        k = self._hybrid_kernel
-        self.block_rows = None
-        if ((n < 2 and schedule is None) or k is None
-                or not k.supports(self.engine, self.load)):
-            return 0
-        self.torques_now = self.torques()
-        if self._key is None:
-            self._classify_start()
-        self._check_stuck()
-        if self._segment is None or self._segment[0] is not self._force:
-            torques = self._constant_inputs(self._key)
-            if torques is None:
-                return 0
-            self._segment = (self._force, self._augmented(torques), torques)
-        _, (matrices, engine_at, load_at, offset), torques = self._segment
-        m = self.mode(self._key)
-        n2 = 2 * m.size
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = self._q, self._v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.z[-2:]
-        rows = np.empty((n, n2 + 4))
-        if schedule is None:
-            k.set_engine(self.engine)
-            ends, modes, values = np.array([n], np.int64), k.mode, k.value
-        else:
-            ends, modes, values, engine_map = schedule
-            if engine_map is not None:
-                k.set_map(engine_map)
-        k.set_load(self.load)
-        k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
-                        engine_at, load_at, ends, rows, 1, modes, values)
-        good = self._holding_rows(m, rows, n2, torques)
-        if good == 0:
-            return 0
-        q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
-        w = np.array([w for _, w in self._clutch_rows]).reshape(-1, self.fine.size)
-        speeds = np.vstack([self._v, v]) @ m.p.T @ w.T
-        energies = self.slip_energy + np.asarray(torques) * 0.5 * self.h * np.cumsum(
-            speeds[1:] + speeds[:-1], axis=0)
-        self.slip_energy = energies[-1].copy()
-        fine = np.empty((good, 2 * self.fine.size + 2))
-        fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
-        fine[:, -2:] = rows[:good, -2:]
-        self.block_rows = (fine, energies, torques)
-        self._q, self._v = q[-1].copy(), v[-1].copy()
-        self._store()
-        self._steps += good
-        self.compiled_steps += good
-        self.time = self._time_origin + self._steps * self.h
-        self._refresh()
-        return good
-
-    def _holding_rows(self, m, rows, n2, torques):
-        """Return how many leading rows (states of mode m) stay in it: _switches, vectorized."""
-        key, f = self._key, self.fine
-        q_f = rows[:, 0:n2:2] @ m.p.T + self._r
-        v_f = rows[:, 1:n2:2] @ m.p.T
-        ok = np.all(np.isfinite(rows), axis=1)
-        for i, g, want in zip(f.lashes, self._lash_rows, key[1]):
-            e = f.springs[i][0]
-            ok &= _branches(e, q_f @ g, v_f @ g) == want
-        stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
-        for i, s in enumerate(key[0]):
-            if s != STUCK:
-                ok &= s * (v_f @ self._clutch_rows[i][1]) > 0.0
-        if stuck:
-            ce, fe = self.engine_at
-            mean = rows[:, -2]
-            te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
-            u = np.column_stack([te, -rows[:, -1]] + [np.full(len(rows), t) for t in torques])
-            for i in stuck:
-                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u)) <= f.clutches[i].static
-        bad = np.flatnonzero(~ok)
-        return int(bad[0]) if bad.size else len(rows)
-
-    def _holding_many(self, key, i, q_f, v_f, u):
-        """Return _holding at many fine states (rows) at once."""
-        states = list(key[0])
-        states[i] = FORWARD
-        free = (tuple(states), key[1], key[2])
-        m = self.mode(free)
-        u = u.copy()
-        u[:, 2 + i] = 0.0
-        force = (m.lash_force - q_f @ m.fine_stiffness.T - v_f @ m.fine_damping.T
-                 + u @ self._generalized.T)
-        c_row, w_row = self._clutch_rows[i]
-        wp = w_row @ m.p
-        row = wp @ (m.mass_inverse @ m.p.T)
-        return -(force @ row) / (row @ c_row)
-
-    def _augmented(self, torques):
-        """Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented."""
-        m = self.mode(self._key)
-        sm = m.step_matrices(self.h)
-        n2, nv = 2 * m.size, m.inputs.shape[1]
-        u = np.zeros(sm.b.shape[1])
-        u[2:nv] = torques
-        u[nv:] = self._force
-
-        def grow(e, column, pair):
-            out = np.zeros((n2 + 2, n2 + 2))
-            out[:n2, :n2], out[:n2, n2] = e, column
-            out[n2:, n2:] = pair
-            return out
-
-        def inputs(w):
-            out = np.zeros(w.shape[:-2] + (n2 + 2, 2))
-            out[..., :n2, :] = w[..., :2]
-            return out
-
-        expm_h = grow(sm.expm_h, (sm.weights[0] + sm.weights[1]) @ u,
-                      [[1.0, self.h], [0.0, 1.0]])
-        stage_expm = np.array([grow(sm.stage_expm[i], (sm.stage_weights[i, 0]
-                                                       + sm.stage_weights[i, 1]) @ u,
-                                    [[1.0, c * self.h], [0.0, 1.0]])
-                               for i, c in enumerate(NODES)])
-        a = grow(sm.a, sm.b @ u, [[0.0, 1.0], [0.0, 0.0]])
-        matrices = collocation.StepMatrices(
-            h=self.h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
-            stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
-            rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
-        (ce, fe), (cl, fl) = self.fine.engine, self.fine.load
-        je, jl = int(np.flatnonzero(m.p[ce])[0]), int(np.flatnonzero(m.p[cl])[0])
-        return (matrices, (je, fe * m.p[ce, je]), (jl, fl * m.p[cl, jl]),
-                fe * self._r[ce])
 
     def _check_stuck(self):
         """Break away a stuck clutch whose holding torque passes its limit now (engagement)."""
@@ -889,20 +687,6 @@ class HybridSimulator(ChainSimulator):
         return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
                              clutch_state=state, slip_speed=slip, clutch_torque=clutch,
                              slip_energy=energy)
-
-
-def _branches(e, twist, rate):
-    """Return ElastoBacklash.branch of arrays of twists and rates."""
-    from .elements.elasto_backlash import DOUBLED, LINEAR
-    if e.lash == 0.0:
-        return np.full(np.shape(twist), LINEAR)
-    half = 0.5 * e.lash
-    side = np.where(twist > half, 1, np.where(twist < -half, -1, 0))
-    tc = e.stiffness * (twist - side * half)
-    td = e.damping * rate
-    gap = (side == 0) | (side * (tc + td) <= 0.0)
-    doubled = side * td > side * tc
-    return np.where(gap, 0, side * np.where(doubled, DOUBLED, LINEAR))
 
 
 def _matrix_signature(d):

@@ -34,6 +34,9 @@ from .elements.elasto_backlash import ElastoBacklash
 from .elements.gearbox import Gearbox
 from .model import ParameterError
 
+#: A clutch's states in a mode key.
+STUCK, FORWARD, BACKWARD = 0, 1, -1
+
 
 @dataclass(frozen=True)
 class Fine:
