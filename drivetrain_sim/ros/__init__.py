@@ -20,6 +20,7 @@ __all__ = [
     'node_publishing',
     'node_recording',
     'node_services',
+    'node_driver',
     'node_usage',
     'realtime_settings',
     'recorder',

@@ -1,5 +1,5 @@
 """
-The node's inputs: engine/torque, engine/throttle (and /clock), taken by the loop thread.
+The node's inputs: engine/torque, engine/throttle, driver/* (and /clock), taken by the loop.
 
 The subscriptions are take.Taker's: the executor never sees them. Just
 before each cycle the loop takes all that waits, oldest first, and offers it
@@ -12,7 +12,8 @@ import time
 from . import messages as M
 from ..core.inputs import THROTTLE, TORQUE
 from ..core.model import ParameterError
-from .take import float64, Taker
+from . import node_driver
+from .take import Taker
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
@@ -28,10 +29,11 @@ class InputsMixin:
         self.sub_throttle = self.taker.subscribe(Float64, 'engine/throttle', M.INPUT_QOS)
         self.sub_clock = (self.taker.subscribe(Clock, '/clock', M.CLOCK_IN_QOS)
                           if self.mode == 'external' else None)
-        self._inputs = ((TORQUE, self.sub_torque), (THROTTLE, self.sub_throttle))
+        self._inputs = ((TORQUE, self.sub_torque), (THROTTLE, self.sub_throttle)) + \
+            node_driver.subscribe(self)
 
     def _taken(self):
-        """Return what waits on the two input topics: (source_ns, topic, sub, data) each."""
+        """Return what waits on the input topics: (source_ns, topic, sub, data) each."""
         taken = []
         for topic, sub in self._inputs:
             taken.extend((source_ns, topic, sub, data)
@@ -58,7 +60,7 @@ class InputsMixin:
             stamp_ns = self._stamp_ns()
             for k, (_, topic, sub, data) in enumerate(taken):
                 try:
-                    value = float64(data)
+                    value = node_driver.decode(topic, data)
                 except (struct.error, IndexError):
                     value = None
                 try:

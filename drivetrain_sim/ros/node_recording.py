@@ -8,6 +8,7 @@ import os
 
 from . import messages as M
 from . import node_chain
+from . import node_driver
 from ..files import output_encoding as E
 from ..core.model import ParameterError
 from .recorder import default_path, Recorder
@@ -38,7 +39,8 @@ class RecordingMixin:
                 (self.sub_throttle, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.pub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_OUT_QOS),
                 (self.sub_clock, 'rosgraph_msgs/msg/Clock', M.CLOCK_IN_QOS),
-                (self.pub_diag, 'diagnostic_msgs/msg/DiagnosticArray', M.DIAGNOSTICS_QOS)):
+                (self.pub_diag, 'diagnostic_msgs/msg/DiagnosticArray', M.DIAGNOSTICS_QOS),
+                *node_driver.recorded(self)):
             if endpoint is not None and endpoint not in self._silent:
                 recorder.add_topic(endpoint.topic_name, type_name, qos)
         status = recorder.status()
