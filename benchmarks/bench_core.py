@@ -1195,6 +1195,7 @@ def main(argv=None):
           f'{e["error"] / e["peak"]:.1e} of the peak')
     for tol, wall, error, nfev in e['rungs']:
         print(f'    DOP853 {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m  {nfev} f-evals')
+    print()
     print(f'F. A clutch launch through backlash (test/core/hybrid_reference.py\'s car: '
           f'clutch, first gear, lash 0.02 rad), {launch["duration"]:g} s at 1 ms, inputs held '
           'per 10-ms cycle.')
@@ -1252,6 +1253,8 @@ def main(argv=None):
          e['error'] / e['peak'] <= GOAL_ACCURACY),
         ('E: RWD car with pendulum, faster than DOP853 at equal accuracy',
          f'{e["ratio"]:.1f}x vs DOP853 {e["chosen"][0]:.0e}'
+         + ('' if e['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', e['ratio'] >= GOAL_RATIO),
         ('F: clutch launch through lash, max shaft-torque error / peak, at 1 ms',
          f'{launch["error"] / launch["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
          launch['error'] / launch['peak'] <= GOAL_ACCURACY),

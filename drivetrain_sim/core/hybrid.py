@@ -742,6 +742,13 @@ class _FineAssembly:
         self.engine = f.names.index(f.description.engine_inertia)
         self.load = f.names.index(f.description.load_inertia)
         self.pendulums = ()
+        self._springs = f.springs
+
+    def load_springs(self):
+        """Return the weights of the torque into the load inertia (Assembly.load_springs)."""
+        load = self.names[self.load]
+        return np.array([1.0 if s.b == load else -1.0 / s.ratio if s.a == load else 0.0
+                         for _, s in self._springs])
 
     @property
     def size(self):
