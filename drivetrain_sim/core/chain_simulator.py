@@ -386,16 +386,8 @@ class ChainSimulator:
         u = np.stack([np.ravel(engine_torque), -np.ravel(z[..., -1])], axis=-1)
         rest = (x @ self._a.T + u @ self._b.T)[:, 1::2]
         flat = w.reshape(-1, len(a.pendulums), 2)
-        # As pendulum_step.host_accelerations, for every row at once.
-        parts = [e.reaction_parts(flat[:, k, 0], flat[:, k, 1], f * x[:, 2 * c + 1])
-                 for k, (e, c, f) in enumerate(a.pendulums)]
-        top, bottom = rest.copy(), np.ones_like(rest)
-        for (free, host), c, f, per_mass in zip(parts, pm.coordinate, pm.factor, pm.per_mass):
-            top[:, c] += per_mass * free
-            bottom[:, c] += per_mass * f * host
-        reactions = np.column_stack([free - host * f * top[:, c] / bottom[:, c]
-                                     for (free, host), c, f in zip(parts, pm.coordinate,
-                                                                   pm.factor)])
+        speeds = np.column_stack([f * x[:, 2 * c + 1] for _, c, f in a.pendulums])
+        reactions = pendulum_step.reactions_of(pm, rest, speeds, flat)
         return dict(pendulum_names=tuple(e.name for e in pm.elements), swings=w[..., 0],
                     swing_speeds=w[..., 1], pendulum_torques=reactions.reshape(shape))
 

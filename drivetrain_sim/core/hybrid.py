@@ -36,7 +36,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import chain_simulator
+from . import chain_simulator, pendulum_step
 from . import kernel as _compiled
 from .chain_simulator import ChainOutputs, ChainSimulator
 from .hybrid_compiled import CompiledModes
@@ -46,7 +46,6 @@ from .elements.gearbox import Gearbox
 from . import hybrid_modes as H
 from .elements.pendulum import PendulumAbsorber
 from .loads import ConstantTorque, ThrottleTorque
-from .model import ParameterError
 
 #: Substeps a step with a switch is done again in.
 SUBSTEPS = 8
@@ -101,16 +100,12 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         built (_compiled_step), False in Python only (the reference), True
         requires the kernel.
         """
-        pendulums = [e.name for e in description.absorbers if isinstance(e, PendulumAbsorber)]
-        if pendulums:
-            # The modes are linear chains; a pendulum's swing is a state of its own that
-            # the mode stepper does not carry yet.
-            raise ParameterError(
-                f'{pendulums[0]}: a pendulum absorber is not simulated together with a '
-                'clutch, backlash or a gearbox; allowed: a pendulum on a chain of springs and '
-                'gears, or switching elements with spring absorbers')
         self.slip_energy = None
         super().__init__(description, step=step, load=load, compiled=False)
+        #: The pendulum absorbers' states, (φ, φ') a row (self.hosts order), and their
+        #: reactions P on the hosts now (N·m).
+        self.w = np.zeros((len(self.hosts), 2))
+        self.reaction = np.zeros(len(self.hosts))
         if compiled is None:
             compiled = _compiled.available()
         elif compiled and not _compiled.available():
@@ -132,6 +127,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self.fine = f
         self.assembly = _FineAssembly(f)
         self.engine_at, self.load_at = f.engine, f.load
+        #: The pendulum absorbers: (element, fine coordinate, factor) of each host.
+        self.hosts = tuple((e,) + f.at(e.on) for e in description.absorbers
+                           if isinstance(e, PendulumAbsorber))
         # The modes' matrices hold no clutch torque, engagement or gear choice: a
         # pedal or a gear change keeps them.
         signature = _matrix_signature(description)
@@ -252,14 +250,16 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self.crank_offset = 0.0
         self._refresh()
 
-    def set_state(self, x, crank_angle=0.0, time=0.0):
-        """Set the fine state x = (q_f1, q_f1', …) and the crank angle; the mode from it."""
-        super().set_state(x, crank_angle, time)
+    def set_state(self, x, crank_angle=0.0, time=0.0, pendulums=None):
+        """Set the fine state x = (q_f1, q_f1', …), the crank angle, the swings; the mode."""
+        super().set_state(x, crank_angle, time, pendulums)
         self._key = None
         self._classify_start()
 
     def _set_fine(self, phi, omega, time):
         f = self.fine
+        self.w[:] = 0.0
+        self.reaction[:] = 0.0
         rows = [f.names.index(c) for c in f.coordinates]
         factors = np.array([f.transform[r, i] for i, r in enumerate(rows)])
         self.z[:-2:2] = phi[rows] / factors
@@ -339,8 +339,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                                                   + [c for c, _ in self._clutch_rows])
         return self._generalized_cache
 
-    def _holding(self, key, i, q_f, v_f, u):
-        """Return the torque clutch i must pass to stay stuck in mode key (a to b, N·m)."""
+    def _holding(self, key, i, q_f, v_f, u, w=None):
+        """
+        Return the torque clutch i must pass to stay stuck in mode key (a to b, N·m).
+
+        w: the pendulums' (φ, φ') at the state (None: self.w); each adds its
+        reaction P = τ − m R² sin²φ·θ'' at its host (elements.pendulum), τ
+        as a force, m R² sin²φ to the host's (diagonal) mass.
+        """
         states = list(key[0])
         states[i] = FORWARD
         free = (tuple(states), key[1], key[2])
@@ -350,9 +356,17 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         force = self._fine_force(free, q_f, v_f, u)
         c_row, w_row = self._clutch_rows[i]
         wp = w_row @ m.p
-        alpha = wp @ (m.mass_inverse @ (m.p.T @ force))
-        beta = wp @ (m.mass_inverse @ (m.p.T @ c_row))
-        return -alpha / beta
+        if not self.hosts:
+            alpha = wp @ (m.mass_inverse @ (m.p.T @ force))
+            beta = wp @ (m.mass_inverse @ (m.p.T @ c_row))
+            return -alpha / beta
+        w = self.w if w is None else w
+        g, masses = m.p.T @ force, np.diag(m.mass).copy()
+        for k, ((e, c, f), (_, j, factor)) in enumerate(zip(self.hosts,
+                                                          H.pendulum_hosts(m, self.hosts))):
+            g[j] += factor * e.free_torque(w[k][0], w[k][1], f * v_f[c])
+            masses[j] += factor * factor * e.host_inertia(w[k][0])
+        return -(wp @ (g / masses)) / (wp @ ((m.p.T @ c_row) / masses))
 
     # -- stepping --------------------------------------------------------
     def step(self, python=False):
@@ -362,6 +376,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             self._classify_start()
         self._check_stuck()
         if not python and self._compiled_step():
+            if self.hosts:
+                return      # the block stored the state, its steps and time
             self._store()
             self._steps += 1
             self.time = self._time_origin + self._steps * self.h
@@ -369,9 +385,10 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             return
         saved = (self._key, self._q.copy(), self._v.copy(), self._r.copy(), self._force)
         energy = self.slip_energy.copy()
-        q, v, spent = self._collocate(self._key, self._q, self._v, self._force, self.h)
-        if self._switches(self._key, q, v) is None:
-            self._q, self._v = q, v
+        q, v, spent, w = self._collocate(self._key, self._q, self._v, self._force, self.h,
+                                         self.w)
+        if self._switches(self._key, q, v, w) is None:
+            self._q, self._v, self.w = q, v, w
             self.slip_energy = energy + spent
         else:
             self._key, self._q, self._v, self._r, self._force = saved
@@ -398,8 +415,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         if tuple(states) != key[0]:
             self._enter((tuple(states), key[1], key[2]), 0.0)
 
-    def _collocate(self, key, q, v, force, h):
-        """One collocation step of h in mode key: (q, v, slip energy per clutch)."""
+    def _collocate(self, key, q, v, force, h, w):
+        """
+        One collocation step of h in mode key: (q, v, slip energy per clutch, w).
+
+        w: the pendulums' (φ, φ') at the start; with pendulums the step is
+        pendulum_step.advance's (their reactions at the Gauss points, their
+        swings by RK4 sub-steps against the host's motion), as a chain's.
+        """
         m = self.mode(key)
         sm = m.step_matrices(h)
         x = np.empty(2 * m.size)
@@ -413,6 +436,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         def full(u):
             return np.concatenate([u, force])
 
+        if self.hosts:
+            pm = H.pendulum_matrices(m, self.hosts, m.a, h)
+
+            def predict(acc):
+                return np.array([full(inputs(_taylor(x, acc, c * h))) for c in NODES])
+
+            out, w, stages, us = pendulum_step.advance(
+                x, w, sm, pm, full(inputs(x)), lambda s: full(inputs(s)), predict)
+            return out[0::2], out[1::2], self._spent(stages, us, p, nv, h), w
         u0 = inputs(x)
         acc = sm.a @ x + sm.b @ full(u0)
         us = []
@@ -428,37 +460,52 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                       + sm.stage_weights[i, 1] @ full(us[1]) for i in range(2)]
             us = [inputs(s) for s in stages]
         out = sm.expm_h @ x + sm.weights[0] @ full(us[0]) + sm.weights[1] @ full(us[1])
+        return out[0::2], out[1::2], self._spent(stages, us, p, nv, h), w
+
+    def _spent(self, stages, us, p, nv, h):
+        """Return the slip energy per clutch of a step: Gauss's rule on τ·w at its stages."""
         spent = np.zeros(len(self.fine.clutches))
         for s, u in zip(stages, us):
             w = np.array([w_row @ (p @ s[1::2]) for _, w_row in self._clutch_rows])
             spent += 0.5 * h * u[2:nv] * w if len(w) else 0.0
-        return out[0::2], out[1::2], spent
+        return spent
 
-    def _switches(self, key, q, v):
-        """Return the mode key the state (q, v) of mode key belongs in, or None if key."""
+    def _reaction_now(self):
+        """Return the pendulums' reactions P at the present state (its mode's θ'' exact)."""
+        m = self.mode(self._key)
+        x = np.empty(2 * m.size)
+        x[0::2], x[1::2] = self._q, self._v
+        q_f, v_f = m.p @ self._q + self._r, m.p @ self._v
+        acc = m.a @ x + m.b @ np.concatenate([self._inputs(q_f, v_f, self._key), self._force])
+        pm = H.pendulum_matrices(m, self.hosts, m.a, self.h)
+        speeds = [f * x[2 * c + 1] for c, f in zip(pm.coordinate, pm.factor)]
+        return np.array(pendulum_step.host_accelerations(pm, self.w, speeds, acc[1::2])[1])
+
+    def _switches(self, key, q, v, w=None):
+        """Return the mode key the state (q, v; swings w) of mode key belongs in, or None."""
         m = self.mode(key)
         q_f, v_f = m.p @ q + self._r, m.p @ v
         branches = self._branches(q_f, v_f)
         states = list(key[0])
         u = None
         for i, (c, s) in enumerate(zip(self.fine.clutches, key[0])):
-            w = self._clutch_rows[i][1] @ v_f
-            if s != STUCK and s * w <= 0.0:
+            slip = self._clutch_rows[i][1] @ v_f
+            if s != STUCK and s * slip <= 0.0:
                 # It stops slipping: it sticks if it can hold, else it slips back.
                 u = self._inputs(q_f, v_f, key) if u is None else u
-                tau = self._holding(key, i, q_f, v_f, u)
+                tau = self._holding(key, i, q_f, v_f, u, w)
                 states[i] = (STUCK if abs(tau) <= c.static
                              else FORWARD if tau > 0 else BACKWARD)
             elif s == STUCK:
                 u = self._inputs(q_f, v_f, key) if u is None else u
-                tau = self._holding(key, i, q_f, v_f, u)
+                tau = self._holding(key, i, q_f, v_f, u, w)
                 if abs(tau) > c.static:
                     states[i] = FORWARD if tau > 0 else BACKWARD
         new = (tuple(states), branches, key[2])
         return None if new == key else new
 
-    def _guards(self, key, q, v):
-        """Return every guard function's value at (q, v) of mode key (signs flip at switches)."""
+    def _guards(self, key, q, v, w=None):
+        """Return every guard function's value at (q, v; w) of mode key (signs flip at switches)."""
         m = self.mode(key)
         q_f, v_f = m.p @ q + self._r, m.p @ v
         values = []
@@ -474,7 +521,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         for i, (c, s) in enumerate(zip(self.fine.clutches, key[0])):
             if s == STUCK:
                 u = self._inputs(q_f, v_f, key) if u is None else u
-                values.append(abs(self._holding(key, i, q_f, v_f, u)) - c.static)
+                values.append(abs(self._holding(key, i, q_f, v_f, u, w)) - c.static)
             else:
                 values.append(self._clutch_rows[i][1] @ v_f)
         return np.array(values)
@@ -484,14 +531,16 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         h = self.h / SUBSTEPS
         for _ in range(SUBSTEPS):
             key = self._key
-            q0, v0 = self._q, self._v
-            q, v, spent = self._collocate(key, q0, v0, self._force, h)
+            q0, v0, w0 = self._q, self._v, self.w
+            q, v, spent, w = self._collocate(key, q0, v0, self._force, h, w0)
             self.slip_energy = self.slip_energy + spent
-            new = self._switches(key, q, v)
-            self._q, self._v = q, v
+            new = self._switches(key, q, v, w)
+            self._q, self._v, self.w = q, v, w
             if new is None:
                 continue
-            g0, g1 = self._guards(key, q0, v0), self._guards(key, q, v)
+            # The swings go on through the switch as stepped (their host's motion is
+            # continuous there; only its acceleration jumps).
+            g0, g1 = self._guards(key, q0, v0, w0), self._guards(key, q, v, w)
             crossing = (g0 * g1 < 0.0) & (g0 != g1)
             theta = np.min(g0[crossing] / (g0[crossing] - g1[crossing]), initial=1.0)
             self._switch(key, new, (1.0 - theta) * h)
@@ -524,14 +573,16 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         n, every = int(n), int(every)
         if n % every:
             raise ValueError(f'n = {n} must be a multiple of every = {every}')
-        rows, times, extra = [], [], []
+        rows, times, extra, swings = [], [], [], []
         for _ in range(n // every):
             self._advance(every)
             rows.append(self.z.copy())
             times.append(self.time)
             extra.append(self._clutch_record())
+            swings.append(self._pendulum_record())
         return self.outputs_of(np.array(rows).reshape(-1, len(self.z)), np.array(times),
-                               np.array(extra).reshape(-1, 3, len(self.slip_energy)))
+                               np.array(extra).reshape(-1, 3, len(self.slip_energy)),
+                               self._pendulum_rows(swings))
 
     def drive(self, steps_per_cycle, throttle, torque, engine_map, every=1, clutch=None,
               gear=None):
@@ -544,7 +595,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         throttle, torque = np.asarray(throttle, float), np.asarray(torque, float)
         steps = (np.full(len(throttle), int(steps_per_cycle), np.int64)
                  if np.ndim(steps_per_cycle) == 0 else np.asarray(steps_per_cycle, np.int64))
-        self._rows, self._times, self._extra = [], [], []
+        self._rows, self._times, self._extra, self._swings = [], [], [], []
         f = self.fine
         c, cycles = 0, len(throttle)
         while c < cycles:
@@ -566,7 +617,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         done = c
         rows, times, extra = self._rows, self._times, self._extra
         return self.outputs_of(np.array(rows).reshape(-1, len(self.z)), np.array(times),
-                               np.array(extra).reshape(-1, 3, len(self.slip_energy))), done
+                               np.array(extra).reshape(-1, 3, len(self.slip_energy)),
+                               self._pendulum_rows(self._swings)), done
 
     def _drive_run(self, first, end, steps, throttle, torque, engine_map, every):
         """Drive cycles first…end−1 (no clutch or gear change); return the cycle reached."""
@@ -585,6 +637,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                 self._rows.append(self.z.copy())
                 self._times.append(self.time)
                 self._extra.append(self._clutch_record())
+                self._swings.append(self._pendulum_record())
 
         pos = 0
         for c in range(first, end):
@@ -599,7 +652,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             schedule = (ends[rest] - pos, modes[rest], values[rest], engine_map)
             good = self._compiled_block(total - pos, schedule)
             if good:
-                fine, energies, torques = self.block_rows
+                fine, energies, torques, swings, reactions = self.block_rows
                 for j in range(cc - first, end - first):
                     row = int(ends[j]) - pos - 1
                     if row >= good:
@@ -607,7 +660,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                     if (first + j + 1) % every == 0:
                         self._rows.append(fine[row].copy())
                         self._times.append(self._time_origin + self.h * (start + row + 1))
-                        self._extra.append(self._record_of(fine[row], energies[row], torques))
+                        self._extra.append(self._record_of(fine[row], energies[row], torques,
+                                                           swings[row]))
+                        self._swings.append((swings[row], reactions[row]))
                 pos += good
                 if not self.is_finite():
                     return first + int(np.searchsorted(ends, pos, side='left'))
@@ -623,8 +678,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                 return cc + 1
         return end
 
-    def _record_of(self, z, energy, torques):
-        """Return _clutch_record() of a fine state z of the present mode."""
+    def _record_of(self, z, energy, torques, w=None):
+        """Return _clutch_record() of a fine state z (swings w) of the present mode."""
         key = self._key
         q_f, v_f = z[:-2:2], z[1:-2:2]
         u = None
@@ -637,7 +692,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                     u[0] = z[-2] + self.torques_now.excitation(
                         self.engine_at[1] * q_f[self.engine_at[0]],
                         self.engine_at[1] * v_f[self.engine_at[0]], z[-2])
-                torque.append(self._holding(key, i, q_f, v_f, u))
+                torque.append(self._holding(key, i, q_f, v_f, u, w))
             else:
                 torque.append(torques[i])
         return np.array([energy, np.array(key[0], float),
@@ -662,16 +717,34 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         return np.array([self.slip_energy, np.array(self._key[0], float),
                          np.array(torque)]).reshape(3, len(f.clutches))
 
+    def _pendulum_record(self):
+        """Return the pendulums' (φ, φ') and reactions P now."""
+        if self._key is None:
+            self._classify_start()
+        if self.hosts:
+            self.torques_now = self.torques()
+            self.reaction = self._reaction_now()
+        return self.w.copy(), self.reaction.copy()
+
+    def _pendulum_rows(self, records):
+        """Return the (swings (m, P, 2), reactions (m, P)) of _pendulum_record()s."""
+        count = len(self.hosts)
+        return (np.array([w for w, _ in records]).reshape(len(records), count, 2),
+                np.array([p for _, p in records]).reshape(len(records), count))
+
     def outputs(self):
         """Return the outputs of the present state."""
-        return self.outputs_of(self.z, self.time, self._clutch_record())
+        return self.outputs_of(self.z, self.time, self._clutch_record(),
+                               self._pendulum_record())
 
-    def outputs_of(self, z, time, record=None):
+    def outputs_of(self, z, time, record=None, pendulums=None):
         """
         Return the HybridOutputs of fine states (2n+2,) or (m, 2n+2).
 
         record: _clutch_record() of each state (…, 3, clutches); None: the
         clutch state from the sign of the slip, its torque the kinetic one.
+        pendulums: (swings (…, P, 2), reactions (…, P)) with them; None: at
+        rest (φ = φ' = 0, where P = 0).
         """
         base = chain_simulator.ChainSimulator.outputs_of(self, z, time)
         f = self.fine
@@ -694,9 +767,26 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             energy, state, clutch = record[..., 0, :], record[..., 1, :], record[..., 2, :]
         values = {fl.name: getattr(base, fl.name) for fl in fields(base)}
         values['torques'] = torques
+        shape = z.shape[:-1] + (len(self.hosts),)
+        if pendulums is None:
+            swings, reactions = np.zeros(shape + (2,)), np.zeros(shape)
+        else:
+            swings = np.asarray(pendulums[0], float).reshape(shape + (2,))
+            reactions = np.asarray(pendulums[1], float).reshape(shape)
+        values.update(pendulum_names=tuple(e.name for e, _, _ in self.hosts),
+                      swings=swings[..., 0], swing_speeds=swings[..., 1],
+                      pendulum_torques=reactions)
         return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
                              clutch_state=state, slip_speed=slip, clutch_torque=clutch,
                              slip_energy=energy)
+
+
+def _taylor(x, acc, tau):
+    """Return the state τ on from x at acceleration acc (the predictor of the Gauss points)."""
+    s = x.copy()
+    s[0::2] = x[0::2] + x[1::2] * tau + 0.5 * acc[1::2] * tau * tau
+    s[1::2] = x[1::2] + acc[1::2] * tau
+    return s
 
 
 def _matrix_signature(d):

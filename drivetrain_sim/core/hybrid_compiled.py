@@ -13,7 +13,9 @@ A mixin of HybridSimulator (its state, modes and guards); no ROS.
 
 import numpy as np
 
-from . import collocation
+from . import collocation, pendulum_step
+from . import hybrid_modes as H
+from . import kernel as _kernel
 from .collocation import NODES
 from .hybrid_modes import FORWARD, STUCK
 
@@ -48,6 +50,10 @@ class CompiledModes:
         k = self._hybrid_kernel
         if k is None or not k.supports(self.engine, self.load):
             return False
+        if self.hosts:
+            # With pendulums: a block of one step (its swings and their reactions kept).
+            k.set_engine(self.engine)
+            return self._compiled_block(1, (np.array([1], np.int64), k.mode, k.value, None)) > 0
         if self._segment is None or self._segment[0] is not self._force:
             torques = self._constant_inputs(self._key)
             if torques is None:
@@ -113,6 +119,9 @@ class CompiledModes:
         _, (matrices, engine_at, load_at, offset), torques = self._segment
         m = self.mode(self._key)
         n2 = 2 * m.size
+        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
+                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+            return 0
         z = np.empty(n2 + 4)
         z[0:n2:2], z[1:n2:2] = self._q, self._v
         z[n2:n2 + 2] = 1.0, 0.0
@@ -126,9 +135,19 @@ class CompiledModes:
             if engine_map is not None:
                 k.set_map(engine_map)
         k.set_load(self.load)
-        k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
-                        engine_at, load_at, ends, rows, 1, modes, values)
-        good = self._holding_rows(m, rows, n2, torques)
+        if self.hosts:
+            # The pendulums on the augmented chain: their weights of its own e^{Ah}.
+            pm = H.pendulum_matrices(m, self.hosts, matrices.a, self.h)
+            w = self.w.copy()
+            wrows = np.empty((n,) + w.shape)
+            k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
+                                     self.crank_offset + offset, engine_at, load_at, ends,
+                                     rows, wrows, 1, modes, values)
+        else:
+            k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
+                            engine_at, load_at, ends, rows, 1, modes, values)
+            wrows = np.zeros((n, 0, 2))
+        good = self._holding_rows(m, rows, n2, torques, wrows)
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
@@ -140,7 +159,11 @@ class CompiledModes:
         fine = np.empty((good, 2 * self.fine.size + 2))
         fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
         fine[:, -2:] = rows[:good, -2:]
-        self.block_rows = (fine, energies, torques)
+        reactions = self._reactions_many(m, matrices, rows[:good], wrows[:good], pm) if (
+            self.hosts) else np.zeros((good, 0))
+        self.block_rows = (fine, energies, torques, wrows[:good], reactions)
+        if self.hosts:
+            self.w, self.reaction = wrows[good - 1].copy(), reactions[-1].copy()
         self._q, self._v = q[-1].copy(), v[-1].copy()
         self._store()
         self._steps += good
@@ -149,7 +172,19 @@ class CompiledModes:
         self._refresh()
         return good
 
-    def _holding_rows(self, m, rows, n2, torques):
+    def _reactions_many(self, m, matrices, rows, wrows, pm):
+        """Return the pendulums' reactions P at augmented rows of mode m (θ'' exact)."""
+        u = np.column_stack([rows[:, -2], -rows[:, -1]])
+        ce, fe = self.engine_at
+        q_f = rows[:, 0:-4:2] @ m.p.T + self._r
+        v_f = rows[:, 1:-4:2] @ m.p.T
+        u[:, 0] += self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], rows[:, -2])
+        rest = (rows[:, :-2] @ matrices.a.T + u @ matrices.b.T)[:, 1::2]
+        speeds = np.column_stack([f * rows[:, 2 * c + 1] for c, f in zip(pm.coordinate,
+                                                                         pm.factor)])
+        return pendulum_step.reactions_of(pm, rest, speeds, wrows)
+
+    def _holding_rows(self, m, rows, n2, torques, wrows=None):
         """Return how many leading rows (states of mode m) stay in it: _switches, vectorized."""
         key, f = self._key, self.fine
         q_f = rows[:, 0:n2:2] @ m.p.T + self._r
@@ -168,12 +203,13 @@ class CompiledModes:
             te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
             u = np.column_stack([te, -rows[:, -1]] + [np.full(len(rows), t) for t in torques])
             for i in stuck:
-                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u)) <= f.clutches[i].static
+                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u, wrows)) <= (
+                    f.clutches[i].static)
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else len(rows)
 
-    def _holding_many(self, key, i, q_f, v_f, u):
-        """Return _holding at many fine states (rows) at once."""
+    def _holding_many(self, key, i, q_f, v_f, u, wrows=None):
+        """Return _holding at many fine states (rows; swings wrows) at once."""
         states = list(key[0])
         states[i] = FORWARD
         free = (tuple(states), key[1], key[2])
@@ -184,6 +220,15 @@ class CompiledModes:
                  + u @ self._generalized.T)
         c_row, w_row = self._clutch_rows[i]
         wp = w_row @ m.p
+        if self.hosts:
+            g = force @ m.p
+            masses = np.tile(np.diag(m.mass), (len(g), 1))
+            for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
+                    self.hosts, H.pendulum_hosts(m, self.hosts))):
+                free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
+                g[:, j] += factor * free
+                masses[:, j] += factor * factor * host
+            return -((g / masses) @ wp) / (((m.p.T @ c_row) / masses) @ wp)
         row = wp @ (m.mass_inverse @ m.p.T)
         return -(force @ row) / (row @ c_row)
 

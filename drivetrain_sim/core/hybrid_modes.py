@@ -24,10 +24,11 @@ the mode. No ROS.
 """
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
-from . import collocation
+from . import collocation, pendulum_step
 from .elements.assembly import _groups, Description
 from .elements.clutch import Clutch
 from .elements.elasto_backlash import ElastoBacklash
@@ -231,3 +232,38 @@ def build(f: Fine, key) -> Mode:
     return Mode(key=key, p=p, roots=roots, mass=mass, mass_inverse=inverse,
                 fine_stiffness=ks, fine_damping=cs, lash_force=lash_force, inputs=inputs,
                 a=a, b=b, matrices={})
+
+
+def pendulum_hosts(m: Mode, hosts):
+    """
+    Return each pendulum's (element, mode coordinate, factor): θ = factor·q[coordinate].
+
+    hosts: (element, fine coordinate, factor) each; a mode's P has one entry
+    a row, so a host is one mode coordinate (with what is stuck to it).
+    """
+    out = m.matrices.get('hosts')
+    if out is None:
+        out = []
+        for e, c, f in hosts:
+            j = int(np.flatnonzero(m.p[c])[0])
+            out.append((e, j, f * float(m.p[c, j])))
+        out = m.matrices['hosts'] = tuple(out)
+    return out
+
+
+def pendulum_matrices(m: Mode, hosts, a, h):
+    """
+    Return the pendulum_step.PendulumMatrices of mode m's state matrix a at step h (cached).
+
+    a: the mode's own A, or its augmented one (hybrid_compiled: one more
+    coordinate held at 1); the mode's mass matrix is diagonal (the fine
+    masses are, and P merges coordinates), which pendulum_step reads.
+    """
+    cache = ('pendulums', h, a.shape[0])
+    pm = m.matrices.get(cache)
+    if pm is None:
+        masses = np.ones(a.shape[0] // 2)
+        masses[:m.size] = np.diag(m.mass)
+        shim = SimpleNamespace(pendulums=pendulum_hosts(m, hosts), mass=np.diag(masses))
+        pm = m.matrices[cache] = pendulum_step.pendulum_matrices(shim, a, h)
+    return pm

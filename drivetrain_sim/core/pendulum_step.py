@@ -123,6 +123,24 @@ def host_accelerations(pm, pendulum_states, speeds, rest):
     return accelerations, reactions
 
 
+def reactions_of(pm, rest, speeds, w):
+    """
+    Return each pendulum's reaction P at many instants, (rows, pendulums), hosts' θ'' exact.
+
+    As host_accelerations, for rows at once: rest (rows, coordinates) the
+    q'' without the pendulums, speeds (rows, pendulums) their hosts' θ', w
+    (rows, pendulums, 2) their (φ, φ').
+    """
+    parts = [e.reaction_parts(w[:, k, 0], w[:, k, 1], speeds[:, k])
+             for k, e in enumerate(pm.elements)]
+    top, bottom = rest.copy(), np.ones_like(rest)
+    for (free, host), c, f, per_mass in zip(parts, pm.coordinate, pm.factor, pm.per_mass):
+        top[:, c] += per_mass * free
+        bottom[:, c] += per_mass * f * host
+    return np.column_stack([free - host * f * top[:, c] / bottom[:, c]
+                            for (free, host), c, f in zip(parts, pm.coordinate, pm.factor)])
+
+
 def _horner(coefficients, s):
     """Return p(s) and dp/ds of the quartic."""
     c0, c1, c2, c3, c4 = coefficients
@@ -161,6 +179,50 @@ def swing(e, start, coefficients, h, counts):
     return ends
 
 
+def advance(x, w, m, pm: PendulumMatrices, u0, inputs, predict):
+    """
+    Return (x(h), w(h), stages, their inputs): one step of m.h of x and the swings w.
+
+    The core of step() and of a hybrid mode's step (hybrid.HybridSimulator):
+    m: the linear system's collocation.StepMatrices (inputs u through m.b);
+    u0: the inputs at x; inputs(s): the inputs at a stage state s;
+    predict(acc): the inputs at the two Gauss points from the state's
+    acceleration acc (the pendulums' reactions in it).
+    """
+    h = m.h
+    acc = m.a @ x + m.b @ u0
+    speeds = [pm.factor[k] * x[2 * c + 1] for k, c in enumerate(pm.coordinate)]
+    start_acc, p0 = host_accelerations(pm, w, speeds, acc[1::2])
+    for k, c in enumerate(pm.coordinate):
+        acc[2 * c + 1] += pm.per_mass[k] * p0[k]
+    counts = [substeps(e, w[k][0], w[k][1], speeds[k], h) for k, e in enumerate(pm.elements)]
+    u = predict(acc)
+    p = np.array([[r, r] for r in p0]).reshape(len(p0), 2)
+    ends = None
+    stages = None
+    for _ in range(ITERATIONS):
+        stages = [m.stage_expm[i] @ x + m.stage_weights[i, 0] @ u[0]
+                  + m.stage_weights[i, 1] @ u[1]
+                  + sum(pm.stage_weights[k, i, 0] * p[k, 0] + pm.stage_weights[k, i, 1] * p[k, 1]
+                        for k in range(len(p))) for i in range(2)]
+        end = (m.expm_h @ x + m.weights[0] @ u[0] + m.weights[1] @ u[1]
+               + sum(pm.weights[k, 0] * p[k, 0] + pm.weights[k, 1] * p[k, 1]
+                     for k in range(len(p))))
+        u = np.array([inputs(s) for s in stages])
+        ends = []
+        for k, e in enumerate(pm.elements):
+            row, f = 2 * pm.coordinate[k] + 1, pm.factor[k]
+            data = np.array([speeds[k], h * start_acc[k], f * stages[0][row],
+                             f * stages[1][row], f * end[row]])
+            ends.append(swing(e, w[k], pm.poly @ data, h, counts[k]))
+            p[k] = [e.reaction(*ends[k][i]) for i in range(2)]
+    out = (m.expm_h @ x + m.weights[0] @ u[0] + m.weights[1] @ u[1]
+           + sum(pm.weights[k, 0] * p[k, 0] + pm.weights[k, 1] * p[k, 1]
+                 for k in range(len(p))))
+    w_out = np.array([[e[2][0], e[2][1]] for e in ends]).reshape(len(pm.elements), 2)
+    return out, w_out, stages, u
+
+
 def step(z, w, m, pm: PendulumMatrices, torques):
     """
     Return (z, w) one step of m.h on: z as chain_step.step's, w the pendulums' (φ, φ').
@@ -174,41 +236,21 @@ def step(z, w, m, pm: PendulumMatrices, torques):
     ie, il = 2 * ce, 2 * cl + 1
     h = m.h
     u0 = np.array([z[n2] + torques.excitation(fe * x[ie], fe * x[ie + 1], z[n2]), -z[n2 + 1]])
-    acc = m.a @ x + m.b @ u0
-    speeds = [pm.factor[k] * x[2 * c + 1] for k, c in enumerate(pm.coordinate)]
-    start_acc, p0 = host_accelerations(pm, w, speeds, acc[1::2])
-    for k, c in enumerate(pm.coordinate):
-        acc[2 * c + 1] += pm.per_mass[k] * p0[k]
-    counts = [substeps(e, w[k][0], w[k][1], speeds[k], h) for k, e in enumerate(pm.elements)]
-    u = []
-    for c in NODES:
-        tau = c * h
-        u.append(torques.at(fe * (x[ie] + x[ie + 1] * tau + 0.5 * acc[ie + 1] * tau * tau),
-                            fe * (x[ie + 1] + acc[ie + 1] * tau), fl * (x[il] + acc[il] * tau)))
-    u = np.array(u)
-    p = np.array([[r, r] for r in p0]).reshape(len(p0), 2)
-    ends = None
-    for _ in range(ITERATIONS):
-        stages = [m.stage_expm[i] @ x + m.stage_weights[i, 0] @ u[0]
-                  + m.stage_weights[i, 1] @ u[1]
-                  + sum(pm.stage_weights[k, i, 0] * p[k, 0] + pm.stage_weights[k, i, 1] * p[k, 1]
-                        for k in range(len(p))) for i in range(2)]
-        end = (m.expm_h @ x + m.weights[0] @ u[0] + m.weights[1] @ u[1]
-               + sum(pm.weights[k, 0] * p[k, 0] + pm.weights[k, 1] * p[k, 1]
-                     for k in range(len(p))))
-        u = np.array([torques.at(fe * s[ie], fe * s[ie + 1], fl * s[il]) for s in stages])
-        ends = []
-        for k, e in enumerate(pm.elements):
-            row, f = 2 * pm.coordinate[k] + 1, pm.factor[k]
-            data = np.array([speeds[k], h * start_acc[k], f * stages[0][row],
-                             f * stages[1][row], f * end[row]])
-            ends.append(swing(e, w[k], pm.poly @ data, h, counts[k]))
-            p[k] = [e.reaction(*ends[k][i]) for i in range(2)]
+
+    def predict(acc):
+        u = []
+        for c in NODES:
+            tau = c * h
+            u.append(torques.at(fe * (x[ie] + x[ie + 1] * tau + 0.5 * acc[ie + 1] * tau * tau),
+                                fe * (x[ie + 1] + acc[ie + 1] * tau), fl * (x[il] + acc[il] * tau)))
+        return np.array(u)
+
+    def inputs(s):
+        return torques.at(fe * s[ie], fe * s[ie + 1], fl * s[il])
+
+    x_end, w_out, _, _ = advance(x, w, m, pm, u0, inputs, predict)
     out = np.empty(n2 + 2)
-    out[:n2] = (m.expm_h @ x + m.weights[0] @ u[0] + m.weights[1] @ u[1]
-                + sum(pm.weights[k, 0] * p[k, 0] + pm.weights[k, 1] * p[k, 1]
-                      for k in range(len(p))))
+    out[:n2] = x_end
     out[n2] = torques.engine.torque(fe * out[ie + 1])
     out[n2 + 1] = torques.load.torque(fl * out[il])
-    w_out = np.array([[e[2][0], e[2][1]] for e in ends]).reshape(len(pm.elements), 2)
     return out, w_out
