@@ -362,8 +362,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             return -alpha / beta
         w = self.w if w is None else w
         g, masses = m.p.T @ force, np.diag(m.mass).copy()
-        for k, ((e, c, f), (_, j, factor)) in enumerate(zip(self.hosts,
-                                                          H.pendulum_hosts(m, self.hosts))):
+        mode_hosts = H.pendulum_hosts(m, self.hosts)
+        for k, ((e, c, f), (_, j, factor)) in enumerate(zip(self.hosts, mode_hosts)):
             g[j] += factor * e.free_torque(w[k][0], w[k][1], f * v_f[c])
             masses[j] += factor * factor * e.host_inertia(w[k][0])
         return -(wp @ (g / masses)) / (wp @ ((m.p.T @ c_row) / masses))
@@ -505,7 +505,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         return None if new == key else new
 
     def _guards(self, key, q, v, w=None):
-        """Return every guard function's value at (q, v; w) of mode key (signs flip at switches)."""
+        """Return every guard's value at (q, v; swings w) of mode key (signs flip at switches)."""
         m = self.mode(key)
         q_f, v_f = m.p @ q + self._r, m.p @ v
         values = []

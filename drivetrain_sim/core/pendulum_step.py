@@ -242,7 +242,8 @@ def step(z, w, m, pm: PendulumMatrices, torques):
         for c in NODES:
             tau = c * h
             u.append(torques.at(fe * (x[ie] + x[ie + 1] * tau + 0.5 * acc[ie + 1] * tau * tau),
-                                fe * (x[ie + 1] + acc[ie + 1] * tau), fl * (x[il] + acc[il] * tau)))
+                                fe * (x[ie + 1] + acc[ie + 1] * tau),
+                                fl * (x[il] + acc[il] * tau)))
         return np.array(u)
 
     def inputs(s):

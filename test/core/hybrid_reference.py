@@ -81,7 +81,8 @@ class Pendulum:
         over = abs(phi) - self.travel
         if over <= 0.0:
             return 0.0, 0.0
-        return math.copysign(self.stop_stiffness * over, phi), 0.5 * self.stop_stiffness * over ** 2
+        k = self.stop_stiffness
+        return math.copysign(k * over, phi), 0.5 * k * over * over
 
     def accelerations(self, inertia, torque, omega, phi, dphi):
         """Return (θ'', φ'') of a host of inertia J under torque T (the two equations above)."""
