@@ -10,6 +10,12 @@ rtol = atol = 1e-11; the peer is the same integrator on a ladder of
 tolerances, until it is as accurate as the project (max |shaft torque|
 error over the 1-ms samples). The project: HybridSimulator at 1 ms, its
 modes in the compiled chain kernel where they allow.
+
+Case G: that car with the pendulum absorber of config/drivetrain_rwd_pendulum.yaml
+on its flywheel and four engine orders (test/core/test_hybrid_pendulum.py's
+car), launched from 100 rad/s as case F, then run up under 70 N·m from
+1.6 s; its reference and peer hybrid_reference's DOP853 with events and the
+pendulum's Lagrange equations.
 """
 
 import os
@@ -22,6 +28,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'
                                 'core'))
 import hybrid_reference as R  # noqa: E402 (test/core: the independent reference)
 import test_hybrid as T  # noqa: E402 (its car as a description, its spans)
+import test_hybrid_pendulum as TP  # noqa: E402 (case G's car)
 
 Y0 = [0.0, 80.0, 0.0, 80.0, 0.0, 0.0, 0.0, 0.0]
 
@@ -32,52 +39,65 @@ def spans(duration):
                     lambda t: 40.0)
 
 
-def peer(cycles, tolerance):
+def g_spans(duration):
+    """Return case G's cycles: case F's launch from 100 rad/s, then 70 N·m from 1.6 s."""
+    return T.cycles(duration, lambda t: float(np.clip((t - 0.2) / 1.0, 0.0, 1.0)),
+                    lambda t: 40.0 if t < 1.6 else 70.0)
+
+
+def g_reference():
+    """Return case G's reference: the car with its pendulum and four orders."""
+    return R.Reference(T.LOAD, pendulum=TP.PENDULUM, orders=TP.ORDERS)
+
+
+def peer(cycles, tolerance, reference=None, y0=Y0):
     """Run DOP853 with events at a tolerance; return (shaft torques at the samples, wall)."""
-    ref = R.Reference(T.LOAD)
+    ref = R.Reference(T.LOAD) if reference is None else reference()
     started = time.perf_counter()
-    pieces = ref.run(Y0, cycles, rtol=tolerance, atol=tolerance)
+    pieces = ref.run(y0, cycles, rtol=tolerance, atol=tolerance)
     wall = time.perf_counter() - started
     times = np.arange(1, round(cycles[-1][1] / T.STEP) + 1) * T.STEP
     states, _ = ref.sample(pieces, times)
     return T.shaft_torques(states), wall
 
 
-def project(cycles):
-    """Run the HybridSimulator over the cycles; return (shaft torques, wall, compiled share)."""
-    sim = T.HybridSimulator(T.car(), step=T.STEP, load=T.ConstantTorque(T.LOAD))
-    sim.set_state(T.fine_state(Y0))
+def project(cycles, car=T.car, y0=Y0):
+    """Run the HybridSimulator over the cycles; return (the simulator, wall)."""
+    sim = T.HybridSimulator(car(), step=T.STEP, load=T.ConstantTorque(T.LOAD))
     sim.set_mean_torque(40.0)
+    sim.set_state(T.fine_state(y0))
     sim.mode(sim._key).step_matrices(T.STEP)     # the first mode's matrices, not timed
     started = time.perf_counter()
     steps = np.full(len(cycles), T.CYCLE)
     engagement = np.array([c[2] for c in cycles])
-    out, _ = sim.drive(steps, np.full(len(cycles), np.nan), np.full(len(cycles), 40.0),
-                       None, every=1, clutch=engagement)
+    mean = np.array([c[3] for c in cycles])
+    out, _ = sim.drive(steps, np.full(len(cycles), np.nan), mean, None, every=1,
+                       clutch=engagement)
     wall = time.perf_counter() - started
     del out
     return sim, wall
 
 
-def case_f(duration):
-    """Return the measurements of case F over `duration` simulated seconds."""
-    cycles = spans(duration)
-    reference, ref_wall = peer(cycles, 1e-11)
-    peak = float(np.max(np.abs(reference)))
+def case_f(duration, cycles=None, car=T.car, reference=None, y0=Y0):
+    """Return the measurements of case F over `duration` simulated seconds (or G's)."""
+    cycles = spans(duration) if cycles is None else cycles
+    reference_torques, ref_wall = peer(cycles, 1e-11, reference, y0)
+    peak = float(np.max(np.abs(reference_torques)))
     # The project's torques at every step: run() a cycle at a time for the samples.
-    sim = T.HybridSimulator(T.car(), step=T.STEP, load=T.ConstantTorque(T.LOAD))
-    sim.set_state(T.fine_state(Y0))
+    sim = T.HybridSimulator(car(), step=T.STEP, load=T.ConstantTorque(T.LOAD))
+    sim.set_mean_torque(cycles[0][3])
+    sim.set_state(T.fine_state(y0))
     torques = []
     for _, _, e, mg in cycles:
         sim.set_engagement('clutch', e)
         sim.set_mean_torque(mg)
         torques.append(sim.run(T.CYCLE).torque('propshaft'))
-    error = float(np.max(np.abs(np.concatenate(torques) - reference)))
-    timed, wall = project(cycles)
+    error = float(np.max(np.abs(np.concatenate(torques) - reference_torques)))
+    timed, wall = project(cycles, car, y0)
     rungs, chosen = [], None
     for tolerance in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
-        got, peer_wall = peer(cycles, tolerance)
-        rungs.append((tolerance, peer_wall, float(np.max(np.abs(got - reference)))))
+        got, peer_wall = peer(cycles, tolerance, reference, y0)
+        rungs.append((tolerance, peer_wall, float(np.max(np.abs(got - reference_torques)))))
         if rungs[-1][2] <= error:
             chosen = rungs[-1]
             break
@@ -87,3 +107,8 @@ def case_f(duration):
                 ref_wall=ref_wall, rungs=rungs, chosen=chosen, reached=reached,
                 ratio=chosen[1] / wall,
                 compiled=timed.compiled_steps / round(duration / T.STEP))
+
+
+def case_g(duration):
+    """Return the measurements of case G (the launch and run-up with the pendulum)."""
+    return case_f(duration, g_spans(duration), TP.car, g_reference, TP.Y0)

@@ -40,6 +40,13 @@ F  a clutch launch through backlash (benchmarks/_launch_case.py): the car of
    peer its DOP853 with events (clutch switches, lash kinks located); the
    project HybridSimulator.drive() at 1 ms.
 
+G  case F's car with a centrifugal pendulum absorber on its flywheel (order 2,
+   config/drivetrain_rwd_pendulum.yaml's) and four engine orders: clutch,
+   lash, pendulum; a launch from 100 rad/s and a run-up under 70 N·m, 3 s
+   (0.3 s with --smoke); reference and peer hybrid_reference's DOP853 with
+   events and the pendulum's Lagrange equations; the project
+   HybridSimulator.drive() at 1 ms.
+
 Peers, each on a ladder of settings, cheapest first, stopping at the first
 rung that is at least as accurate as the project in every error metric
 (max angle error, rad, and max shaft-torque error, N·m) or when the ladder's
@@ -93,11 +100,11 @@ GOAL_ACCURACY = 1e-3      # case B: max shaft-torque error / peak |shaft torque|
 GOAL_SIMULATE = 200.0     # case C: simulated s per wall s of a longer drive
 #: Durations (s simulated), ladder budgets (s wall) and profiled cycles of each size.
 SIZES = {'full': dict(a=10.0, b=60.0, budget_a=15.0, budget_b=60.0, simulate=(20.0, 120.0),
-                      cycles=2000, rwd=10.0, launch=1.6),
+                      cycles=2000, rwd=10.0, launch=1.6, combined=3.0),
          'quick': dict(a=1.0, b=2.0, budget_a=4.0, budget_b=6.0, simulate=(5.0, 20.0),
-                       cycles=300, rwd=1.0, launch=1.6),
+                       cycles=300, rwd=1.0, launch=1.6, combined=3.0),
          'smoke': dict(a=0.2, b=0.2, budget_a=0.3, budget_b=0.3, simulate=(1.0, 2.0),
-                       cycles=50, rwd=0.1, launch=0.3)}
+                       cycles=50, rwd=0.1, launch=0.3, combined=0.3)}
 STALL = 1.25               # progress a rung must make on the best torque error
 
 
@@ -1094,6 +1101,8 @@ def main(argv=None):
     e = case_d(SIZES[size]['rwd'], PendulumCase)
     log(f"case F: a clutch launch through backlash, {SIZES[size]['launch']:g} s")
     launch = _launch_case.case_f(SIZES[size]['launch'])
+    log(f"case G: clutch, lash, pendulum and four orders, {SIZES[size]['combined']:g} s")
+    combined = _launch_case.case_g(SIZES[size]['combined'])
     per_cycle, top, files, calls = profile_cycles(SIZES[size]['cycles'])
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
@@ -1206,6 +1215,18 @@ def main(argv=None):
           f'{launch["error"] / launch["peak"]:.1e} of the peak')
     for tol, wall, error in launch['rungs']:
         print(f'    DOP853+events {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m')
+    g = combined
+    print(f'G. Case F\'s car with a pendulum absorber on its flywheel and four engine orders '
+          f'(test/core/test_hybrid_pendulum.py\'s car), a launch and a run-up, '
+          f'{g["duration"]:g} s at 1 ms.')
+    print(f'   Reference: DOP853 with events and the pendulum\'s Lagrange equations, '
+          f'rtol=atol=1e-11: {g["ref_wall"]:.2f} s; |shaft torque| up to {g["peak"]:.0f} N·m.')
+    print(f'   project HybridSimulator.drive() h=1 ms: {g["wall"]:.3f} s, '
+          f'{g["rate"]:.1f} simulated s per wall s ({g["compiled"] * 100:.0f} % of '
+          f'the steps compiled), torque error {g["error"]:.2e} N·m = '
+          f'{g["error"] / g["peak"]:.1e} of the peak')
+    for tol, wall, error in g['rungs']:
+        print(f'    DOP853+events {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m')
     print()
     print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
           f'{per_cycle * 1e6:.0f} us a cycle '
@@ -1252,6 +1273,8 @@ def main(argv=None):
          e['error'] / e['peak'] <= GOAL_ACCURACY),
         ('E: RWD car with pendulum, faster than DOP853 at equal accuracy',
          f'{e["ratio"]:.1f}x vs DOP853 {e["chosen"][0]:.0e}'
+         + ('' if e['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', e['ratio'] >= GOAL_RATIO),
         ('F: clutch launch through lash, max shaft-torque error / peak, at 1 ms',
          f'{launch["error"] / launch["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
          launch['error'] / launch['peak'] <= GOAL_ACCURACY),
@@ -1261,6 +1284,16 @@ def main(argv=None):
          f'{launch["ratio"]:.2f}x vs DOP853+events {launch["chosen"][0]:.0e}'
          + ('' if launch['reached'] else ' (never as accurate: lower bound)'),
          f'>= {GOAL_RATIO:g}x', launch['ratio'] >= GOAL_RATIO),
+        ('G: clutch, lash, pendulum, four orders, max shaft-torque error / peak, at 1 ms',
+         f'{g["error"] / g["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         g['error'] / g['peak'] <= GOAL_ACCURACY),
+        ('G: clutch, lash, pendulum, four orders, simulated s per wall s (drive())',
+         f'{g["rate"]:.1f}', f'>= {GOAL_RWD_RATE:g}', g['rate'] >= GOAL_RWD_RATE),
+        ('G: clutch, lash, pendulum, four orders, faster than DOP853 with events at equal '
+         'accuracy',
+         f'{g["ratio"]:.2f}x vs DOP853+events {g["chosen"][0]:.0e}'
+         + ('' if g['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', g['ratio'] >= GOAL_RATIO),
         ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
          f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
          f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic']))
