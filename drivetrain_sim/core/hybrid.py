@@ -113,6 +113,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._hybrid_kernel = _compiled.ChainKernel() if compiled else None
         self._segment = None
         self.compiled_steps = 0
+        #: A switching step's try and substeps in the kernel where the mode allows (a
+        #: chain with pendulums: their Python steps cost 0.8 ms each).
+        self._compiled_substeps = bool(compiled) and bool(self.hosts)
 
     # -- the chain -------------------------------------------------------
     def _set_assembly(self, description):
@@ -423,6 +426,10 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         pendulum_step.advance's (their reactions at the Gauss points, their
         swings by RK4 sub-steps against the host's motion), as a chain's.
         """
+        if self._compiled_substeps:
+            got = self._collocate_compiled(key, q, v, force, h, w)
+            if got is not None:
+                return got
         m = self.mode(key)
         sm = m.step_matrices(h)
         x = np.empty(2 * m.size)

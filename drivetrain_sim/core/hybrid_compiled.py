@@ -232,14 +232,21 @@ class CompiledModes:
         row = wp @ (m.mass_inverse @ m.p.T)
         return -(force @ row) / (row @ c_row)
 
-    def _augmented(self, torques):
-        """Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented."""
-        m = self.mode(self._key)
-        sm = m.step_matrices(self.h)
+    def _augmented(self, torques, key=None, force=None, h=None):
+        """
+        Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented.
+
+        key, force, h: the mode, its constant force and the step (None: those in force).
+        """
+        key = self._key if key is None else key
+        force = self._force if force is None else force
+        h = self.h if h is None else h
+        m = self.mode(key)
+        sm = m.step_matrices(h)
         n2, nv = 2 * m.size, m.inputs.shape[1]
         u = np.zeros(sm.b.shape[1])
         u[2:nv] = torques
-        u[nv:] = self._force
+        u[nv:] = force
 
         def grow(e, column, pair):
             out = np.zeros((n2 + 2, n2 + 2))
@@ -253,20 +260,74 @@ class CompiledModes:
             return out
 
         expm_h = grow(sm.expm_h, (sm.weights[0] + sm.weights[1]) @ u,
-                      [[1.0, self.h], [0.0, 1.0]])
+                      [[1.0, h], [0.0, 1.0]])
         stage_expm = np.array([grow(sm.stage_expm[i], (sm.stage_weights[i, 0]
                                                        + sm.stage_weights[i, 1]) @ u,
-                                    [[1.0, c * self.h], [0.0, 1.0]])
+                                    [[1.0, c * h], [0.0, 1.0]])
                                for i, c in enumerate(NODES)])
         a = grow(sm.a, sm.b @ u, [[0.0, 1.0], [0.0, 0.0]])
         matrices = collocation.StepMatrices(
-            h=self.h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
+            h=h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
             stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
             rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
         (ce, fe), (cl, fl) = self.fine.engine, self.fine.load
         je, jl = int(np.flatnonzero(m.p[ce])[0]), int(np.flatnonzero(m.p[cl])[0])
         return (matrices, (je, fe * m.p[ce, je]), (jl, fl * m.p[cl, jl]),
                 fe * self._r[ce])
+
+    def _collocate_compiled(self, key, q, v, force, h, w):
+        """
+        Return _collocate()'s (q, v, slip energy, w) by the kernel, or None if it can't.
+
+        For the substeps of a step with a switch (h = step/SUBSTEPS) and its
+        first try: one step of the augmented mode at h, its pendulums with it;
+        the slip energy by the trapezoidal rule on τ·w (the torques are
+        constant), as _compiled_step's.
+        """
+        k = self._hybrid_kernel
+        if k is None or not k.supports(self.engine, self.load):
+            return None
+        cache = self.__dict__.setdefault('_substep_matrices', {})
+        entry = cache.get((key, h))
+        if entry is None or entry[0] is not force:
+            torques = self._constant_inputs(key)
+            if torques is None:
+                return None
+            if len(cache) > 64:
+                cache.clear()
+            entry = cache[(key, h)] = (force, self._augmented(torques, key, force, h), torques)
+        _, (matrices, engine_at, load_at, offset), torques = entry
+        m = self.mode(key)
+        n2 = 2 * m.size
+        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
+                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+            return None
+        (ce, fe), (cl, fl) = self.engine_at, self.load_at
+        v_f = m.p @ v
+        z = np.empty(n2 + 4)
+        z[0:n2:2], z[1:n2:2] = q, v
+        z[n2:n2 + 2] = 1.0, 0.0
+        z[n2 + 2:] = self.engine.torque(fe * v_f[ce]), self.load.torque(fl * v_f[cl])
+        k.set_engine(self.engine)
+        k.set_load(self.load)
+        ends = np.array([1], np.int64)
+        if self.hosts:
+            w = np.array(w, float)
+            pm = H.pendulum_matrices(m, self.hosts, matrices.a, h)
+            done, _ = k.advance_pendulum_chain(
+                z, w, matrices, pm, self.description.orders, self.crank_offset + offset,
+                engine_at, load_at, ends, None, None, 1, k.mode, k.value)
+        else:
+            done, _ = k.advance_chain(z, matrices, self.description.orders,
+                                      self.crank_offset + offset, engine_at, load_at, ends,
+                                      None, 1, k.mode, k.value)
+        if not done:
+            return None
+        q1, v1 = z[0:n2:2].copy(), z[1:n2:2].copy()
+        w0 = np.array([row @ v_f for _, row in self._clutch_rows])
+        w1 = np.array([row @ (m.p @ v1) for _, row in self._clutch_rows])
+        spent = np.asarray(torques, float) * 0.5 * h * (w0 + w1) if len(w0) else np.zeros(0)
+        return q1, v1, spent, w
 
 
 def _branches(e, twist, rate):
