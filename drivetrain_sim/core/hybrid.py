@@ -131,8 +131,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self.assembly = _FineAssembly(f)
         self.engine_at, self.load_at = f.engine, f.load
         #: The pendulum absorbers: (element, fine coordinate, factor) of each host.
-        self.hosts = tuple((e,) + f.at(e.on) for e in description.absorbers
-                           if isinstance(e, PendulumAbsorber))
+        self.hosts = self.assembly.pendulums
         # The modes' matrices hold no clutch torque, engagement or gear choice: a
         # pedal or a gear change keeps them.
         signature = _matrix_signature(description)
@@ -744,6 +743,10 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         return self.outputs_of(self.z, self.time, self._clutch_record(),
                                self._pendulum_record())
 
+    def _pendulum_outputs(self, z, w, engine_torque):
+        """Return no pendulum outputs: outputs_of() puts in those recorded with the rows."""
+        return {}
+
     def outputs_of(self, z, time, record=None, pendulums=None):
         """
         Return the HybridOutputs of fine states (2n+2,) or (m, 2n+2).
@@ -838,7 +841,9 @@ class _FineAssembly:
         self.spring_damping = np.array([s.damping for _, s in f.springs])
         self.engine = f.names.index(f.description.engine_inertia)
         self.load = f.names.index(f.description.load_inertia)
-        self.pendulums = ()
+        #: The pendulum absorbers' (element, fine coordinate, factor), as Assembly's.
+        self.pendulums = tuple((e,) + f.at(e.on) for e in f.description.absorbers
+                               if isinstance(e, PendulumAbsorber))
 
     @property
     def size(self):
