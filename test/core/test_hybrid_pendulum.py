@@ -19,7 +19,9 @@ pendulum's Lagrange equations solved with the flywheel's (rtol = atol =
   (4.4e-14).
 
 The pendulum's reaction with its sign flipped in pendulum_step.advance
-fails the first two (checked by hand: 3 of these 4 tests fail).
+fails the launch, the energy and the compiled tests (checked by hand); its
+free torque's sign flipped in the holding torque of a stuck clutch fails the
+holding tests (the scalar one against the reference, the blocks' against it).
 """
 
 from dataclasses import replace
@@ -168,3 +170,38 @@ def test_the_compiled_blocks_are_the_python_steps():
         1e-9 * peak)
     assert np.max(np.abs(compiled.swings - python.swings)) <= 1e-9
     assert np.max(np.abs(compiled.pendulum_torques - python.pendulum_torques)) <= 1e-9 * peak
+
+
+@pytest.mark.parametrize('swing, swing_speed', [(0.0, 0.0), (0.3, 5.0), (-0.6, -20.0)])
+def test_the_stuck_clutch_holds_the_pendulum_s_reaction_as_the_reference_does(
+        swing, swing_speed):
+    """The holding torque with the swing's P on the flywheel, to 1e-9 of the reference's."""
+    y = [0.01, 150.0, -0.02, 149.0, 0.0, 149.0 / R.RG, 0.0, 0.0]
+    sim = stepper()
+    sim.set_engagement('clutch', 1.0)
+    sim.set_state(T.fine_state(y), pendulums=[[swing, swing_speed]])
+    state, torque = sim.outputs().clutch_state[0], sim.outputs().clutch_torque[0]
+    ref = R.Reference(T.LOAD, pendulum=PENDULUM, orders=ORDERS)
+    expected = ref.holding(np.concatenate([y, np.zeros(4), [swing, swing_speed]]))
+    assert state == 0
+    assert torque == pytest.approx(expected, rel=1e-9, abs=1e-9)
+    if swing:
+        bare = R.Reference(T.LOAD).holding(np.concatenate([y, np.zeros(4)]))
+        assert abs(expected - bare) > 1e-3 * abs(bare)    # the pendulum's share is seen
+
+
+def test_the_compiled_blocks_holding_torque_is_the_stepper_s():
+    """The vectorized holding torque the blocks check (with P) equals the one above, row by row."""
+    sim = stepper(compiled=True)
+    sim.set_engagement('clutch', 1.0)
+    y = [0.01, 150.0, -0.02, 149.0, 0.0, 149.0 / R.RG, 0.0, 0.0]
+    sim.set_state(T.fine_state(y), pendulums=[[0.3, 5.0]])
+    rng = np.random.default_rng(1)
+    q_f = sim.z[:-2:2] + 0.01 * rng.standard_normal((6, sim.fine.size))
+    v_f = np.tile(sim.z[1:-2:2], (6, 1))
+    w = np.column_stack([rng.uniform(-0.7, 0.7, 6), rng.uniform(-30.0, 30.0, 6)])[:, None, :]
+    u = np.array([sim._inputs(q, v, sim._key) for q, v in zip(q_f, v_f)])
+    many = sim._holding_many(sim._key, 0, q_f, v_f, u, w)
+    one = [sim._holding(sim._key, 0, q, v, row, ws) for q, v, row, ws in zip(q_f, v_f, u, w)]
+    assert np.allclose(many, one, rtol=1e-12, atol=1e-9)
+    assert np.ptp(one) > 1.0                     # the swings make a difference
