@@ -205,3 +205,29 @@ def test_the_compiled_blocks_holding_torque_is_the_stepper_s():
     one = [sim._holding(sim._key, 0, q, v, row, ws) for q, v, row, ws in zip(q_f, v_f, u, w)]
     assert np.allclose(many, one, rtol=1e-12, atol=1e-9)
     assert np.ptp(one) > 1.0                     # the swings make a difference
+
+
+def test_a_mode_the_kernel_cannot_take_steps_in_python_with_its_pendulum():
+    """A clutch slipping on a friction table: those steps in Python, the pendulum with them."""
+    d = car()
+    clutch = replace(d.element('clutch'), slip_speeds=(0.0, 20.0, 100.0),
+                     friction=(1.0, 0.92, 0.85))
+    d = replace(d, couplings=tuple(clutch if c.name == 'clutch' else c for c in d.couplings))
+    cycles = spans()[:60]
+    engagement = np.array([c[2] for c in cycles])
+    results = []
+    for compiled in (False, True):
+        sim = HybridSimulator(d, step=T.STEP, load=ConstantTorque(T.LOAD), compiled=compiled)
+        sim.set_mean_torque(40.0)
+        sim.set_state(T.fine_state(Y0))
+        out, _ = sim.drive(np.full(len(cycles), T.CYCLE), np.full(len(cycles), np.nan),
+                           np.full(len(cycles), 40.0), None, clutch=engagement)
+        results.append((out, sim.compiled_steps))
+    (python, _), (compiled, some) = results
+    # Released (engagement 0, 0.2 s) the clutch's torque is 0: compiled; slipping: Python.
+    assert 0 < some < 0.5 * len(cycles) * T.CYCLE
+    assert np.max(np.abs(python.swings)) > 0.01
+    assert np.max(np.abs(compiled.swings - python.swings)) <= 1e-9
+    peak = np.max(np.abs(python.torque('propshaft'))) + 1.0
+    assert np.max(np.abs(compiled.torque('propshaft') - python.torque('propshaft'))) <= (
+        1e-9 * peak)
