@@ -26,6 +26,12 @@ motion for the rest of the substep. The work per step is bounded (at most
 1 + SUBSTEPS collocation steps, no event search); the error of a switch is
 second order in the substep (docs/model.md, "Clutch, backlash, gearbox").
 
+Pendulum absorbers (elements.pendulum) are stepped with the mode as on a
+chain (pendulum_step.advance: their reactions at the Gauss points on the
+mode coordinate of their host, their swings by RK4 sub-steps); their swing
+states are their own, kept through a switch (docs/model.md, "With a
+pendulum absorber").
+
 A mode whose clutches are stuck, open or of a flat friction table steps in
 the compiled chain kernel, many steps a call (_compiled_block); compiled=False
 keeps every step in Python, the reference it is held to
