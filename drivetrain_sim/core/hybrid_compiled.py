@@ -13,7 +13,9 @@ A mixin of HybridSimulator (its state, modes and guards); no ROS.
 
 import numpy as np
 
-from . import collocation
+from . import collocation, pendulum_step
+from . import hybrid_modes as H
+from . import kernel as _kernel
 from .collocation import NODES
 from .hybrid_modes import FORWARD, STUCK
 
@@ -48,6 +50,10 @@ class CompiledModes:
         k = self._hybrid_kernel
         if k is None or not k.supports(self.engine, self.load):
             return False
+        if self.hosts:
+            # With pendulums: a block of one step (its swings and their reactions kept).
+            k.set_engine(self.engine)
+            return self._compiled_block(1, (np.array([1], np.int64), k.mode, k.value, None)) > 0
         if self._segment is None or self._segment[0] is not self._force:
             torques = self._constant_inputs(self._key)
             if torques is None:
@@ -113,6 +119,9 @@ class CompiledModes:
         _, (matrices, engine_at, load_at, offset), torques = self._segment
         m = self.mode(self._key)
         n2 = 2 * m.size
+        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
+                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+            return 0
         z = np.empty(n2 + 4)
         z[0:n2:2], z[1:n2:2] = self._q, self._v
         z[n2:n2 + 2] = 1.0, 0.0
@@ -126,9 +135,19 @@ class CompiledModes:
             if engine_map is not None:
                 k.set_map(engine_map)
         k.set_load(self.load)
-        k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
-                        engine_at, load_at, ends, rows, 1, modes, values)
-        good = self._holding_rows(m, rows, n2, torques)
+        if self.hosts:
+            # The pendulums on the augmented chain: their weights of its own e^{Ah}.
+            pm = H.pendulum_matrices(m, self.hosts, matrices.a, self.h)
+            w = self.w.copy()
+            wrows = np.empty((n,) + w.shape)
+            k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
+                                     self.crank_offset + offset, engine_at, load_at, ends,
+                                     rows, wrows, 1, modes, values)
+        else:
+            k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
+                            engine_at, load_at, ends, rows, 1, modes, values)
+            wrows = np.zeros((n, 0, 2))
+        good = self._holding_rows(m, rows, n2, torques, wrows)
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
@@ -140,7 +159,11 @@ class CompiledModes:
         fine = np.empty((good, 2 * self.fine.size + 2))
         fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
         fine[:, -2:] = rows[:good, -2:]
-        self.block_rows = (fine, energies, torques)
+        reactions = self._reactions_many(m, matrices, rows[:good], wrows[:good], pm) if (
+            self.hosts) else np.zeros((good, 0))
+        self.block_rows = (fine, energies, torques, wrows[:good], reactions)
+        if self.hosts:
+            self.w, self.reaction = wrows[good - 1].copy(), reactions[-1].copy()
         self._q, self._v = q[-1].copy(), v[-1].copy()
         self._store()
         self._steps += good
@@ -149,7 +172,19 @@ class CompiledModes:
         self._refresh()
         return good
 
-    def _holding_rows(self, m, rows, n2, torques):
+    def _reactions_many(self, m, matrices, rows, wrows, pm):
+        """Return the pendulums' reactions P at augmented rows of mode m (θ'' exact)."""
+        u = np.column_stack([rows[:, -2], -rows[:, -1]])
+        ce, fe = self.engine_at
+        q_f = rows[:, 0:-4:2] @ m.p.T + self._r
+        v_f = rows[:, 1:-4:2] @ m.p.T
+        u[:, 0] += self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], rows[:, -2])
+        rest = (rows[:, :-2] @ matrices.a.T + u @ matrices.b.T)[:, 1::2]
+        speeds = np.column_stack([f * rows[:, 2 * c + 1] for c, f in zip(pm.coordinate,
+                                                                         pm.factor)])
+        return pendulum_step.reactions_of(pm, rest, speeds, wrows)
+
+    def _holding_rows(self, m, rows, n2, torques, wrows=None):
         """Return how many leading rows (states of mode m) stay in it: _switches, vectorized."""
         key, f = self._key, self.fine
         q_f = rows[:, 0:n2:2] @ m.p.T + self._r
@@ -168,12 +203,13 @@ class CompiledModes:
             te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
             u = np.column_stack([te, -rows[:, -1]] + [np.full(len(rows), t) for t in torques])
             for i in stuck:
-                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u)) <= f.clutches[i].static
+                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u, wrows)) <= (
+                    f.clutches[i].static)
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else len(rows)
 
-    def _holding_many(self, key, i, q_f, v_f, u):
-        """Return _holding at many fine states (rows) at once."""
+    def _holding_many(self, key, i, q_f, v_f, u, wrows=None):
+        """Return _holding at many fine states (rows; swings wrows) at once."""
         states = list(key[0])
         states[i] = FORWARD
         free = (tuple(states), key[1], key[2])
@@ -184,17 +220,33 @@ class CompiledModes:
                  + u @ self._generalized.T)
         c_row, w_row = self._clutch_rows[i]
         wp = w_row @ m.p
+        if self.hosts:
+            g = force @ m.p
+            masses = np.tile(np.diag(m.mass), (len(g), 1))
+            for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
+                    self.hosts, H.pendulum_hosts(m, self.hosts))):
+                free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
+                g[:, j] += factor * free
+                masses[:, j] += factor * factor * host
+            return -((g / masses) @ wp) / (((m.p.T @ c_row) / masses) @ wp)
         row = wp @ (m.mass_inverse @ m.p.T)
         return -(force @ row) / (row @ c_row)
 
-    def _augmented(self, torques):
-        """Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented."""
-        m = self.mode(self._key)
-        sm = m.step_matrices(self.h)
+    def _augmented(self, torques, key=None, force=None, h=None):
+        """
+        Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented.
+
+        key, force, h: the mode, its constant force and the step (None: those in force).
+        """
+        key = self._key if key is None else key
+        force = self._force if force is None else force
+        h = self.h if h is None else h
+        m = self.mode(key)
+        sm = m.step_matrices(h)
         n2, nv = 2 * m.size, m.inputs.shape[1]
         u = np.zeros(sm.b.shape[1])
         u[2:nv] = torques
-        u[nv:] = self._force
+        u[nv:] = force
 
         def grow(e, column, pair):
             out = np.zeros((n2 + 2, n2 + 2))
@@ -208,20 +260,74 @@ class CompiledModes:
             return out
 
         expm_h = grow(sm.expm_h, (sm.weights[0] + sm.weights[1]) @ u,
-                      [[1.0, self.h], [0.0, 1.0]])
+                      [[1.0, h], [0.0, 1.0]])
         stage_expm = np.array([grow(sm.stage_expm[i], (sm.stage_weights[i, 0]
                                                        + sm.stage_weights[i, 1]) @ u,
-                                    [[1.0, c * self.h], [0.0, 1.0]])
+                                    [[1.0, c * h], [0.0, 1.0]])
                                for i, c in enumerate(NODES)])
         a = grow(sm.a, sm.b @ u, [[0.0, 1.0], [0.0, 0.0]])
         matrices = collocation.StepMatrices(
-            h=self.h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
+            h=h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
             stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
             rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
         (ce, fe), (cl, fl) = self.fine.engine, self.fine.load
         je, jl = int(np.flatnonzero(m.p[ce])[0]), int(np.flatnonzero(m.p[cl])[0])
         return (matrices, (je, fe * m.p[ce, je]), (jl, fl * m.p[cl, jl]),
                 fe * self._r[ce])
+
+    def _collocate_compiled(self, key, q, v, force, h, w):
+        """
+        Return _collocate()'s (q, v, slip energy, w) by the kernel, or None if it can't.
+
+        For the substeps of a step with a switch (h = step/SUBSTEPS) and its
+        first try: one step of the augmented mode at h, its pendulums with it;
+        the slip energy by the trapezoidal rule on τ·w (the torques are
+        constant), as _compiled_step's.
+        """
+        k = self._hybrid_kernel
+        if k is None or not k.supports(self.engine, self.load):
+            return None
+        cache = self.__dict__.setdefault('_substep_matrices', {})
+        entry = cache.get((key, h))
+        if entry is None or entry[0] is not force:
+            torques = self._constant_inputs(key)
+            if torques is None:
+                return None
+            if len(cache) > 64:
+                cache.clear()
+            entry = cache[(key, h)] = (force, self._augmented(torques, key, force, h), torques)
+        _, (matrices, engine_at, load_at, offset), torques = entry
+        m = self.mode(key)
+        n2 = 2 * m.size
+        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
+                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+            return None
+        (ce, fe), (cl, fl) = self.engine_at, self.load_at
+        v_f = m.p @ v
+        z = np.empty(n2 + 4)
+        z[0:n2:2], z[1:n2:2] = q, v
+        z[n2:n2 + 2] = 1.0, 0.0
+        z[n2 + 2:] = self.engine.torque(fe * v_f[ce]), self.load.torque(fl * v_f[cl])
+        k.set_engine(self.engine)
+        k.set_load(self.load)
+        ends = np.array([1], np.int64)
+        if self.hosts:
+            w = np.array(w, float)
+            pm = H.pendulum_matrices(m, self.hosts, matrices.a, h)
+            done, _ = k.advance_pendulum_chain(
+                z, w, matrices, pm, self.description.orders, self.crank_offset + offset,
+                engine_at, load_at, ends, None, None, 1, k.mode, k.value)
+        else:
+            done, _ = k.advance_chain(z, matrices, self.description.orders,
+                                      self.crank_offset + offset, engine_at, load_at, ends,
+                                      None, 1, k.mode, k.value)
+        if not done:
+            return None
+        q1, v1 = z[0:n2:2].copy(), z[1:n2:2].copy()
+        w0 = np.array([row @ v_f for _, row in self._clutch_rows])
+        w1 = np.array([row @ (m.p @ v1) for _, row in self._clutch_rows])
+        spent = np.asarray(torques, float) * 0.5 * h * (w0 + w1) if len(w0) else np.zeros(0)
+        return q1, v1, spent, w
 
 
 def _branches(e, twist, rate):
