@@ -110,7 +110,8 @@ def chain_metrics(assembly):
 
     SPRING.torque_max, SPRING.torque_rms and SPRING.twist_max of each spring
     (spring-dampers and absorbers, by the element's name), engine_speed_min
-    (rad/s, below 0 the engine ran backwards: the chain has no clutch) and
+    (rad/s, below 0 the engine ran backwards, as it can in a chain without a
+    clutch) and
     engine_speed_max. assembly: core.elements.assembly.Assembly; compute
     takes core.chain_simulator.ChainOutputs.
     """
