@@ -53,6 +53,7 @@ def _main_chain(args, config):
     analysis = analyze_chain(config.description, rpm_range=args.rpm_range)
     result = finite_json({'command': 'analyze', 'config': args.config,
                           'model_file': config.values.get('model.file', ''),
+                          'operating_point': operating_point(config.description),
                           **analysis.as_json()})
     print(json.dumps(result, indent=2) if args.json else chain_text(result))
     if args.plot:
@@ -61,14 +62,38 @@ def _main_chain(args, config):
     return 0
 
 
+def operating_point(description):
+    """
+    Return what the linearization holds each switching element at, a line each.
+
+    A clutch is stuck (a rigid coupling), backlash in contact (its spring),
+    a gearbox in its `gear` (docs/model.md, "Clutch, backlash, gearbox"); a
+    pendulum swings small about its centre (its order line).
+    """
+    lines = []
+    for e in description.elements:
+        kind = e.piecewise()
+        if kind == 'clutch':
+            lines.append(f'{e.name}: stuck')
+        elif kind == 'lash':
+            lines.append(f'{e.name}: in contact (lash {e.lash:g} rad taken up)')
+        elif kind == 'gearbox':
+            lines.append(f'{e.name}: gear {e.gear}'
+                         + (f' (ratio {e.ratios[e.gear - 1]:g})' if e.gear > 0 else ' (neutral)'))
+    return lines
+
+
 def chain_text(result):
     """Return the analysis of a described drivetrain as readable text."""
     lines = [f"drivetrain-sim analyze: {result['model_file'] or result['config']} "
              f"({len(result['inertias'])} inertias, {len(result['coordinates'])} "
-             'coordinates once the gears are eliminated)', '',
-             'Natural frequencies (undamped) and mode shapes (angle at each inertia, '
-             'largest 1):',
-             '  mode     rad/s      Hz  shape (' + ', '.join(result['inertias']) + ')']
+             'coordinates once the gears are eliminated)']
+    if result.get('operating_point'):
+        lines.append('linearized about: ' + '; '.join(result['operating_point']))
+    lines += ['',
+              'Natural frequencies (undamped) and mode shapes (angle at each inertia, '
+              'largest 1):',
+              '  mode     rad/s      Hz  shape (' + ', '.join(result['inertias']) + ')']
     for m in result['modes']:
         lines.append('  %4d %9.2f %7.2f  (%s)' % (
             m['mode'], m['frequency_rad_s'], m['frequency_hz'],
