@@ -40,7 +40,7 @@ from drivetrain_sim.files.config import read_config  # noqa: E402
 from drivetrain_sim.ros.simulate import from_scenario  # noqa: E402
 
 RUNUP = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
-                     'scenario_runup.yaml')
+                     'scenario_runup_paper.yaml')
 GOAL_REAL_TIME = 1.0       # simulated s per wall s of the FMU under fmpy
 GOAL_DO_STEP_US = 50.0     # one doStep of 1 ms, called from C
 

@@ -6,7 +6,7 @@ mesa-vulkan-drivers for lavapipe; takes about a minute)::
 
     .venv/bin/python docs/images/make_images.py [--keep DIR]
 
-It runs ``drivetrain-sim simulate config/scenario_runup.yaml`` (the built-in
+It runs ``drivetrain-sim simulate config/scenario_runup_paper.yaml`` (the built-in
 car, throttle 0.3 -> 0.8 over 20 s, through the shaft resonance), then:
 
 - view_runup.png: ``drivetrain-sim view``'s conversion of that MCAP
@@ -127,7 +127,7 @@ def main(argv=None):
     work.mkdir(parents=True, exist_ok=True)
     mcap = work / 'runup.mcap'
     subprocess.run([str(Path(sys.executable).with_name('drivetrain-sim')), 'simulate',
-                    str(ROOT / 'config' / 'scenario_runup.yaml'), '--out', str(mcap),
+                    str(ROOT / 'config' / 'scenario_runup_paper.yaml'), '--out', str(mcap),
                     '--no-progress'], check=True, timeout=300)
     xvfb = subprocess.Popen(['Xvfb', ':91', '-screen', '0', '3840x2400x24', '-nolisten', 'tcp'],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

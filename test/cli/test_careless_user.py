@@ -24,7 +24,7 @@ from testkit import stop_process, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config' / 'gaz_paper.yaml'
-SCENARIO = ROOT / 'config' / 'scenario_runup.yaml'
+SCENARIO = ROOT / 'config' / 'scenario_runup_paper.yaml'
 BIN = Path(sys.executable).parent
 CLI = BIN / 'drivetrain-sim'
 NODE = BIN / 'drivetrain_node'

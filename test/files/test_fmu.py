@@ -31,7 +31,7 @@ from drivetrain_sim.files.config import read_config  # noqa: E402
 from drivetrain_sim.ros.simulate import from_scenario  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-RUNUP = os.path.join(REPO, 'config', 'scenario_runup.yaml')
+RUNUP = os.path.join(REPO, 'config', 'scenario_runup_paper.yaml')
 TIPIN = os.path.join(REPO, 'config', 'scenario_tipin.yaml')
 RWD = os.path.join(REPO, 'config', 'drivetrain_rwd.yaml')
 #: simulate's Outputs field of each FMU output of the paper's car.

@@ -17,8 +17,8 @@ CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
 
 def test_example_scenario_reads_and_interpolates():
-    """config/scenario_runup.yaml: a 20-s ramp 0.3 → 0.8, 0.55 halfway, held at the ends."""
-    s = load(CONFIG / 'scenario_runup.yaml')
+    """config/scenario_runup_paper.yaml: a 20-s ramp 0.3 → 0.8, 0.55 halfway, held at the ends."""
+    s = load(CONFIG / 'scenario_runup_paper.yaml')
     assert s.duration == 20.0 and s.topic == THROTTLE
     assert s.value_at(10.0) == pytest.approx(0.55, rel=1e-12)
     assert s.value_at(-1.0) == 0.3 and s.value_at(99.0) == 0.8

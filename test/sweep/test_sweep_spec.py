@@ -121,7 +121,7 @@ def test_the_example_spec_names_24_designs_over_its_two_drives():
     spec = load(config / 'sweep_example.yaml')
     assert len(spec.designs) == 24
     assert sorted({d['absorber.stiffness'] for d in spec.designs}) == [150.0, 200.0, 250.0]
-    assert spec.drives == (str(config / 'scenario_runup.yaml'),
+    assert spec.drives == (str(config / 'scenario_runup_paper.yaml'),
                            str(config / 'scenario_tipin.yaml'))
     tipin = load_scenario(spec.drives[1])
     assert tipin.value_at(4.0) == 0.9 and tipin.value_at(8.0) == 0.2
