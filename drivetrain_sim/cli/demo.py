@@ -1,7 +1,9 @@
 """
-`drivetrain-sim demo` (what `make run` runs): a throttle run-up through the resonance.
+`drivetrain-sim demo` (what `make run` runs): a launch from standstill, or the paper's run-up.
 
-Two drivetrain_node processes on their built-in default (the paper's car,
+Without --paper: the launch of config/scenario_runup.yaml driven live
+(cli/_demo_launch.py). With --paper, the paper's direct-gear case as it
+always was: two drivetrain_node processes on their built-in default (the paper's car,
 engine order 2, road load), one with the absorber and one without, in the
 namespaces /with_absorber and /without_absorber, run in real time for the
 chosen simulated duration, record themselves to MCAP (runs/ by default) and
@@ -25,8 +27,12 @@ CASES = (('with_absorber', True), ('without_absorber', False))
 
 def add_arguments(parser):
     """Add demo's arguments to its subparser."""
-    parser.add_argument('--duration', type=float, default=20.0, metavar='S',
-                        help='simulated (and real) seconds of the run-up (default 20)')
+    parser.add_argument('--paper', action='store_true',
+                        help="the paper's direct-gear run-up (its car with and without its "
+                             'absorber, throttle 0.3 -> 0.8) instead of the launch')
+    parser.add_argument('--duration', type=float, default=None, metavar='S',
+                        help='simulated (and real) seconds (default: the launch\'s 8 s, '
+                             'its first S s if shorter; 20 with --paper)')
     parser.add_argument('--directory', default='runs',
                         help='where the recordings go (default: runs/ here); the demo never '
                              'replaces a file: each run is named by the time it started')
@@ -38,6 +44,17 @@ def add_arguments(parser):
 
 def main(args):
     """Run `drivetrain-sim demo`; 0 when both nodes were summarized in every run, else 1."""
+    if args.duration is None:
+        args.duration = 20.0 if args.paper else float('inf')
+    if not args.paper:
+        from . import _demo_launch
+        if not (args.duration > 0 and args.repeat >= 1):
+            raise ValueError(f'--duration {args.duration:g} --repeat {args.repeat} is not '
+                             'allowed: the duration must be a number > 0 s and the repeat '
+                             'count >= 1')
+        runs = _demo_launch.run(args.duration, args.directory, repeat=args.repeat,
+                                view_files=args.view)
+        return 0 if all(len(summaries) == 2 for summaries in runs) else 1
     if not (0 < args.duration < float('inf') and args.repeat >= 1):
         raise ValueError(f'--duration {args.duration:g} --repeat {args.repeat} is not allowed: '
                          'the duration must be a finite number > 0 s and the repeat count >= 1')
@@ -70,12 +87,12 @@ def predicted_resonances(order):
     return out
 
 
-def recording_paths(directory):
-    """Return {case: directory/runup-CASE-YYYYmmdd-HHMMSS.mcap}, the directory created."""
+def recording_paths(directory, cases=CASES, prefix='runup'):
+    """Return {case: directory/PREFIX-CASE-YYYYmmdd-HHMMSS.mcap}, the directory created."""
     os.makedirs(directory, exist_ok=True)
     stamp = time.strftime('%Y%m%d-%H%M%S')
-    return {name: os.path.abspath(os.path.join(directory, f'runup-{name}-{stamp}.mcap'))
-            for name, _ in CASES}
+    return {name: os.path.abspath(os.path.join(directory, f'{prefix}-{name}-{stamp}.mcap'))
+            for name, _ in cases}
 
 
 #: How long the demo waits for both nodes to be discovered and publishing, s.
