@@ -1,5 +1,5 @@
 """
-`drivetrain-sim demo` (what `make run` runs) is reproducible (docs/examples.md).
+`drivetrain-sim demo` (what `make run` runs) --paper (the paper's run-up) is reproducible (docs/examples.md).
 
 The real command starts its two nodes three times over loopback DDS; the
 recordings are read back here with rosbags, independently of the demo's own
@@ -37,7 +37,7 @@ def ramp_peak(path, after=0.0):
 
 def test_demo_ramp_starts_when_the_nodes_listen_and_repeats(tmp_path):
     out = subprocess.run(
-        [sys.executable, '-m', 'drivetrain_sim.cli.main', 'demo', '--duration', '2',
+        [sys.executable, '-m', 'drivetrain_sim.cli.main', 'demo', '--paper', '--duration', '2',
          '--repeat', '3', '--no-view', '--directory', str(tmp_path)],
         capture_output=True, text=True, timeout=240, env=dict(os.environ))
     assert out.returncode == 0, out.stderr[-2000:]
