@@ -410,7 +410,45 @@ def _summary(source, status, outputs, values):
             'slip_energy': float(outputs.slip_energy[-1, 0]),
             'first_stuck': float(outputs.time[stuck[0]]) if stuck.size else None,
             'slip_speed_peak': float(np.max(np.abs(outputs.slip_speed[:, 0])))}
+    lash = lash_crossings(outputs, D.from_values(values))
+    if lash:
+        result['summary']['lash'] = lash
     return result
+
+
+#: After a lash crossing, how long the strike's torque peak is looked for, s.
+STRIKE_WINDOW = 0.1
+
+
+def lash_crossings(outputs, description):
+    """
+    Return {spring: {crossings, strike_peak, at}} of each spring with lash (the clunk).
+
+    A crossing is a pass through the free band b from one flank to the
+    other (the twist t from t < −b/2 to t > b/2, or back); strike_peak is the
+    largest |torque| within STRIKE_WINDOW after reaching the new flank,
+    over every crossing, and at the time of that peak, s.
+    """
+    out = {}
+    if description is None:
+        return out
+    for k, name in enumerate(outputs.spring_names):
+        half = 0.5 * float(getattr(description.element(name), 'lash', 0.0) or 0.0)
+        if half <= 0.0:
+            continue
+        twist = outputs.twists[:, k]
+        side = np.where(twist > half, 1, np.where(twist < -half, -1, 0))
+        contact = np.flatnonzero(side)
+        strikes = contact[1:][np.diff(side[contact]) != 0]
+        peak, at = 0.0, None
+        step = float(np.median(np.diff(outputs.time))) if len(outputs.time) > 1 else 1.0
+        for i in strikes:
+            window = slice(i, i + max(1, round(STRIKE_WINDOW / step)))
+            j = i + int(np.argmax(np.abs(outputs.torques[window, k])))
+            if abs(outputs.torques[j, k]) > peak:
+                peak, at = float(abs(outputs.torques[j, k])), float(outputs.time[j])
+        out[name] = {'crossings': int(strikes.size), 'strike_peak': peak, 'at': at}
+    return out
 
 
 def divergence(outputs, recorded, assignments=()):
@@ -545,6 +583,10 @@ def text(result):
                 + (f"stuck from {s['clutch']['first_stuck']:.3f} s"
                    if s['clutch']['first_stuck'] is not None else 'never stuck')]
                if 'clutch' in s else []),
+             *[f"  lash {name}: {v['crossings']} crossings"
+               + (f", peak |torque| {v['strike_peak']:.1f} N*m at {v['at']:.3f} s after a "
+                  'crossing (the clunk)' if v['crossings'] else '')
+               for name, v in s.get('lash', {}).items()],
              f"  wrote {result['output']} ({result['recorder']['written']} messages, "
              f"{result['recorder']['dropped']} dropped)"]
     diff = result.get('difference_to_recording')
