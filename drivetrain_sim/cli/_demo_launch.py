@@ -63,8 +63,11 @@ def node_parameters(run, model_file, path):
     values = dict(run.parameters, **{'model.file': str(model_file)})
     # Until the first throttle (the ms after the reset) the node drives engine.mean_torque:
     # 0, what holds the idling engine with the clutch released.
-    values.update({'engine.mean_torque': 0.0, 'recording.enabled': True,
-                   'recording.path': path})
+    # input_timeout 2 s, not 0.5: the two nodes run SCHED_FIFO and, on a loaded machine,
+    # held this (normal) process's publisher back by more than 0.5 s once, so the stale
+    # pedal fell back to clutch.engagement 0 and the clutch slipped for 2 ms at 6.9 s.
+    values.update({'engine.mean_torque': 0.0, 'input_timeout': 2.0,
+                   'recording.enabled': True, 'recording.path': path})
     args = []
     for name, value in values.items():
         text = str(value).lower() if isinstance(value, bool) else (
@@ -176,11 +179,12 @@ def run(duration=float('inf'), directory='runs', extra_args=(), repeat=1, view_f
 class LaunchSummary:
     """What one node's recording shows of the launch (the ramp's ticks only)."""
 
-    samples: int
+    samples: int                 # ticks recorded within the ramp
+    ticks: int                   # ticks the node ran within it (the rest dropped)
     engine_min: float            # lowest engine speed, rad/s
     engine_min_time: float       # s into the ramp
     stall_speed: float           # engine.stall_speed of the run, rad/s
-    slip_time: float             # s the clutch slipped with the pedal above 0
+    slip_time: float             # s from the pedal's first engagement to stuck_from
     stuck_from: float            # s into the ramp from which it stayed stuck (nan: never)
     slip_energy: float           # J, the node's count in its last /diagnostics
     slip_energy_time: float      # s into the ramp of that report
@@ -239,17 +243,22 @@ def summarize(path):
     pedal_times, pedal = _float64s(path, CLUTCH_TOPIC)
     held = np.searchsorted(pedal_times, rec.stamps[window], side='right') - 1
     engaged = np.where(held >= 0, pedal[np.maximum(held, 0)], 0.0) > 0.0
-    period = float(np.median(np.diff(t)))
+    period = 1.0 / float(rec.parameters.get('publish_rate', 1000.0))
+    # In real time the recorder drops rather than hold the loop back (under load): the
+    # ticks it kept are what is judged, and the count says how many it did not.
+    ticks = int(round(t[-1] / period)) + 1
     moving = np.flatnonzero(slipping)
     stuck_from = float(t[moving[-1] + 1]) if moving.size and moving[-1] + 1 < t.size else (
         float('nan') if moving.size else float(t[0]))
+    first = np.flatnonzero(engaged)
+    slip_time = stuck_from - float(t[first[0]]) if first.size else 0.0
     energy = _slip_energy(path, clutch.name)
     springs = rec.torques[window]
     radius = float(rec.parameters.get('load.wheel_radius', 0.31))
     return LaunchSummary(
         samples=int(window.sum()), engine_min=float(engine[k]), engine_min_time=float(t[k]),
         stall_speed=float(rec.parameters['engine.stall_speed']),
-        slip_time=float(np.count_nonzero(slipping & engaged) * period), stuck_from=stuck_from,
+        ticks=ticks, slip_time=slip_time, stuck_from=stuck_from,
         slip_energy=energy[1] if energy else float('nan'),
         slip_energy_time=float(energy[0] - thr_times[0]) / 1e9 if energy else float('nan'),
         peaks={name: float(np.max(np.abs(springs[:, rec.spring_names.index(name)])))
@@ -261,7 +270,7 @@ def report(paths, procs, duration):
     """Summarize each case from its recording and print it; return {case: LaunchSummary}."""
     summaries = {}
     print()
-    print(f'{"":18s} {"samples":>7s} {"engine min rad/s":>16s} {"stall":>6s} '
+    print(f'{"":18s} {"recorded ticks":>14s} {"engine min rad/s":>16s} {"stall":>6s} '
           f'{"clutch slips":>12s} {"sticks at":>9s} {"slip energy":>11s}  peak |torque| N*m: '
           + '  '.join(label for label, _ in PEAKS) + '   km/h')
     for name, _ in CASES:
@@ -271,7 +280,8 @@ def report(paths, procs, duration):
             print(f'{name:18s} no recording ({error}; exit code {procs[name].returncode})')
             continue
         summaries[name] = s
-        print(f'{name:18s} {s.samples:7d} {s.engine_min:7.1f} at {s.engine_min_time:4.2f} s '
+        print(f'{name:18s} {s.samples:6d} of {s.ticks:5d} {s.engine_min:7.1f} at '
+              f'{s.engine_min_time:4.2f} s '
               f'{s.stall_speed:6.1f} {s.slip_time:10.2f} s {s.stuck_from:7.2f} s '
               f'{s.slip_energy / 1e3:8.2f} kJ  '
               + '  '.join(f'{s.peaks.get(n, float("nan")):.1f}' for _, n in PEAKS)
@@ -281,8 +291,8 @@ def report(paths, procs, duration):
             print(f'{name}: the engine fell to {s.engine_min:.1f} rad/s, below its stall speed '
                   f'{s.stall_speed:g} rad/s')
     if summaries and all(s.engine_min >= s.stall_speed > 0 for s in summaries.values()):
-        print('the engine stayed above its stall speed in both (never backwards); the slip '
-              "energy is the node's count in its last /diagnostics")
+        print('the engine stayed above its stall speed in both, in every recorded tick (never '
+              "backwards); the slip energy is the node's count in its last /diagnostics")
     print(f'\n(the launch of config/{RUNUP}, {duration:g} s each, node exit codes '
           + ', '.join(f'{n}={p.returncode}' for n, p in procs.items()) + ')')
     return summaries

@@ -1,5 +1,5 @@
 """
-`drivetrain-sim demo` (what `make run` runs) --paper (the paper's run-up) is reproducible (docs/examples.md).
+`drivetrain-sim demo --paper` (the paper's run-up) is reproducible (docs/examples.md).
 
 The real command starts its two nodes three times over loopback DDS; the
 recordings are read back here with rosbags, independently of the demo's own
