@@ -40,6 +40,8 @@ def _topics(path):
     out = {}
     with open(path, 'rb') as stream:
         for schema, channel, message in make_reader(stream).iter_messages():
+            if schema.name not in types:        # drivetrain/state: not read here
+                continue
             out.setdefault(channel.topic, []).append(
                 deserialize_message(message.data, types[schema.name]))
     return out
