@@ -155,7 +155,10 @@ def run_once(duration=float('inf'), directory='runs', extra_args=(), view_files=
         rclpy.try_shutdown()
     summaries = report(paths, procs, duration)
     if view_files:
-        D._views(paths)
+        # A node recording's re-run does not take its driver/clutch and driver/gear yet:
+        # the scenario is the same drive offline.
+        D._views(paths, f'the same launch offline, another absorber:\n  drivetrain-sim '
+                        f'simulate config/{RUNUP} --set absorber.inertia=0.006')
     return summaries
 
 

@@ -244,7 +244,12 @@ def run_once(duration=20.0, directory='runs', extra_args=(), view_files=True,
     return summaries
 
 
-def _views(paths):
+#: The last line of the views' note: the same drive offline with another absorber.
+AGAIN = ('another absorber on the same drive:\n'
+         '  drivetrain-sim simulate FILE.mcap --set absorber.inertia=0.006')
+
+
+def _views(paths, again=AGAIN):
     from ..viz.view import view        # rerun: only when the views are written
     print('\nrecordings (MCAP, as rosbag2 writes them) and their rerun views (.rrd):')
     for name, path in paths.items():
@@ -258,8 +263,7 @@ def _views(paths):
             rrd = f'(no .rrd: {error})'
         print(f'  {name:18s} {path}\n  {"":18s} {rrd}')
     print('open: `rerun FILE.rrd` (or `rerun FILE.mcap`), Foxglove or `ros2 bag info FILE.mcap`'
-          ';\nwith a display `drivetrain-sim view FILE.mcap` opens the viewer; another absorber '
-          'on the same drive:\n  drivetrain-sim simulate FILE.mcap --set absorber.inertia=0.006')
+          ';\nwith a display `drivetrain-sim view FILE.mcap` opens the viewer; ' + again)
 
 
 def run(duration=20.0, directory='runs', extra_args=(), repeat=1, view_files=True):
