@@ -33,8 +33,8 @@ SUBCOMMANDS = (
      'to a running node'),
     ('view', 'show a recording in rerun with the live blueprint, its envelope, dynamic '
      'factor and order view; saves an .rrd where there is no display'),
-    ('demo', 'what `make run` runs: two drivetrain_node processes (with and without the '
-     'absorber) on a throttle run-up'),
+    ('demo', 'what `make run` runs: two drivetrain_node processes (with and without an '
+     'absorber) on a launch from standstill, or --paper: the paper\'s run-up'),
     ('sweep', 'many designs over many drives (scenarios, recordings) to a Parquet '
      'table, locally or on a Dask cluster'),
     ('info', "a recording's parameters, duration, message counts and peaks"),
