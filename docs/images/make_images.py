@@ -19,6 +19,14 @@ car, throttle 0.3 -> 0.8 over 20 s, through the shaft resonance), then:
 - orders.png: the order map and the Campbell diagram side by side, with the
   envelope and the dynamic factor, from the same .rrd as view_runup.png.
 
+- launch_view.png: ``drivetrain-sim simulate config/scenario_runup.yaml`` (the
+  shipped run-up, a launch from standstill of the launch car with its spring
+  absorber, what ``make run`` drives live) in ``drivetrain-sim view``'s view of
+  a described drivetrain: every inertia's speed and spring's torque by name,
+  the machine picture, the order views and the summary.
+
+``--only paper`` or ``--only launch`` renders one part alone.
+
 Each .rrd is opened by the rerun viewer (the rerun-cli binary, on a private
 Xvfb display and a loopback port) with --screenshot-to, then scaled down.
 """
@@ -118,13 +126,47 @@ def orders_blueprint(path):
     bp.save(viz.APPLICATION_ID, str(path))
 
 
+def launch_image(work, display):
+    """Write launch_view.png: the shipped run-up (the launch), as `view` shows a chain."""
+    mcap = work / 'launch.mcap'
+    subprocess.run([str(Path(sys.executable).with_name('drivetrain-sim')), 'simulate',
+                    str(ROOT / 'config' / 'scenario_runup.yaml'), '--out', str(mcap),
+                    '--no-progress', '--force'], check=True, timeout=300, cwd=ROOT)
+    rrd = work / 'launch.rrd'
+    print(view.view(mcap, save=rrd).message)
+    # view's own layout, its side and time panels collapsed, the time at the end.
+    import rerun.blueprint as rrb
+    from drivetrain_sim.files.chain_recording import read_chain
+    from drivetrain_sim.viz import chain_view
+    layout = chain_view.blueprint(read_chain(mcap)).root_container
+    rbl = work / 'launch.rbl'
+    rrb.Blueprint(layout, rrb.TimePanel(timeline=viz.SIM_TIME, play_state='following',
+                                        state='collapsed'),
+                  collapse_panels=True).save(viz.APPLICATION_ID, str(rbl))
+    screenshot(rrd, HERE / 'launch_view.png', display, blueprint_file=rbl)
+
+
 def main(argv=None):
     """Simulate, convert, screenshot."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     parser.add_argument('--keep', help='keep the MCAP and .rrd files in this directory')
+    parser.add_argument('--only', choices=('paper', 'launch'),
+                        help='render only the paper run-up\'s pictures or the launch\'s')
     args = parser.parse_args(argv)
     work = Path(args.keep or tempfile.mkdtemp(prefix='drivetrain-images-'))
     work.mkdir(parents=True, exist_ok=True)
+    if args.only == 'launch':
+        xvfb = subprocess.Popen(['Xvfb', ':91', '-screen', '0', '3840x2400x24', '-nolisten',
+                                 'tcp'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            time.sleep(1.0)
+            launch_image(work, ':91')
+        finally:
+            xvfb.terminate()
+            xvfb.wait(10)
+        if not args.keep:
+            shutil.rmtree(work, ignore_errors=True)
+        return
     mcap = work / 'runup.mcap'
     subprocess.run([str(Path(sys.executable).with_name('drivetrain-sim')), 'simulate',
                     str(ROOT / 'config' / 'scenario_runup_paper.yaml'), '--out', str(mcap),
@@ -150,6 +192,8 @@ def main(argv=None):
         rbl = work / 'orders.rbl'
         orders_blueprint(rbl)
         screenshot(full, HERE / 'orders.png', ':91', size='1600x1000', blueprint_file=rbl)
+        if args.only is None:
+            launch_image(work, ':91')
     finally:
         xvfb.terminate()
         xvfb.wait(10)
