@@ -74,7 +74,9 @@ def test_the_launch_demo_keeps_the_engine_above_its_stall_speed(tmp_path):
         names = ramp[0][1]
         engine = np.array([v[names.index('engine')] for _, _, v in ramp])
         assert engine.min() >= stall and engine.min() > 0.0, (case, engine.min())
-        assert abs(engine[0] - 84.0) < 1.0          # idling at the start
+        # Idling at the start: order 2's 20 N·m at 168 rad/s on the crank's 0.14 kg·m²
+        # swings it by about ±1 rad/s, with the dual-mass flywheel's mode on top.
+        assert abs(engine[0] - 84.0) < 3.0
         slip = np.array([v[names.index(a)] - v[names.index(b)] for _, _, v in ramp])
         assert slip[0] > 80.0 and np.all(slip[-500:] == 0.0)   # slipping, then stuck
         # The Coulomb clutch's work: e·capacity·|w| over the ticks, e the pedal in effect.
@@ -95,3 +97,24 @@ def test_the_launch_demo_keeps_the_engine_above_its_stall_speed(tmp_path):
             print(f'\n{case}: ticks of the slip dropped by the recorder: energy not compared')
         print(f'\n{case}: engine min {engine.min():.1f} rad/s, slip energy printed '
               f'{printed:.0f} J, rebuilt {rebuilt:.0f} J')
+
+
+def test_the_shipped_run_up_offline_keeps_the_engine_above_its_stall_speed(tmp_path):
+    """config/scenario_runup.yaml through `simulate`, with its absorber and without."""
+    import json
+    from drivetrain_sim.files import scenario
+    run = scenario.load('config/scenario_runup.yaml')
+    stall = run.parameters['engine.stall_speed']
+    assert stall == 50.0 and run.clutch[0] == 0.0 and set(run.gear) == {1}
+    for k, model in enumerate(('config/drivetrain_rwd_launch_absorber.yaml',
+                               'config/drivetrain_rwd_launch.yaml')):
+        done = subprocess.run(
+            [sys.executable, '-m', 'drivetrain_sim.cli.main', 'simulate',
+             'config/scenario_runup.yaml', '--set', f'model.file={model}',
+             '--out', str(tmp_path / f'{k}.mcap'), '--json'],
+            capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        summary = json.loads(done.stdout)['summary']
+        low, high = summary['engine_speed_range']
+        assert low >= stall and high > 400.0, (model, low, high)   # ran up in first
+        assert summary['clutch']['first_stuck'] is not None
