@@ -275,6 +275,10 @@ def drive(scenario, assignments=(), changes=()):
     return start, sim, _joined(parts), inputs, done
 
 
+#: An engagement at or below this counts as released where a scenario changes gear.
+RELEASED = 1e-9
+
+
 def _driver_inputs(scenario, starts, sim):
     """Return the clutch and gear of each tick for HybridSimulator.drive (checked)."""
     if not (scenario.clutch or scenario.gear):
@@ -295,7 +299,9 @@ def _driver_inputs(scenario, starts, sim):
         engaged = clutch if clutch is not None else np.full(len(gear), sim.fine.clutches[
             0].engagement if sim.fine.clutches else 0.0)
         changes = np.flatnonzero(np.diff(gear)) + 1
-        wrong = [k for k in changes if engaged[k] > 0.0]
+        # A ramp from 0 leaves ~1e-16 at a tick just past its knot (the tick times are
+        # k·period in floating point): that is a released pedal, not a slipping clutch.
+        wrong = [k for k in changes if engaged[k] > RELEASED]
         if wrong:
             raise UserError(f'gear {gear[wrong[0] - 1]} to {gear[wrong[0]]} at '
                             f'{starts[wrong[0]]:g} s with the clutch engaged '
