@@ -126,6 +126,11 @@ class Layout:
         raw = out.view(np.uint8).reshape(count, self.size)
         raw[:] = np.frombuffer(self.template, dtype=np.uint8)
         for name, column in columns.items():
+            column = np.asarray(column)
+            target = out[name].shape
+            # A one-name array field is a number a row: (count, 1) columns fit it.
+            if column.ndim and column.shape != target and column.size == np.prod(target):
+                column = column.reshape(target)
             out[name] = column
         return raw
 
