@@ -8,7 +8,7 @@ from drivetrain_sim.files import cdr_encode
 
 
 def test_one_name_columns_of_shape_count_by_one_are_its_numbers():
-    """rclpy's own deserializer reads back each row's number, and the name."""
+    """Read back each row's number and the name with rclpy's own deserializer."""
     n = 5
     torque = np.linspace(-3.5, 7.25, n).reshape(n, 1)
     twist = np.arange(n, dtype=float).reshape(n, 1) * 1e-3
