@@ -134,6 +134,14 @@ class ChainRuntime:
                                      'set it at start (--ros-args -p or a params file)')
         values = dict(self.values)
         values.update(P.check_values(changes, self.specs))
+        for box in (e for e in self.base.couplings if e.KIND == 'gearbox'):
+            if values.get(f'{box.name}.gear') == 0 and changes.get(f'{box.name}.gear') == 0:
+                # Neutral parts the chain in two, which the checks of a parameter set
+                # (the natural frequencies of one connected chain) cannot take.
+                raise ParameterError(
+                    f'{box.name}.gear = 0 (neutral) is not allowed as a parameter: it parts '
+                    f'the drivetrain at {box.name}; select neutral with driver/gear 0 (the '
+                    f'clutch released), or give a gear 1 to {len(box.ratios)}')
         return values, build_chain(self.base, values)
 
     def apply(self, changes: dict) -> None:
@@ -208,21 +216,63 @@ class ChainRuntime:
         self._observe_swings(out)
         return Cycle(out, source, changed, False)
 
-    def drive(self, steps, throttle, torque):
+    def drive(self, steps, throttle, torque, clutch=None, gear=None):
         """
         Run cycles of held inputs (ChainSimulator.drive) until the first non-finite one.
 
         As Runtime.drive, so offline.drive re-runs a node's recording of a
         chain by the node's rule: (ChainOutputs of the good cycles, cycles
-        run, fault); after a non-finite cycle the run is reset.
+        run, fault); after a non-finite cycle the run is reset. clutch,
+        gear: the engagement and gear of each cycle (driver_schedule), or None.
         """
-        out, done = self.chain.drive(steps, throttle, torque, self.components.engine_map)
+        driver = {k: v for k, v in (('clutch', clutch), ('gear', gear)) if v is not None}
+        out, done = self.chain.drive(steps, throttle, torque, self.components.engine_map,
+                                     **driver)
         if self.chain.is_finite():
             self._observe(out)
             return out, done, False
         self.faults += 1
         self.reset()
         return _head(out, max(0, done - 1)), done, True
+
+    def driver_schedule(self, ticks, cutoffs, times, topics, values):
+        """
+        Offer driver inputs tick by tick as the node does; return the columns of each tick.
+
+        The node offers what arrived before a tick (time < its cutoff) against
+        the engagement in force then, and puts in force at the tick t the
+        latest fresh engagement (else clutch.engagement) and the latest gear
+        (_apply_driver). Returns ({'clutch': engagements, 'gear': gears} of
+        the ticks, None where the chain has neither, accepted, reasons) for
+        drive(); the driver's state moves on as the node's.
+        """
+        d = self.driver
+        described = self.chain.description
+        engaged = (described.element(d.clutch.name).engagement
+                   if d.clutch is not None else 0.0)
+        gear = described.element(d.gearbox.name).gear if d.gearbox is not None else 0
+        n = len(ticks)
+        clutch, gears = np.empty(n), np.empty(n, dtype=np.int64)
+        accepted, reasons = np.ones(len(times), dtype=bool), [''] * len(times)
+        i = 0
+        for k in range(n):
+            while i < len(times) and times[i] < cutoffs[k]:
+                value = values[i].item() if isinstance(values[i], np.generic) else values[i]
+                if topics[i] == GEAR and isinstance(value, float) and value.is_integer():
+                    value = int(value)      # as the node's Int32 (a refusal names 9, not 9.0)
+                try:
+                    d.offer(topics[i], value, float(times[i]), engaged)
+                except ParameterError as error:
+                    accepted[i], reasons[i] = False, str(error)
+                i += 1
+            if d.clutch is not None:
+                engaged = d.engagement_at(float(ticks[k]),
+                                          self.values[f'{d.clutch.name}.engagement'])
+            clutch[k] = engaged
+            gears[k] = d.gear if d.gear is not None else gear
+        columns = {'clutch': clutch if d.clutch is not None else None,
+                   'gear': gears if d.gearbox is not None else None}
+        return columns, accepted, reasons
 
     #: A schedule's throttle with stale ticks idling under a governor: the Runtime's rule.
     governed = Runtime.governed

@@ -105,11 +105,40 @@ def ticks_of(duration: float, period: float) -> list[float]:
     return [k * period for k in range(1, round(duration / period) + 1)]
 
 
-def _run(runtime, times, steps, throttle, torque, sink):
-    """Run ticks through the kernel; a non-finite tick is reset (Runtime.drive) and skipped."""
+def _drivers(runtime, topics):
+    """
+    Return (mask of the engine inputs, mask of the driver inputs or None) among topics.
+
+    None where the runtime takes no driver inputs (the paper's car, a chain
+    without a clutch or a gearbox): every input is the engine's then.
+    """
+    taken = runtime.driver.topics() if hasattr(runtime, 'driver_schedule') else ()
+    if not taken:
+        return np.ones(len(topics), dtype=bool), None
+    driver = np.isin(topics.astype(str), list(taken)) if len(topics) else \
+        np.zeros(0, dtype=bool)
+    return ~driver, driver
+
+
+def _merged(engine, accepted, reasons, taken, why):
+    """Return the accepted flags and reasons of all inputs from the engine's and the driver's."""
+    flags = np.empty(len(engine), dtype=bool)
+    flags[engine], flags[~engine] = accepted, taken
+    parts, words = iter(reasons), iter(why)
+    return flags, [next(parts) if e else next(words) for e in engine.tolist()]
+
+
+def _run(runtime, times, steps, throttle, torque, sink, columns=None):
+    """
+    Run ticks through the kernel; a non-finite tick is reset (Runtime.drive) and skipped.
+
+    columns: the driver's clutch and gear of each tick ({} or None: none).
+    """
+    columns = {k: v for k, v in (columns or {}).items() if v is not None}
     start = 0
     while start < len(times):
-        out, done, _ = runtime.drive(steps[start:], throttle[start:], torque[start:])
+        out, done, _ = runtime.drive(steps[start:], throttle[start:], torque[start:],
+                                     **{k: v[start:] for k, v in columns.items()})
         if len(out.time):
             sink.on_outputs(times[start:start + len(out.time)], out)
         start += done
@@ -222,9 +251,17 @@ def drive(runtime, ticks, events, sink, progress=None):
         if m > k:
             cutoffs = ticks[k:m] - half
             q = j + int(np.searchsorted(in_times[j:end], cutoffs[-1], side='left'))
+            engine, driver = _drivers(runtime, in_topics[j:q])
             throttle, torque, accepted, reasons = runtime.inputs.schedule(
-                ticks[k:m], cutoffs, in_times[j:q], in_topics[j:q], in_values[j:q],
-                runtime.values['engine.mean_torque'])
+                ticks[k:m], cutoffs, in_times[j:q][engine], in_topics[j:q][engine],
+                in_values[j:q][engine], runtime.values['engine.mean_torque'])
+            columns = {}
+            if driver is not None:
+                # A chain's clutch and gear inputs: the node's rule tick by tick.
+                columns, taken, why = runtime.driver_schedule(
+                    ticks[k:m], cutoffs, in_times[j:q][driver], in_topics[j:q][driver],
+                    in_values[j:q][driver])
+                accepted, reasons = _merged(engine, accepted, reasons, taken, why)
             throttle = runtime.governed(throttle, runtime.inputs.stale_ticks)
             arbiter = runtime.inputs
             sink.on_inputs_in_effect(ticks[k:m], arbiter.schedule_sources, torque, throttle,
@@ -232,7 +269,8 @@ def drive(runtime, ticks, events, sink, progress=None):
             applied += int(accepted.sum())
             refused += int((~accepted).sum())
             _report(sink, in_times[j:q], in_topics[j:q], in_values[j:q], accepted, reasons)
-            _run(runtime, ticks[k:m], _steps(runtime, ticks[k:m]), throttle, torque, sink)
+            _run(runtime, ticks[k:m], _steps(runtime, ticks[k:m]), throttle, torque, sink,
+                 columns)
             j, k = q, m
             if progress is not None:
                 progress(k, total)

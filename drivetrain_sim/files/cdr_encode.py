@@ -156,6 +156,13 @@ def float64_layout():
     return Layout(_HEADER + body.data, body.padding, {'data': (offset, np.dtype('f8'), 1)})
 
 
+def int32_layout():
+    """std_msgs/msg/Int32: data."""
+    body = _Body()
+    offset = body.hole(4)
+    return Layout(_HEADER + body.data, body.padding, {'data': (offset, np.dtype('i4'), 1)})
+
+
 def clock_layout():
     """rosgraph_msgs/msg/Clock: clock (sec, nanosec)."""
     body = _Body()

@@ -7,16 +7,19 @@ external torque) and drivetrain/spring_torques with every spring by its
 element's name (twist, twist rate, torque), one message each a tick, and the
 input topics (engine/throttle, engine/torque): one a tick from simulate, as
 they arrived from the node (stamped with the tick before: they drive the
-next). Decoding is
-rosbags' (the file's own schemas), as files.recording does: no ROS. No ROS imports.
+next), and the driver's driver/clutch (Float64) and driver/gear (Int32) where
+the node took them (a chain with a clutch or a gearbox), as they arrived.
+Decoding is rosbags' (the file's own schemas), as files.recording does: no
+ROS. No ROS imports.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .recording import _open, start_values, read_records
 from ..core.errors import UserError
+from ..core.driver_inputs import CLUTCH, GEAR
 from ..core.inputs import THROTTLE, TORQUE
 
 JOINT_STATES = 'drivetrain/joint_states'
@@ -43,6 +46,7 @@ class ChainRun:
     input_topic: str        # inputs.THROTTLE or inputs.TORQUE (throttle when both)
     inputs: np.ndarray      # the input_topic's value each tick ran on (NaN before any)
     received: dict          # {topic: (stamps ns int64, values)} of every input topic
+    driver: dict = field(default_factory=dict)  # the same of driver/clutch, driver/gear
 
     @property
     def time(self):
@@ -107,6 +111,8 @@ def read_chain(path, namespace=None) -> ChainRun:
         spring_stamps, spring_names, twists, rates, torques = _rows(reader,
                                                                     by_topic[needed[0]])
         received = {topic[len(ns) + 1:]: _scalars(reader, by_topic[topic]) for topic in inputs}
+        driver = {topic: _scalars(reader, by_topic[f'{ns}/{topic}']) for topic in (CLUTCH, GEAR)
+                  if f'{ns}/{topic}' in by_topic}
     if not np.array_equal(stamps, spring_stamps):
         raise UserError(f'{path}: joint_states ({stamps.size}) and spring_torques '
                         f'({spring_stamps.size}) are not one message each a tick')
@@ -115,16 +121,22 @@ def read_chain(path, namespace=None) -> ChainRun:
                     names=names, angles=angles, speeds=speeds, efforts=efforts,
                     spring_names=spring_names, twists=twists, twist_rates=rates,
                     torques=torques, input_topic=topic,
-                    inputs=_held(stamps, *received[topic]), received=received)
+                    inputs=_held(stamps, *received[topic]), received=received,
+                    driver=driver)
 
 
 def _scalars(reader, connection):
-    """Return (log times ns, values) of a Float64 topic: this package logs at the stamp."""
+    """
+    Return (log times ns, values) of a Float64 or Int32 topic: this package logs at the stamp.
+
+    An Int32's values stay whole numbers (int64), a Float64's are floats.
+    """
     times, values = [], []
     for _, log_time, raw in reader.messages(connections=[connection]):
         times.append(log_time)
-        values.append(reader.deserialize(raw, 'std_msgs/msg/Float64').data)
-    return np.array(times, dtype=np.int64), np.array(values, dtype=float)
+        values.append(reader.deserialize(raw, connection.msgtype).data)
+    whole = connection.msgtype == 'std_msgs/msg/Int32'
+    return np.array(times, dtype=np.int64), np.array(values, dtype=np.int64 if whole else float)
 
 
 def _held(stamps, times, values):

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..core import parameters as P
 from ..core.hybrid import HybridSimulator, simulator_for
+from ..core.driver_inputs import GEAR
 from ..core.errors import UserError
 from ..core.inputs import THROTTLE
 from ..core.loads import ConstantTorque, ThrottleTorque
@@ -133,7 +134,7 @@ def _node_recording(run, description, specs, parameters, changes, assignments):
     overrides = P.check_values(dict(parse_assignment(a) for a in assignments), specs)
     epoch = _epoch(run)
     events = [Inputs(topic, (stamps - epoch) / 1e9, values)
-              for topic, (stamps, values) in run.received.items()]
+              for topic, (stamps, values) in {**run.received, **run.driver}.items()]
     events += [Event(t, PARAMETERS, '', change)
                for t, change in _kept(changes, specs, overrides, epoch)]
     runtime = ChainRuntime(description, dict(parameters, **overrides))
@@ -368,17 +369,20 @@ def _rerun_node(source, node, out, namespace, recorded, assignments):
             raise UserError(f"cannot write the output: {status['error']}")
         topics, datas = _messages(runtime.chain, outputs, None, None, ns, values, node.epoch_ns,
                                   _in_effect(collect.effect, outputs, runtime))
-        float64 = cdr_encode.float64_layout()
         for topic, type_name in topics:
             recorder.add_topic(topic, type_name)
         stamps = node.epoch_ns + np.round(np.asarray(outputs.time) * 1e9).astype(np.int64)
         recorder.write_block([t for t, _ in topics], stamps, datas)
         for topic, (times, numbers) in collect.inputs.items():
-            recorder.add_topic(f'{ns}/{topic}', 'std_msgs/msg/Float64')
+            # driver/gear is an Int32 as the node takes it; the rest Float64.
+            whole = topic == GEAR
+            layout = cdr_encode.int32_layout() if whole else cdr_encode.float64_layout()
+            recorder.add_topic(f'{ns}/{topic}',
+                               'std_msgs/msg/Int32' if whole else 'std_msgs/msg/Float64')
             times, numbers = np.concatenate(times), np.concatenate(numbers)
             recorder.write_block([f'{ns}/{topic}'],
                                  node.epoch_ns + np.round(times * 1e9).astype(np.int64),
-                                 [float64.encode_many(len(times), data=numbers)])
+                                 [layout.encode_many(len(times), data=numbers)])
         for time, change in collect.changes:
             recorder.parameter_change(change, node.epoch_ns + round(time * 1e9))
     finally:
