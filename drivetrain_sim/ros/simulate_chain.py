@@ -20,7 +20,7 @@ message a tick on the node's topics:
   drivetrain/clutch_slip_energy (Float64): the first clutch's slip energy
   dissipated since the start, J;
 - the input topic, as received; driver/clutch (Float64, the engagement)
-  where the scenario gives it.
+  and driver/gear (Int32) where the scenario gives them, one a tick.
 
 The recording's parameters hold model.description (the description's text)
 and the element quantities, so `analyze --config REC.mcap` needs no other
@@ -31,8 +31,9 @@ first tick, and the inertia or spring, where the re-run departs from it.
 A recording of the node running a chain (or of such a re-run) is re-run as
 ros/simulate.py re-runs the paper car's: a core.chain_runtime.ChainRuntime
 driven by core.offline.drive through the recorded ticks, its inputs as they
-arrived and its live parameter changes at their stamps, each acting from
-the first tick after it (lockstep: bit for bit, tested); the re-run's file
+arrived (driver/clutch and driver/gear among them, taken by the node's
+rule: ChainRuntime.driver_schedule) and its live parameter changes at their
+stamps, each acting from the first tick after it (lockstep: bit for bit, tested); the re-run's file
 holds the inputs and changes as taken. A recorded change of a parameter
 given with --set is skipped, as for the paper's car.
 """
@@ -44,7 +45,7 @@ import numpy as np
 
 from ..core import parameters as P
 from ..core.hybrid import HybridSimulator, simulator_for
-from ..core.driver_inputs import GEAR
+from ..core.driver_inputs import CLUTCH, GEAR
 from ..core.errors import UserError
 from ..core.inputs import THROTTLE
 from ..core.loads import ConstantTorque, ThrottleTorque
@@ -119,9 +120,13 @@ def from_recording(path, assignments=(), namespace=None):
         return _node_recording(run, description, specs, parameters, changes,
                                assignments), run
     parameters['timing.duration'] = float(period * time.size)
+    # The clutch and gear of each tick, where simulate wrote them (one a tick, at it).
+    driver = {topic: tuple(values.tolist()) for topic, (stamps, values) in run.driver.items()
+              if np.array_equal(stamps, run.stamps)}
     scenario = Scenario(duration=float(period * time.size),
                         times=tuple(period * np.arange(time.size)), topic=run.input_topic,
-                        values=tuple(run.inputs), interpolation='step', parameters=parameters)
+                        values=tuple(run.inputs), interpolation='step', parameters=parameters,
+                        clutch=driver.get(CLUTCH, ()), gear=driver.get(GEAR, ()))
     overrides = {parse_assignment(a)[0] for a in assignments}
     kept = _kept(changes, specs, overrides, _epoch(run))
     return (RecordedScenario(scenario, kept) if kept else scenario), run
@@ -470,7 +475,7 @@ def _messages(sim, outputs, input_topic, inputs, ns, values, epoch_ns=0, effect=
     tick it drives (so it is a period old); a throttle's Mg is the engine
     map at the tick's engine speed. No input topic (input_topic None) is
     written where the caller writes the inputs as they arrived. driver: a
-    scenario's clutch column (and gear), written as driver/clutch.
+    scenario's clutch column (and gear), written as driver/clutch (and driver/gear).
     """
     a = sim.assembly
     driver = driver or {}
@@ -508,10 +513,15 @@ def _messages(sim, outputs, input_topic, inputs, ns, values, epoch_ns=0, effect=
             effort=outputs.clutch_torque.reshape(shape)))
         topics.append((f'{ns}/drivetrain/clutch_slip_energy', 'std_msgs/msg/Float64'))
         datas.append(float64.encode_many(n, data=outputs.slip_energy[:, 0]))
-    for topic, column in (('driver/clutch', driver.get('clutch')),):
+    for topic, column in ((CLUTCH, driver.get('clutch')), (GEAR, driver.get('gear'))):
         if column is not None:
-            topics.append((f'{ns}/{topic}', 'std_msgs/msg/Float64'))
-            datas.append(float64.encode_many(n, data=np.asarray(column[:n], float)))
+            # The node's types: the engagement a Float64, the gear an Int32.
+            whole = topic == GEAR
+            topics.append((f'{ns}/{topic}',
+                           'std_msgs/msg/Int32' if whole else 'std_msgs/msg/Float64'))
+            layout = cdr_encode.int32_layout() if whole else float64
+            datas.append(layout.encode_many(
+                n, data=np.asarray(column[:n], np.int32 if whole else float)))
     if input_topic is not None:
         topics.append((f'{ns}/{input_topic}', 'std_msgs/msg/Float64'))
         datas.append(float64.encode_many(n, data=np.asarray(inputs, float)))
