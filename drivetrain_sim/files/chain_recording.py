@@ -8,7 +8,9 @@ element's name (twist, twist rate, torque), one message each a tick, and the
 input topics (engine/throttle, engine/torque): one a tick from simulate, as
 they arrived from the node (stamped with the tick before: they drive the
 next), and the driver's driver/clutch (Float64) and driver/gear (Int32) where
-the node took them (a chain with a clutch or a gearbox), as they arrived.
+the node took them (a chain with a clutch or a gearbox), as they arrived;
+drivetrain/state (DrivetrainState, docs/interface.md) where the recording
+has it: the vehicle speed and the input in effect of each tick.
 Decoding is rosbags' (the file's own schemas), as files.recording does: no
 ROS. No ROS imports.
 """
@@ -24,6 +26,10 @@ from ..core.inputs import THROTTLE, TORQUE
 
 JOINT_STATES = 'drivetrain/joint_states'
 SPRING_TORQUES = 'drivetrain/spring_torques'
+STATE = 'drivetrain/state'
+#: The fields of drivetrain/state a ChainRun keeps a column of, by tick.
+STATE_FIELDS = ('engine_torque', 'load_torque', 'vehicle_speed', 'input_source',
+                'mean_torque', 'throttle', 'input_age')
 _NS = 1_000_000_000
 
 
@@ -47,6 +53,9 @@ class ChainRun:
     inputs: np.ndarray      # the input_topic's value each tick ran on (NaN before any)
     received: dict          # {topic: (stamps ns int64, values)} of every input topic
     driver: dict = field(default_factory=dict)  # the same of driver/clutch, driver/gear
+    #: {STATE_FIELDS name: a value a tick} from drivetrain/state ({} without it; NaN at a
+    #: tick it has no message of): N·m, m/s, the SOURCE_* number, the pedal, s.
+    state: dict = field(default_factory=dict)
 
     @property
     def time(self):
@@ -113,6 +122,8 @@ def read_chain(path, namespace=None) -> ChainRun:
         received = {topic[len(ns) + 1:]: _scalars(reader, by_topic[topic]) for topic in inputs}
         driver = {topic: _scalars(reader, by_topic[f'{ns}/{topic}']) for topic in (CLUTCH, GEAR)
                   if f'{ns}/{topic}' in by_topic}
+        state = (_state(reader, by_topic[f'{ns}/{STATE}'], stamps)
+                 if f'{ns}/{STATE}' in by_topic else {})
     if not np.array_equal(stamps, spring_stamps):
         raise UserError(f'{path}: joint_states ({stamps.size}) and spring_torques '
                         f'({spring_stamps.size}) are not one message each a tick')
@@ -122,7 +133,21 @@ def read_chain(path, namespace=None) -> ChainRun:
                     spring_names=spring_names, twists=twists, twist_rates=rates,
                     torques=torques, input_topic=topic,
                     inputs=_held(stamps, *received[topic]), received=received,
-                    driver=driver)
+                    driver=driver, state=state)
+
+
+def _state(reader, connection, stamps):
+    """Return {field: a value a tick} of drivetrain/state, matched to the ticks by stamp."""
+    rows = {}
+    for _, _, raw in reader.messages(connections=[connection]):
+        msg = reader.deserialize(raw, connection.msgtype)
+        rows[msg.header.stamp.sec * _NS + msg.header.stamp.nanosec] = [
+            float(getattr(msg, name)) for name in STATE_FIELDS]
+    if not rows:
+        return {}
+    block = np.array([rows.get(int(t), [np.nan] * len(STATE_FIELDS)) for t in stamps],
+                     dtype=float).reshape(len(stamps), len(STATE_FIELDS))
+    return {name: block[:, k] for k, name in enumerate(STATE_FIELDS)}
 
 
 def _scalars(reader, connection):

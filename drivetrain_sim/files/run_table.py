@@ -82,6 +82,13 @@ def table(run):
 INERTIA_COLUMNS = (('angle_rad', 'rad'), ('speed_rad_s', 'rad/s'),
                    ('external_torque_nm', 'N*m'))
 SPRING_COLUMNS = (('twist_rad', 'rad'), ('twist_rate_rad_s', 'rad/s'), ('torque_nm', 'N*m'))
+#: A described drivetrain's columns from drivetrain/state: (column, ChainRun.state key,
+#: unit); the engine and load torque are already the inertias' external torques.
+STATE_COLUMNS = (('vehicle_speed_m_s', 'vehicle_speed', 'm/s'),
+                 ('mean_torque_nm', 'mean_torque', 'N*m'),
+                 ('throttle_in_effect', 'throttle', ''),
+                 ('input_source', 'input_source', ''),
+                 ('input_age_s', 'input_age', 's'))
 
 
 def chain_table(run):
@@ -93,7 +100,8 @@ def chain_table(run):
     engine's inertia, minus the road load on the load's, else 0) of every
     inertia, engine to road; NAME_twist_rad, NAME_twist_rate_rad_s and
     NAME_torque_nm of every spring; the input of each tick (throttle_input,
-    or torque_input_nm).
+    or torque_input_nm); where the recording has drivetrain/state, its
+    vehicle speed and input in effect (STATE_COLUMNS, as table()'s).
     """
     if not run.stamps.size:
         raise ValueError(f'{run.path}: no drivetrain/joint_states samples to export')
@@ -112,4 +120,8 @@ def chain_table(run):
     throttle = run.input_topic.endswith('throttle')
     column = 'throttle_input' if throttle else 'torque_input_nm'
     columns[column], units[column] = np.asarray(run.inputs, dtype=float), '' if throttle else 'N*m'
+    for column, name, unit in STATE_COLUMNS if run.state else ():
+        if column in columns:
+            raise ValueError(f'{run.path}: two columns named {column}')
+        columns[column], units[column] = np.asarray(run.state[name], dtype=float), unit
     return Table(columns, units)

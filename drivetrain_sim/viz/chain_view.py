@@ -50,8 +50,14 @@ def _input_path(run):
     return 'input/throttle' if run.input_topic.endswith('throttle') else 'input/torque'
 
 
+def _input_paths(run):
+    """Return the input series of a ChainRun: its input, and Mg in effect where recorded."""
+    return [_input_path(run)] + (['input/mean_torque'] if run.state else [])
+
+
 #: (entity path, legend name, unit) of the inputs a chain's view can show.
-INPUTS = {'input/throttle': ('throttle', '1'), 'input/torque': ('torque input', 'N·m')}
+INPUTS = {'input/throttle': ('throttle', '1'), 'input/torque': ('torque input', 'N·m'),
+          'input/mean_torque': ('Mg in effect (drivetrain/state)', 'N·m')}
 
 
 def views(names, spring_names, inputs, window=None):
@@ -89,7 +95,7 @@ def _machine(run):
 
 def blueprint(run):
     """Return the offline blueprint of a ChainRun: its machine, views, orders and summary."""
-    left, right = views(run.names, run.spring_names, [_input_path(run)])
+    left, right = views(run.names, run.spring_names, _input_paths(run))
     left = rrb.Vertical(machine_view(_machine(run)), left, row_shares=[1.0, 2.0])
     right.append(rrb.Tabs(
         rrb.Spatial2DView(origin='/' + viz.ORDER_MAP,
@@ -180,10 +186,12 @@ def log_groups(recording, times, names, spring_names, blocks):
 def log_chain(recording, run):
     """Log a files.chain_recording.ChainRun to `recording`; return the values sent."""
     t = run.time
-    log_styles(recording, run.names, run.spring_names, [_input_path(run)])
+    log_styles(recording, run.names, run.spring_names, _input_paths(run))
     sent = log_groups(recording, t, run.names, run.spring_names,
                       {field: getattr(run, field) for _, _, field, _ in GROUPS})
     sent += viz.log_series(recording, _input_path(run), t, run.inputs)
+    if run.state:
+        sent += viz.log_series(recording, 'input/mean_torque', t, run.state['mean_torque'])
     Schematic(machine=_machine(run)).log_angles(recording, t, run.angles.T)
     orders = orders_of(run)
     if orders is not None:
