@@ -72,7 +72,14 @@ a subprocess; this process listens and drives it.
    long a control call (pause, step) waits for the node's executor thread
    while the loop runs; goal: fast mode's p99 <= the realtime node's + 5 ms,
    none unanswered. --rig runs part 5 alone; --smoke runs its baseline, the
-   flood and the calls for 1 s each (test_benchmarks.py).
+   flood and the calls for 1 s each (test_benchmarks.py), and part 6 of the
+   launch and the pendulum car for 2.5 s (real time) and 3 simulated s (fast).
+6  Described cars (CHAIN_CARS: the RWD car, the launch car with its clutch in
+   and in fourth gear, the pendulum car): each in real time at 1 kHz with
+   recording for 20 s (8 s with --quick) after 2 s, orders off (the latency
+   match), its period p99 against the floor beside it (goal <= 1.5x); and in
+   fast mode with recording over 120 simulated s (30 s), orders on (goal >=
+   10 simulated s per wall s). --chain runs part 6 alone.
 
 When a goal of part 2 or 3 is missed (not with --quick unless --profile;
 never with --no-profile), the node runs once more in-process
@@ -1783,6 +1790,9 @@ def main(argv=None):
         goals = goal_lines(out, floor, runs, on_alone, fast, memory, args.quick)
         rig_seconds = 4.0 if args.quick else 15.0
         rig_goals = rig_lines(out, rig_part(rig_seconds, directory), rig_seconds, False)
+        rig_goals += chain_lines(out, chain_part(8.0 if args.quick else 20.0,
+                                                 30.0 if args.quick else 120.0, warmup,
+                                                 directory))
         results = _results.Results('bench_node', 'quick' if args.quick else 'full')
         record(results, goals + rig_goals)
         missed = not all(ok for text, ok in goals if ok is not None
@@ -1811,15 +1821,62 @@ def record(results, goals):
         results.goal(goal, ok, measured)
 
 
-#: The shipped rear-wheel-drive car; its orders off in real time, so that
-#: joint_states' effort[0] is the engine/torque step (the latency match).
-CHAIN_PARAMS = ['model.file:=' + os.path.join(REPO, 'config', 'drivetrain_rwd.yaml')]
+#: Part 6's described cars: (label, config file, parameters of both runs). The launch
+#: car runs with its clutch in and fourth gear (released, its engine would race alone;
+#: in first, the torque steps would take it past any engine speed in 20 s).
+CHAIN_CARS = (('RWD car', 'drivetrain_rwd.yaml', []),
+              ('launch car', 'drivetrain_rwd_launch.yaml',
+               ['clutch.engagement:=1.0', 'gearbox.gear:=4']),
+              ('pendulum car', 'drivetrain_rwd_pendulum.yaml', []))
+#: In real time the orders are off, so that joint_states' effort[0] is the engine/torque
+#: step (the latency match); fast mode keeps them (the pendulum swings, the lash rattles).
 CHAIN_QUIET = [f'order_{k}.{q}:=0.0' for k in (1, 2, 4, 6)
                for q in ('amplitude', 'per_mean_torque')]
+GOAL_CHAIN_FAST = 10.0           # simulated s per wall s, with recording
+
+
+def chain_part(seconds, duration, warmup, directory, cars=CHAIN_CARS):
+    """Part 6's runs: each car at 1 kHz realtime and in fast mode, recording on."""
+    runs = []
+    for label, config, extra in cars:
+        model = ['model.file:=' + os.path.join(REPO, 'config', config)] + extra
+        tag = config.split('.')[0].replace('drivetrain_', '')
+        log(f'part 6: realtime {label}, recording on, {seconds:g} s')
+        rt = realtime_run(f'{tag}_rt', seconds, True, directory, warmup, model + CHAIN_QUIET)
+        log(f'part 6: fast {label}, recording on, {duration:g} s simulated')
+        fast = fast_run(f'{tag}_fast', duration, True, directory, joints=False, extra=model)
+        runs.append((label, config, rt, fast))
+    return runs
+
+
+def chain_lines(out, runs, note=''):
+    """Part 6's lines and goals [(text, ok)]: the floor is the one beside each run."""
+    out += ['', '6. Described cars at 1 kHz realtime and in fast mode, recording on'
+            f' (the floor: the bare loop beside each realtime run){note}:']
+    goals = []
+    for label, config, rt, fast in runs:
+        floor_p99 = rt['floor']['window']['p99']
+        ratio = rt['node_period']['p99'] / floor_p99
+        out += [f'   {label} (config/{config}):',
+                f"     realtime: node period p50 {rt['node_period']['p50'] * 1e3:.3f} ms, "
+                f"p99 {rt['node_period']['p99'] * 1e3:.3f} ms; floor p99 "
+                f"{floor_p99 * 1e3:.3f} ms (ratio {ratio:.2f}); late cycles {rt['late']}, "
+                f"resyncs {rt['resyncs']}, lost {rt['lost']}, latency p99 "
+                f"{rt['latency'][1] * 1e3:.3f} ms ({rt['latency_n']} steps), "
+                f"CPU {rt['cpu'] * 100:.0f} %, exit {rt['code']}",
+                f"     fast: {fast['loop']:.1f} simulated s per wall s "
+                f"(end to end {fast['end_to_end']:.1f}), exit {fast['code']}"]
+        goals += [(f'6 {label} realtime period p99 <= {GOAL_JITTER_RATIO:g} x floor: '
+                   f'{ratio:.2f}', bool(ratio <= GOAL_JITTER_RATIO)),
+                  (f'6 {label} fast mode with recording >= {GOAL_CHAIN_FAST:g}x real time: '
+                   f'{fast["loop"]:.1f}', bool(fast['loop'] >= GOAL_CHAIN_FAST))]
+    out += ['', 'Goals (part 6):'] + [f'  {text} -> {"MET" if ok else "MISSED"}'
+                                      for text, ok in goals]
+    return goals
 
 
 def chain_main(args):
-    """Part 6: the RWD car at 1 kHz realtime (period p99 against the floor), fast mode."""
+    """Part 6 alone: the described cars at 1 kHz realtime against the floor, fast mode."""
     import drivetrain_sim
     drivetrain_sim.single_threaded_blas()
     begin = time.monotonic()
@@ -1829,29 +1886,9 @@ def chain_main(args):
            + (' --quick)' if args.quick else ')')] + machine_lines()
     rclpy = ros()[0]
     with tempfile.TemporaryDirectory(prefix='bench_node_') as directory:
-        log(f'part 6: realtime RWD car, recording on, {seconds:g} s')
-        rt = realtime_run('chain_rt', seconds, True, directory, 0.5 if args.quick else WARMUP,
-                          CHAIN_PARAMS + CHAIN_QUIET)
-        log(f'part 6: fast RWD car, recording on, {duration:g} s simulated')
-        fast = fast_run('chain_fast', duration, True, directory, joints=False,
-                        extra=CHAIN_PARAMS)
+        runs = chain_part(seconds, duration, 0.5 if args.quick else WARMUP, directory)
     rclpy.try_shutdown()
-    # The floor ran beside the node (realtime_run): the machine's own jitter meanwhile.
-    floor_p99 = rt['floor']['window']['p99']
-    ratio = rt['node_period']['p99'] / floor_p99
-    out += ['', '6. The described rear-wheel-drive car (config/drivetrain_rwd.yaml, 9 inertias):',
-            f"   realtime 1 kHz, recording on: node period p50 {rt['node_period']['p50'] * 1e3:.3f}"
-            f" ms, p99 {rt['node_period']['p99'] * 1e3:.3f} ms; floor p99 {floor_p99 * 1e3:.3f}"
-            f" ms (ratio {ratio:.2f}); late cycles {rt['late']}, lost {rt['lost']}, "
-            f"latency p99 {rt['latency'][1] * 1e3:.3f} ms ({rt['latency_n']} steps), "
-            f"CPU {rt['cpu'] * 100:.0f} %",
-            f"   fast, recording on: {fast['loop']:.1f} simulated s per wall s "
-            f"(end to end {fast['end_to_end']:.1f}), exit {fast['code']}"]
-    goals = [(f'6 RWD car realtime period p99 <= {GOAL_JITTER_RATIO:g} x floor: '
-              f'{ratio:.2f}', bool(ratio <= GOAL_JITTER_RATIO)),
-             (f'6 RWD car fast mode with recording >= 10x real time: {fast["loop"]:.1f}',
-              bool(fast['loop'] >= 10.0))]
-    out += ['', 'goals:'] + [f"   {'met ' if ok else 'MISSED'} {text}" for text, ok in goals]
+    goals = chain_lines(out, runs)
     out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
     print('\n'.join(out), flush=True)
     results = _results.Results('bench_node', 'chain')
@@ -1861,7 +1898,7 @@ def chain_main(args):
 
 
 def rig_main(smoke, args):
-    """Part 5 alone (--rig, 15-s runs; --smoke, 1.5-s runs)."""
+    """Part 5 alone (--rig, 15-s runs; --smoke, 1-s runs and a short part 6)."""
     import drivetrain_sim
     drivetrain_sim.single_threaded_blas()
     begin = time.monotonic()
@@ -1871,6 +1908,11 @@ def rig_main(smoke, args):
     rclpy = ros()[0]
     with tempfile.TemporaryDirectory(prefix='bench_node_') as directory:
         goals = rig_lines(out, rig_part(seconds, directory, smoke), seconds, smoke)
+        if smoke:
+            # Part 6's cars with a clutch, lash or pendulum: a run each, seconds long.
+            runs = chain_part(2.5, 3.0, 0.3, directory, CHAIN_CARS[1:])
+            goals += chain_lines(out, runs, ' (--smoke: 2.5-s and 3-s runs; only the full '
+                                 'run decides)')
     rclpy.try_shutdown()
     out.append(f'(whole benchmark: {time.monotonic() - begin:.0f} s)')
     print('\n'.join(out), flush=True)

@@ -112,7 +112,7 @@ def test_bench_sweep_compares_engines_with_the_serial_loop_and_judges_its_goals(
 
 def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
     """
-    bench_node --smoke: part 5's baseline, flood and calls, each goal of the test rig judged.
+    bench_node --smoke: part 5's baseline, flood and calls, part 6's launch and pendulum car.
 
     It reads the node's /diagnostics as ros.diagnostics names them: a renamed status
     or value it needs fails here, not in a benchmark nobody runs.
@@ -123,6 +123,10 @@ def test_bench_node_smoke_judges_the_test_rig_goals(tmp_path):
     assert len(verdicts) == 4, out[-2000:]
     rows = {line.split()[0] for line in out.splitlines() if line.startswith('   ')}
     assert {'baseline', 'flood', 'realtime', 'fast'} <= rows, out[-2000:]
+    # Part 6's cars with a clutch, lash or a pendulum, each judged in both modes.
+    verdicts = re.findall(r'^  6 (launch|pendulum) car (realtime|fast) .* -> (MET|MISSED)$',
+                          out, re.M)
+    assert len(verdicts) == 4, out[-2000:]
 
 
 def test_soak_passes_a_short_pass_and_holds_every_cycle_in_its_files():
