@@ -32,7 +32,9 @@ another car silently in a node of another drivetrain, so before anything
 is sent the target's parameter names are listed (its list_parameters
 service) and each element quantity of the recorded description
 (propshaft.stiffness, …) must be among them; else one line names the
-first missing and nothing is replayed.
+first missing and nothing is replayed. Its driver/clutch (Float64) and
+driver/gear (Int32), where the node took them, go out as the engine inputs
+do, at their recorded times, refused ones too (the node refuses them again).
 """
 
 import threading
@@ -60,15 +62,26 @@ def events(path, namespace=None, clock=False, parameters=False):
     """
     Return [(time s, kind, value)] of a recording: 'torque', 'throttle', 'clock', 'parameters'.
 
-    'parameters' events ({name: value}) come only with parameters=True.
+    A described chain's driver inputs are 'clutch' and 'gear'; 'parameters'
+    events ({name: value}) come only with parameters=True.
     """
     rec = read_recording(path, namespace)
-    return _schedule(rec, clock, parameters)
+    return _schedule(rec, clock, parameters, _driver(path, rec, namespace))
 
 
-def _schedule(rec, clock, parameters):
+#: The driver's inputs of a described chain: (kind in the counts, topic).
+DRIVER = (('clutch', 'driver/clutch'), ('gear', 'driver/gear'))
+#: Input kinds that go out before the next /clock with INPUT_GAP.
+INPUT_KINDS = ('torque', 'throttle', 'parameters') + tuple(k for k, _ in DRIVER)
+
+
+def _schedule(rec, clock, parameters, driver=None):
     out = [(e.time, 'torque' if e.topic == TORQUE else 'throttle', e.value)
            for block in rec.inputs for e in block.events()]
+    for kind, topic in DRIVER:
+        times, values = (driver or {}).get(topic, ((), ()))
+        out += [((int(t) - rec.epoch_ns) / 1e9, kind, v)
+                for t, v in zip(list(times), values.tolist() if len(values) else [])]
     if clock:
         out += [(t, 'clock', None) for t in rec.ticks]
     if parameters:
@@ -92,7 +105,7 @@ def replay(path, namespace='', source_namespace=None, clock=False, rate=1.0,
     if not rate > 0:
         raise UserError(f'rate {rate!r} is not allowed: it must be a number > 0')
     rec = read_recording(path, source_namespace)
-    schedule = _schedule(rec, clock, parameters)
+    schedule = _schedule(rec, clock, parameters, _driver(path, rec, source_namespace))
     if not schedule:
         # "published 0 torque, 0 throttle" and exit 0 would look like a replay.
         raise UserError(f'{path}: nothing to replay: it holds no engine/torque or '
@@ -112,12 +125,20 @@ def replay(path, namespace='', source_namespace=None, clock=False, rate=1.0,
     return counts
 
 
+def _driver(path, rec, namespace):
+    """Return {topic: (stamps ns, values)} of a described chain's driver inputs ({}: none)."""
+    if not rec.initial.get('model.description'):
+        return {}
+    from ..files.chain_recording import read_chain
+    return read_chain(path, namespace).driver
+
+
 def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, parameters,
             tick_timeout, recording):
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64
+    from std_msgs.msg import Float64, Int32
     from .messages import CLOCK_OUT_QOS, nanoseconds, OUTPUT_QOS, stamp
     node = rclpy.create_node('drivetrain_replay', namespace=namespace or '/')
     answered = {'stamp': -1}
@@ -133,6 +154,10 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
     try:
         pubs = {'torque': node.create_publisher(Float64, 'engine/torque', 10),
                 'throttle': node.create_publisher(Float64, 'engine/throttle', 10)}
+        kinds = {kind for _, kind, _ in schedule}
+        types = {'clutch': Float64, 'gear': Int32}
+        pubs.update({kind: node.create_publisher(types[kind], topic, 10)
+                     for kind, topic in DRIVER if kind in kinds})
         if clock:
             pubs['clock'] = node.create_publisher(Clock, '/clock', CLOCK_OUT_QOS)
             answers = node.create_subscription(JointState, 'drivetrain/joint_states',
@@ -141,7 +166,9 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
         client = _parameter_client(node, namespace) if parameters or described else None
         spinner.start()
         used = {kind for _, kind, _ in schedule if kind in pubs}
-        _wait_for_subscribers(node, {k: pubs[k] for k in used}, wait_for_subscribers)
+        drivers = {k for k, _ in DRIVER}
+        _wait_for_subscribers(node, {k: pubs[k] for k in used - drivers},
+                              wait_for_subscribers)
         if clock:
             # The ticks' answers come on joint_states: its publisher must be matched too.
             deadline = time.monotonic() + wait_for_subscribers
@@ -161,6 +188,9 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
                                else 'no parameter change replayed'), FAILED)
         if described:
             _check_drivetrain(client, described, namespace)
+        # The driver topics once the node is known to run this chain (it has them then).
+        _wait_for_subscribers(node, {k: pubs[k] for k in used & drivers},
+                              wait_for_subscribers)
         counts = dict.fromkeys(pubs, 0)
         if parameters:
             counts['parameter changes'] = 0
@@ -170,7 +200,7 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
         previous = None
         for t, kind, value in schedule:
             due = start + (t - t0) / rate
-            if kind == 'clock' and previous in ('torque', 'throttle', 'parameters'):
+            if kind == 'clock' and previous in INPUT_KINDS:
                 due = max(due, time.monotonic() + INPUT_GAP)
             pause = due - time.monotonic()
             if pause > 0:
@@ -191,7 +221,8 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
                 _set_parameters(client, value, t, namespace)
                 counts['parameter changes'] += 1
             else:
-                pubs[kind].publish(Float64(data=value))
+                message = Int32(data=int(value)) if kind == 'gear' else Float64(data=value)
+                pubs[kind].publish(message)
                 counts[kind] += 1
             previous = kind
         return counts

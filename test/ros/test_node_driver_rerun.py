@@ -13,8 +13,9 @@ recording; `drivetrain-sim simulate REC` re-runs the recording by the
 node's rule (its clutch and gear inputs as received, its live changes at
 their stamps) bit for bit; with --set of a changed quantity at its start
 value the re-run departs at the first tick after that change (so the
-change took effect in the node). The pendulum car's lockstep recording with
-a live pendulum.damping change re-runs bit for bit the same way.
+change took effect in the node). `replay REC --clock --parameters` into a
+fresh node gives its recording bit for bit. The pendulum car's lockstep
+recording with a live pendulum.damping change re-runs bit for bit the same way.
 """
 
 import json
@@ -192,6 +193,24 @@ def test_a_rerun_without_a_live_change_departs_at_it(launch, tmp_path, name, sta
     parted = kept['divergence']
     assert parted['identical'] is False and name in parted['reason']
     assert parted['time'] == pytest.approx(tick * 1e-3, abs=1e-12), parted
+
+
+def test_replay_into_a_fresh_node_gives_the_launch_recording_bit_for_bit(launch, tmp_path):
+    """`replay REC --clock --parameters`: the driver topics go out too, refused ones included."""
+    again = tmp_path / 'replayed.mcap'
+    h = lockstep('launch_replayed', LAUNCH, again)
+    try:
+        h.wait_connected()
+        done = subprocess.run([str(CLI), 'replay', str(launch[0]), '--clock', '--parameters',
+                               '--namespace', h.ns], capture_output=True, text=True,
+                              timeout=300, env=dict(os.environ))
+        assert done.returncode == 0, done.stderr
+        assert '6 clutch, 3 gear' in done.stdout and '2 parameter changes' in done.stdout
+        h.wait_for(lambda: len(h.joints) >= TICKS + 1, 10.0, 'the replayed outputs')
+        assert h.node.runtime.driver.refused == len(REFUSED)
+    finally:
+        h.close()
+    _same(read_chain(launch[0]), read_chain(again))
 
 
 def test_the_pendulum_recording_reruns_bit_for_bit(tmp_path):
