@@ -7,20 +7,29 @@ external torque) and drivetrain/spring_torques with every spring by its
 element's name (twist, twist rate, torque), one message each a tick, and the
 input topics (engine/throttle, engine/torque): one a tick from simulate, as
 they arrived from the node (stamped with the tick before: they drive the
-next). Decoding is
-rosbags' (the file's own schemas), as files.recording does: no ROS. No ROS imports.
+next), and the driver's driver/clutch (Float64) and driver/gear (Int32) where
+the node took them (a chain with a clutch or a gearbox), as they arrived;
+drivetrain/state (DrivetrainState, docs/interface.md) where the recording
+has it: the vehicle speed and the input in effect of each tick.
+Decoding is rosbags' (the file's own schemas), as files.recording does: no
+ROS. No ROS imports.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .recording import _open, start_values, read_records
 from ..core.errors import UserError
+from ..core.driver_inputs import CLUTCH, GEAR
 from ..core.inputs import THROTTLE, TORQUE
 
 JOINT_STATES = 'drivetrain/joint_states'
 SPRING_TORQUES = 'drivetrain/spring_torques'
+STATE = 'drivetrain/state'
+#: The fields of drivetrain/state a ChainRun keeps a column of, by tick.
+STATE_FIELDS = ('engine_torque', 'load_torque', 'vehicle_speed', 'input_source',
+                'mean_torque', 'throttle', 'input_age')
 _NS = 1_000_000_000
 
 
@@ -43,6 +52,10 @@ class ChainRun:
     input_topic: str        # inputs.THROTTLE or inputs.TORQUE (throttle when both)
     inputs: np.ndarray      # the input_topic's value each tick ran on (NaN before any)
     received: dict          # {topic: (stamps ns int64, values)} of every input topic
+    driver: dict = field(default_factory=dict)  # the same of driver/clutch, driver/gear
+    #: {STATE_FIELDS name: a value a tick} from drivetrain/state ({} without it; NaN at a
+    #: tick it has no message of): N·m, m/s, the SOURCE_* number, the pedal, s.
+    state: dict = field(default_factory=dict)
 
     @property
     def time(self):
@@ -107,6 +120,10 @@ def read_chain(path, namespace=None) -> ChainRun:
         spring_stamps, spring_names, twists, rates, torques = _rows(reader,
                                                                     by_topic[needed[0]])
         received = {topic[len(ns) + 1:]: _scalars(reader, by_topic[topic]) for topic in inputs}
+        driver = {topic: _scalars(reader, by_topic[f'{ns}/{topic}']) for topic in (CLUTCH, GEAR)
+                  if f'{ns}/{topic}' in by_topic}
+        state = (_state(reader, by_topic[f'{ns}/{STATE}'], stamps)
+                 if f'{ns}/{STATE}' in by_topic else {})
     if not np.array_equal(stamps, spring_stamps):
         raise UserError(f'{path}: joint_states ({stamps.size}) and spring_torques '
                         f'({spring_stamps.size}) are not one message each a tick')
@@ -115,16 +132,36 @@ def read_chain(path, namespace=None) -> ChainRun:
                     names=names, angles=angles, speeds=speeds, efforts=efforts,
                     spring_names=spring_names, twists=twists, twist_rates=rates,
                     torques=torques, input_topic=topic,
-                    inputs=_held(stamps, *received[topic]), received=received)
+                    inputs=_held(stamps, *received[topic]), received=received,
+                    driver=driver, state=state)
+
+
+def _state(reader, connection, stamps):
+    """Return {field: a value a tick} of drivetrain/state, matched to the ticks by stamp."""
+    rows = {}
+    for _, _, raw in reader.messages(connections=[connection]):
+        msg = reader.deserialize(raw, connection.msgtype)
+        rows[msg.header.stamp.sec * _NS + msg.header.stamp.nanosec] = [
+            float(getattr(msg, name)) for name in STATE_FIELDS]
+    if not rows:
+        return {}
+    block = np.array([rows.get(int(t), [np.nan] * len(STATE_FIELDS)) for t in stamps],
+                     dtype=float).reshape(len(stamps), len(STATE_FIELDS))
+    return {name: block[:, k] for k, name in enumerate(STATE_FIELDS)}
 
 
 def _scalars(reader, connection):
-    """Return (log times ns, values) of a Float64 topic: this package logs at the stamp."""
+    """
+    Return (log times ns, values) of a Float64 or Int32 topic: this package logs at the stamp.
+
+    An Int32's values stay whole numbers (int64), a Float64's are floats.
+    """
     times, values = [], []
     for _, log_time, raw in reader.messages(connections=[connection]):
         times.append(log_time)
-        values.append(reader.deserialize(raw, 'std_msgs/msg/Float64').data)
-    return np.array(times, dtype=np.int64), np.array(values, dtype=float)
+        values.append(reader.deserialize(raw, connection.msgtype).data)
+    whole = connection.msgtype == 'std_msgs/msg/Int32'
+    return np.array(times, dtype=np.int64), np.array(values, dtype=np.int64 if whole else float)
 
 
 def _held(stamps, times, values):
