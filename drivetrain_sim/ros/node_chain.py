@@ -29,7 +29,6 @@ inertia and spring by name (viewer(), show(): viz/chain_live.py).
 
 import numpy as np
 
-from ..core.elements.assembly import Assembly
 from ..core.errors import UserError
 from ..core.model import ParameterError
 from ..files import cdr_encode
@@ -97,9 +96,7 @@ class ChainOutputs:
         self.absorber = _absorber(a)
         self.absorber_state = cdr_encode.joint_state_layout(('absorber_twist',))
         # The springs acting on the load inertia (drivetrain/shaft_torque).
-        # Assembly's one definition, also over a hybrid chain's fine coordinates (its
-        # _FineAssembly has the names, springs, load and description it reads).
-        self.load_springs = Assembly.load_springs(a)
+        self.load_springs = a.load_springs()
 
     def show(self, viewer, out, vehicle_speed, runtime):
         """Queue a batch of cycles to the node's ChainLiveLogger, with the inputs they ran on."""
