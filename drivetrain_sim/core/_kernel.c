@@ -510,9 +510,14 @@ static inline void chain_torques(const Chain *k, Phase *half, double angle,
     u[1] = -load_torque(k->base.s, load_speed);
 }
 
-/* Row r of an n2 x n2 matrix times x plus two n2 x 2 matrices times u0, u1. */
-static inline double chain_row(const double *e, const double *w0, const double *w1, int n2,
-                               int r, const double *x, const double u0[2], const double u1[2])
+/*
+ * Row r of an n2 x n2 matrix times x, in four running sums added as a tree
+ * (the order every compiled chain run has taken, so its numbers stay the
+ * same bit for bit). The sums start at +0.0, so the result is never -0.0:
+ * adding the zero torques' part 0·0 to it, as this row once did through
+ * zero inputs, left it unchanged.
+ */
+static inline double chain_dot(const double *e, int n2, int r, const double *x)
 {
     const double *er = e + (Py_ssize_t)n2 * r;
     double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
@@ -525,8 +530,7 @@ static inline double chain_row(const double *e, const double *w0, const double *
     }
     for (; j < n2; j++)
         a0 += er[j] * x[j];
-    return ((a0 + a1) + (a2 + a3)) + ((w0[2 * r] * u0[0] + w0[2 * r + 1] * u0[1])
-                        + (w1[2 * r] * u1[0] + w1[2 * r + 1] * u1[1]));
+    return (a0 + a1) + (a2 + a3);
 }
 
 /* One step of chain_step.step. */
@@ -566,12 +570,11 @@ static void chain_step(Chain *k)
      * The free motion's part of the stage states, e^{A c_i h}·x, is the same
      * in every iteration: it is summed once, the torques' part each time.
      */
-    static const double zero[2] = {0.0, 0.0};
     const int rows[3] = {ie, ie + 1, il};
     double free[2][3];
     for (int i = 0; i < 2; i++)
         for (int r = 0; r < 3; r++)
-            free[i][r] = chain_row(stage_expm + q * i, zero, zero, n2, rows[r], x, zero, zero);
+            free[i][r] = chain_dot(stage_expm + q * i, n2, rows[r], x);
     for (int it = 0; it < ITERATIONS; it++) {
         double stage[2][3];
         for (int i = 0; i < 2; i++) {
