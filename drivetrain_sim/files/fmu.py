@@ -32,6 +32,7 @@ from ..core import kernel as K
 from ..core import parameters as P
 from ..core.chain_runtime import ChainRuntime
 from ..core.elements.assembly import assemble, paper
+from ..core.elements.pendulum import PendulumAbsorber
 from ..core.errors import UserError
 from ..core.inputs import TORQUE_LIMIT
 from ..core.loads import EngineMap
@@ -67,6 +68,9 @@ UNITS = {
     'm': {'m': 1}, 'kg': {'kg': 1}, 's': {'s': 1}, 'm/s': {'m': 1, 's': -1}, 'Hz': {'s': -1},
 }
 MODEL_NAME = 'drivetrain_sim'
+#: What an element the FMU does not carry is, by its piecewise() (or its class).
+NOT_CARRIED = {'clutch': 'a clutch', 'lash': 'backlash', 'gearbox': 'a gearbox',
+               'pendulum': 'a pendulum absorber'}
 
 
 @dataclass(frozen=True)
@@ -255,6 +259,7 @@ def model_of(values: dict, description=None) -> Model:
         assembly = assemble(paper(runtime.components.drivetrain))
         names = assembly.names
     else:
+        refuse_nonlinear(description)
         runtime = ChainRuntime(description, values)
         kind, specs = 'chain', runtime.specs
         sim = runtime.chain
@@ -315,6 +320,27 @@ def model_of(values: dict, description=None) -> Model:
                  per_torque=per_torque, per_speed=per_speed, twists=assembly.twists,
                  transform=assembly.transform, names=names, load_inertia=assembly.load,
                  exact=exact)
+
+
+def refuse_nonlinear(description) -> None:
+    """
+    Refuse, in one line, a description with an element the FMU does not carry.
+
+    The FMU steps advance_chain's linear chain alone: a clutch, backlash and a
+    gearbox switch between linear pieces (hybrid.HybridSimulator), a pendulum
+    absorber's swing is a state of its own (pendulum_step); none of them is in
+    the step matrices the FMU bakes in, so an FMU of them would run another car.
+    """
+    found = [(e.name, 'pendulum' if isinstance(e, PendulumAbsorber) else e.piecewise())
+             for e in description.elements]
+    found = [(name, what) for name, what in found if what]
+    if not found:
+        return
+    named = ', '.join(f'{name} ({NOT_CARRIED[what]})' for name, what in found[:3])
+    more = f' and {len(found) - 3} more' if len(found) > 3 else ''
+    raise UserError(f'{named}{more}: an FMU does not carry a clutch, backlash, a gearbox or '
+                    'a pendulum absorber; allowed: inertias, spring_damper couplings without '
+                    'lash, gears, spring absorbers and engine orders (docs/fmu.md)')
 
 
 def _chain_directions(sim):
