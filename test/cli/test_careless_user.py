@@ -337,9 +337,10 @@ def test_replay_to_nobody_says_so_and_fails(recording, clock):
 def test_replay_stopped_by_a_signal_is_one_line(recording, sig, code, ros):
     import rclpy
     namespace = f'/nobody_{os.getpid()}_{sig.value}'
+    probe = rclpy.create_node('replay_watcher')
+    # Started last before `try`: nothing between can fail and leave it running.
     proc = subprocess.Popen([str(CLI), 'replay', str(recording), '--namespace', namespace],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    probe = rclpy.create_node('replay_watcher')
     try:
         # Signalled while it waits for a subscriber: once its publishers are in the graph
         # (its handlers are set before, in cli/main.py), 60 s only as a guard.

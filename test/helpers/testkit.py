@@ -58,6 +58,72 @@ def stop_process(proc, sig=signal.SIGINT, timeout=20):
     return proc.returncode, out, err
 
 
+def stop_tree(proc, sig=signal.SIGINT, timeout=20):
+    """
+    Stop proc and every process it started; return (returncode, stdout, stderr).
+
+    The descendants are listed before proc is signalled (once it is gone they
+    are reparented and no longer found from it). proc gets sig and timeout s
+    to end (returncode None if it had to be SIGKILLed); its descendants still
+    alive then are SIGKILLed and reaped. A child that keeps proc's pipes open
+    would keep stop_process's wait from ever ending; here the pipes are read
+    to their end once the tree is gone, within timeout s more, else given up
+    (the output None). Of a process already ended only the output is collected: its
+    descendants, reparented, are no longer found from it.
+    """
+    import psutil
+    children = []
+    if proc.poll() is None:           # not reaped: the pid is still proc's
+        try:
+            children = psutil.Process(proc.pid).children(recursive=True)
+        except psutil.NoSuchProcess:
+            pass
+        proc.send_signal(sig)
+    hung, out, err = False, None, None
+    deadline = time.monotonic() + timeout
+    while True:
+        try:           # a communicate tried again after its timeout loses no output
+            out, err = proc.communicate(timeout=0.1)
+            break
+        except subprocess.TimeoutExpired:
+            if proc.poll() is not None:         # ended; a descendant holds its pipes
+                break
+            if time.monotonic() > deadline:
+                hung = True
+                proc.kill()
+                break
+    for child in children:
+        try:
+            child.kill()
+        except psutil.NoSuchProcess:
+            pass
+    psutil.wait_procs(children, timeout=timeout)
+    if out is None and err is None:
+        try:
+            out, err = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:   # a descendant not found still holds a pipe
+            for stream in (proc.stdout, proc.stderr):
+                if stream is not None:
+                    stream.close()
+            proc.wait()
+    return (None if hung else proc.returncode), out, err
+
+
+def communicate(proc, timeout):
+    """
+    Return the (stdout, stderr) of a process that ends by itself within timeout s.
+
+    A wait that ends otherwise (its timeout, a Ctrl-C) stops the process with
+    its tree (stop_tree) before the error goes on, so a test that waits for
+    a refusal never leaves a process that did not refuse.
+    """
+    try:
+        return proc.communicate(timeout=timeout)
+    except BaseException:
+        stop_tree(proc)
+        raise
+
+
 def read_back(path, typestore=None):
     """Every message of a recording by topic, read by rosbags: {topic: [(log_time ns, msg)]}."""
     from rosbags.highlevel import AnyReader

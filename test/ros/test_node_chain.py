@@ -24,7 +24,7 @@ from drivetrain_sim.core.loads import ConstantTorque, ThrottleTorque
 from drivetrain_sim.core.runtime import Runtime
 from drivetrain_sim.files import description
 from ros_harness import Harness, node_process, to_ns
-from testkit import read_back
+from testkit import communicate, read_back
 
 RWD = 'config/drivetrain_rwd.yaml'
 MS = 1_000_000
@@ -152,7 +152,7 @@ def test_a_bad_description_is_refused_at_start_in_one_line(tmp_path):
                    'couplings:\n'
                    '  - {name: shaft, between: [engine, vehicle], stifness: 100.0}\n')
     proc = node_process(f'/chain_bad_{os.getpid()}', f'model.file:={bad}')
-    _, err = proc.communicate(timeout=60)
+    _, err = communicate(proc, timeout=60)
     assert proc.returncode == 2, err
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and 'shaft' in lines[0] and 'stiffness' in lines[0], err

@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger
 
 from drivetrain_sim.ros.node import FAST_SWITCH_INTERVAL
 from ros_harness import node_process, params_from_file, to_ns
-from testkit import PAPER_CONFIG as CONFIG
+from testkit import communicate, PAPER_CONFIG as CONFIG
 
 PAPER = params_from_file(CONFIG)
 MS = 1_000_000
@@ -236,7 +236,7 @@ def test_realtime_settings_fall_back_with_one_warning_each():
     cpu = max(os.sched_getaffinity(0)) + 64       # a CPU this machine does not have
     proc = node_process(ns, 'realtime.priority:=10.0', f'realtime.cpu_affinity:={cpu}',
                         'realtime.switch_interval:=0.001', 'timing.duration:=0.3')
-    out, err = proc.communicate(timeout=30)
+    out, err = communicate(proc, timeout=30)
     assert proc.returncode == 0, err
     warnings = [line for line in err.splitlines() if '[WARN]' in line]
     priority = [line for line in warnings if 'realtime.priority' in line]
@@ -245,7 +245,7 @@ def test_realtime_settings_fall_back_with_one_warning_each():
     assert 'thread switch interval 1 ms' in err
     assert 'timing.duration 0.3 s reached' in err
     proc = node_process(ns, 'realtime.cpu_affinity:=one')
-    out, err = proc.communicate(timeout=30)
+    out, err = communicate(proc, timeout=30)
     assert proc.returncode == 2
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and 'realtime.cpu_affinity' in lines[0], err

@@ -150,10 +150,11 @@ def test_the_executable_waits_unconfigured_and_a_shutdown_ends_it():
     """drivetrain_lifecycle_node: nothing runs until configured; shutdown exits 0."""
     ns = f'/lifecycle_exe_{os.getpid()}'
     exe = NODE.with_name('drivetrain_lifecycle_node')
-    process = subprocess.Popen([str(exe), '--ros-args', '-r', f'__ns:={ns}'],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     probe = rclpy.create_node('exe_probe', namespace=ns)
     spinner = Spinner(probe)
+    # Started last before `try`: nothing between can fail and leave it running.
+    process = subprocess.Popen([str(exe), '--ros-args', '-r', f'__ns:={ns}'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         client = probe.create_client(ChangeState, f'{ns}/drivetrain_sim/change_state')
         assert client.wait_for_service(timeout_sec=30.0)

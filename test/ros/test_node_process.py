@@ -38,8 +38,8 @@ def start(*ros_args):
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_process_serves_and_stops_cleanly_on_signal(sig):
     """Outputs flow, inputs act, reset answers, and the signal ends it with code 0."""
-    proc = start()
     probe = rclpy.create_node('process_probe')
+    proc = start()                  # last before `try`: nothing between can leave it running
     try:
         joints, shaft = [], []
         probe.create_subscription(JointState, 'drivetrain/joint_states', joints.append,
@@ -87,9 +87,9 @@ def test_refused_start_parameter_exits_with_a_clear_message():
 def test_sigint_finishes_the_recording(tmp_path):
     """SIGINT mid-recording: exit 0, NAME.mcap complete, holding every sample the probe saw."""
     path = tmp_path / 'run.mcap'
-    proc = start('-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
     probe = rclpy.create_node('recording_probe')
     joints = []
+    proc = start('-p', 'recording.enabled:=true', '-p', f'recording.path:={path}')
     try:
         probe.create_subscription(JointState, 'drivetrain/joint_states', joints.append,
                                   DEEP_BEST_EFFORT)

@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from ros_harness import help_misses, node_process, to_ns
+from testkit import communicate
 
 OK, WARN = 0, 1
 MS = 1_000_000
@@ -158,7 +159,7 @@ def test_diagnostics_share_the_outputs_time_base_in_external_mode(harness):
 def test_use_sim_time_and_timing_mode_never_conflict_in_silence(harness):
     """Refused beside timing.mode fast at start; refused when changed while running."""
     proc = node_process(f'/rig_test_{os.getpid()}', 'use_sim_time:=true', 'timing.mode:=fast')
-    out, err = proc.communicate(timeout=60)
+    out, err = communicate(proc, timeout=60)
     lines = [line for line in err.splitlines() if line.strip() and '[INFO]' not in line]
     assert proc.returncode == 2, err
     assert len(lines) == 1 and 'use_sim_time' in lines[0] and "'external'" in lines[0], err

@@ -38,7 +38,7 @@ from drivetrain_sim.core.loads import EngineMap
 from drivetrain_sim.files.recover import recover
 from ros_harness import Harness, node_process, Spinner, to_ns
 from rerun_kit import free_port, rerun_server
-from testkit import joint_states_in, stop_process, wait_for
+from testkit import joint_states_in, stop_process, stop_tree, wait_for
 
 MS = 1_000_000
 OK, WARN, ERROR = 0, 1, 2
@@ -223,9 +223,10 @@ def test_input_flood_is_coalesced_and_the_loop_keeps_its_rate():
     """
     ns = namespace()
     node = node_process(ns, 'excitation.amplitude:=0.0', 'input_timeout:=5.0')
-    probe = Probe(ns)
+    probe = flood = None            # stopped in `finally`, whatever failed
     final, others = 0.5, (0.2, 0.8, 0.35, 0.65)
     try:
+        probe = Probe(ns)
         wait_for(lambda: len(probe.joints) > 500 and probe.status('timing'),
                  30.0, 'the node running')
         flood = publisher(ns, 'engine/throttle', 10_000, 10, 2.0, final, *others)
@@ -244,7 +245,10 @@ def test_input_flood_is_coalesced_and_the_loop_keeps_its_rate():
         simulation = probe.status('simulation')
         joints = list(probe.joints)
     finally:
-        probe.close()
+        if probe is not None:
+            probe.close()
+        if flood is not None:
+            stop_tree(flood)
         code, _, node_err = stop_process(node)
     sent = int(out.split()[1])
     received = int(inputs[2]['received'])
@@ -462,10 +466,11 @@ def test_killed_rerun_viewer_leaves_the_loop_running(tmp_path):
     port = free_port()
     viewer = rerun_server(port, tmp_path / 'viewer.rrd')
     ns = namespace()
-    node = node_process(ns, 'rerun.mode:=connect',
-                        f'rerun.url:=rerun+http://127.0.0.1:{port}/proxy')
-    probe = Probe(ns)
+    node = probe = None             # stopped in `finally`, whatever failed
     try:
+        node = node_process(ns, 'rerun.mode:=connect',
+                            f'rerun.url:=rerun+http://127.0.0.1:{port}/proxy')
+        probe = Probe(ns)
         rerun = lambda: (probe.status('rerun') or (0, '', {}))[:3]  # noqa: E731
         wait_for(lambda: rerun()[1] == 'connected' and int(rerun()[2]['samples_sent']) > 0,
                  30.0, 'the viewer connected and taking samples')
@@ -484,8 +489,10 @@ def test_killed_rerun_viewer_leaves_the_loop_running(tmp_path):
         level, message, values = rerun()
         joints = list(probe.joints)
     finally:
-        probe.close()
-        code, _, err = stop_process(node)
+        if probe is not None:
+            probe.close()
+        if node is not None:
+            code, _, err = stop_process(node)
         if viewer.poll() is None:
             viewer.kill()
             viewer.wait()
@@ -698,13 +705,14 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
     from mcap.reader import make_reader
     ns, path = namespace(), tmp_path / 'fast.mcap'
     driver = publisher(ns, 'engine/throttle', 1000, 10, 0, 0.5, wait=False)
-    # Started paused, resumed once the publisher matched: the run is ~0.1 s of wall
-    # time, shorter than a publisher process takes to start and match.
-    node = node_process(ns, 'timing.mode:=fast', 'timing.duration:=4.0',
-                        'simulation.start_paused:=true',
-                        'recording.enabled:=true', f'recording.path:={path}')
-    probe = rclpy.create_node('resume_probe', namespace=ns)
+    node = probe = None             # stopped in `finally`, whatever failed
     try:
+        # Started paused, resumed once the publisher matched: the run is ~0.1 s of wall
+        # time, shorter than a publisher process takes to start and match.
+        node = node_process(ns, 'timing.mode:=fast', 'timing.duration:=4.0',
+                            'simulation.start_paused:=true',
+                            'recording.enabled:=true', f'recording.path:={path}')
+        probe = rclpy.create_node('resume_probe', namespace=ns)
         wait_started(driver)
         client = probe.create_client(Trigger, 'drivetrain/resume')
         assert client.wait_for_service(timeout_sec=30.0)
@@ -713,10 +721,11 @@ def test_inputs_arriving_at_the_end_of_a_run_are_not_counted_as_dropped(tmp_path
         assert future.done() and future.result().success
         out, err = node.communicate(timeout=120)
     finally:
-        probe.destroy_node()
+        if probe is not None:
+            probe.destroy_node()
         driver.kill()
         driver.communicate()
-        if node.poll() is None:
+        if node is not None and node.poll() is None:
             node.kill()
             out, err = node.communicate()
     assert node.returncode == 0, err

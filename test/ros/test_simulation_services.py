@@ -222,9 +222,9 @@ def test_the_node_advertises_upstreams_type_hashes(harness, action_client):
 def test_quitting_ends_the_node_process_cleanly():
     """Quit through SetSimulationState QUITTING: the reply comes, then the process exits 0."""
     ns = f'/simulation_quit_{os.getpid()}'
-    proc = node_process(ns)
     probe = rclpy.create_node('quit_probe', namespace=ns)
     client = probe.create_client(SetSimulationState, f'{ns}/drivetrain_sim/set_simulation_state')
+    proc = node_process(ns)         # last before `try`: nothing between can leave it running
     try:
         assert client.wait_for_service(timeout_sec=30.0), 'the node never served the state'
         future = client.call_async(SetSimulationState.Request(

@@ -28,7 +28,7 @@ import pytest
 
 from drivetrain_sim.core.drive_metrics import summarize
 from drivetrain_sim.files.recording import read_run
-from testkit import stop_process
+from testkit import stop_tree
 
 REPO = Path(__file__).resolve().parents[2]
 # Rows reach the part files every 0.2 s, not every second: the interrupts and kills
@@ -213,8 +213,7 @@ def test_local_workers_and_a_separate_cluster_give_the_serial_table(folder, seri
     finally:
         for process in (worker, scheduler):
             if process is not None:
-                os.killpg(process.pid, signal.SIGTERM)
-                process.wait(timeout=30)
+                stop_tree(process, signal.SIGTERM, timeout=30)
 
 
 def listening_hosts(pid):
@@ -227,22 +226,6 @@ def listening_hosts(pid):
         except psutil.NoSuchProcess:
             pass
     return hosts
-
-
-def _stop_tree(process):
-    """Stop a sweep still running and its workers: a failing test must not leave them."""
-    if process.poll() is not None:
-        return
-    try:
-        children = psutil.Process(process.pid).children(recursive=True)
-    except psutil.NoSuchProcess:
-        children = []
-    stop_process(process, timeout=30)
-    for child in children:
-        try:
-            child.kill()
-        except psutil.NoSuchProcess:
-            pass
 
 
 def _wait_for_parts(process, out, timeout=120):
@@ -266,7 +249,7 @@ def interrupted(folder):
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=60)
     finally:
-        _stop_tree(process)
+        stop_tree(process, timeout=30)
     parts = rows(f"{folder / 'big.parquet.parts'}/*.parquet", order='key')
     again = sweep('big.yaml', '--out', 'big.parquet', '--serial', cwd=folder)
     return process.returncode, err, parts, again, rows(folder / 'big.parquet')
@@ -305,7 +288,7 @@ def test_a_killed_worker_loses_nothing_and_counts_nothing_twice(folder, interrup
         assert not (folder / 'killed.parquet').exists()     # killed mid-sweep
         out, err = process.communicate(timeout=180)
     finally:
-        _stop_tree(process)
+        stop_tree(process, timeout=30)
     assert process.returncode == 0, err[-3000:]
     table = rows(folder / 'killed.parquet')
     assert len({r['key'] for r in table}) == len(table) == 40 * 4
@@ -324,7 +307,7 @@ def test_ctrl_c_in_a_terminal_stops_local_workers_with_one_line(folder):
         os.killpg(process.pid, signal.SIGINT)
         out, err = process.communicate(timeout=60)
     finally:
-        _stop_tree(process)
+        stop_tree(process, timeout=30)
     assert process.returncode == 130, err[-3000:]
     assert len(err.strip().splitlines()) == 1 and 'interrupted' in err, err[-3000:]
     psutil.wait_procs(workers, timeout=30)
@@ -346,7 +329,7 @@ def test_runs_lost_with_a_worker_are_not_rows_and_a_rerun_computes_them(folder, 
         worker.kill()
         out, err = process.communicate(timeout=180)
     finally:
-        _stop_tree(process)
+        stop_tree(process, timeout=30)
     assert process.returncode == 1, (out, err[-3000:])
     lost = int(re.search(r'(\d+) runs lost with their workers', out).group(1))
     assert 'first loss: KilledWorker' in out, out
@@ -399,7 +382,7 @@ def test_ctrl_c_stops_a_local_sweep_within_a_second(folder):
         process.send_signal(signal.SIGINT)
         process.wait(timeout=60)
     finally:
-        _stop_tree(process)
+        stop_tree(process, timeout=30)
     took = time.monotonic() - sent
     out, err = process.communicate()
     print(f'sweep stopped {took:.2f} s after SIGINT')
