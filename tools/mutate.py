@@ -94,6 +94,38 @@ KERNEL_MUTANTS = [
      'if (every == 0 && k->out != NULL && c + 1 < k->rows)'),
 ]
 
+#: Hand-listed mutants of one element's sign, by group: (tests, [(name, file, text, new)]).
+#: Each text occurs once in its file; a mutant of a .c file is compiled before its tests.
+HAND_MUTANTS = {
+    # The pendulum absorbers' reaction on their hosts in pendulum_chain_step.
+    'pendulum-kernel': (['test/core/test_pendulum_kernel.py', 'test/core/test_pendulum.py'], [
+        ('pendulum reaction subtracted from the new state', KERNEL,
+         'sum[r] += pw[r] * p[j][0] + pw[n2 + r] * p[j][1];',
+         'sum[r] -= pw[r] * p[j][0] + pw[n2 + r] * p[j][1];'),
+        ('pendulum reaction subtracted from the stage states', KERNEL,
+         'v += sw[row] * p[j][0] + sw[n2 + row] * p[j][1];',
+         'v -= sw[row] * p[j][0] + sw[n2 + row] * p[j][1];'),
+        ("pendulum free torque against its host's start acceleration", KERNEL,
+         'top[c] += e[PD_PER_MASS] * free_tau[j];', 'top[c] -= e[PD_PER_MASS] * free_tau[j];'),
+        ("pendulum reaction against the engine's predicted acceleration", KERNEL,
+         'if (host[j] == ie + 1)\n            acc_e += add;',
+         'if (host[j] == ie + 1)\n            acc_e -= add;'),
+    ]),
+    # The slipping clutch's friction torque, in the Python and the compiled mode steps.
+    'hybrid-clutch': (['test/core/test_hybrid.py', 'test/core/test_hybrid_kernel.py',
+                       'test/core/test_clutch_torque_sign.py'], [
+        ('clutch torque against the slip (Python modes)', 'drivetrain_sim/core/hybrid.py',
+         'state * abs(c.kinetic(w_row @ v_f)))', '-state * abs(c.kinetic(w_row @ v_f)))'),
+        ('clutch torque against the slip (compiled modes)',
+         'drivetrain_sim/core/hybrid_compiled.py',
+         'torques.append(state * c.engagement * c.capacity)',
+         'torques.append(-state * c.engagement * c.capacity)'),
+        ('kinetic torque of the other sign', 'drivetrain_sim/core/elements/clutch.py',
+         'return math.copysign(self.engagement * self.capacity * mu, slip_speed)',
+         'return -math.copysign(self.engagement * self.capacity * mu, slip_speed)'),
+    ]),
+}
+
 SMOKE_MODULE = 'drivetrain_sim/core/loads.py'
 #: The smoke run's tests: the hand-made load and engine laws alone (seconds).
 SMOKE_TESTS = ['test/core/test_outputs.py::'
@@ -213,19 +245,33 @@ def build_kernel(root):
 
 def mutate_kernel(root, mutants, tests, timeout):
     """Build and test each hand-listed mutant of _kernel.c in turn; return the result dict."""
-    path = root / KERNEL
-    original = path.read_text()
+    return mutate_by_hand(root, KERNEL, [(name, KERNEL, old, new) for name, old, new in mutants],
+                          tests, timeout)
+
+
+def mutate_by_hand(root, label, mutants, tests, timeout):
+    """
+    Test each (name, file, text, replacement) mutant in turn; return the result dict.
+
+    A mutant of a .c file is compiled first (one that does not build is
+    incompetent); the file is put back after each, and the kernel rebuilt.
+    """
     killed, survivors, incompetent = 0, [], 0
     start = time.monotonic()
-    try:
-        for name, old, new in mutants:
-            if original.count(old) != 1:
-                raise SystemExit(f'kernel mutant {name!r}: its text is not once in {KERNEL}')
+    built = False
+    for name, file, old, new in mutants:
+        path = root / file
+        original = path.read_text()
+        if original.count(old) != 1:
+            raise SystemExit(f'mutant {name!r}: its text is not once in {file}')
+        try:
             path.write_text(original.replace(old, new))
-            ok, log = build_kernel(root)
-            if not ok:
-                incompetent += 1
-                continue
+            if file.endswith('.c'):
+                built = True
+                ok, log = build_kernel(root)
+                if not ok:
+                    incompetent += 1
+                    continue
             try:
                 done = subprocess.run(PYTEST + tests, cwd=root, capture_output=True,
                                       env=environment(), timeout=timeout)
@@ -236,10 +282,11 @@ def mutate_kernel(root, mutants, tests, timeout):
                 killed += 1
             else:
                 survivors.append(name)
-    finally:
-        path.write_text(original)
+        finally:
+            path.write_text(original)
+    if built:
         build_kernel(root)
-    return dict(module=KERNEL, tests=tests, killed=killed, survived=len(survivors),
+    return dict(module=label, tests=tests, killed=killed, survived=len(survivors),
                 incompetent=incompetent, seconds=round(time.monotonic() - start, 1),
                 survivors=survivors)
 
@@ -262,6 +309,9 @@ def main(argv=None):
                         help='seconds a mutant\'s tests may take before it counts as killed')
     parser.add_argument('--no-kernel', action='store_true', help='skip the C kernel mutants')
     parser.add_argument('--kernel-only', action='store_true', help='only the C kernel mutants')
+    parser.add_argument('--hand', nargs='+', choices=list(HAND_MUTANTS), metavar='GROUP',
+                        help='only these groups of HAND_MUTANTS (minutes): '
+                             + ', '.join(HAND_MUTANTS))
     parser.add_argument('--smoke', action='store_true',
                         help='seconds: two mutants of loads.py and one of the kernel')
     parser.add_argument('--json', help='also write the results to this file')
@@ -269,7 +319,12 @@ def main(argv=None):
     root = scratch_copy()
     results = []
     try:
-        if args.smoke:
+        if args.hand:
+            for group in args.hand:
+                tests, mutants = HAND_MUTANTS[group]
+                results.append(mutate_by_hand(root, group, mutants, tests, args.timeout))
+                print_result(results[-1])
+        elif args.smoke:
             results.append(mutate_module(root, SMOKE_MODULE, SMOKE_TESTS, 2, args.seed,
                                          args.timeout))
             results.append(mutate_kernel(root, KERNEL_MUTANTS[:1], SMOKE_TESTS, args.timeout))
@@ -281,13 +336,15 @@ def main(argv=None):
                     print_result(results[-1])
             if not args.no_kernel:
                 results.append(mutate_kernel(root, KERNEL_MUTANTS, KERNEL_TESTS, args.timeout))
+                print_result(results[-1])
+                for group, (tests, mutants) in HAND_MUTANTS.items():
+                    results.append(mutate_by_hand(root, group, mutants, tests, args.timeout))
+                    print_result(results[-1])
     finally:
         shutil.rmtree(root, ignore_errors=True)
     if args.smoke:
         for result in results:
             print_result(result)
-    elif not args.no_kernel:
-        print_result(results[-1])
     killed = sum(r['killed'] for r in results)
     ran = killed + sum(r['survived'] for r in results)
     print(f'total: {killed}/{ran} killed ({100.0 * killed / max(ran, 1):.1f} %)')
