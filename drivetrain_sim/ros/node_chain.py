@@ -97,6 +97,10 @@ class ChainOutputs:
         self.absorber_state = cdr_encode.joint_state_layout(('absorber_twist',))
         # The springs acting on the load inertia (drivetrain/shaft_torque).
         self.load_springs = a.load_springs()
+        # drivetrain/clutch: each clutch's slip angle, slip speed and torque, as simulate writes.
+        self.clutches = tuple(e for e in a.description.elements if e.piecewise() == 'clutch')
+        self.clutch = (cdr_encode.joint_state_layout(tuple(c.name for c in self.clutches))
+                       if self.clutches else None)
 
     def show(self, viewer, out, vehicle_speed, runtime):
         """Queue a batch of cycles to the node's ChainLiveLogger, with the inputs they ran on."""
@@ -134,6 +138,13 @@ class ChainOutputs:
                 position=(out.angles[:, disc] - out.angles[:, host])[:, None],
                 velocity=(out.speeds[:, disc] - out.speeds[:, host])[:, None],
                 effort=torque[:, None])
+        if self.clutches:
+            slip = np.column_stack([out.angle(c.between[0]) - out.angle(c.between[1])
+                                    for c in self.clutches])
+            datas['clutch'] = self.clutch.encode_many(
+                n, sec=sec, nanosec=nanosec, position=slip, velocity=out.slip_speed,
+                effort=out.clutch_torque)
+            datas['clutch_slip_energy'] = self.float64.encode_many(n, data=out.slip_energy[:, 0])
         datas['state'] = self.state.encode(
             stamps, out.angles, out.speeds, out.twists, out.twist_rates, out.torques,
             out.engine_torque, out.load_torque, np.asarray(vehicle_speed, float), inputs)

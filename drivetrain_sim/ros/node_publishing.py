@@ -56,6 +56,11 @@ class PublishingMixin:
         self.pub_speed = self.create_publisher(Float64, 'drivetrain/vehicle_speed', M.OUTPUT_QOS)
         self.pub_springs = (None if self.chain is None else self.create_publisher(
             JointState, 'drivetrain/spring_torques', M.OUTPUT_QOS))
+        clutch = self.chain is not None and bool(self.chain.clutches)
+        self.pub_clutch = (self.create_publisher(JointState, 'drivetrain/clutch', M.OUTPUT_QOS)
+                           if clutch else None)
+        self.pub_slip_energy = (self.create_publisher(
+            Float64, 'drivetrain/clutch_slip_energy', M.OUTPUT_QOS) if clutch else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics',
                                               M.DIAGNOSTICS_QOS)
         self.pub_clock = (self.create_publisher(Clock, '/clock', M.CLOCK_OUT_QOS)
@@ -154,6 +159,8 @@ class PublishingMixin:
                  'shaft': self.pub_shaft, 'speed': self.pub_speed}
         if self.chain.absorber is not None:
             roles.update(absorber=self.pub_absorber, absorber_state=self.pub_absorber_state)
+        if self.pub_clutch is not None:
+            roles.update(clutch=self.pub_clutch, clutch_slip_energy=self.pub_slip_energy)
         if self.pub_clock is not None:
             roles['clock'] = self.pub_clock
         roles['state'] = self.pub_state
@@ -166,7 +173,8 @@ class PublishingMixin:
         datas = self.chain.encode(out, stamps, speeds, self.pub_clock is not None,
                                   self._inputs_in_effect())
         roles = [r for r in ('clock', 'joints', 'springs', 'shaft', 'absorber',
-                             'absorber_state', 'speed', 'state') if r in datas]
+                             'absorber_state', 'speed', 'clutch', 'clutch_slip_energy',
+                             'state') if r in datas]
         for role in roles:
             self._publish_block(self._chain_publishers[role], datas[role])
         if self.recorder is not None and self._recording_open:

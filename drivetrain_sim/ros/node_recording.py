@@ -34,6 +34,8 @@ class RecordingMixin:
                 (self.pub_absorber_state, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
                 (self.pub_speed, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
                 (self.pub_springs, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
+                (self.pub_clutch, 'sensor_msgs/msg/JointState', M.OUTPUT_QOS),
+                (self.pub_slip_energy, 'std_msgs/msg/Float64', M.OUTPUT_QOS),
                 (self.pub_state, E.STATE_TOPIC[1], M.OUTPUT_QOS),
                 (self.sub_torque, 'std_msgs/msg/Float64', M.INPUT_QOS),
                 (self.sub_throttle, 'std_msgs/msg/Float64', M.INPUT_QOS),

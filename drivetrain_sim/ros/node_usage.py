@@ -26,6 +26,8 @@ publishes:
   drivetrain/absorber_state   sensor_msgs/JointState   absorber_twist
   drivetrain/vehicle_speed    std_msgs/Float64         m/s
   drivetrain/spring_torques   sensor_msgs/JointState   every spring (model.file only)
+  drivetrain/clutch           sensor_msgs/JointState   each clutch's slip (with a clutch)
+  drivetrain/clutch_slip_energy  std_msgs/Float64     J (with a clutch)
   /diagnostics                diagnostic_msgs/DiagnosticArray   once a second
   /clock                      rosgraph_msgs/Clock      fast mode only
   /rosout, /parameter_events  (every rclpy node's)
