@@ -19,6 +19,9 @@ from . import kernel as _kernel
 from .collocation import NODES
 from .hybrid_modes import FORWARD, STUCK
 
+#: Steps of a block's first kernel call; each next call of the block doubles it.
+CHUNK = 64
+
 
 class CompiledModes:
     """HybridSimulator's steps in the compiled chain kernel (see the module docstring)."""
@@ -135,19 +138,36 @@ class CompiledModes:
             if engine_map is not None:
                 k.set_map(engine_map)
         k.set_load(self.load)
-        if self.hosts:
-            # The pendulums on the augmented chain: their weights of its own e^{Ah}.
-            pm = H.pendulum_matrices(m, self.hosts, matrices.a, self.h)
-            w = self.w.copy()
-            wrows = np.empty((n,) + w.shape)
-            k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
-                                     self.crank_offset + offset, engine_at, load_at, ends,
-                                     rows, wrows, 1, modes, values)
-        else:
-            k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
-                            engine_at, load_at, ends, rows, 1, modes, values)
-            wrows = np.zeros((n, 0, 2))
-        good = self._holding_rows(m, rows, n2, torques, wrows)
+        pm = (H.pendulum_matrices(m, self.hosts, matrices.a, self.h) if self.hosts
+              else None)
+        w = self.w.copy()
+        wrows = np.empty((n,) + w.shape)
+        # In chunks, each checked before the next: the steps after a switch are
+        # wasted work, at most one chunk's (a chunk ends where a state left the mode).
+        good, first, chunk = 0, 0, CHUNK
+        while first < n:
+            last = min(n, first + chunk)
+            # The cycles the chunk touches, the last cut at its end.
+            start = int(np.searchsorted(ends, first, side='right'))
+            stop = int(np.searchsorted(ends, last, side='left')) + 1
+            part = np.minimum(ends[start:stop], last) - first
+            cmodes, cvalues = ((modes, values) if schedule is None
+                               else (modes[start:stop], values[start:stop]))
+            if self.hosts:
+                # The pendulums on the augmented chain: their weights of its own e^{Ah}.
+                k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
+                                         self.crank_offset + offset, engine_at, load_at, part,
+                                         rows[first:last], wrows[first:last], 1, cmodes,
+                                         cvalues)
+            else:
+                k.advance_chain(z, matrices, self.description.orders,
+                                self.crank_offset + offset, engine_at, load_at, part,
+                                rows[first:last], 1, cmodes, cvalues)
+            held = self._holding_rows(m, rows[first:last], n2, torques, wrows[first:last])
+            good = first + held
+            if held < last - first:
+                break
+            first, chunk = last, 2 * chunk
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
