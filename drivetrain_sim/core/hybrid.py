@@ -120,8 +120,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._segment = None
         self.compiled_steps = 0
         #: A switching step's try and substeps in the kernel where the mode allows (a
-        #: chain with pendulums: their Python steps cost 0.8 ms each).
-        self._compiled_substeps = bool(compiled) and bool(self.hosts)
+        #: Python collocation step costs 0.3 ms, 0.8 ms with pendulums; a kernel call 20 us).
+        self._compiled_substeps = bool(compiled)
 
     # -- the chain -------------------------------------------------------
     def _set_assembly(self, description):
