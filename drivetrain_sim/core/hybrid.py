@@ -38,6 +38,7 @@ keeps every step in Python, the reference it is held to
 (test/core/test_hybrid_kernel.py). No ROS.
 """
 
+import copy
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -168,11 +169,34 @@ class HybridSimulator(CompiledModes, ChainSimulator):
 
     def set_engagement(self, clutch, engagement):
         """Set a clutch's engagement 0..1 (the pedal) from the next step on."""
-        self.set_description(self.description.with_values({f'{clutch}.engagement': engagement}))
+        self._set_driver(self.description.with_values({f'{clutch}.engagement': engagement}))
 
     def set_gear(self, gearbox, gear):
         """Select a gear (0: neutral) from the next step on; the motion is synchronized."""
-        self.set_description(self.description.with_values({f'{gearbox}.gear': gear}))
+        self._set_driver(self.description.with_values({f'{gearbox}.gear': gear}))
+
+    def _set_driver(self, description):
+        """
+        set_description() for new engagements or gears only: no matrix changes.
+
+        The modes' matrices hold neither (_matrix_signature), so the fine
+        chain, its rows and the modes stay; the mode is entered anew only if
+        the gears changed it (an engagement changes the clutch torques, which
+        the compiled segments take as their constant column).
+        """
+        old = self.fine
+        self.fine = replace(old, description=description, clutches=tuple(
+            description.element(c.name) for c in old.clutches), gearboxes=tuple(
+            description.element(g.name) for g in old.gearboxes))
+        assembly = copy.copy(self.assembly)
+        assembly.description = description
+        self.assembly = assembly
+        key = self._key
+        if key is not None:
+            gears = tuple(g.gear for g in self.fine.gearboxes)
+            if gears != key[2]:
+                self._enter((key[0], key[1], gears), 0.0)
+        self._refresh()
 
     @property
     def compiled(self):
@@ -617,7 +641,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             if gear is not None and f.gearboxes:
                 changes[f'{f.gearboxes[0].name}.gear'] = int(gear[c])
             if any(self._quantity(k) != v for k, v in changes.items()):
-                self.set_description(self.description.with_values(changes))
+                self._set_driver(self.description.with_values(changes))
             # The cycles up to the next change of the clutch or the gear: one run.
             end = c + 1
             while end < cycles and all(

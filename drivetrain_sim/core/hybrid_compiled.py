@@ -57,12 +57,10 @@ class CompiledModes:
             # With pendulums: a block of one step (its swings and their reactions kept).
             k.set_engine(self.engine)
             return self._compiled_block(1, (np.array([1], np.int64), k.mode, k.value, None)) > 0
-        if self._segment is None or self._segment[0] is not self._force:
-            torques = self._constant_inputs(self._key)
-            if torques is None:
-                return False
-            self._segment = (self._force, self._augmented(torques), torques)
-        _, (matrices, engine_at, load_at, offset), torques = self._segment
+        segment = self._segment_of(self._key, self._force, self.h)
+        if segment is None:
+            return False
+        (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(self._key)
         n2 = 2 * m.size
         z = np.empty(n2 + 4)
@@ -114,12 +112,10 @@ class CompiledModes:
         if self._key is None:
             self._classify_start()
         self._check_stuck()
-        if self._segment is None or self._segment[0] is not self._force:
-            torques = self._constant_inputs(self._key)
-            if torques is None:
-                return 0
-            self._segment = (self._force, self._augmented(torques), torques)
-        _, (matrices, engine_at, load_at, offset), torques = self._segment
+        segment = self._segment_of(self._key, self._force, self.h)
+        if segment is None:
+            return 0
+        (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(self._key)
         n2 = 2 * m.size
         if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
@@ -252,44 +248,57 @@ class CompiledModes:
         row = wp @ (m.mass_inverse @ m.p.T)
         return -(force @ row) / (row @ c_row)
 
+    def _segment_of(self, key, force, h):
+        """
+        Return (_augmented(), torques) of mode key with its constant force at step h, or None.
+
+        None where a clutch's torque is not constant in the mode. Cached per
+        (mode, step), anew only where the force, the offsets r or the clutch
+        torques (an engagement) changed.
+        """
+        torques = self._constant_inputs(key)
+        if torques is None:
+            return None
+        cache = self.__dict__.setdefault('_segments', {})
+        entry = cache.get((key, h))
+        if (entry is None or entry[0] is not force or entry[1] is not self._r
+                or entry[2] != torques):
+            if len(cache) > 64:
+                cache.clear()
+            entry = cache[(key, h)] = (force, self._r, torques,
+                                       self._augmented(torques, key, force, h))
+        return entry[3], torques
+
     def _augmented(self, torques, key=None, force=None, h=None):
         """
         Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented.
 
         key, force, h: the mode, its constant force and the step (None: those in force).
+        The matrices but the augmented coordinate's column are the mode's
+        (_augmented_parts, cached): a new force or clutch torque costs that
+        column, O(n) (times the inputs), not the n² of the rest.
         """
         key = self._key if key is None else key
         force = self._force if force is None else force
         h = self.h if h is None else h
         m = self.mode(key)
-        sm = m.step_matrices(h)
+        parts = m.matrices.get(('augmented', h))
+        if parts is None:
+            parts = m.matrices[('augmented', h)] = _augmented_parts(m, h)
+        base, columns = parts
         n2, nv = 2 * m.size, m.inputs.shape[1]
-        u = np.zeros(sm.b.shape[1])
+        u = np.zeros(columns[0].shape[1])
         u[2:nv] = torques
         u[nv:] = force
-
-        def grow(e, column, pair):
-            out = np.zeros((n2 + 2, n2 + 2))
-            out[:n2, :n2], out[:n2, n2] = e, column
-            out[n2:, n2:] = pair
-            return out
-
-        def inputs(w):
-            out = np.zeros(w.shape[:-2] + (n2 + 2, 2))
-            out[..., :n2, :] = w[..., :2]
-            return out
-
-        expm_h = grow(sm.expm_h, (sm.weights[0] + sm.weights[1]) @ u,
-                      [[1.0, h], [0.0, 1.0]])
-        stage_expm = np.array([grow(sm.stage_expm[i], (sm.stage_weights[i, 0]
-                                                       + sm.stage_weights[i, 1]) @ u,
-                                    [[1.0, c * h], [0.0, 1.0]])
-                               for i, c in enumerate(NODES)])
-        a = grow(sm.a, sm.b @ u, [[0.0, 1.0], [0.0, 0.0]])
+        expm_h, stage_expm, a = base.expm_h.copy(), base.stage_expm.copy(), base.a.copy()
+        expm_h[:n2, n2] = columns[0] @ u
+        for i in range(len(NODES)):
+            stage_expm[i, :n2, n2] = columns[1][i] @ u
+        a[:n2, n2] = columns[2] @ u
         matrices = collocation.StepMatrices(
-            h=h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
-            stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
-            rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
+            h=h, a=a, b=base.b, expm_h=expm_h, weights=base.weights,
+            stage_expm=stage_expm, stage_weights=base.stage_weights,
+            rotation=(1.0, 0.0), stage_rotation=base.stage_rotation)
         (ce, fe), (cl, fl) = self.fine.engine, self.fine.load
         je, jl = int(np.flatnonzero(m.p[ce])[0]), int(np.flatnonzero(m.p[cl])[0])
         return (matrices, (je, fe * m.p[ce, je]), (jl, fl * m.p[cl, jl]),
@@ -307,16 +316,10 @@ class CompiledModes:
         k = self._hybrid_kernel
         if k is None or not k.supports(self.engine, self.load):
             return None
-        cache = self.__dict__.setdefault('_substep_matrices', {})
-        entry = cache.get((key, h))
-        if entry is None or entry[0] is not force:
-            torques = self._constant_inputs(key)
-            if torques is None:
-                return None
-            if len(cache) > 64:
-                cache.clear()
-            entry = cache[(key, h)] = (force, self._augmented(torques, key, force, h), torques)
-        _, (matrices, engine_at, load_at, offset), torques = entry
+        segment = self._segment_of(key, force, h)
+        if segment is None:
+            return None
+        (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(key)
         n2 = 2 * m.size
         if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
@@ -348,6 +351,42 @@ class CompiledModes:
         w1 = np.array([row @ (m.p @ v1) for _, row in self._clutch_rows])
         spent = np.asarray(torques, float) * 0.5 * h * (w0 + w1) if len(w0) else np.zeros(0)
         return q1, v1, spent, w
+
+
+def _augmented_parts(m, h):
+    """
+    Return mode m's augmented StepMatrices at h with a zero column, and that column's weights.
+
+    x_aug = (q, q', 1, 0): the constant inputs u (the clutch torques and the
+    force) enter as the column (W0 + W1)·u of e^{Ah} (each stage's likewise,
+    B·u of A); the weights are returned as (W0 + W1, stage W0 + W1 each, B).
+    """
+    sm = m.step_matrices(h)
+    n2 = 2 * m.size
+
+    def grow(e, pair):
+        out = np.zeros((n2 + 2, n2 + 2))
+        out[:n2, :n2] = e
+        out[n2:, n2:] = pair
+        return out
+
+    def inputs(w):
+        out = np.zeros(w.shape[:-2] + (n2 + 2, 2))
+        out[..., :n2, :] = w[..., :2]
+        return out
+
+    expm_h = grow(sm.expm_h, [[1.0, h], [0.0, 1.0]])
+    stage_expm = np.array([grow(sm.stage_expm[i], [[1.0, c * h], [0.0, 1.0]])
+                           for i, c in enumerate(NODES)])
+    a = grow(sm.a, [[0.0, 1.0], [0.0, 0.0]])
+    base = collocation.StepMatrices(
+        h=h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
+        stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
+        rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
+    columns = (sm.weights[0] + sm.weights[1],
+               np.array([sm.stage_weights[i, 0] + sm.stage_weights[i, 1]
+                         for i in range(len(NODES))]), sm.b)
+    return base, columns
 
 
 def _branches(e, twist, rate):
