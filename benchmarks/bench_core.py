@@ -1,10 +1,11 @@
 """
 Benchmark: the core's accuracy for cost, against its peers, in one run (issues 7 and 11).
 
-Usage: .venv/bin/python benchmarks/bench_core.py [--quick | --smoke]
+Usage: .venv/bin/python benchmarks/bench_core.py [--quick | --smoke] [--case F|G]
 
 --smoke runs every part on tiny drives in seconds (the test suite's check
-that the benchmark runs); its figures mean nothing.
+that the benchmark runs); its figures mean nothing. --case F or G runs that
+case alone (its lines and goals, no results file).
 
 Two cases, each simulated by the project and by its peers, every output
 sampled at 1 kHz and compared with an independent reference:
@@ -1079,12 +1080,99 @@ def print_ladders(ladders):
                   f'angle {_e(run.angle_error)}  torque {_e(run.torque_error)}  {run.note}')
 
 
+def print_launch_cases(launch, combined):
+    """Print cases F and G (either None: not run)."""
+    if launch is not None:
+        print(f'F. A clutch launch through backlash (test/core/hybrid_reference.py\'s car: '
+              f'clutch, first gear, lash 0.02 rad), {launch["duration"]:g} s at 1 ms, inputs '
+              'held per 10-ms cycle.')
+        print(f'   Reference: DOP853 with events (every clutch switch and lash kink), '
+              f'rtol=atol=1e-11: {launch["ref_wall"]:.2f} s; |shaft torque| up to '
+              f'{launch["peak"]:.0f} N·m.')
+        print(f'   project HybridSimulator.drive() h=1 ms: {launch["wall"]:.3f} s, '
+              f'{launch["rate"]:.1f} simulated s per wall s ({launch["compiled"] * 100:.0f} % '
+              f'of the steps compiled), torque error {launch["error"]:.2e} N·m = '
+              f'{launch["error"] / launch["peak"]:.1e} of the peak')
+        for tol, wall, error in launch['rungs']:
+            print(f'    DOP853+events {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m')
+    g = combined
+    if g is not None:
+        print(f'G. Case F\'s car with a pendulum absorber on its flywheel and four engine '
+              f'orders (test/core/test_hybrid_pendulum.py\'s car), a launch and a run-up, '
+              f'{g["duration"]:g} s at 1 ms.')
+        print(f'   Reference: DOP853 with events and the pendulum\'s Lagrange equations, '
+              f'rtol=atol=1e-11: {g["ref_wall"]:.2f} s; |shaft torque| up to '
+              f'{g["peak"]:.0f} N·m.')
+        print(f'   project HybridSimulator.drive() h=1 ms: {g["wall"]:.3f} s, '
+              f'{g["rate"]:.1f} simulated s per wall s ({g["compiled"] * 100:.0f} % of '
+              f'the steps compiled), torque error {g["error"]:.2e} N·m = '
+              f'{g["error"] / g["peak"]:.1e} of the peak')
+        for tol, wall, error in g['rungs']:
+            print(f'    DOP853+events {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m')
+
+
+def launch_goals(launch, combined):
+    """Return the (goal, measured, target, met) rows of cases F and G (None: not run)."""
+    rows = []
+    if launch is not None:
+        rows += _f_goals(launch)
+    if combined is not None:
+        rows += _g_goals(combined)
+    return tuple(rows)
+
+
+def _f_goals(launch):
+    """Return case F's goal rows."""
+    return [
+        ('F: clutch launch through lash, max shaft-torque error / peak, at 1 ms',
+         f'{launch["error"] / launch["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         launch['error'] / launch['peak'] <= GOAL_ACCURACY),
+        ('F: clutch launch through lash, simulated s per wall s (HybridSimulator.drive())',
+         f'{launch["rate"]:.1f}', f'>= {GOAL_RWD_RATE:g}', launch['rate'] >= GOAL_RWD_RATE),
+        ('F: clutch launch through lash, faster than DOP853 with events at equal accuracy',
+         f'{launch["ratio"]:.2f}x vs DOP853+events {launch["chosen"][0]:.0e}'
+         + ('' if launch['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', launch['ratio'] >= GOAL_RATIO)]
+
+
+def _g_goals(g):
+    """Return case G's goal rows."""
+    return [
+        ('G: clutch, lash, pendulum, four orders, max shaft-torque error / peak, at 1 ms',
+         f'{g["error"] / g["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         g['error'] / g['peak'] <= GOAL_ACCURACY),
+        ('G: clutch, lash, pendulum, four orders, simulated s per wall s (drive())',
+         f'{g["rate"]:.1f}', f'>= {GOAL_RWD_RATE:g}', g['rate'] >= GOAL_RWD_RATE),
+        ('G: clutch, lash, pendulum, four orders, faster than DOP853 with events at equal '
+         'accuracy',
+         f'{g["ratio"]:.2f}x vs DOP853+events {g["chosen"][0]:.0e}'
+         + ('' if g['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', g['ratio'] >= GOAL_RATIO)]
+
+
+def only_launch_case(name, size, results):
+    """Run case F or G alone and print its lines and goals (--case)."""
+    if name == 'F':
+        log(f"case F: a clutch launch through backlash, {SIZES[size]['launch']:g} s")
+        launch, combined = _launch_case.case_f(SIZES[size]['launch']), None
+    else:
+        log(f"case G: clutch, lash, pendulum and four orders, {SIZES[size]['combined']:g} s")
+        launch, combined = None, _launch_case.case_g(SIZES[size]['combined'])
+    for line in machine():
+        print(line)
+    print_launch_cases(launch, combined)
+    for what, measured, target, ok in launch_goals(launch, combined):
+        print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
+
+
 def main(argv=None):
     """Run both cases and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     _results.add_arguments(parser)
     parser.add_argument('--quick', action='store_true',
                         help='case A over 1 s, case B over its first 2 s (under 30 s)')
+    parser.add_argument('--case', choices=('F', 'G'),
+                        help='run only this case (its lines and goals; no results file)')
     args = parser.parse_args(argv)
     drivetrain_sim.single_threaded_blas()
     warnings.simplefilter('ignore', RuntimeWarning)
@@ -1093,6 +1181,10 @@ def main(argv=None):
     duration_a, duration_b = SIZES[size]['a'], SIZES[size]['b']
     args.quick = args.quick or args.smoke
     started = time.perf_counter()
+    if args.case:
+        only_launch_case(args.case, size, results)
+        print(f'(case {args.case}: {time.perf_counter() - started:.0f} s)')
+        return
 
     a_case, a_project, a_coarse, a_chosen, a_ladders, a_best = case_a(duration_a, size)
     b = case_b(duration_b, size)
@@ -1205,29 +1297,7 @@ def main(argv=None):
     for tol, wall, error, nfev in e['rungs']:
         print(f'    DOP853 {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m  {nfev} f-evals')
     print()
-    print(f'F. A clutch launch through backlash (test/core/hybrid_reference.py\'s car: '
-          f'clutch, first gear, lash 0.02 rad), {launch["duration"]:g} s at 1 ms, inputs held '
-          'per 10-ms cycle.')
-    print(f'   Reference: DOP853 with events (every clutch switch and lash kink), rtol=atol='
-          f'1e-11: {launch["ref_wall"]:.2f} s; |shaft torque| up to {launch["peak"]:.0f} N·m.')
-    print(f'   project HybridSimulator.drive() h=1 ms: {launch["wall"]:.3f} s, '
-          f'{launch["rate"]:.1f} simulated s per wall s ({launch["compiled"] * 100:.0f} % of '
-          f'the steps compiled), torque error {launch["error"]:.2e} N·m = '
-          f'{launch["error"] / launch["peak"]:.1e} of the peak')
-    for tol, wall, error in launch['rungs']:
-        print(f'    DOP853+events {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m')
-    g = combined
-    print(f'G. Case F\'s car with a pendulum absorber on its flywheel and four engine orders '
-          f'(test/core/test_hybrid_pendulum.py\'s car), a launch and a run-up, '
-          f'{g["duration"]:g} s at 1 ms.')
-    print(f'   Reference: DOP853 with events and the pendulum\'s Lagrange equations, '
-          f'rtol=atol=1e-11: {g["ref_wall"]:.2f} s; |shaft torque| up to {g["peak"]:.0f} N·m.')
-    print(f'   project HybridSimulator.drive() h=1 ms: {g["wall"]:.3f} s, '
-          f'{g["rate"]:.1f} simulated s per wall s ({g["compiled"] * 100:.0f} % of '
-          f'the steps compiled), torque error {g["error"]:.2e} N·m = '
-          f'{g["error"] / g["peak"]:.1e} of the peak')
-    for tol, wall, error in g['rungs']:
-        print(f'    DOP853+events {tol:<8.0e} {wall:8.3f} s  torque {error:.2e} N·m')
+    print_launch_cases(launch, combined)
     print()
     print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
           f'{per_cycle * 1e6:.0f} us a cycle '
@@ -1276,28 +1346,10 @@ def main(argv=None):
          f'{e["ratio"]:.1f}x vs DOP853 {e["chosen"][0]:.0e}'
          + ('' if e['reached'] else ' (never as accurate: lower bound)'),
          f'>= {GOAL_RATIO:g}x', e['ratio'] >= GOAL_RATIO),
-        ('F: clutch launch through lash, max shaft-torque error / peak, at 1 ms',
-         f'{launch["error"] / launch["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
-         launch['error'] / launch['peak'] <= GOAL_ACCURACY),
-        ('F: clutch launch through lash, simulated s per wall s (HybridSimulator.drive())',
-         f'{launch["rate"]:.1f}', f'>= {GOAL_RWD_RATE:g}', launch['rate'] >= GOAL_RWD_RATE),
-        ('F: clutch launch through lash, faster than DOP853 with events at equal accuracy',
-         f'{launch["ratio"]:.2f}x vs DOP853+events {launch["chosen"][0]:.0e}'
-         + ('' if launch['reached'] else ' (never as accurate: lower bound)'),
-         f'>= {GOAL_RATIO:g}x', launch['ratio'] >= GOAL_RATIO),
-        ('G: clutch, lash, pendulum, four orders, max shaft-torque error / peak, at 1 ms',
-         f'{g["error"] / g["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
-         g['error'] / g['peak'] <= GOAL_ACCURACY),
-        ('G: clutch, lash, pendulum, four orders, simulated s per wall s (drive())',
-         f'{g["rate"]:.1f}', f'>= {GOAL_RWD_RATE:g}', g['rate'] >= GOAL_RWD_RATE),
-        ('G: clutch, lash, pendulum, four orders, faster than DOP853 with events at equal '
-         'accuracy',
-         f'{g["ratio"]:.2f}x vs DOP853+events {g["chosen"][0]:.0e}'
-         + ('' if g['reached'] else ' (never as accurate: lower bound)'),
-         f'>= {GOAL_RATIO:g}x', g['ratio'] >= GOAL_RATIO),
         ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
          f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
-         f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic']))
+         f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic'])
+    ) + launch_goals(launch, combined)
     for what, measured, target, ok in goals:
         print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
     figures = (('B: the same run-up cycle by cycle (Runtime.cycle loop), simulated s per wall s',
