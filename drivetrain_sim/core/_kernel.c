@@ -412,7 +412,7 @@ done:
  */
 enum {
     CS_STATES = S_SIZE, CS_ENGINE_INDEX, CS_ENGINE_FACTOR, CS_LOAD_INDEX, CS_LOAD_FACTOR,
-    CS_CRANK_OFFSET, CS_ORDERS, CS_MAX_MULTIPLE, CS_UNIT, CS_SIZE
+    CS_CRANK_OFFSET, CS_ORDERS, CS_MAX_MULTIPLE, CS_UNIT, CS_HELD, CS_SIZE
 };
 enum {
     O_ORDER, O_AMPLITUDE, O_PHASE, O_COS_PHASE, O_SIN_PHASE, O_PER_MEAN, O_MULTIPLE,
@@ -615,6 +615,20 @@ static int chain_finite(const double *z, int size)
     return 1;
 }
 
+/*
+ * A held state (CS_HELD = its index in z + 1; 0: none): set at each cycle's
+ * start to values[cycles + c], the cycle's second value. A coordinate whose
+ * e^{Ah} row is (1, h) on itself and its rate (held at 0) keeps it over the
+ * cycle: a constant input of the cycle through its column (hybrid_compiled:
+ * a slipping clutch's torque, engagement by engagement).
+ */
+static inline void held_at_start(Chain *k, Py_ssize_t cycles, Py_ssize_t c)
+{
+    int held = (int)k->base.s[CS_HELD];
+    if (held > 0)
+        k->base.z[held - 1] = k->base.values[cycles + c];
+}
+
 /* run() for a chain: the same cycles, rows and fault. */
 static Py_ssize_t chain_run(Chain *k, const long long *ends, Py_ssize_t cycles,
                             Py_ssize_t every)
@@ -627,6 +641,7 @@ static Py_ssize_t chain_run(Chain *k, const long long *ends, Py_ssize_t cycles,
     for (Py_ssize_t c = 0; c < cycles; c++) {
         s[S_ENGINE_KIND] = b->modes[c];
         s[S_ENGINE_VALUE] = b->values[c];
+        held_at_start(k, cycles, c);
         b->z[k->n2] = engine_torque(b, k->fe * b->z[k->ie + 1]);
         for (; i < ends[c]; i++) {
             chain_step(k);
@@ -648,6 +663,21 @@ static Py_ssize_t chain_run(Chain *k, const long long *ends, Py_ssize_t cycles,
 }
 
 #ifndef DRIVETRAIN_KERNEL_NO_PYTHON
+/* A held state within the chain's states and a second value a cycle; else an error set. */
+static int held_fits(const Chain *k, Py_ssize_t values, Py_ssize_t cycles)
+{
+    double held = k->base.s[CS_HELD];
+    if (held < 0 || held > k->n2 || held != (int)held) {
+        PyErr_SetString(PyExc_ValueError, "scalars: the held state must be 0 or 1..2n");
+        return 0;
+    }
+    if (held > 0 && values < 2 * cycles) {
+        PyErr_SetString(PyExc_ValueError, "values: a held state needs two values a cycle");
+        return 0;
+    }
+    return 1;
+}
+
 PyDoc_STRVAR(advance_chain_doc,
 "advance_chain(z, matrices, scalars, engine_map, orders, modes, values, ends, out, every)\n\n"
 "advance() for a described chain (chain_step.py): z holds 2n states, Mg and Tload;\n"
@@ -707,6 +737,8 @@ static PyObject *advance_chain(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
         goto done;
     }
+    if (!held_fits(&k, b[6].view.len / (Py_ssize_t)sizeof(double), cycles))
+        goto done;
     for (Py_ssize_t c = 0; c < cycles; c++)
         if (ends[c] < (c ? ends[c - 1] : 0)) {
             PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
@@ -1020,6 +1052,7 @@ static Py_ssize_t pendulum_chain_run(Chain *k, Pendulums *pd, double *wout,
     for (Py_ssize_t c = 0; c < cycles; c++) {
         s[S_ENGINE_KIND] = b->modes[c];
         s[S_ENGINE_VALUE] = b->values[c];
+        held_at_start(k, cycles, c);
         b->z[k->n2] = engine_torque(b, k->fe * b->z[k->ie + 1]);
         for (; i < ends[c]; i++) {
             pendulum_chain_step(k, pd);
@@ -1135,6 +1168,8 @@ static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
         goto done;
     }
+    if (!held_fits(&k, b[6].view.len / (Py_ssize_t)sizeof(double), cycles))
+        goto done;
     for (Py_ssize_t c = 0; c < cycles; c++)
         if (ends[c] < (c ? ends[c - 1] : 0)) {
             PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");

@@ -634,20 +634,18 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._rows, self._times, self._extra, self._swings = [], [], [], []
         f = self.fine
         c, cycles = 0, len(throttle)
+        clutch = None if clutch is None or not f.clutches else np.asarray(clutch, float)
         while c < cycles:
-            changes = {}
-            if clutch is not None and f.clutches:
-                changes[f'{f.clutches[0].name}.engagement'] = float(clutch[c])
             if gear is not None and f.gearboxes:
-                changes[f'{f.gearboxes[0].name}.gear'] = int(gear[c])
-            if any(self._quantity(k) != v for k, v in changes.items()):
-                self._set_driver(self.description.with_values(changes))
-            # The cycles up to the next change of the clutch or the gear: one run.
+                changes = {f'{f.gearboxes[0].name}.gear': int(gear[c])}
+                if any(self._quantity(k) != v for k, v in changes.items()):
+                    self._set_driver(self.description.with_values(changes))
+            # The cycles up to the next change of the gear: one run (the engagement
+            # changes inside it, cycle by cycle).
             end = c + 1
-            while end < cycles and all(
-                    column is None or column[end] == column[c] for column in (clutch, gear)):
+            while end < cycles and (gear is None or gear[end] == gear[c]):
                 end += 1
-            c = self._drive_run(c, end, steps, throttle, torque, engine_map, every)
+            c = self._drive_run(c, end, steps, throttle, torque, engine_map, every, clutch)
             if c < end or not self.is_finite():
                 break
         done = c
@@ -656,8 +654,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                                np.array(extra).reshape(-1, 3, len(self.slip_energy)),
                                self._pendulum_rows(self._swings)), done
 
-    def _drive_run(self, first, end, steps, throttle, torque, engine_map, every):
-        """Drive cycles first…end−1 (no clutch or gear change); return the cycle reached."""
+    def _drive_run(self, first, end, steps, throttle, torque, engine_map, every, clutch=None):
+        """
+        Drive cycles first…end−1 (no gear change); return the cycle reached.
+
+        clutch: the first clutch's engagement of each cycle (None: as it is),
+        set at each cycle's start; the compiled blocks take it cycle by cycle
+        (_compiled_block's schedule) across the cycles of one mode.
+        """
         ends = np.cumsum(steps[first:end])
         total = int(ends[-1]) if len(ends) else 0
         is_throttle = ~np.isnan(throttle[first:end])
@@ -667,6 +671,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         def engine(c):
             return (ThrottleTorque(float(throttle[c]), engine_map) if is_throttle[c - first]
                     else ConstantTorque(float(torque[c])))
+
+        name = self.fine.clutches[0].name if clutch is not None else None
+
+        def enter(c):
+            """Put cycle c's engine and engagement in force."""
+            self.set_engine(engine(c))
+            if clutch is not None and self.fine.clutches[0].engagement != clutch[c]:
+                self._set_driver(self.description.with_values({
+                    f'{name}.engagement': float(clutch[c])}))
 
         def record(c):
             if (c + 1) % every == 0:
@@ -678,14 +691,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         pos = 0
         for c in range(first, end):
             if ends[c - first] == 0:
-                self.set_engine(engine(c))
+                enter(c)
                 record(c)
         while pos < total:
             cc = first + int(np.searchsorted(ends, pos, side='right'))
-            self.set_engine(engine(cc))
+            enter(cc)
             start = self._steps
             rest = slice(cc - first, end - first)
-            schedule = (ends[rest] - pos, modes[rest], values[rest], engine_map)
+            schedule = (ends[rest] - pos, modes[rest], values[rest], engine_map,
+                        None if clutch is None else clutch[first:end][rest])
             good = self._compiled_block(total - pos, schedule)
             if good:
                 fine, energies, torques, swings, reactions = self.block_rows
@@ -696,16 +710,21 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                     if (first + j + 1) % every == 0:
                         self._rows.append(fine[row].copy())
                         self._times.append(self._time_origin + self.h * (start + row + 1))
-                        self._extra.append(self._record_of(fine[row], energies[row], torques,
-                                                           swings[row]))
+                        self._extra.append(self._record_of(fine[row], energies[row],
+                                                           torques[row], swings[row]))
                         self._swings.append((swings[row], reactions[row]))
                 pos += good
+                # The engine and engagement of the block's last step's cycle in force (the
+                # block ran its cycles' own from the schedule).
+                enter(first + int(np.searchsorted(ends, pos, side='left')))
                 if not self.is_finite():
                     return first + int(np.searchsorted(ends, pos, side='left'))
                 if pos >= total:
                     break
+                if self.block_boundary:
+                    continue        # the next cycle's engagement: its own block
                 cc = first + int(np.searchsorted(ends, pos, side='right'))
-                self.set_engine(engine(cc))
+                enter(cc)
             self.step(python=good > 0)
             pos += 1
             if pos == ends[cc - first]:
@@ -725,6 +744,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                 if u is None:
                     self.torques_now = self.torques()
                     u = self._inputs(q_f, v_f, key)
+                    # The slipping clutches' torques of the block's row (an engagement
+                    # of its cycle, not the one in force now).
+                    u[2:] = np.where(np.array(key[0]) == STUCK, u[2:], torques)
                     u[0] = z[-2] + self.torques_now.excitation(
                         self.engine_at[1] * q_f[self.engine_at[0]],
                         self.engine_at[1] * v_f[self.engine_at[0]], z[-2])

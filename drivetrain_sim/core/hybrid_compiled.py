@@ -38,6 +38,22 @@ class CompiledModes:
                 return None
         return torques
 
+    @property
+    def _held_pair(self):
+        """Return the augmented states after (1, 0): 2 (the first clutch's (τ, 0)) or 0."""
+        return 2 if self.fine.clutches else 0
+
+    def _augmented_state(self, m, q, v, torques, tail):
+        """Return z_aug = (q, q', 1, 0[, τ of the first clutch, 0], Mg, Tload) of mode m."""
+        n2 = 2 * m.size
+        z = np.zeros(n2 + 4 + self._held_pair)
+        z[0:n2:2], z[1:n2:2] = q, v
+        z[n2] = 1.0
+        if self._held_pair:
+            z[n2 + 2] = torques[0]
+        z[-2:] = tail
+        return z
+
     def _compiled_step(self):
         """
         Take the step in the compiled chain kernel if the mode allows; tell whether it did.
@@ -63,10 +79,7 @@ class CompiledModes:
         (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(self._key)
         n2 = 2 * m.size
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = self._q, self._v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.z[-2:]
+        z = self._augmented_state(m, self._q, self._v, torques, self.z[-2:])
         k.set_engine(self.engine)
         k.set_load(self.load)
         done, _ = k.advance_chain(z, matrices, self.description.orders,
@@ -105,6 +118,9 @@ class CompiledModes:
         """
         k = self._hybrid_kernel
         self.block_rows = None
+        #: Whether the block stopped at a cycle's end where the next cycle's engagement
+        #: breaks the first clutch away (its next step is that cycle's, not a switch).
+        self.block_boundary = False
         if ((n < 2 and schedule is None) or k is None
                 or not k.supports(self.engine, self.load)):
             return 0
@@ -118,22 +134,40 @@ class CompiledModes:
         (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(self._key)
         n2 = 2 * m.size
-        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
-                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+        size = n2 + 2 + self._held_pair
+        if size > _kernel.CHAIN_MAX_STATES or (self.hosts and len(self.hosts)
+                                               > _kernel.MAX_PENDULUMS):
             return 0
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = self._q, self._v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.z[-2:]
-        rows = np.empty((n, n2 + 4))
+        z = self._augmented_state(m, self._q, self._v, torques, self.z[-2:])
         if schedule is None:
             k.set_engine(self.engine)
             ends, modes, values = np.array([n], np.int64), k.mode, k.value
+            engagements = None
         else:
-            ends, modes, values, engine_map = schedule
+            ends, modes, values, engine_map = schedule[:4]
+            engagements = schedule[4] if len(schedule) > 4 else None
             if engine_map is not None:
                 k.set_map(engine_map)
         k.set_load(self.load)
+        held, limits, cut = None, None, False
+        if engagements is not None and self._held_pair:
+            # The first clutch's torque (slipping, flat table) and its static limit
+            # cycle by cycle: its engagement's; the held state carries the torque.
+            c, state = self.fine.clutches[0], self._key[0][0]
+            engagements = np.asarray(engagements, float)
+            if state != STUCK and c.slip_speeds and any(mu != 1.0 for mu in c.friction):
+                # Open (torque 0) with a friction table: up to the next engagement only.
+                other = np.flatnonzero(engagements != engagements[0])
+                if other.size:
+                    j = int(other[0])
+                    ends, modes, values = ends[:j], modes[:j], values[:j]
+                    engagements, n, cut = engagements[:j], int(ends[j - 1]), True
+            held = n2 + 2
+            taus = (state * engagements * c.capacity if state != STUCK
+                    else np.zeros(len(engagements)))
+            limits = c.peak * engagements * c.capacity
+        rows = np.empty((n, size + 2))
+
         pm = (H.pendulum_matrices(m, self.hosts, matrices.a, self.h) if self.hosts
               else None)
         w = self.w.copy()
@@ -149,28 +183,47 @@ class CompiledModes:
             part = np.minimum(ends[start:stop], last) - first
             cmodes, cvalues = ((modes, values) if schedule is None
                                else (modes[start:stop], values[start:stop]))
+            if held is not None:
+                cvalues = np.concatenate([cvalues, taus[start:stop]])
             if self.hosts:
                 # The pendulums on the augmented chain: their weights of its own e^{Ah}.
                 k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
                                          self.crank_offset + offset, engine_at, load_at, part,
                                          rows[first:last], wrows[first:last], 1, cmodes,
-                                         cvalues)
+                                         cvalues, held)
             else:
                 k.advance_chain(z, matrices, self.description.orders,
                                 self.crank_offset + offset, engine_at, load_at, part,
-                                rows[first:last], 1, cmodes, cvalues)
-            held = self._holding_rows(m, rows[first:last], n2, torques, wrows[first:last])
-            good = first + held
-            if held < last - first:
+                                rows[first:last], 1, cmodes, cvalues, held)
+            if limits is None:
+                stays = self._holding_rows(m, rows[first:last], n2, torques, wrows[first:last])
+            else:
+                # Each row's static limit its cycle's; a cycle's last row also holds
+                # within the next cycle's (as _check_stuck at that cycle's start).
+                cycle = np.searchsorted(ends, np.arange(first + 1, last + 1), side='left')
+                following = np.minimum(cycle + 1, len(ends) - 1)
+                boundary = np.arange(first + 1, last + 1) == ends[cycle]
+                stays = self._holding_rows(m, rows[first:last], n2, torques, wrows[first:last],
+                                           limits[cycle], np.where(boundary, limits[following],
+                                                                   np.inf))
+            self.block_boundary = self._next_bad < stays
+            stays = min(stays, self._next_bad + 1)
+            good = first + stays
+            if stays < last - first or self.block_boundary:
                 break
             first, chunk = last, 2 * chunk
+        # A block cut at an engagement ended its cycle: the next cycle is a block's too.
+        self.block_boundary = self.block_boundary or (cut and good == n)
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
         w = np.array([w for _, w in self._clutch_rows]).reshape(-1, self.fine.size)
         speeds = np.vstack([self._v, v]) @ m.p.T @ w.T
-        energies = self.slip_energy + np.asarray(torques) * 0.5 * self.h * np.cumsum(
-            speeds[1:] + speeds[:-1], axis=0)
+        torques = np.tile(np.asarray(torques, float), (good, 1))
+        if self._held_pair:
+            torques[:, 0] = rows[:good, n2 + 2]
+        energies = self.slip_energy + np.cumsum(
+            torques * 0.5 * self.h * (speeds[1:] + speeds[:-1]), axis=0)
         self.slip_energy = energies[-1].copy()
         fine = np.empty((good, 2 * self.fine.size + 2))
         fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
@@ -192,17 +245,26 @@ class CompiledModes:
         """Return the pendulums' reactions P at augmented rows of mode m (θ'' exact)."""
         u = np.column_stack([rows[:, -2], -rows[:, -1]])
         ce, fe = self.engine_at
-        q_f = rows[:, 0:-4:2] @ m.p.T + self._r
-        v_f = rows[:, 1:-4:2] @ m.p.T
+        n2 = 2 * m.size
+        q_f = rows[:, 0:n2:2] @ m.p.T + self._r
+        v_f = rows[:, 1:n2:2] @ m.p.T
         u[:, 0] += self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], rows[:, -2])
         rest = (rows[:, :-2] @ matrices.a.T + u @ matrices.b.T)[:, 1::2]
         speeds = np.column_stack([f * rows[:, 2 * c + 1] for c, f in zip(pm.coordinate,
                                                                          pm.factor)])
         return pendulum_step.reactions_of(pm, rest, speeds, wrows)
 
-    def _holding_rows(self, m, rows, n2, torques, wrows=None):
-        """Return how many leading rows (states of mode m) stay in it: _switches, vectorized."""
+    def _holding_rows(self, m, rows, n2, torques, wrows=None, limits=None, next_limits=None):
+        """
+        Return how many leading rows (states of mode m) stay in it: _switches, vectorized.
+
+        limits, next_limits: the first clutch's static limit at each row and
+        the one it must also hold within (a cycle's last row: the next
+        cycle's; None: its static limit in force); its torque the rows' held
+        state.
+        """
         key, f = self._key, self.fine
+        self._next_bad = len(rows)
         q_f = rows[:, 0:n2:2] @ m.p.T + self._r
         v_f = rows[:, 1:n2:2] @ m.p.T
         ok = np.all(np.isfinite(rows), axis=1)
@@ -218,9 +280,16 @@ class CompiledModes:
             mean = rows[:, -2]
             te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
             u = np.column_stack([te, -rows[:, -1]] + [np.full(len(rows), t) for t in torques])
+            if self._held_pair:
+                u[:, 2] = rows[:, n2 + 2]
             for i in stuck:
-                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u, wrows)) <= (
-                    f.clutches[i].static)
+                holding = np.abs(self._holding_many(key, i, q_f, v_f, u, wrows))
+                if i == 0 and limits is not None:
+                    ok &= holding <= limits
+                    late = np.flatnonzero(holding > next_limits)
+                    self._next_bad = int(late[0]) if late.size else len(rows)
+                else:
+                    ok &= holding <= f.clutches[i].static
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else len(rows)
 
@@ -253,8 +322,8 @@ class CompiledModes:
         Return (_augmented(), torques) of mode key with its constant force at step h, or None.
 
         None where a clutch's torque is not constant in the mode. Cached per
-        (mode, step), anew only where the force, the offsets r or the clutch
-        torques (an engagement) changed.
+        (mode, step), anew only where the force, the offsets r or the torques
+        of the clutches but the first (its torque is a held state) changed.
         """
         torques = self._constant_inputs(key)
         if torques is None:
@@ -262,10 +331,10 @@ class CompiledModes:
         cache = self.__dict__.setdefault('_segments', {})
         entry = cache.get((key, h))
         if (entry is None or entry[0] is not force or entry[1] is not self._r
-                or entry[2] != torques):
+                or entry[2] != torques[self._held_pair // 2:]):
             if len(cache) > 64:
                 cache.clear()
-            entry = cache[(key, h)] = (force, self._r, torques,
+            entry = cache[(key, h)] = (force, self._r, torques[self._held_pair // 2:],
                                        self._augmented(torques, key, force, h))
         return entry[3], torques
 
@@ -282,14 +351,17 @@ class CompiledModes:
         force = self._force if force is None else force
         h = self.h if h is None else h
         m = self.mode(key)
-        parts = m.matrices.get(('augmented', h))
+        parts = m.matrices.get(('augmented', h, self._held_pair))
         if parts is None:
-            parts = m.matrices[('augmented', h)] = _augmented_parts(m, h)
+            parts = m.matrices[('augmented', h, self._held_pair)] = _augmented_parts(
+                m, h, self._held_pair)
         base, columns = parts
         n2, nv = 2 * m.size, m.inputs.shape[1]
         u = np.zeros(columns[0].shape[1])
         u[2:nv] = torques
         u[nv:] = force
+        if self._held_pair:
+            u[2] = 0.0          # the first clutch's torque: the held state's column
         expm_h, stage_expm, a = base.expm_h.copy(), base.stage_expm.copy(), base.a.copy()
         expm_h[:n2, n2] = columns[0] @ u
         for i in range(len(NODES)):
@@ -322,15 +394,13 @@ class CompiledModes:
         (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(key)
         n2 = 2 * m.size
-        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
-                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+        if n2 + 2 + self._held_pair > _kernel.CHAIN_MAX_STATES or (
+                self.hosts and len(self.hosts) > _kernel.MAX_PENDULUMS):
             return None
         (ce, fe), (cl, fl) = self.engine_at, self.load_at
         v_f = m.p @ v
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = q, v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.engine.torque(fe * v_f[ce]), self.load.torque(fl * v_f[cl])
+        z = self._augmented_state(m, q, v, torques, (self.engine.torque(fe * v_f[ce]),
+                                                     self.load.torque(fl * v_f[cl])))
         k.set_engine(self.engine)
         k.set_load(self.load)
         ends = np.array([1], np.int64)
@@ -353,40 +423,47 @@ class CompiledModes:
         return q1, v1, spent, w
 
 
-def _augmented_parts(m, h):
+def _augmented_parts(m, h, extra=0):
     """
     Return mode m's augmented StepMatrices at h with a zero column, and that column's weights.
 
     x_aug = (q, q', 1, 0): the constant inputs u (the clutch torques and the
     force) enter as the column (W0 + W1)·u of e^{Ah} (each stage's likewise,
     B·u of A); the weights are returned as (W0 + W1, stage W0 + W1 each, B).
+    extra = 2: one more pair (τ, 0) after it, the first clutch's torque held
+    over a cycle (kernel.advance_chain's held state), its column the unit
+    torque's, filled here.
     """
     sm = m.step_matrices(h)
     n2 = 2 * m.size
+    size = n2 + 2 + extra
 
-    def grow(e, pair):
-        out = np.zeros((n2 + 2, n2 + 2))
+    def grow(e, pair, unit=None):
+        out = np.zeros((size, size))
         out[:n2, :n2] = e
-        out[n2:, n2:] = pair
+        out[n2:n2 + 2, n2:n2 + 2] = pair
+        if extra:
+            out[n2 + 2:, n2 + 2:] = pair
+            out[:n2, n2 + 2] = unit
         return out
 
     def inputs(w):
-        out = np.zeros(w.shape[:-2] + (n2 + 2, 2))
+        out = np.zeros(w.shape[:-2] + (size, 2))
         out[..., :n2, :] = w[..., :2]
         return out
 
-    expm_h = grow(sm.expm_h, [[1.0, h], [0.0, 1.0]])
-    stage_expm = np.array([grow(sm.stage_expm[i], [[1.0, c * h], [0.0, 1.0]])
+    column = sm.weights[0] + sm.weights[1]
+    stage = np.array([sm.stage_weights[i, 0] + sm.stage_weights[i, 1]
+                      for i in range(len(NODES))])
+    expm_h = grow(sm.expm_h, [[1.0, h], [0.0, 1.0]], column[:, 2])
+    stage_expm = np.array([grow(sm.stage_expm[i], [[1.0, c * h], [0.0, 1.0]], stage[i][:, 2])
                            for i, c in enumerate(NODES)])
-    a = grow(sm.a, [[0.0, 1.0], [0.0, 0.0]])
+    a = grow(sm.a, [[0.0, 1.0], [0.0, 0.0]], sm.b[:, 2])
     base = collocation.StepMatrices(
         h=h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
         stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
         rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
-    columns = (sm.weights[0] + sm.weights[1],
-               np.array([sm.stage_weights[i, 0] + sm.stage_weights[i, 1]
-                         for i in range(len(NODES))]), sm.b)
-    return base, columns
+    return base, (column, stage, sm.b)
 
 
 def _branches(e, twist, rate):

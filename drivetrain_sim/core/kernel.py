@@ -178,7 +178,7 @@ class Kernel:
 
 # Layout of a chain's scalars (the paper's, then CS_* in _kernel.c) and of its orders.
 (CS_STATES, CS_ENGINE_INDEX, CS_ENGINE_FACTOR, CS_LOAD_INDEX, CS_LOAD_FACTOR, CS_CRANK_OFFSET,
- CS_ORDERS, CS_MAX_MULTIPLE, CS_UNIT, CS_SIZE) = range(S_SIZE, S_SIZE + 10)
+ CS_ORDERS, CS_MAX_MULTIPLE, CS_UNIT, CS_HELD, CS_SIZE) = range(S_SIZE, S_SIZE + 11)
 (O_ORDER, O_AMPLITUDE, O_PHASE, O_COS_PHASE, O_SIN_PHASE, O_PER_MEAN, O_MULTIPLE, O_POINTS,
  O_TABLE, O_STRIDE) = range(10)
 #: The most states (2 a coordinate) and the highest multiple of 1/2 the kernel takes.
@@ -259,16 +259,22 @@ class ChainKernel(Kernel):
         self._orders = None
 
     def advance_chain(self, z, matrices, orders, crank_offset, engine_at, load_at, ends, out,
-                      every, modes, values):
-        """Run cycles of a chain on z in place; return (cycles done, fault); see advance()."""
-        self._chain_scalars(matrices, orders, crank_offset, engine_at, load_at, z, modes)
+                      every, modes, values, held=None):
+        """
+        Run cycles of a chain on z in place; return (cycles done, fault); see advance().
+
+        held: the index in z of a state set at each cycle's start to its
+        second value, values[cycles + c] (None: none; values one a cycle).
+        """
+        self._chain_scalars(matrices, orders, crank_offset, engine_at, load_at, z, modes, held)
         s = self.scalars
         done = _kernel.advance_chain(z, self._packed, s, self.engine_map, self._orders, modes,
                                      values, ends, out, every)
         return done, bool(s[S_FAULT])
 
     def advance_pendulum_chain(self, z, w, matrices, pendulums, orders, crank_offset,
-                               engine_at, load_at, ends, out, wout, every, modes, values):
+                               engine_at, load_at, ends, out, wout, every, modes, values,
+                               held=None):
         """
         Run cycles of a chain with pendulum absorbers on z and w in place; see advance_chain.
 
@@ -277,13 +283,14 @@ class ChainKernel(Kernel):
         """
         if pendulums is not getattr(self, '_pendulums_of', None):
             self._pendulums, self._pendulums_of = pack_pendulums(pendulums), pendulums
-        self._chain_scalars(matrices, orders, crank_offset, engine_at, load_at, z, modes)
+        self._chain_scalars(matrices, orders, crank_offset, engine_at, load_at, z, modes, held)
         done = _kernel.advance_pendulum_chain(
             z, self._packed, self.scalars, self.engine_map, self._orders, modes, values, ends,
             out, every, w, self._pendulums, wout)
         return done, bool(self.scalars[S_FAULT])
 
-    def _chain_scalars(self, matrices, orders, crank_offset, engine_at, load_at, z, modes):
+    def _chain_scalars(self, matrices, orders, crank_offset, engine_at, load_at, z, modes,
+                       held=None):
         """Pack what a chain's call reads as advance_chain does."""
         if matrices is not self._matrices_of:
             self._packed, self._matrices_of = pack_chain(matrices), matrices
@@ -300,3 +307,7 @@ class ChainKernel(Kernel):
         s[CS_ENGINE_INDEX], s[CS_ENGINE_FACTOR] = engine_at
         s[CS_LOAD_INDEX], s[CS_LOAD_FACTOR] = load_at
         s[CS_CRANK_OFFSET] = crank_offset
+        if held is not None and not 0 <= held < len(z) - 2:
+            raise ValueError(f'held = {held}: the held state must be one of the chain\'s '
+                             f'states, 0..{len(z) - 3}')
+        s[CS_HELD] = 0 if held is None else held + 1
