@@ -703,15 +703,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             good = self._compiled_block(total - pos, schedule)
             if good:
                 fine, energies, torques, swings, reactions = self.block_rows
-                for j in range(cc - first, end - first):
-                    row = int(ends[j]) - pos - 1
-                    if row >= good:
-                        break
-                    if (first + j + 1) % every == 0:
+                kept = [int(ends[j]) - pos - 1 for j in range(cc - first, end - first)
+                        if int(ends[j]) - pos - 1 < good and (first + j + 1) % every == 0]
+                if kept:
+                    records = self._records_of(fine[kept], energies[kept], torques[kept],
+                                               swings[kept])
+                    for row, kept_record in zip(kept, records):
                         self._rows.append(fine[row].copy())
                         self._times.append(self._time_origin + self.h * (start + row + 1))
-                        self._extra.append(self._record_of(fine[row], energies[row],
-                                                           torques[row], swings[row]))
+                        self._extra.append(kept_record)
                         self._swings.append((swings[row], reactions[row]))
                 pos += good
                 # The engine and engagement of the block's last step's cycle in force (the
@@ -732,6 +732,29 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             if not self.is_finite():
                 return cc + 1
         return end
+
+    def _records_of(self, fine, energies, torques, swings):
+        """
+        Return _clutch_record() of a block's fine rows (swings) at once, (rows, 3, clutches).
+
+        A stuck clutch's torque is its holding torque at the row (_holding_many,
+        the engine's torque with its orders, the load the row's Tload); a
+        slipping one's the block's row's.
+        """
+        key = self._key
+        out = np.empty((len(fine), 3, len(self.fine.clutches)))
+        out[:, 0], out[:, 1], out[:, 2] = energies, np.array(key[0], float), torques
+        stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
+        if stuck:
+            self.torques_now = self.torques()
+            q_f, v_f = fine[:, :-2:2], fine[:, 1:-2:2]
+            ce, fe = self.engine_at
+            mean = fine[:, -2]
+            te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
+            u = np.column_stack([te, -fine[:, -1], torques])
+            for i in stuck:
+                out[:, 2, i] = self._holding_many(key, i, q_f, v_f, u, swings)
+        return out
 
     def _record_of(self, z, energy, torques, w=None):
         """Return _clutch_record() of a fine state z (swings w) of the present mode."""

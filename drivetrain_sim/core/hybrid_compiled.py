@@ -294,28 +294,35 @@ class CompiledModes:
         return int(bad[0]) if bad.size else len(rows)
 
     def _holding_many(self, key, i, q_f, v_f, u, wrows=None):
-        """Return _holding at many fine states (rows; swings wrows) at once."""
+        """
+        Return _holding at many fine states (rows; swings wrows) at once.
+
+        Row by row (products summed along each row, no matrix product): a
+        row's value is the same however many rows come with it, so a drive
+        in bulk records the torques a drive cycle by cycle does, bit for bit.
+        """
         states = list(key[0])
         states[i] = FORWARD
         free = (tuple(states), key[1], key[2])
         m = self.mode(free)
         u = u.copy()
         u[:, 2 + i] = 0.0
-        force = (m.lash_force - q_f @ m.fine_stiffness.T - v_f @ m.fine_damping.T
-                 + u @ self._generalized.T)
+        force = (m.lash_force - _rows_times(q_f, m.fine_stiffness)
+                 - _rows_times(v_f, m.fine_damping) + _rows_times(u, self._generalized))
         c_row, w_row = self._clutch_rows[i]
         wp = w_row @ m.p
         if self.hosts:
-            g = force @ m.p
+            g = _rows_times(force, m.p.T)
             masses = np.tile(np.diag(m.mass), (len(g), 1))
             for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
                     self.hosts, H.pendulum_hosts(m, self.hosts))):
                 free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
                 g[:, j] += factor * free
                 masses[:, j] += factor * factor * host
-            return -((g / masses) @ wp) / (((m.p.T @ c_row) / masses) @ wp)
+            return -np.sum(g / masses * wp, axis=-1) / np.sum(
+                (m.p.T @ c_row) / masses * wp, axis=-1)
         row = wp @ (m.mass_inverse @ m.p.T)
-        return -(force @ row) / (row @ c_row)
+        return -np.sum(force * row, axis=-1) / (row @ c_row)
 
     def _segment_of(self, key, force, h):
         """
@@ -421,6 +428,11 @@ class CompiledModes:
         w1 = np.array([row @ (m.p @ v1) for _, row in self._clutch_rows])
         spent = np.asarray(torques, float) * 0.5 * h * (w0 + w1) if len(w0) else np.zeros(0)
         return q1, v1, spent, w
+
+
+def _rows_times(x, matrix):
+    """Return x @ matrix.T row by row (each row's sums its own: independent of the rows)."""
+    return np.sum(x[:, None, :] * matrix[None, :, :], axis=-1)
 
 
 def _augmented_parts(m, h, extra=0):
