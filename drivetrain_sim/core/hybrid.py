@@ -565,7 +565,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
     def _substeps(self):
         """Do the step again as SUBSTEPS substeps, switching where a guard crosses."""
         h = self.h / SUBSTEPS
-        for _ in range(SUBSTEPS):
+        left = SUBSTEPS
+        while left > 0:
+            if self._compiled_substeps:
+                # The substeps up to the one that switches in one kernel call.
+                left -= self._substep_block(left, h)
+                if left == 0:
+                    break
+            left -= 1
             key = self._key
             q0, v0, w0 = self._q, self._v, self.w
             q, v, spent, w = self._collocate(key, q0, v0, self._force, h, w0)

@@ -383,6 +383,60 @@ class CompiledModes:
         return (matrices, (je, fe * m.p[ce, je]), (jl, fl * m.p[cl, jl]),
                 fe * self._r[ce])
 
+    def _substep_block(self, count, h):
+        """
+        Step up to `count` substeps h of the present mode in one kernel call; return how many.
+
+        As _collocate_compiled's steps, one after the other, with the guards
+        checked on all of them at once (_holding_rows); the state, swings
+        and slip energy after those that stand are taken, the one that
+        switches is left to the caller (_substeps). 0 where the kernel
+        cannot take the mode.
+        """
+        k = self._hybrid_kernel
+        key = self._key
+        if k is None or not k.supports(self.engine, self.load):
+            return 0
+        segment = self._segment_of(key, self._force, h)
+        if segment is None:
+            return 0
+        (matrices, engine_at, load_at, offset), torques = segment
+        m = self.mode(key)
+        n2 = 2 * m.size
+        size = n2 + 2 + self._held_pair
+        if size > _kernel.CHAIN_MAX_STATES or (self.hosts and len(self.hosts)
+                                               > _kernel.MAX_PENDULUMS):
+            return 0
+        (ce, fe), (cl, fl) = self.engine_at, self.load_at
+        v_f = m.p @ self._v
+        z = self._augmented_state(m, self._q, self._v, torques, (
+            self.engine.torque(fe * v_f[ce]), self.load.torque(fl * v_f[cl])))
+        k.set_engine(self.engine)
+        k.set_load(self.load)
+        ends = np.array([count], np.int64)
+        rows = np.empty((count, size + 2))
+        w = np.array(self.w, float)
+        wrows = np.empty((count,) + w.shape)
+        if self.hosts:
+            pm = H.pendulum_matrices(m, self.hosts, matrices.a, h)
+            k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
+                                     self.crank_offset + offset, engine_at, load_at, ends,
+                                     rows, wrows, 1, k.mode, k.value)
+        else:
+            k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
+                            engine_at, load_at, ends, rows, 1, k.mode, k.value)
+        good = self._holding_rows(m, rows, n2, torques, wrows)
+        if good == 0:
+            return 0
+        clutch = np.array([row for _, row in self._clutch_rows]).reshape(-1, self.fine.size)
+        speeds = np.vstack([self._v, rows[:good, 1:n2:2]]) @ m.p.T @ clutch.T
+        if len(torques):
+            self.slip_energy = self.slip_energy + np.sum(
+                np.asarray(torques, float) * 0.5 * h * (speeds[1:] + speeds[:-1]), axis=0)
+        self._q, self._v = rows[good - 1, 0:n2:2].copy(), rows[good - 1, 1:n2:2].copy()
+        self.w = wrows[good - 1].copy() if self.hosts else self.w
+        return good
+
     def _collocate_compiled(self, key, q, v, force, h, w):
         """
         Return _collocate()'s (q, v, slip energy, w) by the kernel, or None if it can't.
