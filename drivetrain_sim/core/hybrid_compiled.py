@@ -305,24 +305,30 @@ class CompiledModes:
         states[i] = FORWARD
         free = (tuple(states), key[1], key[2])
         m = self.mode(free)
-        u = u.copy()
-        u[:, 2 + i] = 0.0
-        force = (m.lash_force - _rows_times(q_f, m.fine_stiffness)
-                 - _rows_times(v_f, m.fine_damping) + _rows_times(u, self._generalized))
-        c_row, w_row = self._clutch_rows[i]
-        wp = w_row @ m.p
+        # Pᵀ·force = Pᵀ·F_lash + [−PᵀK_f, −PᵀC_f, PᵀG]·(q_f, v_f, u), clutch i's input
+        # column zeroed: one map of the rows, cached with the free mode.
+        cached = m.matrices.get(('holding', i))
+        if cached is None:
+            weights = self._generalized.copy()
+            weights[:, 2 + i] = 0.0
+            c_row, w_row = self._clutch_rows[i]
+            cached = m.matrices[('holding', i)] = (
+                m.p.T @ m.lash_force,
+                np.hstack([-m.p.T @ m.fine_stiffness, -m.p.T @ m.fine_damping,
+                           m.p.T @ weights]),
+                w_row @ m.p, m.p.T @ c_row)
+        g0, linear, wp, pc = cached
+        g = g0 + _rows_times(np.hstack([q_f, v_f, u]), linear)
         if self.hosts:
-            g = _rows_times(force, m.p.T)
             masses = np.tile(np.diag(m.mass), (len(g), 1))
             for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
                     self.hosts, H.pendulum_hosts(m, self.hosts))):
                 free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
                 g[:, j] += factor * free
                 masses[:, j] += factor * factor * host
-            return -np.sum(g / masses * wp, axis=-1) / np.sum(
-                (m.p.T @ c_row) / masses * wp, axis=-1)
-        row = wp @ (m.mass_inverse @ m.p.T)
-        return -np.sum(force * row, axis=-1) / (row @ c_row)
+            return -np.sum(g / masses * wp, axis=-1) / np.sum(pc / masses * wp, axis=-1)
+        row = wp @ m.mass_inverse
+        return -np.sum(g * row, axis=-1) / (row @ pc)
 
     def _segment_of(self, key, force, h):
         """
