@@ -33,9 +33,12 @@ states are their own, kept through a switch (docs/model.md, "With a
 pendulum absorber").
 
 A mode whose clutches are stuck, open or of a flat friction table steps in
-the compiled chain kernel, many steps a call (_compiled_block); compiled=False
-keeps every step in Python, the reference it is held to
-(test/core/test_hybrid_kernel.py). No ROS.
+the compiled chain kernel, many steps a call (_compiled_block), across a
+drive's cycles with the first clutch's engagement of each (its torque a
+held state of the kernel), a switching step's substeps likewise
+(_substep_block); compiled=False keeps every step in Python, the reference
+it is held to (test/core/test_hybrid_kernel.py, test_hybrid_schedule.py).
+No ROS.
 """
 
 import copy
