@@ -33,11 +33,15 @@ states are their own, kept through a switch (docs/model.md, "With a
 pendulum absorber").
 
 A mode whose clutches are stuck, open or of a flat friction table steps in
-the compiled chain kernel, many steps a call (_compiled_block); compiled=False
-keeps every step in Python, the reference it is held to
-(test/core/test_hybrid_kernel.py). No ROS.
+the compiled chain kernel, many steps a call (_compiled_block), across a
+drive's cycles with the first clutch's engagement of each (its torque a
+held state of the kernel), a switching step's substeps likewise
+(_substep_block); compiled=False keeps every step in Python, the reference
+it is held to (test/core/test_hybrid_kernel.py, test_hybrid_schedule.py).
+No ROS.
 """
 
+import copy
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -120,8 +124,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._segment = None
         self.compiled_steps = 0
         #: A switching step's try and substeps in the kernel where the mode allows (a
-        #: chain with pendulums: their Python steps cost 0.8 ms each).
-        self._compiled_substeps = bool(compiled) and bool(self.hosts)
+        #: Python collocation step costs 0.3 ms, 0.8 ms with pendulums; a kernel call 20 us).
+        self._compiled_substeps = bool(compiled)
 
     # -- the chain -------------------------------------------------------
     def _set_assembly(self, description):
@@ -168,11 +172,34 @@ class HybridSimulator(CompiledModes, ChainSimulator):
 
     def set_engagement(self, clutch, engagement):
         """Set a clutch's engagement 0..1 (the pedal) from the next step on."""
-        self.set_description(self.description.with_values({f'{clutch}.engagement': engagement}))
+        self._set_driver(self.description.with_values({f'{clutch}.engagement': engagement}))
 
     def set_gear(self, gearbox, gear):
         """Select a gear (0: neutral) from the next step on; the motion is synchronized."""
-        self.set_description(self.description.with_values({f'{gearbox}.gear': gear}))
+        self._set_driver(self.description.with_values({f'{gearbox}.gear': gear}))
+
+    def _set_driver(self, description):
+        """
+        set_description() for new engagements or gears only: no matrix changes.
+
+        The modes' matrices hold neither (_matrix_signature), so the fine
+        chain, its rows and the modes stay; the mode is entered anew only if
+        the gears changed it (an engagement changes the clutch torques, which
+        the compiled segments take as their constant column).
+        """
+        old = self.fine
+        self.fine = replace(old, description=description, clutches=tuple(
+            description.element(c.name) for c in old.clutches), gearboxes=tuple(
+            description.element(g.name) for g in old.gearboxes))
+        assembly = copy.copy(self.assembly)
+        assembly.description = description
+        self.assembly = assembly
+        key = self._key
+        if key is not None:
+            gears = tuple(g.gear for g in self.fine.gearboxes)
+            if gears != key[2]:
+                self._enter((key[0], key[1], gears), 0.0)
+        self._refresh()
 
     @property
     def compiled(self):
@@ -541,7 +568,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
     def _substeps(self):
         """Do the step again as SUBSTEPS substeps, switching where a guard crosses."""
         h = self.h / SUBSTEPS
-        for _ in range(SUBSTEPS):
+        left = SUBSTEPS
+        while left > 0:
+            if self._compiled_substeps:
+                # The substeps up to the one that switches in one kernel call.
+                left -= self._substep_block(left, h)
+                if left == 0:
+                    break
+            left -= 1
             key = self._key
             q0, v0, w0 = self._q, self._v, self.w
             q, v, spent, w = self._collocate(key, q0, v0, self._force, h, w0)
@@ -610,20 +644,18 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._rows, self._times, self._extra, self._swings = [], [], [], []
         f = self.fine
         c, cycles = 0, len(throttle)
+        clutch = None if clutch is None or not f.clutches else np.asarray(clutch, float)
         while c < cycles:
-            changes = {}
-            if clutch is not None and f.clutches:
-                changes[f'{f.clutches[0].name}.engagement'] = float(clutch[c])
             if gear is not None and f.gearboxes:
-                changes[f'{f.gearboxes[0].name}.gear'] = int(gear[c])
-            if any(self._quantity(k) != v for k, v in changes.items()):
-                self.set_description(self.description.with_values(changes))
-            # The cycles up to the next change of the clutch or the gear: one run.
+                changes = {f'{f.gearboxes[0].name}.gear': int(gear[c])}
+                if any(self._quantity(k) != v for k, v in changes.items()):
+                    self._set_driver(self.description.with_values(changes))
+            # The cycles up to the next change of the gear: one run (the engagement
+            # changes inside it, cycle by cycle).
             end = c + 1
-            while end < cycles and all(
-                    column is None or column[end] == column[c] for column in (clutch, gear)):
+            while end < cycles and (gear is None or gear[end] == gear[c]):
                 end += 1
-            c = self._drive_run(c, end, steps, throttle, torque, engine_map, every)
+            c = self._drive_run(c, end, steps, throttle, torque, engine_map, every, clutch)
             if c < end or not self.is_finite():
                 break
         done = c
@@ -632,8 +664,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                                np.array(extra).reshape(-1, 3, len(self.slip_energy)),
                                self._pendulum_rows(self._swings)), done
 
-    def _drive_run(self, first, end, steps, throttle, torque, engine_map, every):
-        """Drive cycles first…end−1 (no clutch or gear change); return the cycle reached."""
+    def _drive_run(self, first, end, steps, throttle, torque, engine_map, every, clutch=None):
+        """
+        Drive cycles first…end−1 (no gear change); return the cycle reached.
+
+        clutch: the first clutch's engagement of each cycle (None: as it is),
+        set at each cycle's start; the compiled blocks take it cycle by cycle
+        (_compiled_block's schedule) across the cycles of one mode.
+        """
         ends = np.cumsum(steps[first:end])
         total = int(ends[-1]) if len(ends) else 0
         is_throttle = ~np.isnan(throttle[first:end])
@@ -643,6 +681,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         def engine(c):
             return (ThrottleTorque(float(throttle[c]), engine_map) if is_throttle[c - first]
                     else ConstantTorque(float(torque[c])))
+
+        name = self.fine.clutches[0].name if clutch is not None else None
+
+        def enter(c):
+            """Put cycle c's engine and engagement in force."""
+            self.set_engine(engine(c))
+            if clutch is not None and self.fine.clutches[0].engagement != clutch[c]:
+                self._set_driver(self.description.with_values({
+                    f'{name}.engagement': float(clutch[c])}))
 
         def record(c):
             if (c + 1) % every == 0:
@@ -654,34 +701,40 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         pos = 0
         for c in range(first, end):
             if ends[c - first] == 0:
-                self.set_engine(engine(c))
+                enter(c)
                 record(c)
         while pos < total:
             cc = first + int(np.searchsorted(ends, pos, side='right'))
-            self.set_engine(engine(cc))
+            enter(cc)
             start = self._steps
             rest = slice(cc - first, end - first)
-            schedule = (ends[rest] - pos, modes[rest], values[rest], engine_map)
+            schedule = (ends[rest] - pos, modes[rest], values[rest], engine_map,
+                        None if clutch is None else clutch[first:end][rest])
             good = self._compiled_block(total - pos, schedule)
             if good:
                 fine, energies, torques, swings, reactions = self.block_rows
-                for j in range(cc - first, end - first):
-                    row = int(ends[j]) - pos - 1
-                    if row >= good:
-                        break
-                    if (first + j + 1) % every == 0:
+                kept = [int(ends[j]) - pos - 1 for j in range(cc - first, end - first)
+                        if int(ends[j]) - pos - 1 < good and (first + j + 1) % every == 0]
+                if kept:
+                    records = self._records_of(fine[kept], energies[kept], torques[kept],
+                                               swings[kept])
+                    for row, kept_record in zip(kept, records):
                         self._rows.append(fine[row].copy())
                         self._times.append(self._time_origin + self.h * (start + row + 1))
-                        self._extra.append(self._record_of(fine[row], energies[row], torques,
-                                                           swings[row]))
+                        self._extra.append(kept_record)
                         self._swings.append((swings[row], reactions[row]))
                 pos += good
+                # The engine and engagement of the block's last step's cycle in force (the
+                # block ran its cycles' own from the schedule).
+                enter(first + int(np.searchsorted(ends, pos, side='left')))
                 if not self.is_finite():
                     return first + int(np.searchsorted(ends, pos, side='left'))
                 if pos >= total:
                     break
+                if self.block_boundary:
+                    continue        # the next cycle's engagement: its own block
                 cc = first + int(np.searchsorted(ends, pos, side='right'))
-                self.set_engine(engine(cc))
+                enter(cc)
             self.step(python=good > 0)
             pos += 1
             if pos == ends[cc - first]:
@@ -689,6 +742,29 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             if not self.is_finite():
                 return cc + 1
         return end
+
+    def _records_of(self, fine, energies, torques, swings):
+        """
+        Return _clutch_record() of a block's fine rows (swings) at once, (rows, 3, clutches).
+
+        A stuck clutch's torque is its holding torque at the row (_holding_many,
+        the engine's torque with its orders, the load the row's Tload); a
+        slipping one's the block's row's.
+        """
+        key = self._key
+        out = np.empty((len(fine), 3, len(self.fine.clutches)))
+        out[:, 0], out[:, 1], out[:, 2] = energies, np.array(key[0], float), torques
+        stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
+        if stuck:
+            self.torques_now = self.torques()
+            q_f, v_f = fine[:, :-2:2], fine[:, 1:-2:2]
+            ce, fe = self.engine_at
+            mean = fine[:, -2]
+            te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
+            u = np.column_stack([te, -fine[:, -1], torques])
+            for i in stuck:
+                out[:, 2, i] = self._holding_many(key, i, q_f, v_f, u, swings)
+        return out
 
     def _record_of(self, z, energy, torques, w=None):
         """Return _clutch_record() of a fine state z (swings w) of the present mode."""
@@ -701,6 +777,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                 if u is None:
                     self.torques_now = self.torques()
                     u = self._inputs(q_f, v_f, key)
+                    # The slipping clutches' torques of the block's row (an engagement
+                    # of its cycle, not the one in force now).
+                    u[2:] = np.where(np.array(key[0]) == STUCK, u[2:], torques)
                     u[0] = z[-2] + self.torques_now.excitation(
                         self.engine_at[1] * q_f[self.engine_at[0]],
                         self.engine_at[1] * v_f[self.engine_at[0]], z[-2])

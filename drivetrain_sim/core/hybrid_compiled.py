@@ -19,6 +19,9 @@ from . import kernel as _kernel
 from .collocation import NODES
 from .hybrid_modes import FORWARD, STUCK
 
+#: Steps of a block's first kernel call; each next call of the block doubles it.
+CHUNK = 64
+
 
 class CompiledModes:
     """HybridSimulator's steps in the compiled chain kernel (see the module docstring)."""
@@ -34,6 +37,22 @@ class CompiledModes:
             else:
                 return None
         return torques
+
+    @property
+    def _held_pair(self):
+        """Return the augmented states after (1, 0): 2 (the first clutch's (τ, 0)) or 0."""
+        return 2 if self.fine.clutches else 0
+
+    def _augmented_state(self, m, q, v, torques, tail):
+        """Return z_aug = (q, q', 1, 0[, τ of the first clutch, 0], Mg, Tload) of mode m."""
+        n2 = 2 * m.size
+        z = np.zeros(n2 + 4 + self._held_pair)
+        z[0:n2:2], z[1:n2:2] = q, v
+        z[n2] = 1.0
+        if self._held_pair:
+            z[n2 + 2] = torques[0]
+        z[-2:] = tail
+        return z
 
     def _compiled_step(self):
         """
@@ -54,18 +73,13 @@ class CompiledModes:
             # With pendulums: a block of one step (its swings and their reactions kept).
             k.set_engine(self.engine)
             return self._compiled_block(1, (np.array([1], np.int64), k.mode, k.value, None)) > 0
-        if self._segment is None or self._segment[0] is not self._force:
-            torques = self._constant_inputs(self._key)
-            if torques is None:
-                return False
-            self._segment = (self._force, self._augmented(torques), torques)
-        _, (matrices, engine_at, load_at, offset), torques = self._segment
+        segment = self._segment_of(self._key, self._force, self.h)
+        if segment is None:
+            return False
+        (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(self._key)
         n2 = 2 * m.size
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = self._q, self._v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.z[-2:]
+        z = self._augmented_state(m, self._q, self._v, torques, self.z[-2:])
         k.set_engine(self.engine)
         k.set_load(self.load)
         done, _ = k.advance_chain(z, matrices, self.description.orders,
@@ -104,6 +118,9 @@ class CompiledModes:
         """
         k = self._hybrid_kernel
         self.block_rows = None
+        #: Whether the block stopped at a cycle's end where the next cycle's engagement
+        #: breaks the first clutch away (its next step is that cycle's, not a switch).
+        self.block_boundary = False
         if ((n < 2 and schedule is None) or k is None
                 or not k.supports(self.engine, self.load)):
             return 0
@@ -111,50 +128,102 @@ class CompiledModes:
         if self._key is None:
             self._classify_start()
         self._check_stuck()
-        if self._segment is None or self._segment[0] is not self._force:
-            torques = self._constant_inputs(self._key)
-            if torques is None:
-                return 0
-            self._segment = (self._force, self._augmented(torques), torques)
-        _, (matrices, engine_at, load_at, offset), torques = self._segment
+        segment = self._segment_of(self._key, self._force, self.h)
+        if segment is None:
+            return 0
+        (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(self._key)
         n2 = 2 * m.size
-        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
-                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+        size = n2 + 2 + self._held_pair
+        if size > _kernel.CHAIN_MAX_STATES or (self.hosts and len(self.hosts)
+                                               > _kernel.MAX_PENDULUMS):
             return 0
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = self._q, self._v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.z[-2:]
-        rows = np.empty((n, n2 + 4))
+        z = self._augmented_state(m, self._q, self._v, torques, self.z[-2:])
         if schedule is None:
             k.set_engine(self.engine)
             ends, modes, values = np.array([n], np.int64), k.mode, k.value
+            engagements = None
         else:
-            ends, modes, values, engine_map = schedule
+            ends, modes, values, engine_map = schedule[:4]
+            engagements = schedule[4] if len(schedule) > 4 else None
             if engine_map is not None:
                 k.set_map(engine_map)
         k.set_load(self.load)
-        if self.hosts:
-            # The pendulums on the augmented chain: their weights of its own e^{Ah}.
-            pm = H.pendulum_matrices(m, self.hosts, matrices.a, self.h)
-            w = self.w.copy()
-            wrows = np.empty((n,) + w.shape)
-            k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
-                                     self.crank_offset + offset, engine_at, load_at, ends,
-                                     rows, wrows, 1, modes, values)
-        else:
-            k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
-                            engine_at, load_at, ends, rows, 1, modes, values)
-            wrows = np.zeros((n, 0, 2))
-        good = self._holding_rows(m, rows, n2, torques, wrows)
+        held, limits, cut = None, None, False
+        if engagements is not None and self._held_pair:
+            # The first clutch's torque (slipping, flat table) and its static limit
+            # cycle by cycle: its engagement's; the held state carries the torque.
+            c, state = self.fine.clutches[0], self._key[0][0]
+            engagements = np.asarray(engagements, float)
+            if state != STUCK and c.slip_speeds and any(mu != 1.0 for mu in c.friction):
+                # Open (torque 0) with a friction table: up to the next engagement only.
+                other = np.flatnonzero(engagements != engagements[0])
+                if other.size:
+                    j = int(other[0])
+                    ends, modes, values = ends[:j], modes[:j], values[:j]
+                    engagements, n, cut = engagements[:j], int(ends[j - 1]), True
+            held = n2 + 2
+            taus = (state * engagements * c.capacity if state != STUCK
+                    else np.zeros(len(engagements)))
+            limits = c.peak * engagements * c.capacity
+        rows = np.empty((n, size + 2))
+
+        pm = (H.pendulum_matrices(m, self.hosts, matrices.a, self.h) if self.hosts
+              else None)
+        w = self.w.copy()
+        wrows = np.empty((n,) + w.shape)
+        # In chunks, each checked before the next: the steps after a switch are
+        # wasted work, at most one chunk's (a chunk ends where a state left the mode).
+        good, first, chunk = 0, 0, CHUNK
+        while first < n:
+            last = min(n, first + chunk)
+            # The cycles the chunk touches, the last cut at its end.
+            start = int(np.searchsorted(ends, first, side='right'))
+            stop = int(np.searchsorted(ends, last, side='left')) + 1
+            part = np.minimum(ends[start:stop], last) - first
+            cmodes, cvalues = ((modes, values) if schedule is None
+                               else (modes[start:stop], values[start:stop]))
+            if held is not None:
+                cvalues = np.concatenate([cvalues, taus[start:stop]])
+            if self.hosts:
+                # The pendulums on the augmented chain: their weights of its own e^{Ah}.
+                k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
+                                         self.crank_offset + offset, engine_at, load_at, part,
+                                         rows[first:last], wrows[first:last], 1, cmodes,
+                                         cvalues, held)
+            else:
+                k.advance_chain(z, matrices, self.description.orders,
+                                self.crank_offset + offset, engine_at, load_at, part,
+                                rows[first:last], 1, cmodes, cvalues, held)
+            if limits is None:
+                stays = self._holding_rows(m, rows[first:last], n2, torques, wrows[first:last])
+            else:
+                # Each row's static limit its cycle's; a cycle's last row also holds
+                # within the next cycle's (as _check_stuck at that cycle's start).
+                cycle = np.searchsorted(ends, np.arange(first + 1, last + 1), side='left')
+                following = np.minimum(cycle + 1, len(ends) - 1)
+                boundary = np.arange(first + 1, last + 1) == ends[cycle]
+                stays = self._holding_rows(m, rows[first:last], n2, torques, wrows[first:last],
+                                           limits[cycle], np.where(boundary, limits[following],
+                                                                   np.inf))
+            self.block_boundary = self._next_bad < stays
+            stays = min(stays, self._next_bad + 1)
+            good = first + stays
+            if stays < last - first or self.block_boundary:
+                break
+            first, chunk = last, 2 * chunk
+        # A block cut at an engagement ended its cycle: the next cycle is a block's too.
+        self.block_boundary = self.block_boundary or (cut and good == n)
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
         w = np.array([w for _, w in self._clutch_rows]).reshape(-1, self.fine.size)
         speeds = np.vstack([self._v, v]) @ m.p.T @ w.T
-        energies = self.slip_energy + np.asarray(torques) * 0.5 * self.h * np.cumsum(
-            speeds[1:] + speeds[:-1], axis=0)
+        torques = np.tile(np.asarray(torques, float), (good, 1))
+        if self._held_pair:
+            torques[:, 0] = rows[:good, n2 + 2]
+        energies = self.slip_energy + np.cumsum(
+            torques * 0.5 * self.h * (speeds[1:] + speeds[:-1]), axis=0)
         self.slip_energy = energies[-1].copy()
         fine = np.empty((good, 2 * self.fine.size + 2))
         fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
@@ -176,17 +245,26 @@ class CompiledModes:
         """Return the pendulums' reactions P at augmented rows of mode m (θ'' exact)."""
         u = np.column_stack([rows[:, -2], -rows[:, -1]])
         ce, fe = self.engine_at
-        q_f = rows[:, 0:-4:2] @ m.p.T + self._r
-        v_f = rows[:, 1:-4:2] @ m.p.T
+        n2 = 2 * m.size
+        q_f = rows[:, 0:n2:2] @ m.p.T + self._r
+        v_f = rows[:, 1:n2:2] @ m.p.T
         u[:, 0] += self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], rows[:, -2])
         rest = (rows[:, :-2] @ matrices.a.T + u @ matrices.b.T)[:, 1::2]
         speeds = np.column_stack([f * rows[:, 2 * c + 1] for c, f in zip(pm.coordinate,
                                                                          pm.factor)])
         return pendulum_step.reactions_of(pm, rest, speeds, wrows)
 
-    def _holding_rows(self, m, rows, n2, torques, wrows=None):
-        """Return how many leading rows (states of mode m) stay in it: _switches, vectorized."""
+    def _holding_rows(self, m, rows, n2, torques, wrows=None, limits=None, next_limits=None):
+        """
+        Return how many leading rows (states of mode m) stay in it: _switches, vectorized.
+
+        limits, next_limits: the first clutch's static limit at each row and
+        the one it must also hold within (a cycle's last row: the next
+        cycle's; None: its static limit in force); its torque the rows' held
+        state.
+        """
         key, f = self._key, self.fine
+        self._next_bad = len(rows)
         q_f = rows[:, 0:n2:2] @ m.p.T + self._r
         v_f = rows[:, 1:n2:2] @ m.p.T
         ok = np.all(np.isfinite(rows), axis=1)
@@ -202,78 +280,168 @@ class CompiledModes:
             mean = rows[:, -2]
             te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
             u = np.column_stack([te, -rows[:, -1]] + [np.full(len(rows), t) for t in torques])
+            if self._held_pair:
+                u[:, 2] = rows[:, n2 + 2]
             for i in stuck:
-                ok &= np.abs(self._holding_many(key, i, q_f, v_f, u, wrows)) <= (
-                    f.clutches[i].static)
+                holding = np.abs(self._holding_many(key, i, q_f, v_f, u, wrows))
+                if i == 0 and limits is not None:
+                    ok &= holding <= limits
+                    late = np.flatnonzero(holding > next_limits)
+                    self._next_bad = int(late[0]) if late.size else len(rows)
+                else:
+                    ok &= holding <= f.clutches[i].static
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else len(rows)
 
     def _holding_many(self, key, i, q_f, v_f, u, wrows=None):
-        """Return _holding at many fine states (rows; swings wrows) at once."""
+        """
+        Return _holding at many fine states (rows; swings wrows) at once.
+
+        Row by row (products summed along each row, no matrix product): a
+        row's value is the same however many rows come with it, so a drive
+        in bulk records the torques a drive cycle by cycle does, bit for bit.
+        """
         states = list(key[0])
         states[i] = FORWARD
         free = (tuple(states), key[1], key[2])
         m = self.mode(free)
-        u = u.copy()
-        u[:, 2 + i] = 0.0
-        force = (m.lash_force - q_f @ m.fine_stiffness.T - v_f @ m.fine_damping.T
-                 + u @ self._generalized.T)
-        c_row, w_row = self._clutch_rows[i]
-        wp = w_row @ m.p
+        # Pᵀ·force = Pᵀ·F_lash + [−PᵀK_f, −PᵀC_f, PᵀG]·(q_f, v_f, u), clutch i's input
+        # column zeroed: one map of the rows, cached with the free mode.
+        cached = m.matrices.get(('holding', i))
+        if cached is None:
+            weights = self._generalized.copy()
+            weights[:, 2 + i] = 0.0
+            c_row, w_row = self._clutch_rows[i]
+            cached = m.matrices[('holding', i)] = (
+                m.p.T @ m.lash_force,
+                np.hstack([-m.p.T @ m.fine_stiffness, -m.p.T @ m.fine_damping,
+                           m.p.T @ weights]),
+                w_row @ m.p, m.p.T @ c_row)
+        g0, linear, wp, pc = cached
+        g = g0 + _rows_times(np.hstack([q_f, v_f, u]), linear)
         if self.hosts:
-            g = force @ m.p
             masses = np.tile(np.diag(m.mass), (len(g), 1))
             for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
                     self.hosts, H.pendulum_hosts(m, self.hosts))):
                 free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
                 g[:, j] += factor * free
                 masses[:, j] += factor * factor * host
-            return -((g / masses) @ wp) / (((m.p.T @ c_row) / masses) @ wp)
-        row = wp @ (m.mass_inverse @ m.p.T)
-        return -(force @ row) / (row @ c_row)
+            return -np.sum(g / masses * wp, axis=-1) / np.sum(pc / masses * wp, axis=-1)
+        row = wp @ m.mass_inverse
+        return -np.sum(g * row, axis=-1) / (row @ pc)
+
+    def _segment_of(self, key, force, h):
+        """
+        Return (_augmented(), torques) of mode key with its constant force at step h, or None.
+
+        None where a clutch's torque is not constant in the mode. Cached per
+        (mode, step), anew only where the force, the offsets r or the torques
+        of the clutches but the first (its torque is a held state) changed.
+        """
+        torques = self._constant_inputs(key)
+        if torques is None:
+            return None
+        cache = self.__dict__.setdefault('_segments', {})
+        entry = cache.get((key, h))
+        if (entry is None or entry[0] is not force or entry[1] is not self._r
+                or entry[2] != torques[self._held_pair // 2:]):
+            if len(cache) > 64:
+                cache.clear()
+            entry = cache[(key, h)] = (force, self._r, torques[self._held_pair // 2:],
+                                       self._augmented(torques, key, force, h))
+        return entry[3], torques
 
     def _augmented(self, torques, key=None, force=None, h=None):
         """
         Return (StepMatrices, engine_at, load_at, crank offset) of the mode, augmented.
 
         key, force, h: the mode, its constant force and the step (None: those in force).
+        The matrices but the augmented coordinate's column are the mode's
+        (_augmented_parts, cached): a new force or clutch torque costs that
+        column, O(n) (times the inputs), not the n² of the rest.
         """
         key = self._key if key is None else key
         force = self._force if force is None else force
         h = self.h if h is None else h
         m = self.mode(key)
-        sm = m.step_matrices(h)
+        parts = m.matrices.get(('augmented', h, self._held_pair))
+        if parts is None:
+            parts = m.matrices[('augmented', h, self._held_pair)] = _augmented_parts(
+                m, h, self._held_pair)
+        base, columns = parts
         n2, nv = 2 * m.size, m.inputs.shape[1]
-        u = np.zeros(sm.b.shape[1])
+        u = np.zeros(columns[0].shape[1])
         u[2:nv] = torques
         u[nv:] = force
-
-        def grow(e, column, pair):
-            out = np.zeros((n2 + 2, n2 + 2))
-            out[:n2, :n2], out[:n2, n2] = e, column
-            out[n2:, n2:] = pair
-            return out
-
-        def inputs(w):
-            out = np.zeros(w.shape[:-2] + (n2 + 2, 2))
-            out[..., :n2, :] = w[..., :2]
-            return out
-
-        expm_h = grow(sm.expm_h, (sm.weights[0] + sm.weights[1]) @ u,
-                      [[1.0, h], [0.0, 1.0]])
-        stage_expm = np.array([grow(sm.stage_expm[i], (sm.stage_weights[i, 0]
-                                                       + sm.stage_weights[i, 1]) @ u,
-                                    [[1.0, c * h], [0.0, 1.0]])
-                               for i, c in enumerate(NODES)])
-        a = grow(sm.a, sm.b @ u, [[0.0, 1.0], [0.0, 0.0]])
+        if self._held_pair:
+            u[2] = 0.0          # the first clutch's torque: the held state's column
+        expm_h, stage_expm, a = base.expm_h.copy(), base.stage_expm.copy(), base.a.copy()
+        expm_h[:n2, n2] = columns[0] @ u
+        for i in range(len(NODES)):
+            stage_expm[i, :n2, n2] = columns[1][i] @ u
+        a[:n2, n2] = columns[2] @ u
         matrices = collocation.StepMatrices(
-            h=h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
-            stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
-            rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
+            h=h, a=a, b=base.b, expm_h=expm_h, weights=base.weights,
+            stage_expm=stage_expm, stage_weights=base.stage_weights,
+            rotation=(1.0, 0.0), stage_rotation=base.stage_rotation)
         (ce, fe), (cl, fl) = self.fine.engine, self.fine.load
         je, jl = int(np.flatnonzero(m.p[ce])[0]), int(np.flatnonzero(m.p[cl])[0])
         return (matrices, (je, fe * m.p[ce, je]), (jl, fl * m.p[cl, jl]),
                 fe * self._r[ce])
+
+    def _substep_block(self, count, h):
+        """
+        Step up to `count` substeps h of the present mode in one kernel call; return how many.
+
+        As _collocate_compiled's steps, one after the other, with the guards
+        checked on all of them at once (_holding_rows); the state, swings
+        and slip energy after those that stand are taken, the one that
+        switches is left to the caller (_substeps). 0 where the kernel
+        cannot take the mode.
+        """
+        k = self._hybrid_kernel
+        key = self._key
+        if k is None or not k.supports(self.engine, self.load):
+            return 0
+        segment = self._segment_of(key, self._force, h)
+        if segment is None:
+            return 0
+        (matrices, engine_at, load_at, offset), torques = segment
+        m = self.mode(key)
+        n2 = 2 * m.size
+        size = n2 + 2 + self._held_pair
+        if size > _kernel.CHAIN_MAX_STATES or (self.hosts and len(self.hosts)
+                                               > _kernel.MAX_PENDULUMS):
+            return 0
+        (ce, fe), (cl, fl) = self.engine_at, self.load_at
+        v_f = m.p @ self._v
+        z = self._augmented_state(m, self._q, self._v, torques, (
+            self.engine.torque(fe * v_f[ce]), self.load.torque(fl * v_f[cl])))
+        k.set_engine(self.engine)
+        k.set_load(self.load)
+        ends = np.array([count], np.int64)
+        rows = np.empty((count, size + 2))
+        w = np.array(self.w, float)
+        wrows = np.empty((count,) + w.shape)
+        if self.hosts:
+            pm = H.pendulum_matrices(m, self.hosts, matrices.a, h)
+            k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders,
+                                     self.crank_offset + offset, engine_at, load_at, ends,
+                                     rows, wrows, 1, k.mode, k.value)
+        else:
+            k.advance_chain(z, matrices, self.description.orders, self.crank_offset + offset,
+                            engine_at, load_at, ends, rows, 1, k.mode, k.value)
+        good = self._holding_rows(m, rows, n2, torques, wrows)
+        if good == 0:
+            return 0
+        clutch = np.array([row for _, row in self._clutch_rows]).reshape(-1, self.fine.size)
+        speeds = np.vstack([self._v, rows[:good, 1:n2:2]]) @ m.p.T @ clutch.T
+        if len(torques):
+            self.slip_energy = self.slip_energy + np.sum(
+                np.asarray(torques, float) * 0.5 * h * (speeds[1:] + speeds[:-1]), axis=0)
+        self._q, self._v = rows[good - 1, 0:n2:2].copy(), rows[good - 1, 1:n2:2].copy()
+        self.w = wrows[good - 1].copy() if self.hosts else self.w
+        return good
 
     def _collocate_compiled(self, key, q, v, force, h, w):
         """
@@ -287,27 +455,19 @@ class CompiledModes:
         k = self._hybrid_kernel
         if k is None or not k.supports(self.engine, self.load):
             return None
-        cache = self.__dict__.setdefault('_substep_matrices', {})
-        entry = cache.get((key, h))
-        if entry is None or entry[0] is not force:
-            torques = self._constant_inputs(key)
-            if torques is None:
-                return None
-            if len(cache) > 64:
-                cache.clear()
-            entry = cache[(key, h)] = (force, self._augmented(torques, key, force, h), torques)
-        _, (matrices, engine_at, load_at, offset), torques = entry
+        segment = self._segment_of(key, force, h)
+        if segment is None:
+            return None
+        (matrices, engine_at, load_at, offset), torques = segment
         m = self.mode(key)
         n2 = 2 * m.size
-        if self.hosts and (len(self.hosts) > _kernel.MAX_PENDULUMS
-                           or n2 + 2 > _kernel.CHAIN_MAX_STATES):
+        if n2 + 2 + self._held_pair > _kernel.CHAIN_MAX_STATES or (
+                self.hosts and len(self.hosts) > _kernel.MAX_PENDULUMS):
             return None
         (ce, fe), (cl, fl) = self.engine_at, self.load_at
         v_f = m.p @ v
-        z = np.empty(n2 + 4)
-        z[0:n2:2], z[1:n2:2] = q, v
-        z[n2:n2 + 2] = 1.0, 0.0
-        z[n2 + 2:] = self.engine.torque(fe * v_f[ce]), self.load.torque(fl * v_f[cl])
+        z = self._augmented_state(m, q, v, torques, (self.engine.torque(fe * v_f[ce]),
+                                                     self.load.torque(fl * v_f[cl])))
         k.set_engine(self.engine)
         k.set_load(self.load)
         ends = np.array([1], np.int64)
@@ -328,6 +488,54 @@ class CompiledModes:
         w1 = np.array([row @ (m.p @ v1) for _, row in self._clutch_rows])
         spent = np.asarray(torques, float) * 0.5 * h * (w0 + w1) if len(w0) else np.zeros(0)
         return q1, v1, spent, w
+
+
+def _rows_times(x, matrix):
+    """Return x @ matrix.T row by row (each row's sums its own: independent of the rows)."""
+    return np.sum(x[:, None, :] * matrix[None, :, :], axis=-1)
+
+
+def _augmented_parts(m, h, extra=0):
+    """
+    Return mode m's augmented StepMatrices at h with a zero column, and that column's weights.
+
+    x_aug = (q, q', 1, 0): the constant inputs u (the clutch torques and the
+    force) enter as the column (W0 + W1)·u of e^{Ah} (each stage's likewise,
+    B·u of A); the weights are returned as (W0 + W1, stage W0 + W1 each, B).
+    extra = 2: one more pair (τ, 0) after it, the first clutch's torque held
+    over a cycle (kernel.advance_chain's held state), its column the unit
+    torque's, filled here.
+    """
+    sm = m.step_matrices(h)
+    n2 = 2 * m.size
+    size = n2 + 2 + extra
+
+    def grow(e, pair, unit=None):
+        out = np.zeros((size, size))
+        out[:n2, :n2] = e
+        out[n2:n2 + 2, n2:n2 + 2] = pair
+        if extra:
+            out[n2 + 2:, n2 + 2:] = pair
+            out[:n2, n2 + 2] = unit
+        return out
+
+    def inputs(w):
+        out = np.zeros(w.shape[:-2] + (size, 2))
+        out[..., :n2, :] = w[..., :2]
+        return out
+
+    column = sm.weights[0] + sm.weights[1]
+    stage = np.array([sm.stage_weights[i, 0] + sm.stage_weights[i, 1]
+                      for i in range(len(NODES))])
+    expm_h = grow(sm.expm_h, [[1.0, h], [0.0, 1.0]], column[:, 2])
+    stage_expm = np.array([grow(sm.stage_expm[i], [[1.0, c * h], [0.0, 1.0]], stage[i][:, 2])
+                           for i, c in enumerate(NODES)])
+    a = grow(sm.a, [[0.0, 1.0], [0.0, 0.0]], sm.b[:, 2])
+    base = collocation.StepMatrices(
+        h=h, a=a, b=inputs(sm.b), expm_h=expm_h, weights=inputs(sm.weights),
+        stage_expm=stage_expm, stage_weights=inputs(sm.stage_weights),
+        rotation=(1.0, 0.0), stage_rotation=sm.stage_rotation)
+    return base, (column, stage, sm.b)
 
 
 def _branches(e, twist, rate):
