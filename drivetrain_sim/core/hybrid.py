@@ -56,6 +56,7 @@ from .elements.gearbox import Gearbox
 from . import hybrid_modes as H
 from .elements.pendulum import PendulumAbsorber
 from .loads import ConstantTorque, ThrottleTorque
+from .model import ParameterError
 
 #: Substeps a step with a switch is done again in.
 SUBSTEPS = 8
@@ -157,6 +158,11 @@ class HybridSimulator(CompiledModes, ChainSimulator):
 
     def set_description(self, description):
         """Change quantities, engagement or gears from the next step on (a gear: synchronized)."""
+        if self._driver_only(description):
+            # As drive() puts a cycle's engagement or gear in force, so that a node's
+            # cycle-by-cycle run and its bulk re-run step the same arithmetic.
+            self._set_driver(description)
+            return
         old = self.fine
         f = H.fine(description) if _matrix_signature(description) != self._signature else old
         if f.names != old.names or f.coordinates != old.coordinates or len(
@@ -177,6 +183,20 @@ class HybridSimulator(CompiledModes, ChainSimulator):
     def set_gear(self, gearbox, gear):
         """Select a gear (0: neutral) from the next step on; the motion is synchronized."""
         self._set_driver(self.description.with_values({f'{gearbox}.gear': gear}))
+
+    def _driver_only(self, description):
+        """Tell whether description differs from ours in engagements and gears alone."""
+        f = self.fine
+        if not (f.clutches or f.gearboxes):
+            return False
+        try:
+            changes = {f'{c.name}.engagement': description.element(c.name).engagement
+                       for c in f.clutches}
+            changes.update({f'{g.name}.gear': description.element(g.name).gear
+                            for g in f.gearboxes})
+            return self.description.with_values(changes) == description
+        except (ParameterError, AttributeError):
+            return False
 
     def _set_driver(self, description):
         """
@@ -803,10 +823,10 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         q_f, v_f = self.z[:-2:2], self.z[1:-2:2]
         self.torques_now = self.torques()
         u = self._inputs(q_f, v_f, self._key)
-        torque = [self._holding(self._key, i, q_f, v_f, u) if s == STUCK else u[2 + i]
-                  for i, s in enumerate(self._key[0])]
-        return np.array([self.slip_energy, np.array(self._key[0], float),
-                         np.array(torque)]).reshape(3, len(f.clutches))
+        # A stuck clutch's torque by the arithmetic a drive's blocks record it with
+        # (_records_of), so a node's cycles and the bulk re-run of them agree bit for bit.
+        return self._records_of(self.z[None], self.slip_energy[None], u[None, 2:],
+                                self.w[None])[0].reshape(3, len(f.clutches))
 
     def _pendulum_record(self):
         """Return the pendulums' (φ, φ') and reactions P now."""

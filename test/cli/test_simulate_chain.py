@@ -183,7 +183,10 @@ def test_export_of_a_described_recording_has_every_inertia_and_spring_by_name(tm
         expected += [f'{name}_angle_rad', f'{name}_speed_rad_s', f'{name}_external_torque_nm']
     for name in springs[0].name:
         expected += [f'{name}_twist_rad', f'{name}_twist_rate_rad_s', f'{name}_torque_nm']
-    assert list(rows[0]) == table.column_names == expected + ['throttle_input']
+    # simulate writes drivetrain/state: its vehicle speed and inputs in effect follow.
+    expected += ['throttle_input', 'vehicle_speed_m_s', 'mean_torque_nm', 'throttle_in_effect',
+                 'input_source', 'input_age_s']
+    assert list(rows[0]) == table.column_names == expected
     assert table.schema.metadata[b'unit.propshaft_torque_nm'] == b'N*m'
     for k in (0, 137, 299):
         row = rows[k]
