@@ -12,8 +12,9 @@ engine/throttle, driver/clutch (the pedal ramp) and driver/gear. At the end
 each recording is read back and the demo prints, per node, the lowest
 engine speed against the stall speed, the clutch's slip time (from the
 recorded speeds of its two sides and the recorded pedal) and slip energy
-(the node's own count, its last /diagnostics 'driver' report in the file)
-and the peak spring torques. Only the ramp is summarized: from the first
+(the node's own count, its drivetrain/clutch_slip_energy at the ramp's last
+recorded tick; its last /diagnostics report where a recording lacks the
+topic) and the peak spring torques. Only the ramp is summarized: from the first
 throttle the node recorded to the last.
 """
 
@@ -189,8 +190,8 @@ class LaunchSummary:
     stall_speed: float           # engine.stall_speed of the run, rad/s
     slip_time: float             # s from the pedal's first engagement to stuck_from
     stuck_from: float            # s into the ramp from which it stayed stuck (nan: never)
-    slip_energy: float           # J, the node's count in its last /diagnostics
-    slip_energy_time: float      # s into the ramp of that report
+    slip_energy: float           # J, the node's count at the ramp's last recorded tick
+    slip_energy_time: float      # s into the ramp of that count
     peaks: dict                  # {spring: max |torque| N·m}
     speed_end: float             # vehicle speed at the end, km/h
 
@@ -255,7 +256,13 @@ def summarize(path):
         float('nan') if moving.size else float(t[0]))
     first = np.flatnonzero(engaged)
     slip_time = stuck_from - float(t[first[0]]) if first.size else 0.0
-    energy = _slip_energy(path, clutch.name)
+    # The node's count at the window's last tick: the same ticks as the rest of the
+    # summary (a /diagnostics report is timed by the wall clock, which a node that lags
+    # under load runs ahead of).
+    energy_times, energies = _float64s(path, 'drivetrain/clutch_slip_energy')
+    last = np.searchsorted(energy_times, rec.stamps[window][-1], side='right') - 1
+    energy = ((energy_times[last], energies[last]) if last >= 0
+              else _slip_energy(path, clutch.name))
     springs = rec.torques[window]
     radius = float(rec.parameters.get('load.wheel_radius', 0.31))
     return LaunchSummary(
@@ -295,7 +302,7 @@ def report(paths, procs, duration):
                   f'{s.stall_speed:g} rad/s')
     if summaries and all(s.engine_min >= s.stall_speed > 0 for s in summaries.values()):
         print('the engine stayed above its stall speed in both, in every recorded tick (never '
-              "backwards); the slip energy is the node's count in its last /diagnostics")
+              "backwards); the slip energy is the node's count at the ramp's last tick")
     print(f'\n(the launch of config/{RUNUP}, {duration:g} s each, node exit codes '
           + ', '.join(f'{n}={p.returncode}' for n, p in procs.items()) + ')')
     return summaries
