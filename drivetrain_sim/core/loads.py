@@ -139,6 +139,15 @@ class EngineMap:
         """Mg for a pedal position 0..1 at a shaft speed, N·m."""
         return throttle * self.full_load_torque(shaft_speed)
 
+    def full_load_torque_many(self, shaft_speeds):
+        """full_load_torque of many speeds at once (np.interp: the same numbers)."""
+        rpm = np.abs(np.asarray(shaft_speeds, dtype=float)) * 60.0 / (2.0 * math.pi)
+        return np.interp(rpm, self.speeds_rpm, self.torques)
+
+    def mean_torque_many(self, throttles, shaft_speeds):
+        """mean_torque of many (pedal, speed) pairs at once, N·m."""
+        return np.asarray(throttles, dtype=float) * self.full_load_torque_many(shaft_speeds)
+
 
 #: Speed band of the idle governor as a share of the idle speed: the governor
 #: opens the throttle fully at (1 − IDLE_BAND)·idle speed.
@@ -176,6 +185,13 @@ class IdleGovernor:
         """Mg for a pedal position 0..1 at a shaft speed, governed, N·m."""
         return max(throttle, self.governor(shaft_speed)) * \
             self.engine_map.full_load_torque(shaft_speed)
+
+    def mean_torque_many(self, throttles, shaft_speeds):
+        """mean_torque of many (pedal, speed) pairs at once, governed, N·m."""
+        speeds = np.asarray(shaft_speeds, dtype=float)
+        governor = np.minimum(1.0, np.maximum(0.0, (self.idle_speed - speeds) / self.band))
+        return (np.maximum(np.asarray(throttles, dtype=float), governor)
+                * self.engine_map.full_load_torque_many(speeds))
 
 
 class ThrottleTorque:

@@ -121,8 +121,9 @@ class McapSink(Sink):
         at = np.searchsorted(ticks, np.asarray(times, dtype=float))
         pedal, mean = throttle[at], torque[at].copy()
         engine_map = self.runtime.components.engine_map
-        for r in np.flatnonzero(~np.isnan(pedal)):
-            mean[r] = engine_map.mean_torque(float(pedal[r]), float(outputs.engine_speed[r]))
+        rows = np.flatnonzero(~np.isnan(pedal))
+        mean[rows] = engine_map.mean_torque_many(pedal[rows],
+                                                 np.asarray(outputs.engine_speed)[rows])
         inputs = E.InputsInEffect.many(sources[at], mean, pedal, ages[at])
         return self._state.paper(outputs, stamps, speeds, inputs)
 

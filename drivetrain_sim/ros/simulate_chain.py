@@ -214,8 +214,8 @@ def _in_effect(blocks, outputs, runtime):
     pedal, mean = throttle[at], torque[at].astype(float)
     engine_map = P.engine_map(runtime.values)
     speeds = outputs.speeds[:, runtime.assembly.engine]
-    for r in np.flatnonzero(~np.isnan(pedal)):
-        mean[r] = engine_map.mean_torque(float(pedal[r]), float(speeds[r]))
+    rows = np.flatnonzero(~np.isnan(pedal))
+    mean[rows] = engine_map.mean_torque_many(pedal[rows], speeds[rows])
     return E.InputsInEffect.many(sources[at], mean, pedal, ages[at])
 
 
@@ -574,8 +574,7 @@ def _messages(sim, outputs, input_topic, inputs, ns, values, epoch_ns=0, effect=
         period = steps_per_cycle(values) * values['timing.step']
         if input_topic == THROTTLE:
             engine_map = P.engine_map(values)
-            mean = np.array([engine_map.mean_torque(float(p), float(w))
-                             for p, w in zip(inputs, outputs.speeds[:, a.engine])])
+            mean = engine_map.mean_torque_many(inputs, outputs.speeds[:, a.engine])
             pedal = inputs
         else:
             mean, pedal = inputs, np.full(n, np.nan)
