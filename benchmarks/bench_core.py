@@ -1,5 +1,5 @@
 """
-Benchmark: the core's accuracy for cost, against its peers, in one run (issues 7 and 11).
+Benchmark: the core's accuracy for cost, against its peers, in one run.
 
 Usage: .venv/bin/python benchmarks/bench_core.py [--quick | --smoke] [--case F|G]
 
@@ -816,7 +816,7 @@ def simulate_run(directory, duration):
 
 def message_by_message(directory, duration):
     """
-    The peer: the same drive's outputs written as before this issue, one message at a time.
+    The peer: the same drive's outputs written the rosbag2 way, one message at a time.
 
     Simulator.drive gives the outputs (the physics is not what is measured
     here); each tick's five messages are built with ros_messages, serialized
