@@ -1072,6 +1072,20 @@ def case_d(duration, kind=RwdCase):
                 speeds=(RWD_START, float(case.started().assembly.size)))
 
 
+def rwd_goals(label, d, how=''):
+    """Return the (goal, measured, target, met) rows of case D or E (the same three)."""
+    return (
+        (f'{label}, simulated s per wall s at the shipped step{how}',
+         f'{d["rate"]:.0f}', f'>= {GOAL_RWD_RATE:g}', d['rate'] >= GOAL_RWD_RATE),
+        (f'{label}, max spring-torque error at the 1-kHz samples / peak',
+         f'{d["error"] / d["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
+         d['error'] / d['peak'] <= GOAL_ACCURACY),
+        (f'{label}, faster than DOP853 at equal accuracy',
+         f'{d["ratio"]:.1f}x vs DOP853 {d["chosen"][0]:.0e}'
+         + ('' if d['reached'] else ' (never as accurate: lower bound)'),
+         f'>= {GOAL_RATIO:g}x', d['ratio'] >= GOAL_RATIO))
+
+
 def print_ladders(ladders):
     print('  ladders (each rung one run, in the order tried; the chosen rung is re-timed):')
     for method, rungs in ladders.items():
@@ -1328,24 +1342,8 @@ def main(argv=None):
         ('B: max shaft-torque error at the 1-kHz samples / peak, at the shipped step',
          f'{bp.torque_error / b["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
          bp.torque_error / b['peak'] <= GOAL_ACCURACY),
-        ('D: RWD car, simulated s per wall s at the shipped step (ChainSimulator.drive())',
-         f'{d["rate"]:.0f}', f'>= {GOAL_RWD_RATE:g}', d['rate'] >= GOAL_RWD_RATE),
-        ('D: RWD car, max spring-torque error at the 1-kHz samples / peak',
-         f'{d["error"] / d["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
-         d['error'] / d['peak'] <= GOAL_ACCURACY),
-        ('D: RWD car, faster than DOP853 at equal accuracy',
-         f'{d["ratio"]:.1f}x vs DOP853 {d["chosen"][0]:.0e}'
-         + ('' if d['reached'] else ' (never as accurate: lower bound)'),
-         f'>= {GOAL_RATIO:g}x', d['ratio'] >= GOAL_RATIO),
-        ('E: RWD car with pendulum, simulated s per wall s at the shipped step',
-         f'{e["rate"]:.0f}', f'>= {GOAL_RWD_RATE:g}', e['rate'] >= GOAL_RWD_RATE),
-        ('E: RWD car with pendulum, max spring-torque error at the 1-kHz samples / peak',
-         f'{e["error"] / e["peak"]:.1e}', f'<= {GOAL_ACCURACY:g}',
-         e['error'] / e['peak'] <= GOAL_ACCURACY),
-        ('E: RWD car with pendulum, faster than DOP853 at equal accuracy',
-         f'{e["ratio"]:.1f}x vs DOP853 {e["chosen"][0]:.0e}'
-         + ('' if e['reached'] else ' (never as accurate: lower bound)'),
-         f'>= {GOAL_RATIO:g}x', e['ratio'] >= GOAL_RATIO),
+        *rwd_goals('D: RWD car', d, ' (ChainSimulator.drive())'),
+        *rwd_goals('E: RWD car with pendulum', e),
         ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
          f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
          f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic'])

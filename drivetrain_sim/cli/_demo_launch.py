@@ -165,14 +165,7 @@ def run_once(duration=float('inf'), directory='runs', extra_args=(), view_files=
 
 def run(duration=float('inf'), directory='runs', extra_args=(), repeat=1, view_files=True):
     """Run the launch `repeat` times; print each and, for several, the spread; return them."""
-    runs = []
-    for index in range(repeat):
-        if repeat > 1:
-            print(f'\n== run {index + 1} of {repeat}', flush=True)
-        runs.append(run_once(duration, directory, extra_args,
-                             view_files=view_files and index == repeat - 1))
-        if index < repeat - 1:
-            time.sleep(1.0)        # recordings are named by the second
+    runs = D.repeated(run_once, duration, directory, extra_args, repeat, view_files)
     if repeat > 1:
         print()
         print(spread_text(runs))

@@ -266,17 +266,23 @@ def _views(paths, again=AGAIN):
           ';\nwith a display `drivetrain-sim view FILE.mcap` opens the viewer; ' + again)
 
 
-def run(duration=20.0, directory='runs', extra_args=(), repeat=1, view_files=True):
-    """Run the demo `repeat` times; print each run and, for several, the spread; return them."""
+def repeated(once, duration, directory, extra_args, repeat, view_files):
+    """Call once(duration, directory, extra_args, view_files=…) `repeat` times; the runs."""
     runs = []
     for index in range(repeat):
         if repeat > 1:
             print(f'\n== run {index + 1} of {repeat}', flush=True)
-        runs.append(run_once(duration, directory, extra_args,
-                             view_files=view_files and index == repeat - 1))
+        runs.append(once(duration, directory, extra_args,
+                         view_files=view_files and index == repeat - 1))
         # Recordings are named by the second: keep the next run's names apart.
         if index < repeat - 1:
             time.sleep(1.0)
+    return runs
+
+
+def run(duration=20.0, directory='runs', extra_args=(), repeat=1, view_files=True):
+    """Run the demo `repeat` times; print each run and, for several, the spread; return them."""
+    runs = repeated(run_once, duration, directory, extra_args, repeat, view_files)
     if repeat > 1:
         print()
         print(spread_text(spread(runs)))
