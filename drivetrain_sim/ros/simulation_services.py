@@ -22,6 +22,7 @@ which the Trigger step uses the same way.
 """
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.clock import Clock, ClockType
 from simulation_interfaces.action import SimulateSteps
 from simulation_interfaces.msg import Result, SimulationState, SimulatorFeatures
 from simulation_interfaces.srv import (GetSimulationState, GetSimulatorFeatures,
@@ -29,6 +30,9 @@ from simulation_interfaces.srv import (GetSimulationState, GetSimulatorFeatures,
 from std_srvs.srv import Trigger
 
 #: What the node supports, by the standard's feature ids.
+#: s of the steady clock from a QUITTING reply to the stop (the reply goes out first).
+QUIT_DELAY = 0.05
+
 FEATURES = (SimulatorFeatures.SIMULATION_RESET, SimulatorFeatures.SIMULATION_RESET_STATE,
             SimulatorFeatures.SIMULATION_STATE_GETTING,
             SimulatorFeatures.SIMULATION_STATE_SETTING,
@@ -124,9 +128,18 @@ class SimulationServices:
             self._stopped_at = node._published
             return result(Result.RESULT_OK, f'stopped: {message}')
         node.get_logger().info('SetSimulationState QUITTING: stopping the node')
-        node.stop_event.set()
-        node._wake.set()
-        node.taker.wake()
+        # The stop from a timer of the executor, not here: the executor sends this reply
+        # as the callback returns, and a stop begun now could shut rclpy down before
+        # (a loaded machine lost the reply so). A timer callback runs after it.
+        timer = None
+
+        def stop():
+            timer.cancel()
+            node.stop_event.set()
+            node._wake.set()
+            node.taker.wake()
+        timer = node.create_timer(QUIT_DELAY, stop,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
         return result(Result.RESULT_OK, 'quitting: the node stops')
 
     def _reset(self, request, response):
