@@ -136,7 +136,7 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
                 client=None):
     """Run the tasks on Dask: a running cluster at `scheduler`, else a local one."""
     from dask.distributed import as_completed, Client
-    own = own_client = None
+    own = own_client = quiet = None
     if client is None:
         if scheduler is not None:
             check_reachable(scheduler)
@@ -183,6 +183,11 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
         if own is not None:
             # Ctrl-C: the finished rows are written here, not by the workers, so their
             # runs in flight are worth nothing; a graceful close waits ~2 s for them.
+            # The in-process scheduler logs each comm the kill closes, a traceback with
+            # it (seen on a loaded machine): the one line the user gets says it all.
+            quiet = logging.getLogger('distributed')
+            level = quiet.level
+            quiet.setLevel(logging.CRITICAL + 1)
             _kill_workers(own)
         raise
     finally:
@@ -190,3 +195,5 @@ def distributed(tasks, on_row, scheduler=None, workers=None, cluster=None, batch
             own_client.close(timeout=10)
         if own is not None:
             own.close(timeout=10)
+        if quiet is not None:
+            quiet.setLevel(level)
