@@ -56,7 +56,6 @@ from .elements.gearbox import Gearbox
 from . import hybrid_modes as H
 from .elements.pendulum import PendulumAbsorber
 from .loads import ConstantTorque, ThrottleTorque
-from .model import ParameterError
 
 #: Substeps a step with a switch is done again in.
 SUBSTEPS = 8
@@ -189,14 +188,31 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         f = self.fine
         if not (f.clutches or f.gearboxes):
             return False
-        try:
-            changes = {f'{c.name}.engagement': description.element(c.name).engagement
-                       for c in f.clutches}
-            changes.update({f'{g.name}.gear': description.element(g.name).gear
-                            for g in f.gearboxes})
-            return self.description.with_values(changes) == description
-        except (ParameterError, AttributeError):
+        old = self.description
+        if not isinstance(description, Description) or (
+                description.engine, description.load) != (old.engine, old.load):
             return False
+        driver = {c.name: 'engagement' for c in f.clutches}
+        driver.update({g.name: 'gear' for g in f.gearboxes})
+        # Element by element (as with_values of the engagements and gears, then ==,
+        # without building it): a clutch or gearbox may differ in its driver field alone.
+        for mine, theirs in ((old.inertias, description.inertias),
+                             (old.couplings, description.couplings),
+                             (old.absorbers, description.absorbers),
+                             (old.orders, description.orders)):
+            if len(mine) != len(theirs):
+                return False
+            for a, b in zip(mine, theirs):
+                if a is b:
+                    continue
+                key = driver.get(a.name)
+                if key is None or type(a) is not type(b):
+                    if a != b:
+                        return False
+                elif any(getattr(a, n) != getattr(b, n) for n in _field_names(type(a))
+                         if n != key):
+                    return False
+        return True
 
     def _set_driver(self, description):
         """
@@ -208,9 +224,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         the compiled segments take as their constant column).
         """
         old = self.fine
-        self.fine = replace(old, description=description, clutches=tuple(
-            description.element(c.name) for c in old.clutches), gearboxes=tuple(
-            description.element(g.name) for g in old.gearboxes))
+        # A copy with its three fields anew (replace() would check and rebuild it whole).
+        fine = copy.copy(old)
+        object.__setattr__(fine, 'description', description)
+        object.__setattr__(fine, 'clutches', tuple(description.element(c.name)
+                                                   for c in old.clutches))
+        object.__setattr__(fine, 'gearboxes', tuple(description.element(g.name)
+                                                    for g in old.gearboxes))
+        self.fine = fine
         assembly = copy.copy(self.assembly)
         assembly.description = description
         self.assembly = assembly
@@ -869,7 +890,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         for i in f.lashes:
             e = f.springs[i][0]
             t, rate = base.twists[..., i], base.twist_rates[..., i]
-            torques[..., i] = np.vectorize(e.torque_at, otypes=[float])(t, rate)
+            torques[..., i] = np.reshape([e.torque_at(a, b) for a, b in zip(
+                np.ravel(t).tolist(), np.ravel(rate).tolist())], np.shape(t))
         slip = (v @ np.array([w for _, w in self._clutch_rows]).T if f.clutches
                 else np.zeros(v.shape[:-1] + (0,)))
         if record is None:
@@ -894,6 +916,17 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
                              clutch_state=state, slip_speed=slip, clutch_torque=clutch,
                              slip_energy=energy)
+
+
+_FIELD_NAMES = {}
+
+
+def _field_names(kind):
+    """Return the field names of a dataclass kind (cached)."""
+    names = _FIELD_NAMES.get(kind)
+    if names is None:
+        names = _FIELD_NAMES[kind] = tuple(f.name for f in fields(kind))
+    return names
 
 
 def _taylor(x, acc, tau):

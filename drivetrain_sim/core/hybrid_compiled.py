@@ -21,6 +21,8 @@ from .hybrid_modes import FORWARD, STUCK
 
 #: Steps of a block's first kernel call; each next call of the block doubles it.
 CHUNK = 64
+#: Rows up to which a block's guards are checked in plain floats, row by row.
+_FEW = 4
 
 
 class CompiledModes:
@@ -261,29 +263,40 @@ class CompiledModes:
         limits, next_limits: the first clutch's static limit at each row and
         the one it must also hold within (a cycle's last row: the next
         cycle's; None: its static limit in force); its torque the rows' held
-        state.
+        state. The guards are read off the kernel's rows by the linear maps
+        of _guard_maps (their values, not recorded, to rounding those of
+        _switches); few rows' lash branches and excitation in plain floats.
         """
         key, f = self._key, self.fine
         self._next_bad = len(rows)
-        q_f = rows[:, 0:n2:2] @ m.p.T + self._r
-        v_f = rows[:, 1:n2:2] @ m.p.T
+        maps = self._guard_maps(m)
+        q, v = rows[:, 0:n2:2], rows[:, 1:n2:2]
+        nl = len(f.lashes)
         ok = np.all(np.isfinite(rows), axis=1)
-        for i, g, want in zip(f.lashes, self._lash_rows, key[1]):
-            e = f.springs[i][0]
-            ok &= _branches(e, q_f @ g, v_f @ g) == want
+        at_q = q @ maps['q'] + maps['q0'](self._r)
+        at_v = v @ maps['v']
+        few = len(rows) <= _FEW
+        if nl:
+            twists, rates = at_q[:, :nl], at_v[:, :nl]
+            lashes = [f.springs[i][0] for i in f.lashes]
+            if few:
+                want = key[1]
+                for r, (t, w) in enumerate(zip(twists.tolist(), rates.tolist())):
+                    if any(e.branch(a, b) != k for e, a, b, k in zip(lashes, t, w, want)):
+                        ok[r] = False
+            else:
+                for j, (e, want) in enumerate(zip(lashes, key[1])):
+                    ok &= _branches(e, twists[:, j], rates[:, j]) == want
+        slips = at_v[:, nl:nl + len(f.clutches)]
         stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
         for i, s in enumerate(key[0]):
             if s != STUCK:
-                ok &= s * (v_f @ self._clutch_rows[i][1]) > 0.0
+                ok &= s * slips[:, i] > 0.0
         if stuck:
-            ce, fe = self.engine_at
-            mean = rows[:, -2]
-            te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
-            u = np.column_stack([te, -rows[:, -1]] + [np.full(len(rows), t) for t in torques])
-            if self._held_pair:
-                u[:, 2] = rows[:, n2 + 2]
-            for i in stuck:
-                holding = np.abs(self._holding_many(key, i, q_f, v_f, u, wrows))
+            holdings = self._guard_holding(m, key, stuck, rows, n2, torques, at_q, at_v, wrows,
+                                           few)
+            for i, holding in zip(stuck, holdings):
+                holding = np.abs(holding)
                 if i == 0 and limits is not None:
                     ok &= holding <= limits
                     late = np.flatnonzero(holding > next_limits)
@@ -292,6 +305,123 @@ class CompiledModes:
                     ok &= holding <= f.clutches[i].static
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else len(rows)
+
+    def _guard_maps(self, m):
+        """
+        Return mode m's maps of its (q, q') rows to what the guards read (cached with m).
+
+        'q' (size × lashes + 1): the lashes' twists and the engine's fine angle
+        (plus 'q0'(r), from the offsets); 'v': the lashes' twist rates, the
+        clutches' slip speeds, the engine's and each pendulum host's fine speed.
+        """
+        maps = m.matrices.get('guard maps')
+        if maps is None:
+            f = self.fine
+            ce = f.engine[0]
+            lash = self._lash_rows
+            slip = np.array([w for _, w in self._clutch_rows]).reshape(-1, f.size)
+            hosts = np.array([np.eye(f.size)[c] for _, c, _ in self.hosts]).reshape(-1, f.size)
+            on_q = np.vstack([lash, np.eye(f.size)[ce][None]])
+            on_v = np.vstack([lash, slip, np.eye(f.size)[ce][None], hosts])
+            maps = m.matrices['guard maps'] = {
+                'q': (on_q @ m.p).T, 'v': (on_v @ m.p).T, 'q0': lambda r: on_q @ r}
+        return maps
+
+    def _guard_holding(self, m, key, stuck, rows, n2, torques, at_q, at_v, wrows, few):
+        """
+        Return the holding torque (_holding) of each stuck clutch at the rows of mode m.
+
+        Each is linear in the row but for the pendulums' parts: its
+        numerator's and the hosts' generalized forces are one product of the
+        rows with _guard_weights' columns; the engine's orders and the
+        pendulums' terms are added (in plain floats for few rows).
+        """
+        f = self.fine
+        nl, nc = len(f.lashes), len(f.clutches)
+        fe = f.engine[1]
+        angle, speed = fe * at_q[:, nl], fe * at_v[:, nl + nc]
+        mean = rows[:, -2]
+        t = self.torques_now
+        if few:
+            excitation = np.array([t.excitation(a, w, g) for a, w, g in zip(
+                angle.tolist(), speed.tolist(), mean.tolist())])
+        else:
+            excitation = t.excitation_many(angle, speed, mean)
+        out = []
+        for i in stuck:
+            columns, on_excitation, base, hosts = self._guard_weights(m, key, i, n2, torques)
+            parts = rows @ columns + excitation[:, None] * on_excitation
+            if not hosts:
+                out.append(-parts[:, 0] / base)
+                continue
+            numerator, denominator = parts[:, 0], np.full(len(rows), base)
+            speeds = at_v[:, nl + nc + 1:]
+            extra_g, extra_m = {}, {}
+            for k, ((e, c, fc), (_, j, factor)) in enumerate(zip(
+                    self.hosts, H.pendulum_hosts(self.mode(_free(key, i)), self.hosts))):
+                free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], fc * speeds[:, k])
+                extra_g[j] = extra_g.get(j, 0.0) + factor * free
+                extra_m[j] = extra_m.get(j, 0.0) + factor * factor * host
+            for n, (j, wp_j, mass_j, pc_j) in enumerate(hosts):
+                mass = mass_j + extra_m[j]
+                numerator = numerator + wp_j * (parts[:, 1 + n] + extra_g[j]) / mass
+                denominator = denominator + wp_j * pc_j / mass
+            out.append(-numerator / denominator)
+        return out
+
+    def _guard_weights(self, m, key, i, n2, torques):
+        """
+        Return (columns, on excitation, base, hosts) of clutch i's holding at mode m's rows.
+
+        _holding's Pᵀ·force of the free mode (clutch i slipping) as a linear
+        map of the augmented row (q, q', 1, 0[, τ, 0], Mg, Tload) of mode m
+        (q_f = P·q + r): column 0 its numerator's weights (Σ wp·g/M over the
+        coordinates no pendulum hosts), then each host coordinate's g;
+        base: Σ wp·Pᵀc/M over those coordinates (all, without pendulums);
+        hosts: (coordinate, wp, M, Pᵀc) of each host coordinate.
+        """
+        cache = m.matrices.setdefault('guard weights', {})
+        entry = cache.get((key, i))
+        fresh = (self._r, tuple(torques))
+        if entry is not None and entry[0][0] is fresh[0] and entry[0][1] == fresh[1]:
+            return entry[1]
+        free = self.mode(_free(key, i))
+        f = self.fine
+        weights = self._generalized.copy()
+        weights[:, 2 + i] = 0.0
+        c_row, w_row = self._clutch_rows[i]
+        pt = free.p.T
+        lq, lv, lu = -pt @ free.fine_stiffness, -pt @ free.fine_damping, pt @ weights
+        wp, pc = w_row @ free.p, pt @ c_row
+        size = n2 + 4 + self._held_pair
+        g = np.zeros((free.size, size))
+        g[:, 0:n2:2], g[:, 1:n2:2] = lq @ m.p, lv @ m.p
+        u = np.zeros(lu.shape[1])
+        u[2:2 + len(torques)] = torques
+        if self._held_pair:
+            u[2] = 0.0
+            g[:, n2 + 2] = lu[:, 2]
+        g[:, n2] = pt @ free.lash_force + lq @ self._r + lu @ u
+        g[:, -2], g[:, -1] = lu[:, 0], -lu[:, 1]
+        if self.hosts:
+            mass = np.diag(free.mass)
+            js = sorted({j for _, j, _ in H.pendulum_hosts(free, self.hosts)})
+            other = np.array([k not in js for k in range(free.size)])
+            row = np.where(other, wp / mass, 0.0)
+            base = float(np.sum(np.where(other, wp * pc / mass, 0.0)))
+            hosts = tuple((j, float(wp[j]), float(mass[j]), float(pc[j])) for j in js)
+            columns = np.vstack([row @ g] + [g[j] for j in js]).T
+            on_excitation = np.array([row @ lu[:, 0]] + [lu[j, 0] for j in js])
+        else:
+            row = wp @ free.mass_inverse
+            base, hosts = float(row @ pc), ()
+            columns, on_excitation = (row @ g)[:, None], np.array([row @ lu[:, 0]])
+        del f
+        got = (columns, on_excitation, base, hosts)
+        if len(cache) > 64:
+            cache.clear()
+        cache[(key, i)] = (fresh, got)
+        return got
 
     def _holding_many(self, key, i, q_f, v_f, u, wrows=None):
         """
@@ -488,6 +618,13 @@ class CompiledModes:
         w1 = np.array([row @ (m.p @ v1) for _, row in self._clutch_rows])
         spent = np.asarray(torques, float) * 0.5 * h * (w0 + w1) if len(w0) else np.zeros(0)
         return q1, v1, spent, w
+
+
+def _free(key, i):
+    """Return mode key with clutch i slipping forward (the mode its holding torque is of)."""
+    states = list(key[0])
+    states[i] = FORWARD
+    return (tuple(states), key[1], key[2])
 
 
 def _rows_times(x, matrix):
