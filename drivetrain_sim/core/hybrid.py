@@ -150,6 +150,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._signature = signature
         self._generalized_cache = None
         self._clutch_rows = H.clutch_rows(f)
+        #: The clutches' slip speed rows w (clutches × fine coordinates), w·q_f'.
+        self._slip_rows = np.array([w for _, w in self._clutch_rows]).reshape(-1, f.size)
         self._lash_rows = f.twists[list(f.lashes)] if f.lashes else np.zeros((0, f.size))
         if self.slip_energy is None or len(self.slip_energy) != len(f.clutches):
             self.slip_energy = np.zeros(len(f.clutches))

@@ -17,7 +17,8 @@ from . import collocation, pendulum_step
 from . import hybrid_modes as H
 from . import kernel as _kernel
 from .collocation import NODES
-from .hybrid_modes import FORWARD, STUCK
+from .hybrid_modes import BACKWARD, FORWARD, STUCK
+from .loads import ConstantTorque
 
 #: Steps of a block's first kernel call; each next call of the block doubles it.
 CHUNK = 64
@@ -115,8 +116,9 @@ class CompiledModes:
         first that switches stand; that one is done again in Python (its
         substeps) by the caller. schedule: (ends, modes, values, engine map)
         of the cycles (kernel.advance_chain's), else the engine in force.
-        self.block_rows holds the fine states (q_f, q_f', Mg, Tload) and the
-        slip energies after each step that stands.
+        With a schedule, self.block_rows holds the fine states (q_f, q_f',
+        Mg, Tload) and the slip energies after each step that stands (None
+        without: run() records its end anew).
         """
         k = self._hybrid_kernel
         self.block_rows = None
@@ -129,8 +131,12 @@ class CompiledModes:
         self.torques_now = self.torques()
         if self._key is None:
             self._classify_start()
-        self._check_stuck()
         segment = self._segment_of(self._key, self._force, self.h)
+        if STUCK in self._key[0] and not self._checked_here():
+            if segment is None:
+                self._check_stuck()
+            elif self._breaks_away(segment[1]):
+                segment = self._segment_of(self._key, self._force, self.h)
         if segment is None:
             return 0
         (matrices, engine_at, load_at, offset), torques = segment
@@ -219,23 +225,29 @@ class CompiledModes:
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
-        w = np.array([w for _, w in self._clutch_rows]).reshape(-1, self.fine.size)
-        speeds = np.vstack([self._v, v]) @ m.p.T @ w.T
+        speeds = np.vstack([self._v, v]) @ m.p.T @ self._slip_rows.T
         torques = np.tile(np.asarray(torques, float), (good, 1))
         if self._held_pair:
             torques[:, 0] = rows[:good, n2 + 2]
         energies = self.slip_energy + np.cumsum(
             torques * 0.5 * self.h * (speeds[1:] + speeds[:-1]), axis=0)
         self.slip_energy = energies[-1].copy()
-        fine = np.empty((good, 2 * self.fine.size + 2))
-        fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
-        fine[:, -2:] = rows[:good, -2:]
-        reactions = self._reactions_many(m, matrices, rows[:good], wrows[:good], pm) if (
-            self.hosts) else np.zeros((good, 0))
-        self.block_rows = (fine, energies, torques, wrows[:good], reactions)
+        if schedule is not None:
+            # A drive's block: its rows are recorded (a run() records its end anew).
+            fine = np.empty((good, 2 * self.fine.size + 2))
+            fine[:, 0:-2:2], fine[:, 1:-2:2] = q @ m.p.T + self._r, v @ m.p.T
+            fine[:, -2:] = rows[:good, -2:]
+            reactions = self._reactions_many(m, matrices, rows[:good], wrows[:good], pm) if (
+                self.hosts) else np.zeros((good, 0))
+            self.block_rows = (fine, energies, torques, wrows[:good], reactions)
+            if self.hosts:
+                self.reaction = reactions[-1].copy()
         if self.hosts:
-            self.w, self.reaction = wrows[good - 1].copy(), reactions[-1].copy()
+            self.w = wrows[good - 1].copy()
         self._q, self._v = q[-1].copy(), v[-1].copy()
+        if schedule is None and good == n:
+            # Its last row held with the engagements, engine and load in force.
+            self._checked = self._check_stamp()
         self._store()
         self._steps += good
         self.compiled_steps += good
@@ -305,6 +317,59 @@ class CompiledModes:
                     ok &= holding <= f.clutches[i].static
         bad = np.flatnonzero(~ok)
         return int(bad[0]) if bad.size else len(rows)
+
+    def _check_stamp(self):
+        """Return what a stuck clutch's holding at the present state depends on."""
+        return (self._q, self._key, self.engine, self.load,
+                tuple(c.engagement for c in self.fine.clutches))
+
+    def _checked_here(self):
+        """
+        Tell whether the present state's stuck clutches were checked with what is in force.
+
+        The last row of a block without schedule passed the guards; the
+        state is still that row (the same _q, which every change of state
+        replaces), the engine (or a constant one of the same torque), the
+        load and the engagements the same: its start check would repeat it.
+        """
+        stamp = getattr(self, '_checked', None)
+        if stamp is None:
+            return False
+        now = self._check_stamp()
+        if now[0] is not stamp[0] or now[1] != stamp[1] or now[3] is not stamp[3] or (
+                now[4] != stamp[4]):
+            return False
+        a, b = now[2], stamp[2]
+        return a is b or (type(a) is type(b) is ConstantTorque and a.value == b.value)
+
+    def _breaks_away(self, torques):
+        """
+        Break away a stuck clutch whose holding torque passes its limit now; tell if one did.
+
+        _check_stuck's test at the present state by _guard_holding (the
+        mode's clutch torques `torques` constant, as its segment's).
+        """
+        key, f = self._key, self.fine
+        m = self.mode(key)
+        n2 = 2 * m.size
+        (ce, fe), (cl, fl) = self.engine_at, self.load_at
+        tail = (self.engine.torque(fe * self.z[2 * ce + 1]),
+                self.load.torque(fl * self.z[2 * cl + 1]))
+        z = self._augmented_state(m, self._q, self._v, torques, tail)[None]
+        maps = self._guard_maps(m)
+        at_q = z[:, 0:n2:2] @ maps['q'] + maps['q0'](self._r)
+        at_v = z[:, 1:n2:2] @ maps['v']
+        stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
+        states = list(key[0])
+        for i, holding in zip(stuck, self._guard_holding(
+                m, key, stuck, z, n2, torques, at_q, at_v, self.w[None], True)):
+            tau = float(holding[0])
+            if abs(tau) > f.clutches[i].static:
+                states[i] = FORWARD if tau > 0 else BACKWARD
+        if tuple(states) == key[0]:
+            return False
+        self._enter((tuple(states), key[1], key[2]), 0.0)
+        return True
 
     def _guard_maps(self, m):
         """

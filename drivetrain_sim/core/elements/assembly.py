@@ -79,8 +79,11 @@ class Description:
             by_element.setdefault(name, {})[key] = value
         groups = []
         for group in (self.inertias, self.couplings, self.absorbers, self.orders):
-            groups.append(tuple(e.with_values(**by_element.pop(e.name)) if e.name in by_element
-                                else e for e in group))
+            # A group with no change stays the same tuple (what is cached by it stays valid).
+            if any(e.name in by_element for e in group):
+                group = tuple(e.with_values(**by_element.pop(e.name)) if e.name in by_element
+                              else e for e in group)
+            groups.append(group)
         for name in by_element:
             self.element(name)
         return Description(*groups, engine=self.engine, load=self.load)
