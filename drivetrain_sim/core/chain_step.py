@@ -41,12 +41,21 @@ class ChainTorques:
         """excitation() of arrays of angles, speeds and Mg (numpy, for many outputs at once)."""
         crank = np.asarray(angle, float) + self.crank_offset
         speed, mean = np.asarray(speed, float), np.asarray(mean, float)
-        total = np.zeros(np.broadcast(crank, speed, mean).shape)
-        for o in self.orders:
-            a = o.amplitude + o.per_mean_torque * mean
-            if o.speeds:
-                a = a * np.interp(speed, o.speeds, o.scale)
-            total = total + a * np.cos(o.order * crank + o.phase)
+        shape = np.broadcast(crank, speed, mean).shape
+        total = np.zeros(shape)
+        if not self.orders:
+            return total
+        # Every order at once, each element by the arithmetic of one order at a time
+        # (a + k·Mg, times its table, times cos(k·θ + ψ)); the sum in the orders' order.
+        amplitude, per_mean, order, phase, tables = _order_arrays(self.orders)
+        a = amplitude + per_mean * mean[..., None]
+        if tables:
+            a = np.array(np.broadcast_to(a, shape + a.shape[-1:]))
+            for k, speeds, scale in tables:
+                a[..., k] = a[..., k] * np.interp(speed, speeds, scale)
+        terms = a * np.cos(order * crank[..., None] + phase)
+        for k in range(len(self.orders)):
+            total = total + terms[..., k]
         return total
 
     def at(self, angle, engine_speed, load_speed):
@@ -54,6 +63,24 @@ class ChainTorques:
         mean = self.engine.torque(engine_speed)
         return (mean + self.excitation(angle, engine_speed, mean),
                 -self.load.torque(load_speed))
+
+
+_ORDER_ARRAYS = {}
+
+
+def _order_arrays(orders):
+    """Return (amplitudes, per mean torque, orders, phases, speed tables) of an order tuple."""
+    entry = _ORDER_ARRAYS.get(id(orders))
+    if entry is None or entry[0] is not orders:
+        if len(_ORDER_ARRAYS) > 64:
+            _ORDER_ARRAYS.clear()
+        entry = _ORDER_ARRAYS[id(orders)] = (orders, (
+            np.array([o.amplitude for o in orders], float),
+            np.array([o.per_mean_torque for o in orders], float),
+            np.array([o.order for o in orders], float),
+            np.array([o.phase for o in orders], float),
+            tuple((k, o.speeds, o.scale) for k, o in enumerate(orders) if o.speeds)))
+    return entry[1]
 
 
 def step(z: np.ndarray, m, torques: ChainTorques) -> np.ndarray:

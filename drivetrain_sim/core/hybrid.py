@@ -46,7 +46,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import chain_simulator, pendulum_step
+from . import pendulum_step
 from . import kernel as _compiled
 from .chain_simulator import ChainOutputs, ChainSimulator
 from .hybrid_compiled import CompiledModes
@@ -884,17 +884,22 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         pendulums: (swings (…, P, 2), reactions (…, P)) with them; None: at
         rest (φ = φ' = 0, where P = 0).
         """
-        base = chain_simulator.ChainSimulator.outputs_of(self, z, time)
-        f = self.fine
+        # ChainSimulator.outputs_of's arithmetic, field by field, in one dataclass.
+        a, f = self.assembly, self.fine
         z = np.asarray(z)
-        v = z[..., 1:-2:2]
-        torques = base.torques.copy()
+        q, v = z[..., 0:-2:2], z[..., 1:-2:2]
+        angles, speeds = q @ a.transform.T, v @ a.transform.T
+        twists, rates = q @ a.twists.T, v @ a.twists.T
+        torques = twists * a.spring_stiffness + rates * a.spring_damping
+        mean = z[..., -2]
+        engine_torque = mean + self.torques().excitation_many(
+            angles[..., a.engine], speeds[..., a.engine], mean)
         for i in f.lashes:
             e = f.springs[i][0]
-            t, rate = base.twists[..., i], base.twist_rates[..., i]
-            torques[..., i] = np.reshape([e.torque_at(a, b) for a, b in zip(
+            t, rate = twists[..., i], rates[..., i]
+            torques[..., i] = np.reshape([e.torque_at(x, y) for x, y in zip(
                 np.ravel(t).tolist(), np.ravel(rate).tolist())], np.shape(t))
-        slip = (v @ np.array([w for _, w in self._clutch_rows]).T if f.clutches
+        slip = (v @ self._slip_rows.T if f.clutches
                 else np.zeros(v.shape[:-1] + (0,)))
         if record is None:
             state = np.sign(slip)
@@ -904,20 +909,20 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         else:
             record = np.asarray(record, float)
             energy, state, clutch = record[..., 0, :], record[..., 1, :], record[..., 2, :]
-        values = {fl.name: getattr(base, fl.name) for fl in fields(base)}
-        values['torques'] = torques
         shape = z.shape[:-1] + (len(self.hosts),)
         if pendulums is None:
             swings, reactions = np.zeros(shape + (2,)), np.zeros(shape)
         else:
             swings = np.asarray(pendulums[0], float).reshape(shape + (2,))
             reactions = np.asarray(pendulums[1], float).reshape(shape)
-        values.update(pendulum_names=tuple(e.name for e, _, _ in self.hosts),
-                      swings=swings[..., 0], swing_speeds=swings[..., 1],
-                      pendulum_torques=reactions)
-        return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
-                             clutch_state=state, slip_speed=slip, clutch_torque=clutch,
-                             slip_energy=energy)
+        return HybridOutputs(
+            time=np.asarray(time, float), names=a.names, spring_names=a.spring_names,
+            angles=angles, speeds=speeds, torques=torques, engine_torque=engine_torque,
+            load_torque=z[..., -1], twists=twists, twist_rates=rates,
+            pendulum_names=tuple(e.name for e, _, _ in self.hosts), swings=swings[..., 0],
+            swing_speeds=swings[..., 1], pendulum_torques=reactions,
+            clutch_names=tuple(c.name for c in f.clutches), clutch_state=state,
+            slip_speed=slip, clutch_torque=clutch, slip_energy=energy)
 
 
 _FIELD_NAMES = {}
