@@ -147,6 +147,8 @@ class CompiledModes:
                                                > _kernel.MAX_PENDULUMS):
             return 0
         z = self._augmented_state(m, self._q, self._v, torques, self.z[-2:])
+        if schedule is None and n <= CHUNK:
+            return self._short_block(n, m, z, segment)
         if schedule is None:
             k.set_engine(self.engine)
             ends, modes, values = np.array([n], np.int64), k.mode, k.value
@@ -255,6 +257,56 @@ class CompiledModes:
         self._refresh()
         return good
 
+    def _short_block(self, n, m, z, segment):
+        """
+        _compiled_block's kernel call, guards and state of n <= CHUNK steps without schedule.
+
+        A node's cycle (a few steps): one kernel call, its rows' guards (in
+        plain floats for few rows), the state and slip energy after the
+        steps that stand by the arithmetic of a long block's.
+        """
+        k = self._hybrid_kernel
+        (matrices, engine_at, load_at, offset), torques = segment
+        n2 = 2 * m.size
+        k.set_engine(self.engine)
+        k.set_load(self.load)
+        rows = np.empty((n, len(z)))
+        ends = np.array([n], np.int64)
+        crank = self.crank_offset + offset
+        if self.hosts:
+            pm = H.pendulum_matrices(m, self.hosts, matrices.a, self.h)
+            w = self.w.copy()
+            wrows = np.empty((n,) + w.shape)
+            k.advance_pendulum_chain(z, w, matrices, pm, self.description.orders, crank,
+                                     engine_at, load_at, ends, rows, wrows, 1, k.mode, k.value)
+        else:
+            wrows = None
+            k.advance_chain(z, matrices, self.description.orders, crank, engine_at, load_at,
+                            ends, rows, 1, k.mode, k.value)
+        good = self._holding_rows(m, rows, n2, torques, wrows)
+        if good == 0:
+            return 0
+        q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
+        if self.fine.clutches:
+            speeds = np.vstack([self._v, v]) @ m.p.T @ self._slip_rows.T
+            spent = np.empty((good, len(torques)))
+            spent[:] = torques
+            if self._held_pair:
+                spent[:, 0] = rows[:good, n2 + 2]
+            self.slip_energy = (self.slip_energy + np.cumsum(
+                spent * 0.5 * self.h * (speeds[1:] + speeds[:-1]), axis=0))[-1]
+        if self.hosts:
+            self.w = wrows[good - 1].copy()
+        self._q, self._v = q[-1].copy(), v[-1].copy()
+        if good == n:
+            self._checked = self._check_stamp()
+        self._store()
+        self._steps += good
+        self.compiled_steps += good
+        self.time = self._time_origin + self._steps * self.h
+        self._refresh()
+        return good
+
     def _reactions_many(self, m, matrices, rows, wrows, pm):
         """Return the pendulums' reactions P at augmented rows of mode m (θ'' exact)."""
         u = np.column_stack([rows[:, -2], -rows[:, -1]])
@@ -281,6 +333,8 @@ class CompiledModes:
         """
         key, f = self._key, self.fine
         self._next_bad = len(rows)
+        if limits is None and len(rows) <= _FEW:
+            return self._holding_few(m, rows, n2, torques, wrows)
         maps = self._guard_maps(m)
         q, v = rows[:, 0:n2:2], rows[:, 1:n2:2]
         nl = len(f.lashes)
@@ -341,6 +395,50 @@ class CompiledModes:
             return False
         a, b = now[2], stamp[2]
         return a is b or (type(a) is type(b) is ConstantTorque and a.value == b.value)
+
+    def _holding_few(self, m, rows, n2, torques, wrows):
+        """Return _holding_rows() of a few rows (no schedule's limits), row by row in floats."""
+        key, f = self._key, self.fine
+        maps = self._guard_maps(m)
+        finite = np.isfinite(rows).all(axis=1).tolist()
+        at_q = (rows[:, 0:n2:2] @ maps['q'] + maps['q0'](self._r)).tolist()
+        at_v = (rows[:, 1:n2:2] @ maps['v']).tolist()
+        nl, nc = len(f.lashes), len(f.clutches)
+        lashes = [f.springs[i][0] for i in f.lashes]
+        slipping = [(nl + i, s) for i, s in enumerate(key[0]) if s != STUCK]
+        stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
+        fe = f.engine[1]
+        t = self.torques_now
+        weights = [self._guard_weights(m, key, i, n2, torques) for i in stuck]
+        parts = [(rows @ w[0]).tolist() for w in weights]
+        free_hosts = [H.pendulum_hosts(self.mode(_free(key, i)), self.hosts) for i in stuck]
+        for r, (q, v) in enumerate(zip(at_q, at_v)):
+            if not finite[r] or any(e.branch(a, b) != want for e, a, b, want in zip(
+                    lashes, q, v, key[1])) or any(s * v[j] <= 0.0 for j, s in slipping):
+                return r
+            if not stuck:
+                continue
+            excitation = t.excitation(fe * q[nl], fe * v[nl + nc], float(rows[r, -2]))
+            for i, (_, on_excitation, base, hosts), part, mode_hosts in zip(
+                    stuck, weights, parts, free_hosts):
+                numerator = part[r][0] + excitation * float(on_excitation[0])
+                if hosts:
+                    extra_g, extra_m = {}, {}
+                    for k, ((e, c, fc), (_, j, factor)) in enumerate(zip(self.hosts,
+                                                                         mode_hosts)):
+                        swing, swing_speed = float(wrows[r, k, 0]), float(wrows[r, k, 1])
+                        extra_g[j] = extra_g.get(j, 0.0) + factor * e.free_torque(
+                            swing, swing_speed, fc * v[nl + nc + 1 + k])
+                        extra_m[j] = extra_m.get(j, 0.0) + factor * factor * e.host_inertia(
+                            swing)
+                    for h, (j, wp_j, mass_j, pc_j) in enumerate(hosts):
+                        mass = mass_j + extra_m[j]
+                        numerator += wp_j * (part[r][1 + h] + excitation * float(
+                            on_excitation[1 + h]) + extra_g[j]) / mass
+                        base += wp_j * pc_j / mass
+                if abs(numerator / base) > f.clutches[i].static:
+                    return r
+        return len(rows)
 
     def _breaks_away(self, torques):
         """
