@@ -843,12 +843,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         f = self.fine
         if self._key is None:
             self._classify_start()
-        q_f, v_f = self.z[:-2:2], self.z[1:-2:2]
-        self.torques_now = self.torques()
-        u = self._inputs(q_f, v_f, self._key)
+        v_f = self.z[1:-2:2]
+        # The clutches' torques as _inputs gives them (its engine and load are not read).
+        torques = np.array([[0.0 if state == STUCK else state * abs(c.kinetic(w_row @ v_f))
+                             for c, state, (_, w_row) in zip(f.clutches, self._key[0],
+                                                             self._clutch_rows)]])
         # A stuck clutch's torque by the arithmetic a drive's blocks record it with
         # (_records_of), so a node's cycles and the bulk re-run of them agree bit for bit.
-        return self._records_of(self.z[None], self.slip_energy[None], u[None, 2:],
+        return self._records_of(self.z[None], self.slip_energy[None], torques,
                                 self.w[None])[0].reshape(3, len(f.clutches))
 
     def _pendulum_record(self):
