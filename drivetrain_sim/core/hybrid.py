@@ -662,6 +662,13 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         n, every = int(n), int(every)
         if n % every:
             raise ValueError(f'n = {n} must be a multiple of every = {every}')
+        if n == every:
+            # One row (a node's cycle): the general path's arrays, built directly.
+            self._advance(every)
+            z = self.z.copy()[None]
+            record = self._clutch_record()[None]
+            w, reaction = self._pendulum_record()
+            return self.outputs_of(z, np.array([self.time]), record, (w[None], reaction[None]))
         rows, times, extra, swings = [], [], [], []
         for _ in range(n // every):
             self._advance(every)
@@ -896,11 +903,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         mean = z[..., -2]
         engine_torque = mean + self.torques().excitation_many(
             angles[..., a.engine], speeds[..., a.engine], mean)
-        for i in f.lashes:
-            e = f.springs[i][0]
-            t, rate = twists[..., i], rates[..., i]
-            torques[..., i] = np.reshape([e.torque_at(x, y) for x, y in zip(
-                np.ravel(t).tolist(), np.ravel(rate).tolist())], np.shape(t))
+        if f.lashes:
+            lashes = list(f.lashes)
+            elements = [f.springs[i][0] for i in lashes]
+            t, rate = twists[..., lashes], rates[..., lashes]
+            torques[..., lashes] = np.reshape(
+                [e.torque_at(x, y) for tr, rr in zip(t.reshape(-1, len(lashes)).tolist(),
+                                                     rate.reshape(-1, len(lashes)).tolist())
+                 for e, x, y in zip(elements, tr, rr)], t.shape)
         slip = (v @ self._slip_rows.T if f.clutches
                 else np.zeros(v.shape[:-1] + (0,)))
         if record is None:
