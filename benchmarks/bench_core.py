@@ -1,11 +1,11 @@
 """
 Benchmark: the core's accuracy for cost, against its peers, in one run (issues 7 and 11).
 
-Usage: .venv/bin/python benchmarks/bench_core.py [--quick | --smoke] [--case F|G]
+Usage: .venv/bin/python benchmarks/bench_core.py [--quick | --smoke] [--case F|G|H]
 
 --smoke runs every part on tiny drives in seconds (the test suite's check
-that the benchmark runs); its figures mean nothing. --case F or G runs that
-case alone (its lines and goals, no results file).
+that the benchmark runs); its figures mean nothing. --case F, G or H runs
+that case alone (its lines and goals, no results file).
 
 Two cases, each simulated by the project and by its peers, every output
 sampled at 1 kHz and compared with an independent reference:
@@ -48,6 +48,11 @@ G  case F's car with a centrifugal pendulum absorber on its flywheel (order 2,
    events and the pendulum's Lagrange equations; the project
    HybridSimulator.drive() at 1 ms.
 
+H  a node's 1-ms cycle of the launch cars (benchmarks/_node_cycle.py): the
+   clutch's engagement through set_description and run(2, every=2), as
+   ChainRuntime.advance does, per phase of a launch (idle, the clutch coming
+   in, stuck), best of 3; the peer the RWD car's ChainSimulator cycle.
+
 Peers, each on a ladder of settings, cheapest first, stopping at the first
 rung that is at least as accurate as the project in every error metric
 (max angle error, rad, and max shaft-torque error, N·m) or when the ladder's
@@ -80,6 +85,7 @@ from scipy.linalg import eigh
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
 import _launch_case  # noqa: E402 (benchmarks/: case F)
+import _node_cycle  # noqa: E402 (benchmarks/: case H)
 import _results  # noqa: E402 (benchmarks/, the script's own folder)
 import drivetrain_sim  # noqa: E402
 from drivetrain_sim.core import parameters as P  # noqa: E402
@@ -1151,7 +1157,15 @@ def _g_goals(g):
 
 
 def only_launch_case(name, size, results):
-    """Run case F or G alone and print its lines and goals (--case)."""
+    """Run case F, G or H alone and print its lines and goals (--case)."""
+    if name == 'H':
+        log("case H: a node's 1-ms cycle of the launch cars")
+        cars, peer = _node_cycle.case_h(size == 'smoke')
+        for line in machine() + _node_cycle.lines(cars, peer):
+            print(line)
+        what, measured, target, ok = _node_cycle.goal(cars)
+        print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
+        return
     if name == 'F':
         log(f"case F: a clutch launch through backlash, {SIZES[size]['launch']:g} s")
         launch, combined = _launch_case.case_f(SIZES[size]['launch']), None
@@ -1171,7 +1185,7 @@ def main(argv=None):
     _results.add_arguments(parser)
     parser.add_argument('--quick', action='store_true',
                         help='case A over 1 s, case B over its first 2 s (under 30 s)')
-    parser.add_argument('--case', choices=('F', 'G'),
+    parser.add_argument('--case', choices=('F', 'G', 'H'),
                         help='run only this case (its lines and goals; no results file)')
     args = parser.parse_args(argv)
     drivetrain_sim.single_threaded_blas()
@@ -1195,6 +1209,8 @@ def main(argv=None):
     launch = _launch_case.case_f(SIZES[size]['launch'])
     log(f"case G: clutch, lash, pendulum and four orders, {SIZES[size]['combined']:g} s")
     combined = _launch_case.case_g(SIZES[size]['combined'])
+    log("case H: a node's 1-ms cycle of the launch cars")
+    node_cars, node_peer = _node_cycle.case_h(size == 'smoke')
     per_cycle, top, files, calls = profile_cycles(SIZES[size]['cycles'])
 
     print('drivetrain_sim core benchmark (benchmarks/bench_core.py'
@@ -1299,6 +1315,9 @@ def main(argv=None):
     print()
     print_launch_cases(launch, combined)
     print()
+    for line in _node_cycle.lines(node_cars, node_peer):
+        print(line)
+    print()
     print(f'Runtime.cycle (case B, {round(1e-3 / STEP)} steps of {STEP * 1e3:g} ms): '
           f'{per_cycle * 1e6:.0f} us a cycle '
           f'without the profiler, {calls:.0f} Python-level calls a cycle.')
@@ -1349,7 +1368,7 @@ def main(argv=None):
         ('C: simulate, simulated s per wall s with every topic at 1 kHz in the file',
          f'{c["marginal"]:.0f}, every topic {"complete" if c["every_topic"] else "INCOMPLETE"}',
          f'>= {GOAL_SIMULATE:g}', c['marginal'] >= GOAL_SIMULATE and c['every_topic'])
-    ) + launch_goals(launch, combined)
+    ) + launch_goals(launch, combined) + (_node_cycle.goal(node_cars),)
     for what, measured, target, ok in goals:
         print(f'  {what}: {measured} ({target}) -> ' + results.goal(what, ok, measured, target))
     figures = (('B: the same run-up cycle by cycle (Runtime.cycle loop), simulated s per wall s',

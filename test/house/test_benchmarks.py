@@ -83,14 +83,15 @@ def test_performance_doc_table_is_generated_from_the_committed_results():
 
 
 def test_bench_core_runs_every_part_and_judges_every_goal(tmp_path):
-    """Cases A to G, the convergence and the profile: a verdict for each goal."""
+    """Cases A to H, the convergence and the profile: a verdict for each goal."""
     out, doc = smoke('bench_core.py', tmp_path)
-    assert len(doc['goals']) == 18
+    assert len(doc['goals']) == 19
     for heading in ('A. Paper case', 'B. Throttle run-up', 'C. drivetrain-sim simulate',
                     'D. The described rear-wheel-drive car',
                     "E. Case D's car with a centrifugal pendulum absorber",
                     'F. A clutch launch through backlash',
-                    "G. Case F's car with a pendulum absorber", 'convergence:',
+                    "G. Case F's car with a pendulum absorber",
+                    "H. A node's 1-ms cycle of the launch cars", 'convergence:',
                     'Goals (speed and accuracy)'):
         assert heading in out, heading
     # The simulated file of case C holds every output at every tick.
