@@ -240,8 +240,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         key = self._key
         if key is not None:
             gears = tuple(g.gear for g in self.fine.gearboxes)
-            if gears != key[2]:
-                self._enter((key[0], key[1], gears), 0.0)
+            if gears == key[2]:
+                return      # the state is as it was: its Mg and Tload stand
+            self._enter((key[0], key[1], gears), 0.0)
         self._refresh()
 
     @property

@@ -57,6 +57,9 @@ class Element:
 
     KIND: ClassVar[str] = ''
     QUANTITIES: ClassVar[tuple] = ()
+    #: True where __post_init__ checks of the quantities only each one's range (with_values
+    #: then checks only those it changes); False: it rebuilds the element (replace()).
+    ONLY_QUANTITY_CHECKS: ClassVar[bool] = False
     name: str
 
     def __post_init__(self):
@@ -73,10 +76,19 @@ class Element:
 
     def with_values(self, **values):
         """Return a checked copy with some quantities changed."""
-        known = {f.name for f in fields(self)}
+        known = _field_names(type(self))
         for key in values:
             if key not in known:
                 raise ParameterError(f'{self.name}: unknown quantity {key!r}')
+        if self.ONLY_QUANTITY_CHECKS and all(q in _quantity_keys(type(self)) for q in values):
+            # Each changed quantity checked against its range, as __post_init__ would (it
+            # checks nothing else that depends on them), without rebuilding the element.
+            new = object.__new__(type(self))
+            new.__dict__.update(self.__dict__)
+            for q in self.QUANTITIES:
+                if q.key in values:
+                    object.__setattr__(new, q.key, q.check(self.name, values[q.key]))
+            return new
         return replace(self, **values)
 
     def inertias(self):
@@ -120,3 +132,22 @@ class Element:
         the frequency tools take.
         """
         return None
+
+
+_FIELDS, _QUANTITY_KEYS = {}, {}
+
+
+def _field_names(kind):
+    """Return the set of a dataclass kind's field names (cached)."""
+    names = _FIELDS.get(kind)
+    if names is None:
+        names = _FIELDS[kind] = frozenset(f.name for f in fields(kind))
+    return names
+
+
+def _quantity_keys(kind):
+    """Return the set of an element kind's quantity keys (cached)."""
+    keys = _QUANTITY_KEYS.get(kind)
+    if keys is None:
+        keys = _QUANTITY_KEYS[kind] = frozenset(q.key for q in kind.QUANTITIES)
+    return keys

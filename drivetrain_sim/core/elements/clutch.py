@@ -27,6 +27,7 @@ class Clutch(Element):
     """A friction clutch: its capacity, static/kinetic ratio, engagement and μ table."""
 
     KIND = 'clutch'
+    ONLY_QUANTITY_CHECKS = True     # __post_init__: the sides and the table besides
     QUANTITIES = (
         Quantity('capacity', 'N·m', 0.0, 1e6,
                  'kinetic torque at zero slip and full engagement'),
