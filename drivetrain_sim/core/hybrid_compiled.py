@@ -132,7 +132,11 @@ class CompiledModes:
         if self._key is None:
             self._classify_start()
         segment = self._segment_of(self._key, self._force, self.h)
-        if STUCK in self._key[0] and not self._checked_here():
+        check = STUCK in self._key[0] and not self._checked_here()
+        if check and schedule is None and n + 1 <= _FEW and segment is not None:
+            pass            # checked with the block's rows (_short_block)
+        elif check:
+            check = False
             if segment is None:
                 self._check_stuck()
             elif self._breaks_away(segment[1]):
@@ -148,7 +152,7 @@ class CompiledModes:
             return 0
         z = self._augmented_state(m, self._q, self._v, torques, self.z[-2:])
         if schedule is None and n <= CHUNK:
-            return self._short_block(n, m, z, segment)
+            return self._short_block(n, m, z, segment, check)
         if schedule is None:
             k.set_engine(self.engine)
             ends, modes, values = np.array([n], np.int64), k.mode, k.value
@@ -257,13 +261,16 @@ class CompiledModes:
         self._refresh()
         return good
 
-    def _short_block(self, n, m, z, segment):
+    def _short_block(self, n, m, z, segment, check=False):
         """
         _compiled_block's kernel call, guards and state of n <= CHUNK steps without schedule.
 
         A node's cycle (a few steps): one kernel call, its rows' guards (in
         plain floats for few rows), the state and slip energy after the
-        steps that stand by the arithmetic of a long block's.
+        steps that stand by the arithmetic of a long block's. check: the
+        stuck clutches' start check (_check_stuck) is the guards' on the
+        start as a row before the block's; where it fails, _breaks_away
+        decides, and a clutch that breaks away starts the block anew.
         """
         k = self._hybrid_kernel
         (matrices, engine_at, load_at, offset), torques = segment
@@ -273,6 +280,7 @@ class CompiledModes:
         rows = np.empty((n, len(z)))
         ends = np.array([n], np.int64)
         crank = self.crank_offset + offset
+        start = z.copy() if check else None
         if self.hosts:
             pm = H.pendulum_matrices(m, self.hosts, matrices.a, self.h)
             w = self.w.copy()
@@ -283,7 +291,15 @@ class CompiledModes:
             wrows = None
             k.advance_chain(z, matrices, self.description.orders, crank, engine_at, load_at,
                             ends, rows, 1, k.mode, k.value)
-        good = self._holding_rows(m, rows, n2, torques, wrows)
+        if check:
+            good = self._holding_rows(m, np.vstack([start[None], rows]), n2, torques, None if (
+                wrows is None) else np.concatenate([self.w[None], wrows])) - 1
+            if good < 0:
+                if self._breaks_away(torques):
+                    return self._compiled_block(n)
+                good = self._holding_rows(m, rows, n2, torques, wrows)
+        else:
+            good = self._holding_rows(m, rows, n2, torques, wrows)
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
