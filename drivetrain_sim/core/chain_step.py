@@ -48,6 +48,18 @@ class ChainTorques:
         # Every order at once, each element by the arithmetic of one order at a time
         # (a + k·Mg, times its table, times cos(k·θ + ψ)); the sum in the orders' order.
         amplitude, per_mean, order, phase, tables = _order_arrays(self.orders)
+        if total.size == 1:
+            # One sample (a node's cycle): the same operations on floats, np.cos on
+            # the orders' array as on many samples' (the same function's bits).
+            c, w, g = float(crank.flat[0]), float(speed.flat[0]), float(mean.flat[0])
+            a = [x + y * g for x, y in zip(amplitude.tolist(), per_mean.tolist())]
+            for k, speeds, scale in tables:
+                a[k] = a[k] * float(np.interp(w, speeds, scale))
+            value = 0.0
+            for x, y in zip(a, np.cos(order * c + phase).tolist()):
+                value = value + x * y
+            total[...] = value
+            return total
         a = amplitude + per_mean * mean[..., None]
         if tables:
             a = np.array(np.broadcast_to(a, shape + a.shape[-1:]))

@@ -904,7 +904,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         mean = z[..., -2]
         engine_torque = mean + self.torques().excitation_many(
             angles[..., a.engine], speeds[..., a.engine], mean)
-        if f.lashes:
+        if f.lashes and z.size <= 4 * z.shape[-1]:
+            # A few rows (a node's cycle): spring by spring, the same floats.
+            flat, flat_t, flat_r = (x.reshape(-1, x.shape[-1]) for x in (torques, twists, rates))
+            for r in range(len(flat)):
+                for i in f.lashes:
+                    flat[r, i] = f.springs[i][0].torque_at(float(flat_t[r, i]),
+                                                           float(flat_r[r, i]))
+        elif f.lashes:
             lashes = list(f.lashes)
             elements = [f.springs[i][0] for i in lashes]
             t, rate = twists[..., lashes], rates[..., lashes]
