@@ -627,17 +627,23 @@ class CompiledModes:
                            m.p.T @ weights]),
                 w_row @ m.p, m.p.T @ c_row)
         g0, linear, wp, pc = cached
-        g = g0 + _rows_times(np.hstack([q_f, v_f, u]), linear)
-        if self.hosts:
-            masses = np.tile(np.diag(m.mass), (len(g), 1))
-            for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
-                    self.hosts, H.pendulum_hosts(m, self.hosts))):
-                free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
-                g[:, j] += factor * free
-                masses[:, j] += factor * factor * host
-            return -np.sum(g / masses * wp, axis=-1) / np.sum(pc / masses * wp, axis=-1)
-        row = wp @ m.mass_inverse
-        return -np.sum(g * row, axis=-1) / (row @ pc)
+        x = np.hstack([q_f, v_f, u])
+        if not self.hosts:
+            # −wp·M⁻¹·(g0 + L·x) / (wp·M⁻¹·Pᵀc), folded into one weight a row's entry.
+            folded = m.matrices.get(('holding folded', i))
+            if folded is None:
+                row = wp @ m.mass_inverse
+                folded = m.matrices[('holding folded', i)] = (row @ g0, row @ linear, row @ pc)
+            c0, weights, den = folded
+            return -(c0 + np.sum(x * weights, axis=-1)) / den
+        g = g0 + _rows_times(x, linear)
+        masses = np.tile(np.diag(m.mass), (len(g), 1))
+        for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
+                self.hosts, H.pendulum_hosts(m, self.hosts))):
+            free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
+            g[:, j] += factor * free
+            masses[:, j] += factor * factor * host
+        return -np.sum(g / masses * wp, axis=-1) / np.sum(pc / masses * wp, axis=-1)
 
     def _segment_of(self, key, force, h):
         """
