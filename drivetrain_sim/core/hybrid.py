@@ -41,7 +41,6 @@ it is held to (test/core/test_hybrid_kernel.py, test_hybrid_schedule.py).
 No ROS.
 """
 
-import copy
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -227,14 +226,14 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         """
         old = self.fine
         # A copy with its three fields anew (replace() would check and rebuild it whole).
-        fine = copy.copy(old)
+        fine = _shallow_copy(old)
         object.__setattr__(fine, 'description', description)
         object.__setattr__(fine, 'clutches', tuple(description.element(c.name)
                                                    for c in old.clutches))
         object.__setattr__(fine, 'gearboxes', tuple(description.element(g.name)
                                                     for g in old.gearboxes))
         self.fine = fine
-        assembly = copy.copy(self.assembly)
+        assembly = _shallow_copy(self.assembly)
         assembly.description = description
         self.assembly = assembly
         key = self._key
@@ -943,6 +942,13 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             swing_speeds=swings[..., 1], pendulum_torques=reactions,
             clutch_names=tuple(c.name for c in f.clutches), clutch_state=state,
             slip_speed=slip, clutch_torque=clutch, slip_energy=energy)
+
+
+def _shallow_copy(thing):
+    """Return copy.copy(thing) of a plain (dict-held) instance, without copy's protocol."""
+    new = object.__new__(type(thing))
+    new.__dict__.update(thing.__dict__)
+    return new
 
 
 _FIELD_NAMES = {}

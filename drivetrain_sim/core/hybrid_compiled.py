@@ -427,7 +427,8 @@ class CompiledModes:
         t = self.torques_now
         weights = [self._guard_weights(m, key, i, n2, torques) for i in stuck]
         parts = [(rows @ w[0]).tolist() for w in weights]
-        free_hosts = [H.pendulum_hosts(self.mode(_free(key, i)), self.hosts) for i in stuck]
+        free_hosts = [H.pendulum_hosts(self.mode(_free(key, i)), self.hosts) if self.hosts
+                      else () for i in stuck]
         for r, (q, v) in enumerate(zip(at_q, at_v)):
             if not finite[r] or any(e.branch(a, b) != want for e, a, b, want in zip(
                     lashes, q, v, key[1])) or any(s * v[j] <= 0.0 for j, s in slipping):
