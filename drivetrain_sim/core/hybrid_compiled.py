@@ -11,6 +11,8 @@ before the first that switches stand, that one is done again in Python.
 A mixin of HybridSimulator (its state, modes and guards); no ROS.
 """
 
+import math
+
 import numpy as np
 
 from . import collocation, pendulum_step
@@ -415,47 +417,89 @@ class CompiledModes:
     def _holding_few(self, m, rows, n2, torques, wrows):
         """Return _holding_rows() of a few rows (no schedule's limits), row by row in floats."""
         key, f = self._key, self.fine
-        maps = self._guard_maps(m)
-        finite = np.isfinite(rows).all(axis=1).tolist()
-        at_q = (rows[:, 0:n2:2] @ maps['q'] + maps['q0'](self._r)).tolist()
-        at_v = (rows[:, 1:n2:2] @ maps['v']).tolist()
         nl, nc = len(f.lashes), len(f.clutches)
-        lashes = [f.springs[i][0] for i in f.lashes]
-        slipping = [(nl + i, s) for i, s in enumerate(key[0]) if s != STUCK]
         stuck = [i for i, s in enumerate(key[0]) if s == STUCK]
+        big, at, weights = self._few_map(m, key, stuck, n2, torques)
+        finite = np.isfinite(rows).all(axis=1).tolist()
+        values = (rows @ big).tolist()
+        lashes = [f.springs[i][0] for i in f.lashes]
+        slipping = [(at + nl + i, s) for i, s in enumerate(key[0]) if s != STUCK]
         fe = f.engine[1]
-        t = self.torques_now
-        weights = [self._guard_weights(m, key, i, n2, torques) for i in stuck]
-        parts = [(rows @ w[0]).tolist() for w in weights]
-        free_hosts = [H.pendulum_hosts(self.mode(_free(key, i)), self.hosts) if self.hosts
-                      else () for i in stuck]
-        for r, (q, v) in enumerate(zip(at_q, at_v)):
+        if stuck:
+            amplitude, per_mean, order, phase, tables = _order_lists(self.description.orders)
+            offset = self.crank_offset
+            free_hosts = [H.pendulum_hosts(self.mode(_free(key, i)), self.hosts)
+                          if self.hosts else () for i in stuck]
+        for r, row in enumerate(values):
             if not finite[r] or any(e.branch(a, b) != want for e, a, b, want in zip(
-                    lashes, q, v, key[1])) or any(s * v[j] <= 0.0 for j, s in slipping):
+                    lashes, row, row[at:], key[1])) or any(
+                    s * row[j] <= 0.0 for j, s in slipping):
                 return r
             if not stuck:
                 continue
-            excitation = t.excitation(fe * q[nl], fe * v[nl + nc], float(rows[r, -2]))
-            for i, (_, on_excitation, base, hosts), part, mode_hosts in zip(
-                    stuck, weights, parts, free_hosts):
-                numerator = part[r][0] + excitation * float(on_excitation[0])
+            # The orders' torque at the row (ChainTorques.excitation's sum).
+            speed, mean = fe * row[at + nl + nc], float(rows[r, -2])
+            crank = fe * row[nl] + offset
+            excitation = 0.0
+            for k, (a0, per, k_order, k_phase) in enumerate(zip(amplitude, per_mean, order,
+                                                                phase)):
+                a = a0 + per * mean
+                if k in tables:
+                    a = a * float(np.interp(speed, *tables[k]))
+                excitation += a * math.cos(k_order * crank + k_phase)
+            for i, (column, on_excitation, base, hosts), mode_hosts in zip(
+                    stuck, weights, free_hosts):
+                numerator = row[column] + excitation * on_excitation[0]
                 if hosts:
                     extra_g, extra_m = {}, {}
                     for k, ((e, c, fc), (_, j, factor)) in enumerate(zip(self.hosts,
                                                                          mode_hosts)):
                         swing, swing_speed = float(wrows[r, k, 0]), float(wrows[r, k, 1])
                         extra_g[j] = extra_g.get(j, 0.0) + factor * e.free_torque(
-                            swing, swing_speed, fc * v[nl + nc + 1 + k])
+                            swing, swing_speed, fc * row[at + nl + nc + 1 + k])
                         extra_m[j] = extra_m.get(j, 0.0) + factor * factor * e.host_inertia(
                             swing)
                     for h, (j, wp_j, mass_j, pc_j) in enumerate(hosts):
                         mass = mass_j + extra_m[j]
-                        numerator += wp_j * (part[r][1 + h] + excitation * float(
-                            on_excitation[1 + h]) + extra_g[j]) / mass
+                        numerator += wp_j * (row[column + 1 + h] + excitation
+                                             * on_excitation[1 + h] + extra_g[j]) / mass
                         base += wp_j * pc_j / mass
                 if abs(numerator / base) > f.clutches[i].static:
                     return r
         return len(rows)
+
+    def _few_map(self, m, key, stuck, n2, torques):
+        """
+        Return (map, v at, weights) of _holding_few: every guard's linear part of a row at once.
+
+        The map takes an augmented row of mode m to _guard_maps' 'q' values
+        (its offsets by the row's constant 1), then its 'v' values (from
+        column `v at` on), then each stuck clutch's _guard_weights columns;
+        weights: (first column, on excitation, base, hosts) of each.
+        """
+        cache = m.matrices.setdefault('few guards', {})
+        fresh = (self._r, tuple(torques))
+        entry = cache.get(key)
+        if entry is not None and entry[0][0] is fresh[0] and entry[0][1] == fresh[1]:
+            return entry[1]
+        maps = self._guard_maps(m)
+        width = n2 + 4 + self._held_pair
+        on_q = np.zeros((width, maps['q'].shape[1]))
+        on_q[0:n2:2], on_q[n2] = maps['q'], maps['q0'](self._r)
+        on_v = np.zeros((width, maps['v'].shape[1]))
+        on_v[1:n2:2] = maps['v']
+        blocks, weights = [on_q, on_v], []
+        column = on_q.shape[1] + on_v.shape[1]
+        for i in stuck:
+            columns, on_excitation, base, hosts = self._guard_weights(m, key, i, n2, torques)
+            blocks.append(columns)
+            weights.append((column, on_excitation.tolist(), base, hosts))
+            column += columns.shape[1]
+        got = (np.hstack(blocks), on_q.shape[1], tuple(weights))
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = (fresh, got)
+        return got
 
     def _breaks_away(self, torques):
         """
@@ -804,6 +848,22 @@ class CompiledModes:
         w1 = np.array([row @ (m.p @ v1) for _, row in self._clutch_rows])
         spent = np.asarray(torques, float) * 0.5 * h * (w0 + w1) if len(w0) else np.zeros(0)
         return q1, v1, spent, w
+
+
+_ORDER_LISTS = {}
+
+
+def _order_lists(orders):
+    """Return the orders' (amplitudes, per mean torque, orders, phases) lists, their tables."""
+    entry = _ORDER_LISTS.get(id(orders))
+    if entry is None or entry[0] is not orders:
+        if len(_ORDER_LISTS) > 64:
+            _ORDER_LISTS.clear()
+        entry = _ORDER_LISTS[id(orders)] = (orders, (
+            [o.amplitude for o in orders], [o.per_mean_torque for o in orders],
+            [o.order for o in orders], [o.phase for o in orders],
+            {k: (o.speeds, o.scale) for k, o in enumerate(orders) if o.speeds}))
+    return entry[1]
 
 
 def _free(key, i):
