@@ -36,8 +36,11 @@ A mode whose clutches are stuck, open or of a flat friction table steps in
 the compiled chain kernel, many steps a call (_compiled_block), across a
 drive's cycles with the first clutch's engagement of each (its torque a
 held state of the kernel), a switching step's substeps likewise
-(_substep_block); compiled=False keeps every step in Python, the reference
-it is held to (test/core/test_hybrid_kernel.py, test_hybrid_schedule.py).
+(_substep_block); a node's cycle of a few steps (run(2, every=2)) in a short
+block whose guards are read off the kernel's rows by cached linear maps
+(benchmarks/README.md, case H); compiled=False keeps every step in Python,
+the reference it is held to (test/core/test_hybrid_kernel.py,
+test_hybrid_schedule.py).
 No ROS.
 """
 
@@ -393,11 +396,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         (ce, fe), (cl, fl) = self.engine_at, self.load_at
         mean = self.engine.torque(fe * v_f[ce])
         te = mean + self.torques_now.excitation(fe * q_f[ce], fe * v_f[ce], mean)
-        u = [te, -self.load.torque(fl * v_f[cl])]
+        return np.array([te, -self.load.torque(fl * v_f[cl])] + self._clutch_torques(v_f, key))
+
+    def _clutch_torques(self, v_f, key):
+        """Return each clutch's torque from a to b in mode key at fine speeds v_f (stuck: 0)."""
+        u = []
         for c, state, (_, w_row) in zip(self.fine.clutches, key[0], self._clutch_rows):
             u.append(0.0 if state == STUCK else
                      state * abs(c.kinetic(w_row @ v_f)))
-        return np.array(u)
+        return u
 
     def _fine_force(self, key, q_f, v_f, u):
         """Return the generalized force on q_f of mode key's springs and the inputs u."""
@@ -850,11 +857,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         f = self.fine
         if self._key is None:
             self._classify_start()
-        v_f = self.z[1:-2:2]
         # The clutches' torques as _inputs gives them (its engine and load are not read).
-        torques = np.array([[0.0 if state == STUCK else state * abs(c.kinetic(w_row @ v_f))
-                             for c, state, (_, w_row) in zip(f.clutches, self._key[0],
-                                                             self._clutch_rows)]])
+        torques = np.array([self._clutch_torques(self.z[1:-2:2], self._key)])
         # A stuck clutch's torque by the arithmetic a drive's blocks record it with
         # (_records_of), so a node's cycles and the bulk re-run of them agree bit for bit.
         return self._records_of(self.z[None], self.slip_energy[None], torques,

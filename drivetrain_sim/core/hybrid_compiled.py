@@ -6,7 +6,8 @@ the engine and the load as state-dependent torques; with its constant
 forces as the motion of one more coordinate held at 1 (x_aug = (q, q', 1,
 0), their weights folded into that coordinate's column of e^{Ah} and of the
 stage matrices) it is a chain kernel.advance_chain steps, many steps a call.
-The guards of every step are checked after the call, vectorized; the steps
+The guards of every step are checked after the call, vectorized (a few
+steps', a node's cycle, row by row in plain floats: _holding_few); the steps
 before the first that switches stand, that one is done again in Python.
 A mixin of HybridSimulator (its state, modes and guards); no ROS.
 """
