@@ -128,6 +128,8 @@ class PendulumAbsorber(Element):
     def reaction_parts(self, swing, swing_speed, speed):
         """Return free_torque() and host_inertia() of arrays (numpy: many outputs at once)."""
         rho, mr2 = self.ratio, self.swing_inertia
+        if np.size(swing) == 1 and np.size(swing_speed) == 1 and np.size(speed) == 1:
+            return self._reaction_parts_of_one(swing, swing_speed, speed)
         s, c = np.sin(swing), np.cos(swing)
         excess = np.abs(swing) - self.travel
         stop = np.where(excess > 0.0, np.copysign(self.stop_stiffness * excess, swing), 0.0)
@@ -135,6 +137,26 @@ class PendulumAbsorber(Element):
         free = (mr2 * (1.0 + rho * c) * (rho * speed * speed * s + internal / mr2)
                 + mr2 * rho * s * (2.0 * speed * swing_speed + swing_speed * swing_speed))
         return free, self.mass * self.pivot_radius ** 2 * s * s
+
+    def _reaction_parts_of_one(self, swing, swing_speed, speed):
+        """
+        Return reaction_parts() of one instant by the same operations on floats.
+
+        np.sin and np.cos of the swing as an array, as of many instants (the
+        same function's bits); the rest is IEEE arithmetic either way.
+        """
+        rho, mr2 = self.ratio, self.swing_inertia
+        angle, rate, theta = (np.asarray(x, float) for x in (swing, swing_speed, speed))
+        shape = (angle.shape if angle.shape == rate.shape == theta.shape
+                 else np.broadcast(angle, rate, theta).shape)
+        s, c = np.sin(angle).item(), np.cos(angle).item()
+        phi, rate, theta = angle.item(), rate.item(), theta.item()
+        excess = abs(phi) - self.travel
+        stop = math.copysign(self.stop_stiffness * excess, phi) if excess > 0.0 else 0.0
+        internal = self.damping * rate + stop
+        free = (mr2 * (1.0 + rho * c) * (rho * theta * theta * s + internal / mr2)
+                + mr2 * rho * s * (2.0 * theta * rate + rate * rate))
+        return (np.full(shape, free), np.full(shape, self.mass * self.pivot_radius ** 2 * s * s))
 
     def energy(self, swing, swing_speed, speed):
         """Return the pendulums' kinetic energy and the stops' spring energy, J."""
