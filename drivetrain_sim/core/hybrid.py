@@ -36,17 +36,19 @@ A mode whose clutches are stuck, open or of a flat friction table steps in
 the compiled chain kernel, many steps a call (_compiled_block), across a
 drive's cycles with the first clutch's engagement of each (its torque a
 held state of the kernel), a switching step's substeps likewise
-(_substep_block); compiled=False keeps every step in Python, the reference
-it is held to (test/core/test_hybrid_kernel.py, test_hybrid_schedule.py).
+(_substep_block); a node's cycle of a few steps (run(2, every=2)) in a short
+block whose guards are read off the kernel's rows by cached linear maps
+(benchmarks/README.md, case H); compiled=False keeps every step in Python,
+the reference it is held to (test/core/test_hybrid_kernel.py,
+test_hybrid_schedule.py).
 No ROS.
 """
 
-import copy
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import chain_simulator, pendulum_step
+from . import pendulum_step
 from . import kernel as _compiled
 from .chain_simulator import ChainOutputs, ChainSimulator
 from .hybrid_compiled import CompiledModes
@@ -56,7 +58,6 @@ from .elements.gearbox import Gearbox
 from . import hybrid_modes as H
 from .elements.pendulum import PendulumAbsorber
 from .loads import ConstantTorque, ThrottleTorque
-from .model import ParameterError
 
 #: Substeps a step with a switch is done again in.
 SUBSTEPS = 8
@@ -151,6 +152,8 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._signature = signature
         self._generalized_cache = None
         self._clutch_rows = H.clutch_rows(f)
+        #: The clutches' slip speed rows w (clutches × fine coordinates), w·q_f'.
+        self._slip_rows = np.array([w for _, w in self._clutch_rows]).reshape(-1, f.size)
         self._lash_rows = f.twists[list(f.lashes)] if f.lashes else np.zeros((0, f.size))
         if self.slip_energy is None or len(self.slip_energy) != len(f.clutches):
             self.slip_energy = np.zeros(len(f.clutches))
@@ -189,14 +192,31 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         f = self.fine
         if not (f.clutches or f.gearboxes):
             return False
-        try:
-            changes = {f'{c.name}.engagement': description.element(c.name).engagement
-                       for c in f.clutches}
-            changes.update({f'{g.name}.gear': description.element(g.name).gear
-                            for g in f.gearboxes})
-            return self.description.with_values(changes) == description
-        except (ParameterError, AttributeError):
+        old = self.description
+        if not isinstance(description, Description) or (
+                description.engine, description.load) != (old.engine, old.load):
             return False
+        driver = {c.name: 'engagement' for c in f.clutches}
+        driver.update({g.name: 'gear' for g in f.gearboxes})
+        # Element by element (as with_values of the engagements and gears, then ==,
+        # without building it): a clutch or gearbox may differ in its driver field alone.
+        for mine, theirs in ((old.inertias, description.inertias),
+                             (old.couplings, description.couplings),
+                             (old.absorbers, description.absorbers),
+                             (old.orders, description.orders)):
+            if len(mine) != len(theirs):
+                return False
+            for a, b in zip(mine, theirs):
+                if a is b:
+                    continue
+                key = driver.get(a.name)
+                if key is None or type(a) is not type(b):
+                    if a != b:
+                        return False
+                elif any(getattr(a, n) != getattr(b, n) for n in _field_names(type(a))
+                         if n != key):
+                    return False
+        return True
 
     def _set_driver(self, description):
         """
@@ -208,17 +228,23 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         the compiled segments take as their constant column).
         """
         old = self.fine
-        self.fine = replace(old, description=description, clutches=tuple(
-            description.element(c.name) for c in old.clutches), gearboxes=tuple(
-            description.element(g.name) for g in old.gearboxes))
-        assembly = copy.copy(self.assembly)
+        # A copy with its three fields anew (replace() would check and rebuild it whole).
+        fine = _shallow_copy(old)
+        object.__setattr__(fine, 'description', description)
+        object.__setattr__(fine, 'clutches', tuple(description.element(c.name)
+                                                   for c in old.clutches))
+        object.__setattr__(fine, 'gearboxes', tuple(description.element(g.name)
+                                                    for g in old.gearboxes))
+        self.fine = fine
+        assembly = _shallow_copy(self.assembly)
         assembly.description = description
         self.assembly = assembly
         key = self._key
         if key is not None:
             gears = tuple(g.gear for g in self.fine.gearboxes)
-            if gears != key[2]:
-                self._enter((key[0], key[1], gears), 0.0)
+            if gears == key[2]:
+                return      # the state is as it was: its Mg and Tload stand
+            self._enter((key[0], key[1], gears), 0.0)
         self._refresh()
 
     @property
@@ -370,11 +396,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         (ce, fe), (cl, fl) = self.engine_at, self.load_at
         mean = self.engine.torque(fe * v_f[ce])
         te = mean + self.torques_now.excitation(fe * q_f[ce], fe * v_f[ce], mean)
-        u = [te, -self.load.torque(fl * v_f[cl])]
+        return np.array([te, -self.load.torque(fl * v_f[cl])] + self._clutch_torques(v_f, key))
+
+    def _clutch_torques(self, v_f, key):
+        """Return each clutch's torque from a to b in mode key at fine speeds v_f (stuck: 0)."""
+        u = []
         for c, state, (_, w_row) in zip(self.fine.clutches, key[0], self._clutch_rows):
             u.append(0.0 if state == STUCK else
                      state * abs(c.kinetic(w_row @ v_f)))
-        return np.array(u)
+        return u
 
     def _fine_force(self, key, q_f, v_f, u):
         """Return the generalized force on q_f of mode key's springs and the inputs u."""
@@ -639,6 +669,13 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         n, every = int(n), int(every)
         if n % every:
             raise ValueError(f'n = {n} must be a multiple of every = {every}')
+        if n == every:
+            # One row (a node's cycle): the general path's arrays, built directly.
+            self._advance(every)
+            z = self.z.copy()[None]
+            record = self._clutch_record()[None]
+            w, reaction = self._pendulum_record()
+            return self.outputs_of(z, np.array([self.time]), record, (w[None], reaction[None]))
         rows, times, extra, swings = [], [], [], []
         for _ in range(n // every):
             self._advance(every)
@@ -820,12 +857,11 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         f = self.fine
         if self._key is None:
             self._classify_start()
-        q_f, v_f = self.z[:-2:2], self.z[1:-2:2]
-        self.torques_now = self.torques()
-        u = self._inputs(q_f, v_f, self._key)
+        # The clutches' torques as _inputs gives them (its engine and load are not read).
+        torques = np.array([self._clutch_torques(self.z[1:-2:2], self._key)])
         # A stuck clutch's torque by the arithmetic a drive's blocks record it with
         # (_records_of), so a node's cycles and the bulk re-run of them agree bit for bit.
-        return self._records_of(self.z[None], self.slip_energy[None], u[None, 2:],
+        return self._records_of(self.z[None], self.slip_energy[None], torques,
                                 self.w[None])[0].reshape(3, len(f.clutches))
 
     def _pendulum_record(self):
@@ -861,16 +897,32 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         pendulums: (swings (…, P, 2), reactions (…, P)) with them; None: at
         rest (φ = φ' = 0, where P = 0).
         """
-        base = chain_simulator.ChainSimulator.outputs_of(self, z, time)
-        f = self.fine
+        # ChainSimulator.outputs_of's arithmetic, field by field, in one dataclass.
+        a, f = self.assembly, self.fine
         z = np.asarray(z)
-        v = z[..., 1:-2:2]
-        torques = base.torques.copy()
-        for i in f.lashes:
-            e = f.springs[i][0]
-            t, rate = base.twists[..., i], base.twist_rates[..., i]
-            torques[..., i] = np.vectorize(e.torque_at, otypes=[float])(t, rate)
-        slip = (v @ np.array([w for _, w in self._clutch_rows]).T if f.clutches
+        q, v = z[..., 0:-2:2], z[..., 1:-2:2]
+        angles, speeds = q @ a.transform.T, v @ a.transform.T
+        twists, rates = q @ a.twists.T, v @ a.twists.T
+        torques = twists * a.spring_stiffness + rates * a.spring_damping
+        mean = z[..., -2]
+        engine_torque = mean + self.torques().excitation_many(
+            angles[..., a.engine], speeds[..., a.engine], mean)
+        if f.lashes and z.size <= 4 * z.shape[-1]:
+            # A few rows (a node's cycle): spring by spring, the same floats.
+            flat, flat_t, flat_r = (x.reshape(-1, x.shape[-1]) for x in (torques, twists, rates))
+            for r in range(len(flat)):
+                for i in f.lashes:
+                    flat[r, i] = f.springs[i][0].torque_at(float(flat_t[r, i]),
+                                                           float(flat_r[r, i]))
+        elif f.lashes:
+            lashes = list(f.lashes)
+            elements = [f.springs[i][0] for i in lashes]
+            t, rate = twists[..., lashes], rates[..., lashes]
+            torques[..., lashes] = np.reshape(
+                [e.torque_at(x, y) for tr, rr in zip(t.reshape(-1, len(lashes)).tolist(),
+                                                     rate.reshape(-1, len(lashes)).tolist())
+                 for e, x, y in zip(elements, tr, rr)], t.shape)
+        slip = (v @ self._slip_rows.T if f.clutches
                 else np.zeros(v.shape[:-1] + (0,)))
         if record is None:
             state = np.sign(slip)
@@ -880,20 +932,38 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         else:
             record = np.asarray(record, float)
             energy, state, clutch = record[..., 0, :], record[..., 1, :], record[..., 2, :]
-        values = {fl.name: getattr(base, fl.name) for fl in fields(base)}
-        values['torques'] = torques
         shape = z.shape[:-1] + (len(self.hosts),)
         if pendulums is None:
             swings, reactions = np.zeros(shape + (2,)), np.zeros(shape)
         else:
             swings = np.asarray(pendulums[0], float).reshape(shape + (2,))
             reactions = np.asarray(pendulums[1], float).reshape(shape)
-        values.update(pendulum_names=tuple(e.name for e, _, _ in self.hosts),
-                      swings=swings[..., 0], swing_speeds=swings[..., 1],
-                      pendulum_torques=reactions)
-        return HybridOutputs(**values, clutch_names=tuple(c.name for c in f.clutches),
-                             clutch_state=state, slip_speed=slip, clutch_torque=clutch,
-                             slip_energy=energy)
+        return HybridOutputs(
+            time=np.asarray(time, float), names=a.names, spring_names=a.spring_names,
+            angles=angles, speeds=speeds, torques=torques, engine_torque=engine_torque,
+            load_torque=z[..., -1], twists=twists, twist_rates=rates,
+            pendulum_names=tuple(e.name for e, _, _ in self.hosts), swings=swings[..., 0],
+            swing_speeds=swings[..., 1], pendulum_torques=reactions,
+            clutch_names=tuple(c.name for c in f.clutches), clutch_state=state,
+            slip_speed=slip, clutch_torque=clutch, slip_energy=energy)
+
+
+def _shallow_copy(thing):
+    """Return copy.copy(thing) of a plain (dict-held) instance, without copy's protocol."""
+    new = object.__new__(type(thing))
+    new.__dict__.update(thing.__dict__)
+    return new
+
+
+_FIELD_NAMES = {}
+
+
+def _field_names(kind):
+    """Return the field names of a dataclass kind (cached)."""
+    names = _FIELD_NAMES.get(kind)
+    if names is None:
+        names = _FIELD_NAMES[kind] = tuple(f.name for f in fields(kind))
+    return names
 
 
 def _taylor(x, acc, tau):
