@@ -7,7 +7,8 @@ on the crank (config/drivetrain_rwd_launch_absorber.yaml) and without it: two
 drivetrain_node processes in /with_absorber and /without_absorber, in real
 time, each recording itself to MCAP. The engine idles under its idle
 governor with the clutch released in first gear; a driver node in this
-process publishes the scenario's points by its own clock to both,
+process publishes the scenario's points to each at that node's own simulated
+time (its newest joint_states stamp),
 engine/throttle, driver/clutch (the pedal ramp) and driver/gear. At the end
 each recording is read back and the demo prints, per node, the lowest
 engine speed against the stall speed, the clutch's slip time (from the
@@ -29,6 +30,8 @@ from . import demo as D
 CASES = (('with_absorber', 'drivetrain_rwd_launch_absorber.yaml'),
          ('without_absorber', 'drivetrain_rwd_launch.yaml'))
 RUNUP = 'scenario_runup.yaml'
+#: The driver gives the nodes at most this many times the run's duration of wall time.
+WALL_FACTOR = 3.0
 #: The springs whose peak torque the demo prints, as (label, element name).
 PEAKS = (('DMF', 'dual_mass_flywheel'), ('propshaft', 'propshaft'),
          ('half-shaft', 'half_shaft_left'))
@@ -116,19 +119,47 @@ class _Driver(D._Driver):
                         and self.heard[name] > 0 and self.resets[name].service_is_ready())]
 
     def drive(self, run, duration, procs):
-        """Publish the scenario's inputs at RAMP_PERIOD by this clock; False if a node died."""
+        """
+        Publish each node the scenario's inputs at its own time; False if a node died.
+
+        Each node's time is the stamp of its newest joint_states since the
+        reset (a depth-1 subscription: the newest a RAMP_PERIOD, never the
+        1-kHz stream through Python): a node that falls behind real time on
+        a loaded machine still gets the pedal and throttle at its own
+        simulated times, as a driver in the car would give them, rather than
+        the clutch let in faster than the scenario says. Ends when every node
+        has run `duration` s, or after WALL_FACTOR times that of this clock.
+        """
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        origin, now = {}, {name: 0.0 for name, _ in CASES}
+
+        def heard(message, name):
+            stamp = message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
+            now[name] = stamp - origin.setdefault(name, stamp)
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        clocks = [self.node.create_subscription(
+            JointState, f'/{name}/drivetrain/joint_states',
+            lambda m, n=name: heard(m, n), qos) for name, _ in CASES]
         start = time.monotonic()
-        while True:
-            elapsed = time.monotonic() - start
-            values = inputs_at(run, elapsed)
-            for pubs in self.topic_pubs.values():
-                # The pedal first: a gear is taken only with the clutch released.
-                pubs[CLUTCH_TOPIC].publish(self.Float64(data=values[CLUTCH_TOPIC]))
-                pubs[GEAR_TOPIC].publish(self.Int32(data=values[GEAR_TOPIC]))
-                pubs[THROTTLE_TOPIC].publish(self.Float64(data=values[THROTTLE_TOPIC]))
-            if elapsed >= duration or any(p.poll() is not None for p in procs.values()):
-                return all(p.poll() is None for p in procs.values())
-            time.sleep(D.RAMP_PERIOD)
+        try:
+            while True:
+                for name, pubs in self.topic_pubs.items():
+                    values = inputs_at(run, now[name])
+                    # The pedal first: a gear is taken only with the clutch released.
+                    pubs[CLUTCH_TOPIC].publish(self.Float64(data=values[CLUTCH_TOPIC]))
+                    pubs[GEAR_TOPIC].publish(self.Int32(data=values[GEAR_TOPIC]))
+                    pubs[THROTTLE_TOPIC].publish(self.Float64(data=values[THROTTLE_TOPIC]))
+                done = all(t >= duration for t in now.values()) or (
+                    time.monotonic() - start > WALL_FACTOR * duration)
+                if done or any(p.poll() is not None for p in procs.values()):
+                    return all(p.poll() is None for p in procs.values())
+                end = time.monotonic() + D.RAMP_PERIOD
+                while time.monotonic() < end:
+                    self.rclpy.spin_once(self.node, timeout_sec=max(0.0, end - time.monotonic()))
+        finally:
+            for clock in clocks:
+                self.node.destroy_subscription(clock)
 
 
 def run_once(duration=float('inf'), directory='runs', extra_args=(), view_files=True,
@@ -145,8 +176,8 @@ def run_once(duration=float('inf'), directory='runs', extra_args=(), view_files=
         driver.wait_ready(procs, ready_timeout)
         driver.reset_all()
         print(f'launch from standstill ({RUNUP}): idle, clutch in, first gear, throttle '
-              f'{run.values[0]:g} -> {run.value_at(duration):.2f} over {duration:g} s of real '
-              'time, with and without the spring absorber ...', flush=True)
+              f'{run.values[0]:g} -> {run.value_at(duration):.2f} over {duration:g} s, live, '
+              'with and without the spring absorber ...', flush=True)
         driver.drive(run, duration, procs)
     except D.NotReady as error:
         print(f'drivetrain-sim demo: {error}', file=sys.stderr)
