@@ -799,22 +799,36 @@ static inline double pd_internal(const double *e, double swing, double rate)
     return e[PD_DAMPING] * rate + stop;
 }
 
-/* PendulumAbsorber.swing_acceleration. */
-static inline double pd_swing_acceleration(const double *e, double swing, double rate,
-                                           double speed, double acceleration)
+/*
+ * PendulumAbsorber.swing_acceleration, s and c the sin and cos of the swing
+ * (one sincos call for both: glibc's sincos is its sin and cos, the same
+ * numbers). They are taken, not computed, so that one call serves all that
+ * need them at the same swing: the sub-step's first stage, the reaction at a
+ * Gauss point and its θ'' term (pd_swing).
+ */
+static inline double pd_swing_acceleration_sc(const double *e, double s, double c,
+                                              double swing, double rate, double speed,
+                                              double acceleration)
 {
-    double rho = e[PD_RATIO], s, c;
-    /* One call for both (glibc's sincos is its sin and cos, the same numbers). */
-    sincos(swing, &s, &c);
+    double rho = e[PD_RATIO];
     return -(1.0 + rho * c) * acceleration - rho * speed * speed * s
         - pd_internal(e, swing, rate) / e[PD_SWING_INERTIA];
 }
 
-/* PendulumAbsorber.free_torque. */
-static inline double pd_free_torque(const double *e, double swing, double rate, double speed)
+/* PendulumAbsorber.swing_acceleration. */
+static inline double pd_swing_acceleration(const double *e, double swing, double rate,
+                                           double speed, double acceleration)
 {
-    double rho = e[PD_RATIO], mr2 = e[PD_SWING_INERTIA], s, c;
+    double s, c;
     sincos(swing, &s, &c);
+    return pd_swing_acceleration_sc(e, s, c, swing, rate, speed, acceleration);
+}
+
+/* PendulumAbsorber.free_torque, s and c the swing's sin and cos. */
+static inline double pd_free_torque_sc(const double *e, double s, double c, double swing,
+                                       double rate, double speed)
+{
+    double rho = e[PD_RATIO], mr2 = e[PD_SWING_INERTIA];
     return mr2 * (1.0 + rho * c)
         * (rho * speed * speed * s + pd_internal(e, swing, rate) / mr2)
         + mr2 * rho * s * (2.0 * speed * rate + rate * rate);
@@ -837,9 +851,9 @@ static inline double pd_acceleration(const double *a, const double *b, int n2, i
     return pd_dot(a, n2, r, x) + (b[2 * r] * u[0] + b[2 * r + 1] * u[1]);
 }
 
-static inline double pd_host_inertia(const double *e, double swing)
+/* PendulumAbsorber.host_inertia, s the swing's sin. */
+static inline double pd_host_inertia_s(const double *e, double s)
 {
-    double s = sin(swing);
     return e[PD_HOST_INERTIA] * s * s;
 }
 
@@ -850,16 +864,35 @@ static inline void pd_horner(const double c[5], double s, double *v, double *a)
     *a = c[1] + s * (2.0 * c[2] + s * (3.0 * c[3] + s * (4.0 * c[4])));
 }
 
-/* pendulum_step.swing: (φ, φ', θ', θ'') at c1 h, c2 h and h. */
+/*
+ * pendulum_step.swing: (φ, φ', θ', θ'', sin φ, cos φ) at c1 h, c2 h and h
+ * (sin and cos at the two Gauss points only). The same numbers with fewer
+ * calls: a sub-step's first stage is at the swing and host speed the last
+ * one ended on, so it takes that end's sincos and quartic; the step's first
+ * stage is the same in every fixed-point pass (the start, the quartic's
+ * value and slope at 0 are θ'(0) and h·θ''(0)): *first holds it, evaluated
+ * in the first pass (*have set then). start_sc: sin and cos of the start.
+ */
 static void pd_swing(const Pendulums *pd, const double *e, const double start[2],
-                     const double c[5], const int counts[3], double ends[3][4])
+                     const double start_sc[2], const double c[5], const int counts[3],
+                     double *first, int *have, double ends[3][6])
 {
     double phi = start[0], rate = start[1], s = 0.0, h = pd->h, v, a;
+    double sn = start_sc[0], cn = start_sc[1];
+    pd_horner(c, s, &v, &a);
     for (int j = 0; j < 3; j++) {
         double ds = pd->intervals[j] / counts[j], dt = ds * h;
         for (int i = 0; i < counts[j]; i++) {
-            pd_horner(c, s, &v, &a);
-            double k1p = rate, k1v = pd_swing_acceleration(e, phi, rate, v, a / h);
+            double k1p = rate, k1v;
+            if (j == 0 && i == 0) {
+                if (!*have) {
+                    *first = pd_swing_acceleration_sc(e, sn, cn, phi, rate, v, a / h);
+                    *have = 1;
+                }
+                k1v = *first;
+            } else {
+                k1v = pd_swing_acceleration_sc(e, sn, cn, phi, rate, v, a / h);
+            }
             pd_horner(c, s + 0.5 * ds, &v, &a);
             double k2p = rate + 0.5 * dt * k1v;
             double k2v = pd_swing_acceleration(e, phi + 0.5 * dt * k1p, k2p, v, a / h);
@@ -871,12 +904,16 @@ static void pd_swing(const Pendulums *pd, const double *e, const double start[2]
             phi += dt / 6.0 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p);
             rate += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
             s += ds;
+            /* v and a: the quartic at s + ds before the sum, at s now. */
+            if (j < 2 || i + 1 < counts[j])
+                sincos(phi, &sn, &cn);
         }
-        pd_horner(c, s, &v, &a);
         ends[j][0] = phi;
         ends[j][1] = rate;
         ends[j][2] = v;
         ends[j][3] = a / h;
+        ends[j][4] = sn;
+        ends[j][5] = cn;
     }
 }
 
@@ -919,26 +956,29 @@ static void pendulum_chain_step(Chain *k, Pendulums *pd)
     int host[MAX_PENDULUMS];
     double speeds[MAX_PENDULUMS], start_acc[MAX_PENDULUMS], p[MAX_PENDULUMS][2];
     double free_tau[MAX_PENDULUMS], top[CHAIN_MAX_STATES / 2], bottom[CHAIN_MAX_STATES / 2];
-    int seen[CHAIN_MAX_STATES / 2] = {0};
+    double start_sc[MAX_PENDULUMS][2], first[MAX_PENDULUMS];
+    int seen[CHAIN_MAX_STATES / 2] = {0}, have[MAX_PENDULUMS] = {0};
     for (int j = 0; j < count; j++) {
         const double *e = pd->e + PD_STRIDE * j;
         int c = (int)e[PD_COORDINATE];
         host[j] = 2 * c + 1;
         speeds[j] = e[PD_FACTOR] * x[host[j]];
-        free_tau[j] = pd_free_torque(e, pd->w[2 * j], pd->w[2 * j + 1], speeds[j]);
+        sincos(pd->w[2 * j], &start_sc[j][0], &start_sc[j][1]);
+        free_tau[j] = pd_free_torque_sc(e, start_sc[j][0], start_sc[j][1], pd->w[2 * j],
+                                        pd->w[2 * j + 1], speeds[j]);
         if (!seen[c]) {
             seen[c] = 1;
             top[c] = pd_acceleration(a, b, n2, host[j], x, u0);
             bottom[c] = 1.0;
         }
         top[c] += e[PD_PER_MASS] * free_tau[j];
-        bottom[c] += e[PD_PER_MASS] * e[PD_FACTOR] * pd_host_inertia(e, pd->w[2 * j]);
+        bottom[c] += e[PD_PER_MASS] * e[PD_FACTOR] * pd_host_inertia_s(e, start_sc[j][0]);
     }
     for (int j = 0; j < count; j++) {
         const double *e = pd->e + PD_STRIDE * j;
         int c = (int)e[PD_COORDINATE];
         start_acc[j] = e[PD_FACTOR] * top[c] / bottom[c];
-        p[j][0] = p[j][1] = free_tau[j] - pd_host_inertia(e, pd->w[2 * j]) * start_acc[j];
+        p[j][0] = p[j][1] = free_tau[j] - pd_host_inertia_s(e, start_sc[j][0]) * start_acc[j];
     }
     for (int j = 0; j < count; j++) {
         double add = pd->e[PD_STRIDE * j + PD_PER_MASS] * p[j][0];
@@ -966,7 +1006,7 @@ static void pendulum_chain_step(Chain *k, Pendulums *pd)
     }
     for (int j = 0; j < count; j++)
         free_end[j] = pd_dot(expm, n2, host[j], x);
-    double ends[MAX_PENDULUMS][3][4];
+    double ends[MAX_PENDULUMS][3][6];
     for (int it = 0; it < ITERATIONS; it++) {
         double stage[2][3], stage_host[2][MAX_PENDULUMS], end_host[MAX_PENDULUMS];
         for (int i = 0; i < 2; i++) {
@@ -1012,10 +1052,13 @@ static void pendulum_chain_step(Chain *k, Pendulums *pd)
                     c += pd->poly[5 * r + col] * data[col];
                 coefficients[r] = c;
             }
-            pd_swing(pd, e, pd->w + 2 * j, coefficients, counts[j], ends[j]);
-            for (int i = 0; i < 2; i++)
-                p[j][i] = pd_free_torque(e, ends[j][i][0], ends[j][i][1], ends[j][i][2])
-                    - pd_host_inertia(e, ends[j][i][0]) * ends[j][i][3];
+            pd_swing(pd, e, pd->w + 2 * j, start_sc[j], coefficients, counts[j], &first[j],
+                     &have[j], ends[j]);
+            for (int i = 0; i < 2; i++) {
+                const double *g = ends[j][i];
+                p[j][i] = pd_free_torque_sc(e, g[4], g[5], g[0], g[1], g[2])
+                    - pd_host_inertia_s(e, g[4]) * g[3];
+            }
         }
     }
     const double *expm_t = tau + 2, *w0 = weights, *w1 = weights + 2 * n2;
