@@ -681,6 +681,92 @@ static int held_fits(const Chain *k, Py_ssize_t values, Py_ssize_t cycles)
     return 1;
 }
 
+/*
+ * The argument checks advance_chain and advance_pendulum_chain share, in the
+ * order both make them (each failure sets its error and returns 0; b: the
+ * buffers, indexed as the arguments, released by the caller).
+ *
+ * chain_scalars: the scalars (b[2]) and the chain's layout read from them;
+ * *count the orders. chain_fits: whether that layout is a chain (the caller
+ * sets its own message). chain_buffers: z, the matrices, engine map, orders,
+ * modes, values and ends (b[0], b[1], b[3] to b[7]) into k. chain_schedule:
+ * every, the cycles in ends against modes and values, a held state, and out
+ * (b[8]) if not None; *cycles and *ends from ends.
+ */
+static int chain_scalars(Chain *k, Buffer *b, PyObject *oscalars, int *count)
+{
+    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d"))
+        return 0;
+    k->base.s = b[2].view.buf;
+    k->n2 = (int)k->base.s[CS_STATES];
+    k->ie = 2 * (int)k->base.s[CS_ENGINE_INDEX];
+    k->il = 2 * (int)k->base.s[CS_LOAD_INDEX] + 1;
+    k->fe = k->base.s[CS_ENGINE_FACTOR];
+    k->fl = k->base.s[CS_LOAD_FACTOR];
+    *count = (int)k->base.s[CS_ORDERS];
+    return 1;
+}
+
+static int chain_fits(const Chain *k, int count)
+{
+    return !(k->n2 < 2 || k->n2 > CHAIN_MAX_STATES || k->n2 % 2 || k->ie >= k->n2
+             || k->il >= k->n2 || k->ie < 0 || k->il < 0 || count < 0
+             || k->base.s[CS_MAX_MULTIPLE] < 0
+             || k->base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE);
+}
+
+static int chain_buffers(Chain *k, Buffer *b, PyObject *oz, PyObject *omats, PyObject *omap,
+                         PyObject *oorders, PyObject *omodes, PyObject *ovalues,
+                         PyObject *oends, int count)
+{
+    Py_ssize_t n2 = k->n2;
+    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
+        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
+        || !get(omap, &b[3], 5, 0, "engine_map", "d")
+        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
+        || !get(omodes, &b[5], 0, 0, "modes", "b")
+        || !get(ovalues, &b[6], 0, 0, "values", "d")
+        || !get(oends, &b[7], 0, 0, "ends", "q"))
+        return 0;
+    k->base.z = b[0].view.buf;
+    k->base.m = b[1].view.buf;
+    k->base.map = b[3].view.buf;
+    k->base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
+    k->orders = b[4].view.buf;
+    k->base.modes = b[5].view.buf;
+    k->base.values = b[6].view.buf;
+    return 1;
+}
+
+static int chain_schedule(Chain *k, Buffer *b, PyObject *oout, Py_ssize_t every,
+                          Py_ssize_t *cycles, const long long **ends)
+{
+    *cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
+    *ends = b[7].view.buf;
+    if (every < 0) {
+        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
+        return 0;
+    }
+    if (b[5].view.len < *cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < *cycles) {
+        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
+        return 0;
+    }
+    if (!held_fits(k, b[6].view.len / (Py_ssize_t)sizeof(double), *cycles))
+        return 0;
+    for (Py_ssize_t c = 0; c < *cycles; c++)
+        if ((*ends)[c] < (c ? (*ends)[c - 1] : 0)) {
+            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
+            return 0;
+        }
+    if (oout != Py_None) {
+        if (!get(oout, &b[8], 0, 1, "out", "d"))
+            return 0;
+        k->base.out = b[8].view.buf;
+        k->base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (k->n2 + 2);
+    }
+    return 1;
+}
+
 PyDoc_STRVAR(advance_chain_doc,
 "advance_chain(z, matrices, scalars, engine_map, orders, modes, values, ends, out, every)\n\n"
 "advance() for a described chain (chain_step.py): z holds 2n states, Mg and Tload;\n"
@@ -699,60 +785,18 @@ static PyObject *advance_chain(PyObject *self, PyObject *args)
     Chain k;
     memset(&k, 0, sizeof(k));
     PyObject *result = NULL;
-    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d"))
+    int count;
+    if (!chain_scalars(&k, b, oscalars, &count))
         goto done;
-    k.base.s = b[2].view.buf;
-    k.n2 = (int)k.base.s[CS_STATES];
-    k.ie = 2 * (int)k.base.s[CS_ENGINE_INDEX];
-    k.il = 2 * (int)k.base.s[CS_LOAD_INDEX] + 1;
-    k.fe = k.base.s[CS_ENGINE_FACTOR];
-    k.fl = k.base.s[CS_LOAD_FACTOR];
-    int count = (int)k.base.s[CS_ORDERS];
-    if (k.n2 < 2 || k.n2 > CHAIN_MAX_STATES || k.n2 % 2 || k.ie >= k.n2 || k.il >= k.n2
-        || k.ie < 0 || k.il < 0 || count < 0
-        || k.base.s[CS_MAX_MULTIPLE] < 0 || k.base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE) {
+    if (!chain_fits(&k, count)) {
         PyErr_SetString(PyExc_ValueError, "scalars: a chain of 1 to 32 coordinates");
         goto done;
     }
-    Py_ssize_t n2 = k.n2;
-    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
-        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
-        || !get(omap, &b[3], 5, 0, "engine_map", "d")
-        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
-        || !get(omodes, &b[5], 0, 0, "modes", "b")
-        || !get(ovalues, &b[6], 0, 0, "values", "d")
-        || !get(oends, &b[7], 0, 0, "ends", "q"))
+    Py_ssize_t cycles;
+    const long long *ends;
+    if (!chain_buffers(&k, b, oz, omats, omap, oorders, omodes, ovalues, oends, count)
+        || !chain_schedule(&k, b, oout, every, &cycles, &ends))
         goto done;
-    k.base.z = b[0].view.buf;
-    k.base.m = b[1].view.buf;
-    k.base.map = b[3].view.buf;
-    k.base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
-    k.orders = b[4].view.buf;
-    k.base.modes = b[5].view.buf;
-    k.base.values = b[6].view.buf;
-    Py_ssize_t cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
-    const long long *ends = b[7].view.buf;
-    if (every < 0) {
-        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
-        goto done;
-    }
-    if (b[5].view.len < cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < cycles) {
-        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
-        goto done;
-    }
-    if (!held_fits(&k, b[6].view.len / (Py_ssize_t)sizeof(double), cycles))
-        goto done;
-    for (Py_ssize_t c = 0; c < cycles; c++)
-        if (ends[c] < (c ? ends[c - 1] : 0)) {
-            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
-            goto done;
-        }
-    if (oout != Py_None) {
-        if (!get(oout, &b[8], 0, 1, "out", "d"))
-            goto done;
-        k.base.out = b[8].view.buf;
-        k.base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (n2 + 2);
-    }
     k.base.s[S_FAULT] = 0.0;
     Py_ssize_t cycles_done;
     if (cycles && ends[cycles - 1] >= RELEASE_GIL_STEPS) {
@@ -1145,21 +1189,13 @@ static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
     Pendulums pd;
     memset(&pd, 0, sizeof(pd));
     PyObject *result = NULL;
-    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d")
+    int count;
+    if (!chain_scalars(&k, b, oscalars, &count)
         || !get(opend, &b[9], PH_SIZE, 0, "pendulums", "d"))
         goto done;
-    k.base.s = b[2].view.buf;
-    k.n2 = (int)k.base.s[CS_STATES];
-    k.ie = 2 * (int)k.base.s[CS_ENGINE_INDEX];
-    k.il = 2 * (int)k.base.s[CS_LOAD_INDEX] + 1;
-    k.fe = k.base.s[CS_ENGINE_FACTOR];
-    k.fl = k.base.s[CS_LOAD_FACTOR];
-    int count = (int)k.base.s[CS_ORDERS];
     const double *ph = b[9].view.buf;
     pd.count = (int)ph[PH_COUNT];
-    if (k.n2 < 2 || k.n2 > CHAIN_MAX_STATES || k.n2 % 2 || k.ie >= k.n2 || k.il >= k.n2
-        || k.ie < 0 || k.il < 0 || count < 0
-        || k.base.s[CS_MAX_MULTIPLE] < 0 || k.base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE
+    if (!chain_fits(&k, count)
         || pd.count < 1 || pd.count > MAX_PENDULUMS || !(ph[PH_H] > 0.0)
         || !(ph[PH_PHASE] > 0.0) || ph[PH_MAX_SUBSTEPS] < 1.0) {
         PyErr_SetString(PyExc_ValueError,
@@ -1167,13 +1203,7 @@ static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
         goto done;
     }
     Py_ssize_t n2 = k.n2, np_ = pd.count;
-    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
-        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
-        || !get(omap, &b[3], 5, 0, "engine_map", "d")
-        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
-        || !get(omodes, &b[5], 0, 0, "modes", "b")
-        || !get(ovalues, &b[6], 0, 0, "values", "d")
-        || !get(oends, &b[7], 0, 0, "ends", "q")
+    if (!chain_buffers(&k, b, oz, omats, omap, oorders, omodes, ovalues, oends, count)
         || !get(ow, &b[10], 2 * np_, 1, "w", "d"))
         goto done;
     if (b[9].view.len / (Py_ssize_t)sizeof(double)
@@ -1197,36 +1227,12 @@ static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
             goto done;
         }
     }
-    k.base.z = b[0].view.buf;
-    k.base.m = b[1].view.buf;
-    k.base.map = b[3].view.buf;
-    k.base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
-    k.orders = b[4].view.buf;
-    k.base.modes = b[5].view.buf;
-    k.base.values = b[6].view.buf;
-    Py_ssize_t cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
-    const long long *ends = b[7].view.buf;
-    if (every < 0) {
-        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
+    Py_ssize_t cycles;
+    const long long *ends;
+    if (!chain_schedule(&k, b, oout, every, &cycles, &ends))
         goto done;
-    }
-    if (b[5].view.len < cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < cycles) {
-        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
-        goto done;
-    }
-    if (!held_fits(&k, b[6].view.len / (Py_ssize_t)sizeof(double), cycles))
-        goto done;
-    for (Py_ssize_t c = 0; c < cycles; c++)
-        if (ends[c] < (c ? ends[c - 1] : 0)) {
-            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
-            goto done;
-        }
     double *wout = NULL;
     if (oout != Py_None) {
-        if (!get(oout, &b[8], 0, 1, "out", "d"))
-            goto done;
-        k.base.out = b[8].view.buf;
-        k.base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (n2 + 2);
         if (!get(owout, &b[11], k.base.rows * 2 * np_, 1, "wout", "d"))
             goto done;
         wout = b[11].view.buf;
