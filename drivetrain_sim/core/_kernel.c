@@ -681,6 +681,92 @@ static int held_fits(const Chain *k, Py_ssize_t values, Py_ssize_t cycles)
     return 1;
 }
 
+/*
+ * The argument checks advance_chain and advance_pendulum_chain share, in the
+ * order both make them (each failure sets its error and returns 0; b: the
+ * buffers, indexed as the arguments, released by the caller).
+ *
+ * chain_scalars: the scalars (b[2]) and the chain's layout read from them;
+ * *count the orders. chain_fits: whether that layout is a chain (the caller
+ * sets its own message). chain_buffers: z, the matrices, engine map, orders,
+ * modes, values and ends (b[0], b[1], b[3] to b[7]) into k. chain_schedule:
+ * every, the cycles in ends against modes and values, a held state, and out
+ * (b[8]) if not None; *cycles and *ends from ends.
+ */
+static int chain_scalars(Chain *k, Buffer *b, PyObject *oscalars, int *count)
+{
+    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d"))
+        return 0;
+    k->base.s = b[2].view.buf;
+    k->n2 = (int)k->base.s[CS_STATES];
+    k->ie = 2 * (int)k->base.s[CS_ENGINE_INDEX];
+    k->il = 2 * (int)k->base.s[CS_LOAD_INDEX] + 1;
+    k->fe = k->base.s[CS_ENGINE_FACTOR];
+    k->fl = k->base.s[CS_LOAD_FACTOR];
+    *count = (int)k->base.s[CS_ORDERS];
+    return 1;
+}
+
+static int chain_fits(const Chain *k, int count)
+{
+    return !(k->n2 < 2 || k->n2 > CHAIN_MAX_STATES || k->n2 % 2 || k->ie >= k->n2
+             || k->il >= k->n2 || k->ie < 0 || k->il < 0 || count < 0
+             || k->base.s[CS_MAX_MULTIPLE] < 0
+             || k->base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE);
+}
+
+static int chain_buffers(Chain *k, Buffer *b, PyObject *oz, PyObject *omats, PyObject *omap,
+                         PyObject *oorders, PyObject *omodes, PyObject *ovalues,
+                         PyObject *oends, int count)
+{
+    Py_ssize_t n2 = k->n2;
+    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
+        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
+        || !get(omap, &b[3], 5, 0, "engine_map", "d")
+        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
+        || !get(omodes, &b[5], 0, 0, "modes", "b")
+        || !get(ovalues, &b[6], 0, 0, "values", "d")
+        || !get(oends, &b[7], 0, 0, "ends", "q"))
+        return 0;
+    k->base.z = b[0].view.buf;
+    k->base.m = b[1].view.buf;
+    k->base.map = b[3].view.buf;
+    k->base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
+    k->orders = b[4].view.buf;
+    k->base.modes = b[5].view.buf;
+    k->base.values = b[6].view.buf;
+    return 1;
+}
+
+static int chain_schedule(Chain *k, Buffer *b, PyObject *oout, Py_ssize_t every,
+                          Py_ssize_t *cycles, const long long **ends)
+{
+    *cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
+    *ends = b[7].view.buf;
+    if (every < 0) {
+        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
+        return 0;
+    }
+    if (b[5].view.len < *cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < *cycles) {
+        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
+        return 0;
+    }
+    if (!held_fits(k, b[6].view.len / (Py_ssize_t)sizeof(double), *cycles))
+        return 0;
+    for (Py_ssize_t c = 0; c < *cycles; c++)
+        if ((*ends)[c] < (c ? (*ends)[c - 1] : 0)) {
+            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
+            return 0;
+        }
+    if (oout != Py_None) {
+        if (!get(oout, &b[8], 0, 1, "out", "d"))
+            return 0;
+        k->base.out = b[8].view.buf;
+        k->base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (k->n2 + 2);
+    }
+    return 1;
+}
+
 PyDoc_STRVAR(advance_chain_doc,
 "advance_chain(z, matrices, scalars, engine_map, orders, modes, values, ends, out, every)\n\n"
 "advance() for a described chain (chain_step.py): z holds 2n states, Mg and Tload;\n"
@@ -699,60 +785,18 @@ static PyObject *advance_chain(PyObject *self, PyObject *args)
     Chain k;
     memset(&k, 0, sizeof(k));
     PyObject *result = NULL;
-    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d"))
+    int count;
+    if (!chain_scalars(&k, b, oscalars, &count))
         goto done;
-    k.base.s = b[2].view.buf;
-    k.n2 = (int)k.base.s[CS_STATES];
-    k.ie = 2 * (int)k.base.s[CS_ENGINE_INDEX];
-    k.il = 2 * (int)k.base.s[CS_LOAD_INDEX] + 1;
-    k.fe = k.base.s[CS_ENGINE_FACTOR];
-    k.fl = k.base.s[CS_LOAD_FACTOR];
-    int count = (int)k.base.s[CS_ORDERS];
-    if (k.n2 < 2 || k.n2 > CHAIN_MAX_STATES || k.n2 % 2 || k.ie >= k.n2 || k.il >= k.n2
-        || k.ie < 0 || k.il < 0 || count < 0
-        || k.base.s[CS_MAX_MULTIPLE] < 0 || k.base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE) {
+    if (!chain_fits(&k, count)) {
         PyErr_SetString(PyExc_ValueError, "scalars: a chain of 1 to 32 coordinates");
         goto done;
     }
-    Py_ssize_t n2 = k.n2;
-    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
-        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
-        || !get(omap, &b[3], 5, 0, "engine_map", "d")
-        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
-        || !get(omodes, &b[5], 0, 0, "modes", "b")
-        || !get(ovalues, &b[6], 0, 0, "values", "d")
-        || !get(oends, &b[7], 0, 0, "ends", "q"))
+    Py_ssize_t cycles;
+    const long long *ends;
+    if (!chain_buffers(&k, b, oz, omats, omap, oorders, omodes, ovalues, oends, count)
+        || !chain_schedule(&k, b, oout, every, &cycles, &ends))
         goto done;
-    k.base.z = b[0].view.buf;
-    k.base.m = b[1].view.buf;
-    k.base.map = b[3].view.buf;
-    k.base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
-    k.orders = b[4].view.buf;
-    k.base.modes = b[5].view.buf;
-    k.base.values = b[6].view.buf;
-    Py_ssize_t cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
-    const long long *ends = b[7].view.buf;
-    if (every < 0) {
-        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
-        goto done;
-    }
-    if (b[5].view.len < cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < cycles) {
-        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
-        goto done;
-    }
-    if (!held_fits(&k, b[6].view.len / (Py_ssize_t)sizeof(double), cycles))
-        goto done;
-    for (Py_ssize_t c = 0; c < cycles; c++)
-        if (ends[c] < (c ? ends[c - 1] : 0)) {
-            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
-            goto done;
-        }
-    if (oout != Py_None) {
-        if (!get(oout, &b[8], 0, 1, "out", "d"))
-            goto done;
-        k.base.out = b[8].view.buf;
-        k.base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (n2 + 2);
-    }
     k.base.s[S_FAULT] = 0.0;
     Py_ssize_t cycles_done;
     if (cycles && ends[cycles - 1] >= RELEASE_GIL_STEPS) {
@@ -799,22 +843,36 @@ static inline double pd_internal(const double *e, double swing, double rate)
     return e[PD_DAMPING] * rate + stop;
 }
 
-/* PendulumAbsorber.swing_acceleration. */
-static inline double pd_swing_acceleration(const double *e, double swing, double rate,
-                                           double speed, double acceleration)
+/*
+ * PendulumAbsorber.swing_acceleration, s and c the sin and cos of the swing
+ * (one sincos call for both: glibc's sincos is its sin and cos, the same
+ * numbers). They are taken, not computed, so that one call serves all that
+ * need them at the same swing: the sub-step's first stage, the reaction at a
+ * Gauss point and its θ'' term (pd_swing).
+ */
+static inline double pd_swing_acceleration_sc(const double *e, double s, double c,
+                                              double swing, double rate, double speed,
+                                              double acceleration)
 {
-    double rho = e[PD_RATIO], s, c;
-    /* One call for both (glibc's sincos is its sin and cos, the same numbers). */
-    sincos(swing, &s, &c);
+    double rho = e[PD_RATIO];
     return -(1.0 + rho * c) * acceleration - rho * speed * speed * s
         - pd_internal(e, swing, rate) / e[PD_SWING_INERTIA];
 }
 
-/* PendulumAbsorber.free_torque. */
-static inline double pd_free_torque(const double *e, double swing, double rate, double speed)
+/* PendulumAbsorber.swing_acceleration. */
+static inline double pd_swing_acceleration(const double *e, double swing, double rate,
+                                           double speed, double acceleration)
 {
-    double rho = e[PD_RATIO], mr2 = e[PD_SWING_INERTIA], s, c;
+    double s, c;
     sincos(swing, &s, &c);
+    return pd_swing_acceleration_sc(e, s, c, swing, rate, speed, acceleration);
+}
+
+/* PendulumAbsorber.free_torque, s and c the swing's sin and cos. */
+static inline double pd_free_torque_sc(const double *e, double s, double c, double swing,
+                                       double rate, double speed)
+{
+    double rho = e[PD_RATIO], mr2 = e[PD_SWING_INERTIA];
     return mr2 * (1.0 + rho * c)
         * (rho * speed * speed * s + pd_internal(e, swing, rate) / mr2)
         + mr2 * rho * s * (2.0 * speed * rate + rate * rate);
@@ -837,9 +895,9 @@ static inline double pd_acceleration(const double *a, const double *b, int n2, i
     return pd_dot(a, n2, r, x) + (b[2 * r] * u[0] + b[2 * r + 1] * u[1]);
 }
 
-static inline double pd_host_inertia(const double *e, double swing)
+/* PendulumAbsorber.host_inertia, s the swing's sin. */
+static inline double pd_host_inertia_s(const double *e, double s)
 {
-    double s = sin(swing);
     return e[PD_HOST_INERTIA] * s * s;
 }
 
@@ -850,16 +908,35 @@ static inline void pd_horner(const double c[5], double s, double *v, double *a)
     *a = c[1] + s * (2.0 * c[2] + s * (3.0 * c[3] + s * (4.0 * c[4])));
 }
 
-/* pendulum_step.swing: (φ, φ', θ', θ'') at c1 h, c2 h and h. */
+/*
+ * pendulum_step.swing: (φ, φ', θ', θ'', sin φ, cos φ) at c1 h, c2 h and h
+ * (sin and cos at the two Gauss points only). The same numbers with fewer
+ * calls: a sub-step's first stage is at the swing and host speed the last
+ * one ended on, so it takes that end's sincos and quartic; the step's first
+ * stage is the same in every fixed-point pass (the start, the quartic's
+ * value and slope at 0 are θ'(0) and h·θ''(0)): *first holds it, evaluated
+ * in the first pass (*have set then). start_sc: sin and cos of the start.
+ */
 static void pd_swing(const Pendulums *pd, const double *e, const double start[2],
-                     const double c[5], const int counts[3], double ends[3][4])
+                     const double start_sc[2], const double c[5], const int counts[3],
+                     double *first, int *have, double ends[3][6])
 {
     double phi = start[0], rate = start[1], s = 0.0, h = pd->h, v, a;
+    double sn = start_sc[0], cn = start_sc[1];
+    pd_horner(c, s, &v, &a);
     for (int j = 0; j < 3; j++) {
         double ds = pd->intervals[j] / counts[j], dt = ds * h;
         for (int i = 0; i < counts[j]; i++) {
-            pd_horner(c, s, &v, &a);
-            double k1p = rate, k1v = pd_swing_acceleration(e, phi, rate, v, a / h);
+            double k1p = rate, k1v;
+            if (j == 0 && i == 0) {
+                if (!*have) {
+                    *first = pd_swing_acceleration_sc(e, sn, cn, phi, rate, v, a / h);
+                    *have = 1;
+                }
+                k1v = *first;
+            } else {
+                k1v = pd_swing_acceleration_sc(e, sn, cn, phi, rate, v, a / h);
+            }
             pd_horner(c, s + 0.5 * ds, &v, &a);
             double k2p = rate + 0.5 * dt * k1v;
             double k2v = pd_swing_acceleration(e, phi + 0.5 * dt * k1p, k2p, v, a / h);
@@ -871,12 +948,16 @@ static void pd_swing(const Pendulums *pd, const double *e, const double start[2]
             phi += dt / 6.0 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p);
             rate += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
             s += ds;
+            /* v and a: the quartic at s + ds before the sum, at s now. */
+            if (j < 2 || i + 1 < counts[j])
+                sincos(phi, &sn, &cn);
         }
-        pd_horner(c, s, &v, &a);
         ends[j][0] = phi;
         ends[j][1] = rate;
         ends[j][2] = v;
         ends[j][3] = a / h;
+        ends[j][4] = sn;
+        ends[j][5] = cn;
     }
 }
 
@@ -919,26 +1000,29 @@ static void pendulum_chain_step(Chain *k, Pendulums *pd)
     int host[MAX_PENDULUMS];
     double speeds[MAX_PENDULUMS], start_acc[MAX_PENDULUMS], p[MAX_PENDULUMS][2];
     double free_tau[MAX_PENDULUMS], top[CHAIN_MAX_STATES / 2], bottom[CHAIN_MAX_STATES / 2];
-    int seen[CHAIN_MAX_STATES / 2] = {0};
+    double start_sc[MAX_PENDULUMS][2], first[MAX_PENDULUMS];
+    int seen[CHAIN_MAX_STATES / 2] = {0}, have[MAX_PENDULUMS] = {0};
     for (int j = 0; j < count; j++) {
         const double *e = pd->e + PD_STRIDE * j;
         int c = (int)e[PD_COORDINATE];
         host[j] = 2 * c + 1;
         speeds[j] = e[PD_FACTOR] * x[host[j]];
-        free_tau[j] = pd_free_torque(e, pd->w[2 * j], pd->w[2 * j + 1], speeds[j]);
+        sincos(pd->w[2 * j], &start_sc[j][0], &start_sc[j][1]);
+        free_tau[j] = pd_free_torque_sc(e, start_sc[j][0], start_sc[j][1], pd->w[2 * j],
+                                        pd->w[2 * j + 1], speeds[j]);
         if (!seen[c]) {
             seen[c] = 1;
             top[c] = pd_acceleration(a, b, n2, host[j], x, u0);
             bottom[c] = 1.0;
         }
         top[c] += e[PD_PER_MASS] * free_tau[j];
-        bottom[c] += e[PD_PER_MASS] * e[PD_FACTOR] * pd_host_inertia(e, pd->w[2 * j]);
+        bottom[c] += e[PD_PER_MASS] * e[PD_FACTOR] * pd_host_inertia_s(e, start_sc[j][0]);
     }
     for (int j = 0; j < count; j++) {
         const double *e = pd->e + PD_STRIDE * j;
         int c = (int)e[PD_COORDINATE];
         start_acc[j] = e[PD_FACTOR] * top[c] / bottom[c];
-        p[j][0] = p[j][1] = free_tau[j] - pd_host_inertia(e, pd->w[2 * j]) * start_acc[j];
+        p[j][0] = p[j][1] = free_tau[j] - pd_host_inertia_s(e, start_sc[j][0]) * start_acc[j];
     }
     for (int j = 0; j < count; j++) {
         double add = pd->e[PD_STRIDE * j + PD_PER_MASS] * p[j][0];
@@ -966,7 +1050,7 @@ static void pendulum_chain_step(Chain *k, Pendulums *pd)
     }
     for (int j = 0; j < count; j++)
         free_end[j] = pd_dot(expm, n2, host[j], x);
-    double ends[MAX_PENDULUMS][3][4];
+    double ends[MAX_PENDULUMS][3][6];
     for (int it = 0; it < ITERATIONS; it++) {
         double stage[2][3], stage_host[2][MAX_PENDULUMS], end_host[MAX_PENDULUMS];
         for (int i = 0; i < 2; i++) {
@@ -1012,10 +1096,13 @@ static void pendulum_chain_step(Chain *k, Pendulums *pd)
                     c += pd->poly[5 * r + col] * data[col];
                 coefficients[r] = c;
             }
-            pd_swing(pd, e, pd->w + 2 * j, coefficients, counts[j], ends[j]);
-            for (int i = 0; i < 2; i++)
-                p[j][i] = pd_free_torque(e, ends[j][i][0], ends[j][i][1], ends[j][i][2])
-                    - pd_host_inertia(e, ends[j][i][0]) * ends[j][i][3];
+            pd_swing(pd, e, pd->w + 2 * j, start_sc[j], coefficients, counts[j], &first[j],
+                     &have[j], ends[j]);
+            for (int i = 0; i < 2; i++) {
+                const double *g = ends[j][i];
+                p[j][i] = pd_free_torque_sc(e, g[4], g[5], g[0], g[1], g[2])
+                    - pd_host_inertia_s(e, g[4]) * g[3];
+            }
         }
     }
     const double *expm_t = tau + 2, *w0 = weights, *w1 = weights + 2 * n2;
@@ -1102,21 +1189,13 @@ static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
     Pendulums pd;
     memset(&pd, 0, sizeof(pd));
     PyObject *result = NULL;
-    if (!get(oscalars, &b[2], CS_SIZE, 1, "scalars", "d")
+    int count;
+    if (!chain_scalars(&k, b, oscalars, &count)
         || !get(opend, &b[9], PH_SIZE, 0, "pendulums", "d"))
         goto done;
-    k.base.s = b[2].view.buf;
-    k.n2 = (int)k.base.s[CS_STATES];
-    k.ie = 2 * (int)k.base.s[CS_ENGINE_INDEX];
-    k.il = 2 * (int)k.base.s[CS_LOAD_INDEX] + 1;
-    k.fe = k.base.s[CS_ENGINE_FACTOR];
-    k.fl = k.base.s[CS_LOAD_FACTOR];
-    int count = (int)k.base.s[CS_ORDERS];
     const double *ph = b[9].view.buf;
     pd.count = (int)ph[PH_COUNT];
-    if (k.n2 < 2 || k.n2 > CHAIN_MAX_STATES || k.n2 % 2 || k.ie >= k.n2 || k.il >= k.n2
-        || k.ie < 0 || k.il < 0 || count < 0
-        || k.base.s[CS_MAX_MULTIPLE] < 0 || k.base.s[CS_MAX_MULTIPLE] > CHAIN_MAX_MULTIPLE
+    if (!chain_fits(&k, count)
         || pd.count < 1 || pd.count > MAX_PENDULUMS || !(ph[PH_H] > 0.0)
         || !(ph[PH_PHASE] > 0.0) || ph[PH_MAX_SUBSTEPS] < 1.0) {
         PyErr_SetString(PyExc_ValueError,
@@ -1124,13 +1203,7 @@ static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
         goto done;
     }
     Py_ssize_t n2 = k.n2, np_ = pd.count;
-    if (!get(oz, &b[0], n2 + 2, 1, "z", "d")
-        || !get(omats, &b[1], 5 * n2 * n2 + 14 * n2 + 2, 0, "matrices", "d")
-        || !get(omap, &b[3], 5, 0, "engine_map", "d")
-        || !get(oorders, &b[4], (Py_ssize_t)count * O_STRIDE, 0, "orders", "d")
-        || !get(omodes, &b[5], 0, 0, "modes", "b")
-        || !get(ovalues, &b[6], 0, 0, "values", "d")
-        || !get(oends, &b[7], 0, 0, "ends", "q")
+    if (!chain_buffers(&k, b, oz, omats, omap, oorders, omodes, ovalues, oends, count)
         || !get(ow, &b[10], 2 * np_, 1, "w", "d"))
         goto done;
     if (b[9].view.len / (Py_ssize_t)sizeof(double)
@@ -1154,36 +1227,12 @@ static PyObject *advance_pendulum_chain(PyObject *self, PyObject *args)
             goto done;
         }
     }
-    k.base.z = b[0].view.buf;
-    k.base.m = b[1].view.buf;
-    k.base.map = b[3].view.buf;
-    k.base.map_points = (b[3].view.len / (Py_ssize_t)sizeof(double) + 1) / 3;
-    k.orders = b[4].view.buf;
-    k.base.modes = b[5].view.buf;
-    k.base.values = b[6].view.buf;
-    Py_ssize_t cycles = b[7].view.len / (Py_ssize_t)sizeof(long long);
-    const long long *ends = b[7].view.buf;
-    if (every < 0) {
-        PyErr_SetString(PyExc_ValueError, "every must be >= 0");
+    Py_ssize_t cycles;
+    const long long *ends;
+    if (!chain_schedule(&k, b, oout, every, &cycles, &ends))
         goto done;
-    }
-    if (b[5].view.len < cycles || b[6].view.len / (Py_ssize_t)sizeof(double) < cycles) {
-        PyErr_SetString(PyExc_ValueError, "modes/values: fewer than the cycles in ends");
-        goto done;
-    }
-    if (!held_fits(&k, b[6].view.len / (Py_ssize_t)sizeof(double), cycles))
-        goto done;
-    for (Py_ssize_t c = 0; c < cycles; c++)
-        if (ends[c] < (c ? ends[c - 1] : 0)) {
-            PyErr_SetString(PyExc_ValueError, "ends must be non-negative and non-decreasing");
-            goto done;
-        }
     double *wout = NULL;
     if (oout != Py_None) {
-        if (!get(oout, &b[8], 0, 1, "out", "d"))
-            goto done;
-        k.base.out = b[8].view.buf;
-        k.base.rows = b[8].view.len / (Py_ssize_t)sizeof(double) / (n2 + 2);
         if (!get(owout, &b[11], k.base.rows * 2 * np_, 1, "wout", "d"))
             goto done;
         wout = b[11].view.buf;
