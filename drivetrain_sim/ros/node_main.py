@@ -6,6 +6,7 @@ that is unreadable or applies to nothing, refused parameters and a node of
 this name already running each end the start with one line and exit code 2.
 """
 
+import faulthandler
 import os
 import signal
 import sys
@@ -25,6 +26,10 @@ from .node_publishing import rcl_error_text
 
 #: Longest the executor thread waits before it looks at the stop flag, s.
 SPIN_SLICE = 0.05
+#: A stop still under way after this long is reported with every thread's stack and
+#: the process ends with code 1, s (a stop takes 0.1 s idle, about 1 s loaded; the
+#: callers that wait for a stop, launch files and tests, wait 30 s).
+STOP_WATCHDOG = 20.0
 
 
 def params_files(argv):
@@ -89,6 +94,29 @@ def _spin(executor, spinning):
     """Spin `executor` in slices of SPIN_SLICE s while `spinning` is set."""
     while spinning.is_set():
         executor.spin_once(timeout_sec=SPIN_SLICE)
+
+
+def arm_stop_watchdog(seconds=STOP_WATCHDOG):
+    """
+    End the process with code 1 if it is still running `seconds` from now.
+
+    Before it ends, one line says so on stderr, followed by where each
+    thread was (faulthandler's dump): a stop that hangs is then a failure
+    that shows its cause, not a process the user has to kill.
+    """
+    def overdue():
+        print(f'drivetrain_node: the stop did not finish in {seconds:g} s; ending the '
+              'process with exit code 1 (a recording left as NAME.mcap.part is '
+              "mended by `drivetrain-sim recover`); each thread's stack follows",
+              file=sys.stderr, flush=True)
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        sys.stderr.flush()
+        os._exit(1)
+    timer = threading.Timer(seconds, overdue)
+    timer.name = 'drivetrain_stop_watchdog'
+    timer.daemon = True
+    timer.start()
+    return timer
 
 
 def main(args=None, node_class=None):
@@ -159,6 +187,8 @@ def main(args=None, node_class=None):
         node.start()
     while not stop.wait(0.1) and not node.finished():
         pass
+    if args is None:
+        arm_stop_watchdog()         # a process of its own: never left hanging
     node.stop()
     # The spinner ends first, then the executor: shutdown() under a spin() still in
     # its wait destroyed the guard condition it waited on, and left the process hanging

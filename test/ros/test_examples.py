@@ -39,10 +39,14 @@ def stop_node(proc):
     """SIGINT the node (it closes its recording) and return its exit code."""
     proc.send_signal(signal.SIGINT)
     try:
-        return proc.wait(timeout=30)
+        code = proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
+    if code != 0:
+        # Shown with the failure: the node's last lines (a hung stop's thread stacks).
+        print(proc.stderr.read())
+    return code
 
 
 def example(name, *args, timeout=120):
