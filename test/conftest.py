@@ -9,6 +9,7 @@ window.
 
 import os
 from pathlib import Path
+import signal
 import sys
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -16,6 +17,11 @@ os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ['ROS_DOMAIN_ID'] = os.environ.get('DRIVETRAIN_SIM_TEST_DOMAIN',
                                              str(1 + os.getpid() % 100))
 os.environ['MPLBACKEND'] = 'Agg'
+# A suite started with SIGINT ignored (a background job of a script, nohup) hands that on
+# to every process it starts, and the Ctrl-C tests would send a Ctrl-C nobody hears: an
+# ignored signal survives exec, a handled one starts as the default in the child.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 # Without a sourced ROS, the venv holding the ROS wheels is the ament prefix.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
