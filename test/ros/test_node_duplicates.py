@@ -50,6 +50,16 @@ def _stop(proc):
     return proc.returncode
 
 
+def _notices(err):
+    """The lines of `err` (a _collect list) saying another node of its name runs."""
+    return [line for line in list(err) if 'another node named' in line]
+
+
+def _gone(err):
+    """The lines of `err` saying the other node of its name is gone."""
+    return [line for line in list(err) if 'the other node named' in line and 'is gone' in line]
+
+
 def test_a_duplicate_is_refused_or_noticed_when_discovery_is_slow():
     """
     Discovery delayed 2 s: refused with node.discovery_wait 5 s; with 1 s, noticed after.
@@ -74,6 +84,9 @@ def test_a_duplicate_is_refused_or_noticed_when_discovery_is_slow():
         lines = [line for line in refusal.splitlines() if line.strip() and '[INFO]' not in line]
         assert waited.returncode == 2, refusal
         assert len(lines) == 1 and 'already running' in lines[0], refusal
+        # A first that saw the refused twin while both ran says it is gone at its next look.
+        _wait(lambda: len(_gone(first_err)) == len(_notices(first_err)), 20.0,
+              'the refused twin gone')
 
         first.send_signal(signal.SIGSTOP)
         late = node_process(ns)               # node.discovery_wait 1 s: it misses the first
@@ -82,15 +95,18 @@ def test_a_duplicate_is_refused_or_noticed_when_discovery_is_slow():
         # Past its discovery wait (however slowly it started): it missed the first.
         _wait(lambda: any('realtime.priority' in line for line in late_err), 30.0,
               'the late node running')
+        # The first may have seen the refused twin in the moment both ran (a loaded
+        # machine lets it look before the twin refused): that was a twin too, noticed once.
+        first_before = len(_notices(first_err))
         first.send_signal(signal.SIGCONT)
         continued = time.monotonic()
         assert late.poll() is None, late_err
-        for err in (late_err, first_err):
-            _wait(lambda: any('another node named' in line for line in err), 20.0,
-                  'the duplicate noticed')
+        assert first_before <= 1, first_err
+        for err, earlier in ((late_err, 0), (first_err, first_before)):
+            _wait(lambda: len(_notices(err)) > earlier, 20.0, 'the duplicate noticed')
             print(f'\nnoticed {time.monotonic() - continued:.2f} s after discovery could '
                   'go on')
-            noticed = [line for line in err if 'another node named' in line]
+            noticed = _notices(err)[earlier:]
             assert len(noticed) == 1 and '[ERROR]' in noticed[0] \
                 and f'{ns}/drivetrain_sim' in noticed[0], noticed
         assert first.poll() is None and late.poll() is None
