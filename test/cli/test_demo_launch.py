@@ -81,22 +81,27 @@ def test_the_launch_demo_keeps_the_engine_above_its_stall_speed(tmp_path):
         assert abs(engine[0] - 84.0) < 3.0
         slip = np.array([v[names.index(a)] - v[names.index(b)] for _, _, v in ramp])
         assert slip[0] > 80.0                          # slipping at first
-        stuck = np.flatnonzero(slip == 0.0)
-        if stuck.size:
-            assert np.all(slip[stuck[0]:] == 0.0)      # then stuck for good
-        # The pedal comes up from 0.8 s to 3.0 s of the ramp, the clutch sticks near 2.7 s
-        # (1.9 s of slip): a node that simulated 3.6 s must show it held.
-        if ramp[-1][0] - ramp[0][0] > 3.6e9:
-            assert stuck.size >= 200, (case, stuck.size)
-        else:
-            print(f'\n{case}: the node simulated {(ramp[-1][0] - ramp[0][0]) / 1e9:.2f} s '
-                  'of the ramp under load: lock-up not judged (the offline test below does)')
-        # The Coulomb clutch's work: e·capacity·|w| over the ticks, e the pedal in effect.
+        # The pedal in effect at each tick (as recorded, the latest sample before it).
         times = np.array([t for t, _, _ in ramp])
         pt = np.array([t for t, _ in pedal])
         pv = np.array([v for _, v in pedal])
         k = np.searchsorted(pt, times, side='right') - 1
         e = np.where(k >= 0, pv[np.maximum(k, 0)], 0.0)
+        stuck = np.flatnonzero(slip == 0.0)
+        if stuck.size:
+            # A stick at part engagement may break away on the driveline's swing (a loaded
+            # run: stuck at pedal 0.44, slipping again 30 ms later, up to 80 rad/s); with
+            # the pedal fully up (280 N·m) it holds.
+            again = stuck[0] + np.flatnonzero(slip[stuck[0]:] != 0.0)
+            assert np.all(e[again] < 1.0), (case, e[again].max())
+        # The pedal comes up from 0.8 s to 3.0 s of the ramp, the clutch sticks for good
+        # by about 1.9 s: a node that simulated 3.6 s must show it held to the end.
+        if ramp[-1][0] - ramp[0][0] > 3.6e9:
+            assert stuck.size >= 200 and np.all(slip[-200:] == 0.0), (case, stuck.size)
+        else:
+            print(f'\n{case}: the node simulated {(ramp[-1][0] - ramp[0][0]) / 1e9:.2f} s '
+                  'of the ramp under load: lock-up not judged (the offline test below does)')
+        # The Coulomb clutch's work: e·capacity·|w| over the ticks, e the pedal in effect.
         dt = np.diff(times, append=times[-1] + 10**6) / 1e9
         rebuilt = float(np.sum(e * CAPACITY * np.abs(slip) * dt))
         line = next(x for x in out.stdout.splitlines() if x.startswith(case))
