@@ -51,12 +51,12 @@ def _stop(proc):
 
 
 def _notices(err):
-    """The lines of `err` (a _collect list) saying another node of its name runs."""
+    """Return the lines of `err` (a _collect list) saying another node of its name runs."""
     return [line for line in list(err) if 'another node named' in line]
 
 
 def _gone(err):
-    """The lines of `err` saying the other node of its name is gone."""
+    """Return the lines of `err` saying the other node of its name is gone."""
     return [line for line in list(err) if 'the other node named' in line and 'is gone' in line]
 
 
