@@ -80,19 +80,29 @@ class ChainTorques:
 _ORDER_ARRAYS = {}
 
 
+def cached_by_identity(cache, key, build):
+    """
+    Return build(key), kept in `cache` while `key` is the same object (not an equal one).
+
+    The orders of a description are immutable tuples, rebuilt when they change: their
+    identity is their version. The cache is cleared past 64 entries.
+    """
+    entry = cache.get(id(key))
+    if entry is None or entry[0] is not key:
+        if len(cache) > 64:
+            cache.clear()
+        entry = cache[id(key)] = (key, build(key))
+    return entry[1]
+
+
 def _order_arrays(orders):
     """Return (amplitudes, per mean torque, orders, phases, speed tables) of an order tuple."""
-    entry = _ORDER_ARRAYS.get(id(orders))
-    if entry is None or entry[0] is not orders:
-        if len(_ORDER_ARRAYS) > 64:
-            _ORDER_ARRAYS.clear()
-        entry = _ORDER_ARRAYS[id(orders)] = (orders, (
-            np.array([o.amplitude for o in orders], float),
-            np.array([o.per_mean_torque for o in orders], float),
-            np.array([o.order for o in orders], float),
-            np.array([o.phase for o in orders], float),
-            tuple((k, o.speeds, o.scale) for k, o in enumerate(orders) if o.speeds)))
-    return entry[1]
+    return cached_by_identity(_ORDER_ARRAYS, orders, lambda orders: (
+        np.array([o.amplitude for o in orders], float),
+        np.array([o.per_mean_torque for o in orders], float),
+        np.array([o.order for o in orders], float),
+        np.array([o.phase for o in orders], float),
+        tuple((k, o.speeds, o.scale) for k, o in enumerate(orders) if o.speeds)))
 
 
 def step(z: np.ndarray, m, torques: ChainTorques) -> np.ndarray:

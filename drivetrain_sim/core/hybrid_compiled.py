@@ -19,6 +19,7 @@ import numpy as np
 from . import collocation, pendulum_step
 from . import hybrid_modes as H
 from . import kernel as _kernel
+from .chain_step import cached_by_identity
 from .collocation import NODES
 from .hybrid_modes import BACKWARD, FORWARD, STUCK
 from .loads import ConstantTorque
@@ -856,15 +857,10 @@ _ORDER_LISTS = {}
 
 def _order_lists(orders):
     """Return the orders' (amplitudes, per mean torque, orders, phases) lists, their tables."""
-    entry = _ORDER_LISTS.get(id(orders))
-    if entry is None or entry[0] is not orders:
-        if len(_ORDER_LISTS) > 64:
-            _ORDER_LISTS.clear()
-        entry = _ORDER_LISTS[id(orders)] = (orders, (
-            [o.amplitude for o in orders], [o.per_mean_torque for o in orders],
-            [o.order for o in orders], [o.phase for o in orders],
-            {k: (o.speeds, o.scale) for k, o in enumerate(orders) if o.speeds}))
-    return entry[1]
+    return cached_by_identity(_ORDER_LISTS, orders, lambda orders: (
+        [o.amplitude for o in orders], [o.per_mean_torque for o in orders],
+        [o.order for o in orders], [o.phase for o in orders],
+        {k: (o.speeds, o.scale) for k, o in enumerate(orders) if o.speeds}))
 
 
 def _free(key, i):
