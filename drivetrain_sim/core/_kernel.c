@@ -133,6 +133,29 @@ typedef struct {
     double angle, c, s;
 } Phase;
 
+/*
+ * Turn p's cos and sin by d radians (|d| <= 0.5) by angle addition, cos d and
+ * sin d from their series: one sincos's worth of work saved at every stage.
+ */
+static inline void turn_by(Phase *p, double d)
+{
+    double q = d * d, cd, sd;
+    if (q < 1e-6) {         /* an iteration's turn: the 5th power is enough */
+        cd = 1.0 - q * (0.5 - q * (1.0 / 24.0));
+        sd = d * (1.0 - q * ((1.0 / 6.0) - q * (1.0 / 120.0)));
+    } else {                /* the prediction's: up to half a radian */
+        cd = 1.0 - q * (1.0 / 2.0) * (1.0 - q * (1.0 / 12.0) * (1.0 - q * (1.0 / 30.0) * (
+            1.0 - q * (1.0 / 56.0) * (1.0 - q * (1.0 / 90.0) * (1.0 - q * (1.0 / 132.0) * (
+                1.0 - q * (1.0 / 182.0)))))));
+        sd = d * (1.0 - q * (1.0 / 6.0) * (1.0 - q * (1.0 / 20.0) * (1.0 - q * (1.0 / 42.0) * (
+            1.0 - q * (1.0 / 72.0) * (1.0 - q * (1.0 / 110.0) * (1.0 - q * (1.0 / 156.0) * (
+                1.0 - q * (1.0 / 210.0))))))));
+    }
+    double c = p->c * cd - p->s * sd;
+    p->s = p->s * cd + p->c * sd;
+    p->c = c;
+}
+
 static inline void phase_at(const double *s, Phase *p, double angle)
 {
     double d = s[S_ORDER] * (angle - p->angle);
@@ -141,21 +164,7 @@ static inline void phase_at(const double *s, Phase *p, double angle)
         p->c = cos(theta);
         p->s = sin(theta);
     } else {
-        double q = d * d, cd, sd;
-        if (q < 1e-6) {         /* an iteration's turn: the 5th power is enough */
-            cd = 1.0 - q * (0.5 - q * (1.0 / 24.0));
-            sd = d * (1.0 - q * ((1.0 / 6.0) - q * (1.0 / 120.0)));
-        } else {                /* the prediction's: up to half a radian */
-            cd = 1.0 - q * (1.0 / 2.0) * (1.0 - q * (1.0 / 12.0) * (1.0 - q * (1.0 / 30.0) * (
-                1.0 - q * (1.0 / 56.0) * (1.0 - q * (1.0 / 90.0) * (1.0 - q * (1.0 / 132.0) * (
-                    1.0 - q * (1.0 / 182.0)))))));
-            sd = d * (1.0 - q * (1.0 / 6.0) * (1.0 - q * (1.0 / 20.0) * (1.0 - q * (1.0 / 42.0) * (
-                1.0 - q * (1.0 / 72.0) * (1.0 - q * (1.0 / 110.0) * (1.0 - q * (1.0 / 156.0) * (
-                    1.0 - q * (1.0 / 210.0))))))));
-        }
-        double c = p->c * cd - p->s * sd;
-        p->s = p->s * cd + p->c * sd;
-        p->c = c;
+        turn_by(p, d);
     }
     p->angle = angle;
 }
@@ -432,7 +441,7 @@ typedef struct {
 /*
  * cos and sin of unit·crank (the orders' common unit: their largest common
  * divisor among the multiples of 1/2) at a stage, turned from where they were
- * by the series phase_at uses (the same bounds), or computed afresh.
+ * by turn_by (as phase_at turns), or computed afresh.
  */
 static inline void unit_crank_at(Phase *p, double angle, double offset, double unit)
 {
@@ -442,21 +451,7 @@ static inline void unit_crank_at(Phase *p, double angle, double offset, double u
         p->c = cos(theta);
         p->s = sin(theta);
     } else {
-        double q = d * d, cd, sd;
-        if (q < 1e-6) {
-            cd = 1.0 - q * (0.5 - q * (1.0 / 24.0));
-            sd = d * (1.0 - q * ((1.0 / 6.0) - q * (1.0 / 120.0)));
-        } else {
-            cd = 1.0 - q * (1.0 / 2.0) * (1.0 - q * (1.0 / 12.0) * (1.0 - q * (1.0 / 30.0) * (
-                1.0 - q * (1.0 / 56.0) * (1.0 - q * (1.0 / 90.0) * (1.0 - q * (1.0 / 132.0) * (
-                    1.0 - q * (1.0 / 182.0)))))));
-            sd = d * (1.0 - q * (1.0 / 6.0) * (1.0 - q * (1.0 / 20.0) * (1.0 - q * (1.0 / 42.0) * (
-                1.0 - q * (1.0 / 72.0) * (1.0 - q * (1.0 / 110.0) * (1.0 - q * (1.0 / 156.0) * (
-                    1.0 - q * (1.0 / 210.0))))))));
-        }
-        double c = p->c * cd - p->s * sd;
-        p->s = p->s * cd + p->c * sd;
-        p->c = c;
+        turn_by(p, d);
     }
     p->angle = angle;
 }
