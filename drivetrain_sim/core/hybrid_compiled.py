@@ -252,11 +252,20 @@ class CompiledModes:
             self.block_rows = (fine, energies, torques, wrows[:good], reactions)
             if self.hosts:
                 self.reaction = reactions[-1].copy()
+        return self._end_block(good, q, v, wrows, schedule is None and good == n)
+
+    def _end_block(self, good, q, v, wrows, held):
+        """
+        Take a block's good rows: its last is the state, its steps are counted.
+
+        held: the last row passed the guards with the engagements, engine
+        and load in force; its stamp spares the next block the stuck
+        clutches' start check (_checked_here).
+        """
         if self.hosts:
             self.w = wrows[good - 1].copy()
         self._q, self._v = q[-1].copy(), v[-1].copy()
-        if schedule is None and good == n:
-            # Its last row held with the engagements, engine and load in force.
+        if held:
             self._checked = self._check_stamp()
         self._store()
         self._steps += good
@@ -315,17 +324,7 @@ class CompiledModes:
                 spent[:, 0] = rows[:good, n2 + 2]
             self.slip_energy = (self.slip_energy + np.cumsum(
                 spent * 0.5 * self.h * (speeds[1:] + speeds[:-1]), axis=0))[-1]
-        if self.hosts:
-            self.w = wrows[good - 1].copy()
-        self._q, self._v = q[-1].copy(), v[-1].copy()
-        if good == n:
-            self._checked = self._check_stamp()
-        self._store()
-        self._steps += good
-        self.compiled_steps += good
-        self.time = self._time_origin + self._steps * self.h
-        self._refresh()
-        return good
+        return self._end_block(good, q, v, wrows, good == n)
 
     def _reactions_many(self, m, matrices, rows, wrows, pm):
         """Return the pendulums' reactions P at augmented rows of mode m (θ'' exact)."""
