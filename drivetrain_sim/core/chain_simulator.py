@@ -357,15 +357,8 @@ class ChainSimulator:
         """
         a = self.assembly
         z = np.asarray(z)
-        q, v = z[..., 0:-2:2], z[..., 1:-2:2]
-        angles, speeds = q @ a.transform.T, v @ a.transform.T
-        twists, rates = q @ a.twists.T, v @ a.twists.T
-        torques = twists * a.spring_stiffness + rates * a.spring_damping
-        mean = z[..., -2]
-        engine_angle, engine_speed = angles[..., a.engine], speeds[..., a.engine]
-        t = self.torques()
-        excitation = t.excitation_many(engine_angle, engine_speed, mean)
-        engine_torque = mean + excitation
+        angles, speeds, twists, rates, torques, engine_torque = linear_outputs(
+            a, self.torques(), z)
         pendulums = self._pendulum_outputs(z, w, engine_torque)
         return ChainOutputs(time=np.asarray(time, float), names=a.names,
                             spring_names=a.spring_names, angles=angles, speeds=speeds,
@@ -390,6 +383,25 @@ class ChainSimulator:
         reactions = pendulum_step.reactions_of(pm, rest, speeds, flat)
         return dict(pendulum_names=tuple(e.name for e in pm.elements), swings=w[..., 0],
                     swing_speeds=w[..., 1], pendulum_torques=reactions.reshape(shape))
+
+
+def linear_outputs(a: Assembly, torques, z):
+    """
+    Return the outputs of states z (…, 2n+2) that the linear chain fixes.
+
+    (angles, speeds, twists, twist rates, spring torques, engine torque):
+    the inertias' motion from the coordinates, every spring's torque as
+    stiffness·twist + damping·twist rate (a lash's is the caller's), and Te
+    as Mg plus the orders' excitation (torques: the chain's ChainTorques).
+    """
+    q, v = z[..., 0:-2:2], z[..., 1:-2:2]
+    angles, speeds = q @ a.transform.T, v @ a.transform.T
+    twists, rates = q @ a.twists.T, v @ a.twists.T
+    springs = twists * a.spring_stiffness + rates * a.spring_damping
+    mean = z[..., -2]
+    engine_torque = mean + torques.excitation_many(angles[..., a.engine], speeds[..., a.engine],
+                                                   mean)
+    return angles, speeds, twists, rates, springs, engine_torque
 
 
 def _rigid_mode(a: Assembly) -> np.ndarray:

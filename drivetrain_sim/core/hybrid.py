@@ -50,7 +50,7 @@ import numpy as np
 
 from . import pendulum_step
 from . import kernel as _compiled
-from .chain_simulator import ChainOutputs, ChainSimulator
+from .chain_simulator import ChainOutputs, ChainSimulator, linear_outputs
 from .hybrid_compiled import CompiledModes
 from .collocation import ITERATIONS, NODES
 from .elements.assembly import Description
@@ -897,16 +897,11 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         pendulums: (swings (…, P, 2), reactions (…, P)) with them; None: at
         rest (φ = φ' = 0, where P = 0).
         """
-        # ChainSimulator.outputs_of's arithmetic, field by field, in one dataclass.
         a, f = self.assembly, self.fine
         z = np.asarray(z)
-        q, v = z[..., 0:-2:2], z[..., 1:-2:2]
-        angles, speeds = q @ a.transform.T, v @ a.transform.T
-        twists, rates = q @ a.twists.T, v @ a.twists.T
-        torques = twists * a.spring_stiffness + rates * a.spring_damping
-        mean = z[..., -2]
-        engine_torque = mean + self.torques().excitation_many(
-            angles[..., a.engine], speeds[..., a.engine], mean)
+        v = z[..., 1:-2:2]
+        angles, speeds, twists, rates, torques, engine_torque = linear_outputs(
+            a, self.torques(), z)
         if f.lashes and z.size <= 4 * z.shape[-1]:
             # A few rows (a node's cycle): spring by spring, the same floats.
             flat, flat_t, flat_r = (x.reshape(-1, x.shape[-1]) for x in (torques, twists, rates))
