@@ -32,6 +32,7 @@ Xvfb display and a loopback port) with --screenshot-to, then scaled down.
 """
 
 import argparse
+import contextlib
 import os
 from pathlib import Path
 import shutil
@@ -64,6 +65,19 @@ def rerun_binary():
     """Return the rerun-cli viewer binary (not the Python wrapper: it is killed by pid)."""
     import rerun_cli
     return str(Path(rerun_cli.__file__).with_name('rerun'))
+
+
+@contextlib.contextmanager
+def xvfb(display):
+    """Run a virtual X display (4K, no TCP) for the block; stop it after, however it ends."""
+    server = subprocess.Popen(['Xvfb', display, '-screen', '0', '3840x2400x24', '-nolisten',
+                               'tcp'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)
+        yield
+    finally:
+        server.terminate()
+        server.wait(10)
 
 
 def screenshot(rrd, png, display, size='1800x1100', blueprint_file=None):
@@ -156,14 +170,8 @@ def main(argv=None):
     work = Path(args.keep or tempfile.mkdtemp(prefix='drivetrain-images-'))
     work.mkdir(parents=True, exist_ok=True)
     if args.only == 'launch':
-        xvfb = subprocess.Popen(['Xvfb', ':91', '-screen', '0', '3840x2400x24', '-nolisten',
-                                 'tcp'], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
-            time.sleep(1.0)
+        with xvfb(':91'):
             launch_image(work, ':91')
-        finally:
-            xvfb.terminate()
-            xvfb.wait(10)
         if not args.keep:
             shutil.rmtree(work, ignore_errors=True)
         return
@@ -171,10 +179,7 @@ def main(argv=None):
     subprocess.run([str(Path(sys.executable).with_name('drivetrain-sim')), 'simulate',
                     str(ROOT / 'config' / 'scenario_runup_paper.yaml'), '--out', str(mcap),
                     '--no-progress'], check=True, timeout=300)
-    xvfb = subprocess.Popen(['Xvfb', ':91', '-screen', '0', '3840x2400x24', '-nolisten', 'tcp'],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        time.sleep(1.0)
+    with xvfb(':91'):
         full = work / 'runup.rrd'
         result = view.view(mcap, save=full, collapse_panels=True)
         print(result.message)
@@ -194,9 +199,6 @@ def main(argv=None):
         screenshot(full, HERE / 'orders.png', ':91', size='1600x1000', blueprint_file=rbl)
         if args.only is None:
             launch_image(work, ':91')
-    finally:
-        xvfb.terminate()
-        xvfb.wait(10)
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
 
