@@ -68,8 +68,9 @@ $(IFACE_STAMP): $(REQS_STAMP) tools/build_interfaces.py $(IFACE_SOURCES)
 	$(VENV_PY) tools/build_interfaces.py
 	touch $@
 
+# --durations: the slowest tests, named in every run's log (where the suite's minutes go).
 test: venv
-	$(VENV_PY) -m pytest test -q
+	$(VENV_PY) -m pytest test -q --durations=15
 
 # The pure parts alone, no DDS: seconds.
 test-core: venv
