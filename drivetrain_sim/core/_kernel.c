@@ -17,6 +17,9 @@
 #include <Python.h>
 #else
 /* The step code alone, for a C program that includes this file (the FMU: files/fmu.py). */
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE             /* glibc's sincos, as Python.h's pyconfig.h declares it */
+#endif
 #include <stddef.h>
 #include <string.h>
 typedef ptrdiff_t Py_ssize_t;
@@ -811,6 +814,7 @@ done:
     release(b, 9);
     return result;
 }
+#endif  /* DRIVETRAIN_KERNEL_NO_PYTHON */
 
 /* ---------------------------------------------------------------------------
  * A chain with pendulum absorbers (pendulum_step.py): chain_step's
@@ -975,6 +979,41 @@ static void pd_substeps(const Pendulums *pd, const double *e, const double w[2],
     }
 }
 
+/*
+ * pendulum_step.host_accelerations at the chain's state x with inputs u (a, b:
+ * A and B): each pendulum's host speed θ', the sin and cos of its swing, its
+ * host's θ'' (J·θ'' = T + τ − m R² sin²φ·θ'' solved exactly, the pendulums on
+ * one host added up) and its reaction P on the host.
+ */
+static void pd_reactions(const Pendulums *pd, const double *a, const double *b, int n2,
+                         const double *x, const double u[2], double *speeds, double (*sc)[2],
+                         double *acc, double *p)
+{
+    double free_tau[MAX_PENDULUMS], top[CHAIN_MAX_STATES / 2], bottom[CHAIN_MAX_STATES / 2];
+    int seen[CHAIN_MAX_STATES / 2] = {0};
+    for (int j = 0; j < pd->count; j++) {
+        const double *e = pd->e + PD_STRIDE * j;
+        int c = (int)e[PD_COORDINATE], host = 2 * c + 1;
+        speeds[j] = e[PD_FACTOR] * x[host];
+        sincos(pd->w[2 * j], &sc[j][0], &sc[j][1]);
+        free_tau[j] = pd_free_torque_sc(e, sc[j][0], sc[j][1], pd->w[2 * j], pd->w[2 * j + 1],
+                                        speeds[j]);
+        if (!seen[c]) {
+            seen[c] = 1;
+            top[c] = pd_acceleration(a, b, n2, host, x, u);
+            bottom[c] = 1.0;
+        }
+        top[c] += e[PD_PER_MASS] * free_tau[j];
+        bottom[c] += e[PD_PER_MASS] * e[PD_FACTOR] * pd_host_inertia_s(e, sc[j][0]);
+    }
+    for (int j = 0; j < pd->count; j++) {
+        const double *e = pd->e + PD_STRIDE * j;
+        int c = (int)e[PD_COORDINATE];
+        acc[j] = e[PD_FACTOR] * top[c] / bottom[c];
+        p[j] = free_tau[j] - pd_host_inertia_s(e, sc[j][0]) * acc[j];
+    }
+}
+
 /* One step of pendulum_step.step. */
 static void pendulum_chain_step(Chain *k, Pendulums *pd)
 {
@@ -999,30 +1038,12 @@ static void pendulum_chain_step(Chain *k, Pendulums *pd)
     double acc_l = pd_acceleration(a, b, n2, il, x, u0);
     int host[MAX_PENDULUMS];
     double speeds[MAX_PENDULUMS], start_acc[MAX_PENDULUMS], p[MAX_PENDULUMS][2];
-    double free_tau[MAX_PENDULUMS], top[CHAIN_MAX_STATES / 2], bottom[CHAIN_MAX_STATES / 2];
-    double start_sc[MAX_PENDULUMS][2], first[MAX_PENDULUMS];
-    int seen[CHAIN_MAX_STATES / 2] = {0}, have[MAX_PENDULUMS] = {0};
+    double start_sc[MAX_PENDULUMS][2], first[MAX_PENDULUMS], p0[MAX_PENDULUMS];
+    int have[MAX_PENDULUMS] = {0};
+    pd_reactions(pd, a, b, n2, x, u0, speeds, start_sc, start_acc, p0);
     for (int j = 0; j < count; j++) {
-        const double *e = pd->e + PD_STRIDE * j;
-        int c = (int)e[PD_COORDINATE];
-        host[j] = 2 * c + 1;
-        speeds[j] = e[PD_FACTOR] * x[host[j]];
-        sincos(pd->w[2 * j], &start_sc[j][0], &start_sc[j][1]);
-        free_tau[j] = pd_free_torque_sc(e, start_sc[j][0], start_sc[j][1], pd->w[2 * j],
-                                        pd->w[2 * j + 1], speeds[j]);
-        if (!seen[c]) {
-            seen[c] = 1;
-            top[c] = pd_acceleration(a, b, n2, host[j], x, u0);
-            bottom[c] = 1.0;
-        }
-        top[c] += e[PD_PER_MASS] * free_tau[j];
-        bottom[c] += e[PD_PER_MASS] * e[PD_FACTOR] * pd_host_inertia_s(e, start_sc[j][0]);
-    }
-    for (int j = 0; j < count; j++) {
-        const double *e = pd->e + PD_STRIDE * j;
-        int c = (int)e[PD_COORDINATE];
-        start_acc[j] = e[PD_FACTOR] * top[c] / bottom[c];
-        p[j][0] = p[j][1] = free_tau[j] - pd_host_inertia_s(e, start_sc[j][0]) * start_acc[j];
+        host[j] = 2 * (int)pd->e[PD_STRIDE * j + PD_COORDINATE] + 1;
+        p[j][0] = p[j][1] = p0[j];
     }
     for (int j = 0; j < count; j++) {
         double add = pd->e[PD_STRIDE * j + PD_PER_MASS] * p[j][0];
@@ -1167,6 +1188,7 @@ static Py_ssize_t pendulum_chain_run(Chain *k, Pendulums *pd, double *wout,
     return cycles;
 }
 
+#ifndef DRIVETRAIN_KERNEL_NO_PYTHON
 PyDoc_STRVAR(advance_pendulum_chain_doc,
 "advance_pendulum_chain(z, matrices, scalars, engine_map, orders, modes, values, ends, out,\n"
 "                       every, w, pendulums, wout)\n\n"
