@@ -25,6 +25,9 @@ def text(built):
     model = built.model
     what = ("the paper's three-mass car" if model.kind == 'paper'
             else f'a described drivetrain of {len(model.names)} inertias')
+    if model.pendulum_names:
+        what += f' and {len(model.pendulum_names)} pendulum absorber' + (
+            's' if len(model.pendulum_names) > 1 else '')
     tunable = sum(v.variability == 'tunable' for v in model.variables)
     return '\n'.join([
         f'{built.path}: FMI {built.version}.0 co-simulation, {what}, {built.size} bytes '

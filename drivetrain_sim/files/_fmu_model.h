@@ -4,11 +4,12 @@
  *
  * The step is the compiled kernel's own code: _kernel.c is included with its
  * Python glue left out (DRIVETRAIN_KERNEL_NO_PYTHON), and a doStep is one
- * call of its run() (the paper's three-mass car, advance) or chain_run() (a
- * described drivetrain, advance_chain) of one cycle of held inputs: the
- * arithmetic of `drivetrain-sim simulate`. What the model is (matrices,
- * scalars, engine map, orders, start state, the variables) comes from the
- * generated model_data.h. See docs/fmu.md.
+ * call of its run() (the paper's three-mass car, advance), chain_run() (a
+ * described drivetrain, advance_chain) or pendulum_chain_run() (one with
+ * pendulum absorbers, advance_pendulum_chain) of one cycle of held inputs:
+ * the arithmetic of `drivetrain-sim simulate`. What the model is (matrices,
+ * scalars, engine map, orders, pendulums, start state, the variables) comes
+ * from the generated model_data.h. See docs/fmu.md.
  */
 #define DRIVETRAIN_KERNEL_NO_PYTHON
 #include "_kernel.c"
@@ -32,9 +33,17 @@ typedef struct {
 
 enum { C_PARAMETER, C_INPUT, C_OUTPUT };
 /* What a parameter does (files/fmu.py keeps the same order). */
-enum { P_BAKED, P_SCALAR, P_ORDER, P_ORDER_PHASE, P_ROAD, P_MAP_SPEED, P_MAP_TORQUE, P_START };
+enum {
+    P_BAKED, P_SCALAR, P_ORDER, P_ORDER_PHASE, P_ROAD, P_MAP_SPEED, P_MAP_TORQUE, P_START,
+    P_PENDULUM
+};
 /* What an output is. */
-enum { Y_ANGLE, Y_SPEED, Y_SPRING, Y_ENGINE_TORQUE, Y_LOAD_TORQUE, Y_VEHICLE_SPEED };
+enum {
+    Y_ANGLE, Y_SPEED, Y_SPRING, Y_ENGINE_TORQUE, Y_LOAD_TORQUE, Y_VEHICLE_SPEED, Y_SWING,
+    Y_SWING_SPEED, Y_PENDULUM_TORQUE
+};
+/* A pendulum absorber's quantities (fmu.PENDULUM_QUANTITIES), PQ_SIZE a pendulum. */
+enum { PQ_ORDER, PQ_MASS, PQ_LENGTH, PQ_DAMPING, PQ_TRAVEL, PQ_STOP_STIFFNESS, PQ_SIZE };
 enum { ROAD_MASS, ROAD_ROLLING, ROAD_DRAG, ROAD_AIR, ROAD_RADIUS, ROAD_RATIO, ROAD_GRADE,
        ROAD_SIZE };
 #define STANDARD_GRAVITY 9.80665   /* model.STANDARD_GRAVITY */
@@ -43,10 +52,14 @@ enum { ROAD_MASS, ROAD_ROLLING, ROAD_DRAG, ROAD_AIR, ROAD_RADIUS, ROAD_RATIO, RO
 #include "model_data.h"
 
 #define MAP_SIZE (3 * MODEL_MAP_POINTS - 1)
+/* The pendulums' swings (φ, φ' each) and their rows of kernel.pack_pendulums (one if none). */
+#define SWINGS (MODEL_PENDULUMS ? 2 * MODEL_PENDULUMS : 1)
+#define PENDULUM_ROWS (MODEL_PENDULUMS ? PD_STRIDE * MODEL_PENDULUMS : 1)
 
 /* Everything a snapshot (an FMU state) holds. */
 typedef struct {
     double z[MODEL_STATE], s[MODEL_SCALARS], map[MAP_SIZE], orders[MODEL_ORDERS_SIZE];
+    double w[SWINGS], pendulums[PENDULUM_ROWS];
     double reals[MODEL_REALS];
     int booleans[MODEL_BOOLEANS];
     double start_time;
@@ -123,6 +136,9 @@ static int engine_map(Instance *in)
 {
     double speeds[MODEL_MAP_POINTS], torques[MODEL_MAP_POINTS];
     for (int i = 0; i < MODEL_REALS; i++) {
+        /* A role is a P_* code for a parameter only (an output's Y_* shares the numbers). */
+        if (REALS[i].causality != C_PARAMETER)
+            continue;
         if (REALS[i].role == P_MAP_SPEED)
             speeds[REALS[i].index] = in->st.reals[i] / (M_PI / 30.0);
         else if (REALS[i].role == P_MAP_TORQUE)
@@ -141,9 +157,31 @@ static int engine_map(Instance *in)
     return 1;
 }
 
+/*
+ * kernel.pack_pendulums' row of pendulum j from its quantities among the reals
+ * (the host's coordinate, factor and 1/M are the build's): PendulumAbsorber's
+ * ratio, swing_inertia and m·pivot_radius**2 in the same operations.
+ */
+static void pendulum_row(Instance *in, int j)
+{
+    double q[PQ_SIZE];
+    for (int i = 0; i < MODEL_REALS; i++)
+        if (REALS[i].causality == C_PARAMETER && REALS[i].role == P_PENDULUM
+            && REALS[i].index / PQ_SIZE == j)
+            q[REALS[i].index % PQ_SIZE] = in->st.reals[i];
+    double *e = in->st.pendulums + PD_STRIDE * j, ratio = q[PQ_ORDER] * q[PQ_ORDER];
+    e[PD_RATIO] = ratio;
+    e[PD_SWING_INERTIA] = q[PQ_MASS] * q[PQ_LENGTH] * q[PQ_LENGTH];
+    e[PD_HOST_INERTIA] = q[PQ_MASS] * pow(ratio * q[PQ_LENGTH], 2.0);
+    e[PD_DAMPING] = q[PQ_DAMPING];
+    e[PD_TRAVEL] = q[PQ_TRAVEL];
+    e[PD_STOP_STIFFNESS] = q[PQ_STOP_STIFFNESS];
+}
+
 /* The kernel's view of this instance: its buffers, one cycle of the inputs held. */
 typedef struct {
     Chain k;
+    Pendulums pd;
     signed char mode;
     double value;
 } View;
@@ -168,6 +206,21 @@ static void view(Instance *in, View *v)
     v->k.il = 2 * MODEL_LOAD_COORDINATE + 1;
     v->k.fe = MODEL_ENGINE_FACTOR;
     v->k.fl = MODEL_LOAD_FACTOR;
+#if MODEL_PENDULUMS
+    /* As advance_pendulum_chain reads kernel.pack_pendulums' buffer; the rows are ours. */
+    const double *ph = BAKED_PENDULUMS;
+    Pendulums *pd = &v->pd;
+    pd->count = MODEL_PENDULUMS;
+    pd->e = in->st.pendulums;
+    pd->weights = ph + PH_SIZE + PD_STRIDE * MODEL_PENDULUMS;
+    pd->stage_weights = pd->weights + 2 * MODEL_PENDULUMS * (MODEL_STATE - 2);
+    pd->poly = pd->stage_weights + 4 * MODEL_PENDULUMS * (MODEL_STATE - 2);
+    pd->intervals = pd->poly + 25;
+    pd->w = in->st.w;
+    pd->h = ph[PH_H];
+    pd->phase = ph[PH_PHASE];
+    pd->max_substeps = (int)ph[PH_MAX_SUBSTEPS];
+#endif
 }
 
 /* Advance `steps` physics steps with the inputs held; 0 where the state went non-finite. */
@@ -219,7 +272,9 @@ static int advance_steps(Instance *in, long long steps)
     if (v.mode == ENGINE_CONSTANT)
         return exact_steps(in, steps, v.value);
 #endif
-#if MODEL_CHAIN
+#if MODEL_PENDULUMS
+    pendulum_chain_run(&v.k, &v.pd, NULL, ends, 1, 0);
+#elif MODEL_CHAIN
     chain_run(&v.k, ends, 1, 0);
 #else
     run(&v.k.base, ends, 1, 0);
@@ -238,6 +293,42 @@ static double inertia_value(const Instance *in, int inertia, int speed)
     }
     return total;
 }
+
+/* Te: Mg plus the excitation, the engine torque as the kernel's step takes it. */
+static double engine_torque_output(Instance *in)
+{
+    const double *z = in->st.z;
+#if MODEL_CHAIN
+    View w;
+    view(in, &w);
+    double angle = MODEL_ENGINE_FACTOR * z[w.k.ie], speed = MODEL_ENGINE_FACTOR * z[w.k.ie + 1];
+    double unit = in->st.s[CS_UNIT], theta = unit * (angle + in->st.s[CS_CRANK_OFFSET]);
+    Phase p = {angle, cos(theta), sin(theta)};
+    return z[MODEL_STATE - 2] + excitation(&w.k, &p, angle, speed, z[MODEL_STATE - 2]);
+#else
+    return z[8] + in->st.s[S_AMPLITUDE] * z[6];
+#endif
+}
+
+#if MODEL_PENDULUMS
+/*
+ * The reaction P of pendulum j on its host at the present state
+ * (ChainSimulator._pendulum_outputs): the kernel's pd_reactions with the
+ * inputs (Te, −Tload), A and B where kernel.pack_chain puts them.
+ */
+static double pendulum_torque(Instance *in, int j)
+{
+    View v;
+    view(in, &v);
+    int n2 = MODEL_STATE - 2;
+    const double *a = BAKED_MATRICES + 3 * n2 * n2 + 12 * n2, *b = a + n2 * n2;
+    double u[2] = {engine_torque_output(in), -in->st.z[MODEL_STATE - 1]};
+    double speeds[MODEL_PENDULUMS], sc[MODEL_PENDULUMS][2], acc[MODEL_PENDULUMS];
+    double p[MODEL_PENDULUMS];
+    pd_reactions(&v.pd, a, b, n2, in->st.z, u, speeds, sc, acc, p);
+    return p[j];
+}
+#endif
 
 static double output(Instance *in, const RealVariable *v)
 {
@@ -258,18 +349,16 @@ static double output(Instance *in, const RealVariable *v)
         }
         return twist * v->k + rate * v->d;
     }
-    case Y_ENGINE_TORQUE: {
-#if MODEL_CHAIN
-        View w;
-        view(in, &w);
-        double angle = MODEL_ENGINE_FACTOR * z[w.k.ie], speed = MODEL_ENGINE_FACTOR * z[w.k.ie + 1];
-        double unit = in->st.s[CS_UNIT], theta = unit * (angle + in->st.s[CS_CRANK_OFFSET]);
-        Phase p = {angle, cos(theta), sin(theta)};
-        return z[MODEL_STATE - 2] + excitation(&w.k, &p, angle, speed, z[MODEL_STATE - 2]);
-#else
-        return z[8] + in->st.s[S_AMPLITUDE] * z[6];
+    case Y_ENGINE_TORQUE:
+        return engine_torque_output(in);
+    case Y_SWING:
+        return in->st.w[2 * v->index];
+    case Y_SWING_SPEED:
+        return in->st.w[2 * v->index + 1];
+#if MODEL_PENDULUMS
+    case Y_PENDULUM_TORQUE:
+        return pendulum_torque(in, v->index);
 #endif
-    }
     case Y_LOAD_TORQUE:
         return z[MODEL_STATE - 1];
     case Y_VEHICLE_SPEED: {
@@ -302,6 +391,10 @@ static void start_values(Instance *in)
     memcpy(st->s, BAKED_SCALARS, sizeof(st->s));
     memcpy(st->map, BAKED_MAP, sizeof(st->map));
     memcpy(st->orders, BAKED_ORDERS, sizeof(st->orders));
+    memcpy(st->w, BAKED_SWINGS, sizeof(st->w));
+#if MODEL_PENDULUMS
+    memcpy(st->pendulums, BAKED_PENDULUMS + PH_SIZE, sizeof(st->pendulums));
+#endif
     for (int i = 0; i < MODEL_REALS; i++)
         st->reals[i] = REALS[i].start;
     for (int i = 0; i < MODEL_BOOLEANS; i++)
@@ -331,6 +424,7 @@ static void steady_start(Instance *in)
         st->z[i] = mg * PER_TORQUE[i] + speed * PER_SPEED[i];
     st->s[CS_CRANK_OFFSET] = 0.0 - MODEL_ENGINE_FACTOR * st->z[v.k.ie];
     st->z[MODEL_STATE - 2] = engine_torque(&v.k.base, MODEL_ENGINE_FACTOR * st->z[v.k.ie + 1]);
+    memcpy(st->w, BAKED_SWINGS, sizeof(st->w));   /* ChainSimulator.steady_start: at rest */
 #else
     if (speed != REALS[in->speed].start || mg != REALS[in->mean_torque].start) {
         for (int i = 0; i < 6; i++)
@@ -406,6 +500,9 @@ static int set_real(Instance *in, unsigned vr, double x)
     case P_ROAD:
         road(in);
         break;
+    case P_PENDULUM:
+        pendulum_row(in, v->index / PQ_SIZE);
+        break;
     case P_MAP_SPEED:
     case P_MAP_TORQUE:
         if (!engine_map(in)) {
@@ -472,12 +569,14 @@ static int do_step(Instance *in, const char *what, double t, double h)
             "(set an FMU state to go back)", what, t, now);
         return STATUS_ERROR;
     }
-    double before[MODEL_STATE], scalars[MODEL_SCALARS];
+    double before[MODEL_STATE], scalars[MODEL_SCALARS], swings[SWINGS];
     memcpy(before, st->z, sizeof(before));
     memcpy(scalars, st->s, sizeof(scalars));
+    memcpy(swings, st->w, sizeof(swings));
     if (!advance_steps(in, steps)) {
         memcpy(st->z, before, sizeof(before));
         memcpy(st->s, scalars, sizeof(scalars));
+        memcpy(st->w, swings, sizeof(swings));
         say(in, STATUS_ERROR, "logStatusError", "%s from t = %.17g s: the state went "
             "non-finite; the FMU stays at its state before this step", what, t);
         return STATUS_ERROR;

@@ -3,14 +3,16 @@ A co-simulation FMU (FMI 2.0) of the drivetrain, built from the compiled kernel'
 
 The FMU's binary is `_fmu2.c` compiled with `core/_kernel.c` included under
 DRIVETRAIN_KERNEL_NO_PYTHON: the step of `advance` (the paper's three-mass
-car) or of `advance_chain` (a described drivetrain), the same arithmetic as
-`drivetrain-sim simulate`, with no Python at run time. What the model is, is
-baked into a generated header: the step matrices of collocation.py, the
-kernel's scalars, the engine map, the orders, the start state, and one row a
-variable. The variables are derived from the model objects: every parameter
-from core.parameters (the registry and the description's element specs), the
-outputs from the Assembly's inertias and springs, so a new element or
-parameter appears here without this module knowing it by name.
+car), of `advance_chain` (a described drivetrain) or of
+`advance_pendulum_chain` (one with pendulum absorbers), the same arithmetic
+as `drivetrain-sim simulate`, with no Python at run time. What the model is,
+is baked into a generated header: the step matrices of collocation.py (and
+of pendulum_step.py), the kernel's scalars, the engine map, the orders, the
+start state, and one row a variable. The variables are derived from the
+model objects: every parameter from core.parameters (the registry and the
+description's element specs), the outputs from the Assembly's inertias,
+springs and pendulum absorbers, so a new element or parameter appears here
+without this module knowing it by name.
 
 docs/fmu.md says what is inside and what is left out. No ROS imports.
 """
@@ -32,7 +34,6 @@ from ..core import kernel as K
 from ..core import parameters as P
 from ..core.chain_runtime import ChainRuntime
 from ..core.elements.assembly import assemble, paper
-from ..core.elements.pendulum import PendulumAbsorber
 from ..core.errors import UserError
 from ..core.inputs import TORQUE_LIMIT
 from ..core.loads import EngineMap
@@ -50,10 +51,14 @@ PLATFORMS = {('linux', 64): 'linux64', ('darwin', 64): 'darwin64', ('win32', 64)
 #: FMI 3.0's platform tuples (architecture-os) of the same machines.
 PLATFORMS3 = {'linux': 'linux', 'darwin': 'darwin', 'win32': 'windows'}
 
-# What a parameter does in the FMU (the P_* enum of _fmu2.c).
-(BAKED, SCALAR, ORDER, ORDER_PHASE, ROAD, MAP_SPEED, MAP_TORQUE, START) = range(8)
-# What an output is (the Y_* enum of _fmu2.c).
-(ANGLE, SPEED, SPRING, ENGINE_TORQUE, LOAD_TORQUE, VEHICLE_SPEED) = range(6)
+# What a parameter does in the FMU (the P_* enum of _fmu_model.h).
+(BAKED, SCALAR, ORDER, ORDER_PHASE, ROAD, MAP_SPEED, MAP_TORQUE, START, PENDULUM) = range(9)
+# What an output is (the Y_* enum of _fmu_model.h).
+(ANGLE, SPEED, SPRING, ENGINE_TORQUE, LOAD_TORQUE, VEHICLE_SPEED, SWING, SWING_SPEED,
+ PENDULUM_TORQUE) = range(9)
+#: A pendulum absorber's quantities in the order _fmu_model.h's PQ_* reads them (its
+#: parameter's index: PENDULUM_QUANTITIES.index(key) + len(PENDULUM_QUANTITIES)·pendulum).
+PENDULUM_QUANTITIES = ('order', 'mass', 'length', 'damping', 'travel', 'stop_stiffness')
 #: The road load's parameters, in the order _fmu2.c's road() reads them.
 ROAD_PARAMETERS = ('load.vehicle_mass', 'load.rolling_resistance', 'load.drag_area',
                    'load.air_density', 'load.wheel_radius', 'load.final_drive_ratio',
@@ -68,9 +73,8 @@ UNITS = {
     'm': {'m': 1}, 'kg': {'kg': 1}, 's': {'s': 1}, 'm/s': {'m': 1, 's': -1}, 'Hz': {'s': -1},
 }
 MODEL_NAME = 'drivetrain_sim'
-#: What an element the FMU does not carry is, by its piecewise() (or its class).
-NOT_CARRIED = {'clutch': 'a clutch', 'lash': 'backlash', 'gearbox': 'a gearbox',
-               'pendulum': 'a pendulum absorber'}
+#: What an element the FMU does not carry is, by its piecewise().
+NOT_CARRIED = {'clutch': 'a clutch', 'lash': 'backlash', 'gearbox': 'a gearbox'}
 
 
 @dataclass(frozen=True)
@@ -122,6 +126,11 @@ class Model:
     load_inertia: int
     #: The paper's time-invariant case: expm(F·h), Simulator.step_matrix (else None).
     exact: np.ndarray = None
+    #: The pendulum absorbers: kernel.pack_pendulums of their PendulumMatrices (None:
+    #: none), their names, and their (φ, φ') at the start, a row each.
+    pendulums: np.ndarray = None
+    pendulum_names: tuple = ()
+    swings: np.ndarray = None
 
 
 @dataclass(frozen=True)
@@ -161,8 +170,14 @@ def _spec_variable(spec, value, role, index=0, extra=()):
                     float(value), spec.unit, spec.low, spec.high, role, index, extra)
 
 
-def _parameters(kind, values, specs, description, orders_of):
-    """Every parameter of the run as Variables, with what the FMU does with each."""
+def _parameters(kind, values, specs, description, orders_of, pendulums_of):
+    """
+    Every parameter of the run as Variables, with what the FMU does with each.
+
+    orders_of, pendulums_of: the index of each order and pendulum absorber by
+    name (their quantities the FMU can tune: an order's table row, a
+    pendulum's row of kernel.pack_pendulums, neither in the step matrices).
+    """
     out = []
     paper_specs = {s.name for s in P.DRIVETRAIN}
     element = P.element_specs(description) if description is not None else {}
@@ -193,6 +208,13 @@ def _parameters(kind, values, specs, description, orders_of):
             role, index = {'amplitude': (ORDER, row + K.O_AMPLITUDE),
                            'per_mean_torque': (ORDER, row + K.O_PER_MEAN),
                            'phase': (ORDER_PHASE, row)}.get(key, (BAKED, 0))
+        elif name in element and name.rpartition('.')[0] in pendulums_of:
+            # The pendulum's own row (pack_pendulums), not its weights: those are
+            # the chain's response to a torque at the host, whatever the pendulum.
+            j, key = pendulums_of[name.rpartition('.')[0]], name.rpartition('.')[2]
+            role, index = ((PENDULUM, len(PENDULUM_QUANTITIES) * j
+                            + PENDULUM_QUANTITIES.index(key))
+                           if key in PENDULUM_QUANTITIES else (BAKED, 0))
         else:
             role, index = BAKED, 0
         out.append(_spec_variable(spec, value, role, index))
@@ -217,7 +239,12 @@ def _inputs(values):
 
 
 def _outputs(assembly, kind):
-    """Every inertia's angle and speed, every spring's torque, the engine and load torques."""
+    """
+    Every inertia's angle and speed, every spring's torque, the engine and load torques.
+
+    And each pendulum absorber's swing φ, its speed φ' and its reaction P on
+    the host (ChainOutputs.swing, swing_speed, pendulum_torque).
+    """
     out = []
     for i, name in enumerate(assembly.names):
         out.append(Variable(f'{name}.angle', 'Real', 'output', 'continuous',
@@ -230,6 +257,17 @@ def _outputs(assembly, kind):
                             'rate', unit='N·m', role=SPRING, index=i,
                             extra=(float(assembly.spring_stiffness[i]),
                                    float(assembly.spring_damping[i]))))
+    for j, (e, _, _) in enumerate(assembly.pendulums):
+        out += [
+            Variable(f'{e.name}.swing', 'Real', 'output', 'continuous',
+                     f'swing φ of the pendulum absorber {e.name} about its pivots', unit='rad',
+                     role=SWING, index=j),
+            Variable(f'{e.name}.swing_speed', 'Real', 'output', 'continuous',
+                     f"swing speed φ' of the pendulum absorber {e.name}", unit='rad/s',
+                     role=SWING_SPEED, index=j),
+            Variable(f'{e.name}.torque', 'Real', 'output', 'continuous',
+                     f'reaction P of the pendulum absorber {e.name} on its host {e.on}',
+                     unit='N·m', role=PENDULUM_TORQUE, index=j)]
     out += [
         Variable('drivetrain.engine_torque', 'Real', 'output', 'continuous',
                  'Te: Mg plus the excitation, on the engine inertia', unit='N·m',
@@ -269,6 +307,9 @@ def model_of(values: dict, description=None) -> Model:
         if len(sim.z) - 2 > K.CHAIN_MAX_STATES:
             raise UserError(f'{len(sim.z) // 2 - 1} coordinates: the FMU takes at most '
                             f'{K.CHAIN_MAX_STATES // 2}, as the compiled chain kernel')
+        if len(assembly.pendulums) > K.MAX_PENDULUMS:
+            raise UserError(f'{len(assembly.pendulums)} pendulum absorbers: the FMU takes at '
+                            f'most {K.MAX_PENDULUMS}, as the compiled pendulum kernel')
     values = runtime.values
     if type(engine_map) is not EngineMap:
         raise UserError(f"engine.idle_speed = {values['engine.idle_speed']:g} is not allowed "
@@ -293,6 +334,7 @@ def model_of(values: dict, description=None) -> Model:
                  and not sim.load.depends_on_speed else None)
         orders = np.zeros(1)
         orders_of = {}
+        pendulums = None
         engine_at, load_at = (0, 1.0), (1, 1.0)
         per_torque = np.zeros(len(sim.z))
         per_torque[[0, 4]] = 1.0 / p.shaft_stiffness
@@ -311,36 +353,40 @@ def model_of(values: dict, description=None) -> Model:
         exact = None
         engine_at, load_at = sim.engine_at, sim.load_at
         per_torque, per_speed = _chain_directions(sim)
-    variables = (_parameters(kind, values, specs, description, orders_of) + _inputs(values)
-                 + _outputs(assembly, kind))
+        pendulums = K.pack_pendulums(sim.pendulum_matrices()) if assembly.pendulums else None
+    pendulum_names = tuple(e.name for e, _, _ in assembly.pendulums)
+    variables = (_parameters(kind, values, specs, description, orders_of,
+                             {name: j for j, name in enumerate(pendulum_names)})
+                 + _inputs(values) + _outputs(assembly, kind))
     return Model(kind=kind, values=values, step=float(values['timing.step']),
                  state=np.array(sim.z, float), matrices=matrices, scalars=scalars,
                  engine_map=np.array(k.engine_map, float), orders=orders,
                  variables=tuple(variables), engine_at=engine_at, load_at=load_at,
                  per_torque=per_torque, per_speed=per_speed, twists=assembly.twists,
                  transform=assembly.transform, names=names, load_inertia=assembly.load,
-                 exact=exact)
+                 exact=exact, pendulums=pendulums, pendulum_names=pendulum_names,
+                 swings=(np.array(sim.w, float) if pendulum_names else None))
 
 
 def refuse_nonlinear(description) -> None:
     """
     Refuse, in one line, a description with an element the FMU does not carry.
 
-    The FMU steps advance_chain's linear chain alone: a clutch, backlash and a
-    gearbox switch between linear pieces (hybrid.HybridSimulator), a pendulum
-    absorber's swing is a state of its own (pendulum_step); none of them is in
-    the step matrices the FMU bakes in, so an FMU of them would run another car.
+    The FMU steps advance_chain's chain (advance_pendulum_chain's, with
+    pendulum absorbers): a clutch, backlash and a gearbox switch between
+    linear pieces (hybrid.HybridSimulator), none of which is in the step
+    matrices the FMU bakes in, so an FMU of them would run another car; with a
+    pendulum absorber beside them too (their pendulums step in hybrid.py).
     """
-    found = [(e.name, 'pendulum' if isinstance(e, PendulumAbsorber) else e.piecewise())
-             for e in description.elements]
+    found = [(e.name, e.piecewise()) for e in description.elements]
     found = [(name, what) for name, what in found if what]
     if not found:
         return
     named = ', '.join(f'{name} ({NOT_CARRIED[what]})' for name, what in found[:3])
     more = f' and {len(found) - 3} more' if len(found) > 3 else ''
-    raise UserError(f'{named}{more}: an FMU does not carry a clutch, backlash, a gearbox or '
-                    'a pendulum absorber; allowed: inertias, spring_damper couplings without '
-                    'lash, gears, spring absorbers and engine orders (docs/fmu.md)')
+    raise UserError(f'{named}{more}: an FMU does not carry a clutch, backlash or a gearbox; '
+                    'allowed: inertias, spring_damper couplings without lash, gears, spring '
+                    'and pendulum absorbers and engine orders (docs/fmu.md)')
 
 
 def _chain_directions(sim):
@@ -402,6 +448,7 @@ def header(model: Model, guid: str) -> str:
         f'#define MODEL_LOAD_COORDINATE {il}',
         f'#define MODEL_LOAD_FACTOR {fl!r}',
         f'#define MODEL_LOAD_INERTIA {model.load_inertia}',
+        f'#define MODEL_PENDULUMS {len(model.pendulum_names)}',
         f'#define MODEL_REALS {len(reals)}',
         f'#define MODEL_BOOLEANS {len(booleans)}',
         f'#define MODEL_STRINGS {len(strings)}',
@@ -415,6 +462,9 @@ def header(model: Model, guid: str) -> str:
         _array('PER_SPEED', model.per_speed),
         _array('TRANSFORM', model.transform),
         _array('TWISTS', model.twists if len(model.twists) else np.zeros(1)),
+        _array('BAKED_PENDULUMS', model.pendulums if model.pendulums is not None
+               else np.zeros(1)),
+        _array('BAKED_SWINGS', model.swings if model.swings is not None else np.zeros(1)),
         'static const RealVariable REALS[] = {', *rows, '};',
         'static const BooleanVariable BOOLEANS[] = {', *(bool_rows or ['    {0, 0, ""},']),
         '};',
