@@ -16,7 +16,10 @@ built here, then in the same run:
   what a real-time rig pays).
 
 Before it measures, it checks that the FMU's shaft torque equals simulate's
-bit for bit. Goals: the FMU under fmpy at least real time (a simulated second
+bit for bit. Then the pendulum car (config/drivetrain_rwd_pendulum.yaml): its
+FMU's swing through the tip-in held to simulate's (docs/fmu.md: 2e-9 of the
+peak, the steady start's rounding), and one doStep of 1 ms of it from C (a
+figure, no goal). Goals: the FMU under fmpy at least real time (a simulated second
 per wall second at a 1-ms step), and one doStep of 1 ms from C under 50 µs
 (a twentieth of a 1-kHz rig's period).
 """
@@ -39,8 +42,12 @@ from drivetrain_sim.files import fmu as F  # noqa: E402
 from drivetrain_sim.files.config import read_config  # noqa: E402
 from drivetrain_sim.ros.simulate import from_scenario  # noqa: E402
 
-RUNUP = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config',
-                     'scenario_runup_paper.yaml')
+CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config')
+RUNUP = os.path.join(CONFIG, 'scenario_runup_paper.yaml')
+TIPIN = os.path.join(CONFIG, 'scenario_tipin.yaml')
+PENDULUM_CAR = os.path.join(CONFIG, 'drivetrain_rwd_pendulum.yaml')
+#: The pendulum car's FMU against simulate, of the swing's peak (test_fmu_pendulum's bound).
+PENDULUM_AGREEMENT = 2e-9
 GOAL_REAL_TIME = 1.0       # simulated s per wall s of the FMU under fmpy
 GOAL_DO_STEP_US = 50.0     # one doStep of 1 ms, called from C
 
@@ -146,8 +153,8 @@ def do_step_ctypes(path, folder, steps):
     return 1e6 * wall / steps
 
 
-def do_step_c(path, folder, work, steps):
-    """Return the mean wall µs of set input, doStep of 1 ms, get output from a C master."""
+def do_step_c(path, folder, work, steps, output='shaft.torque'):
+    """Return the mean wall µs of set input, doStep of 1 ms, get `output` from a C master."""
     from fmpy import read_model_description
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -159,9 +166,29 @@ def do_step_c(path, folder, work, steps):
                    check=True)
     library = os.path.join(folder, 'binaries', F.platform(), F.MODEL_NAME + '.so')
     done = subprocess.run([binary, library, md.guid, str(steps), str(vr['engine.throttle']),
-                           str(vr['shaft.torque'])], capture_output=True, text=True, check=True)
+                           str(vr[output])], capture_output=True, text=True, check=True)
     seconds = float(done.stdout.split()[0])
     return 1e6 * seconds / steps
+
+
+def pendulum_check(work, duration):
+    """Build the pendulum car's FMU; return (it, its swing's worst difference of the peak, ticks)."""
+    from fmpy import simulate_fmu
+    from drivetrain_sim.files.scenario import load
+    from drivetrain_sim.ros.simulate_chain import drive as chain_drive
+    assignments = [f'model.file={PENDULUM_CAR}']
+    config = read_config(None, assignments)
+    built = F.build(os.path.join(work, 'pendulum.fmu'), config.values, config.description)
+    _, _, outputs, inputs, _ = chain_drive(load(TIPIN),
+                                           assignments + [f'timing.duration={duration}'])
+    table = np.array([(1e-3 * k, v, 0.0, False) for k, v in enumerate(inputs)],
+                     dtype=[('time', float), ('engine.throttle', float),
+                            ('engine.torque', float), ('engine.use_torque', bool)])
+    result = simulate_fmu(built.path, start_time=0.0, stop_time=1e-3 * len(inputs),
+                          output_interval=1e-3, input=table, output=['pendulum.swing'])
+    swing = outputs.swing('pendulum')
+    worst = float(np.max(np.abs(result['pendulum.swing'][1:] - swing)) / np.abs(swing).max())
+    return built, worst, len(inputs)
 
 
 def main(argv=None):
@@ -198,6 +225,13 @@ def main(argv=None):
         ctypes_us = min(do_step_ctypes(built.path, folder, max(1, args.steps // 10))
                         for _ in range(args.repeat))
         c_us = min(do_step_c(built.path, folder, work, args.steps) for _ in range(args.repeat))
+        pendulum, swing_worst, swing_ticks = pendulum_check(work, min(args.duration, 10.0))
+        if not swing_worst <= PENDULUM_AGREEMENT:
+            sys.exit(f"the pendulum car's FMU departs from simulate by {swing_worst:g} of the "
+                     f'peak swing (more than {PENDULUM_AGREEMENT:g}): nothing more measured')
+        pendulum_folder = fmpy.extract(pendulum.path, unzipdir=os.path.join(work, 'p'))
+        pendulum_us = min(do_step_c(pendulum.path, pendulum_folder, work, args.steps,
+                                    'pendulum.swing') for _ in range(args.repeat))
     ours_rate = args.duration / min(our_walls)
     fmu_rate = args.duration / min(fmu_walls)
     print(f'FMU built in {build_s:.2f} s ({built.size} bytes, {built.compiler})')
@@ -212,7 +246,10 @@ def main(argv=None):
           f'get output), {ctypes_us:.1f} µs through fmpy\'s ctypes')
     results.figure('our simulate, run-up', f'{ours_rate:.0f} sim s / wall s')
     results.figure('FMU under fmpy.simulate_fmu', f'{fmu_rate:.1f} sim s / wall s')
+    print(f"the pendulum car's FMU: its swing within {swing_worst:.2g} of simulate's peak over "
+          f'{swing_ticks} ticks of the tip-in; one doStep of 1 ms {pendulum_us:.2f} µs from C')
     results.figure('doStep 1 ms through ctypes', f'{ctypes_us:.1f} µs')
+    results.figure('pendulum car: doStep 1 ms from C', f'{pendulum_us:.2f} µs')
     print('Goals')
     for what, ok, measured, target in (
             ('FMU under fmpy, 1-ms steps', fmu_rate >= GOAL_REAL_TIME,

@@ -94,8 +94,10 @@ def simulated(scenario_path, duration=None):
 
 def under_fmpy(path, inputs, **kwargs):
     """Run simulate_fmu on simulate's throttle of each tick, a communication step a tick."""
-    table = np.array(list(zip(PERIOD * np.arange(len(inputs)), inputs)),
-                     dtype=[('time', float), ('engine.throttle', float)])
+    # The other two inputs held at their start values (fmpy warns of an input left out).
+    table = np.array([(PERIOD * k, v, 0.0, False) for k, v in enumerate(inputs)],
+                     dtype=[('time', float), ('engine.throttle', float),
+                            ('engine.torque', float), ('engine.use_torque', bool)])
     return simulate_fmu(path, start_time=0.0, stop_time=PERIOD * len(inputs),
                         output_interval=PERIOD, input=table, output=list(OUTPUTS), **kwargs)
 
