@@ -26,6 +26,7 @@ import pytest
 fmpy = pytest.importorskip('fmpy')
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from drivetrain_sim.core.elements.pendulum import PendulumAbsorber  # noqa: E402
@@ -33,8 +34,6 @@ from drivetrain_sim.files import fmu as F  # noqa: E402
 from drivetrain_sim.files.config import read_config  # noqa: E402
 from drivetrain_sim.files.scenario import load  # noqa: E402
 from drivetrain_sim.ros.simulate_chain import drive  # noqa: E402
-
-from test_fmu import _slave  # noqa: E402, I100
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CAR = os.path.join(REPO, 'config', 'drivetrain_rwd_pendulum.yaml')
@@ -192,14 +191,18 @@ def _swing(fmu, vr):
                         vr['pendulum.torque'], vr['flywheel.speed']])
 
 
-def _started(path, folder, name, throttle):
-    """Return an FMU2Slave stepping from the steady start at this throttle, and its refs."""
-    from fmpy.fmi2 import FMU2Slave
+def _instantiated(path, folder, name):
+    """Return an FMU2Slave instantiated with logging on, and its value references."""
     md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier='drivetrain_sim',
                     instanceName=name)
     fmu.instantiate(loggingOn=True)
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def _started(path, folder, name, throttle):
+    """Return an FMU2Slave stepping from the steady start at this throttle, and its refs."""
+    fmu, vr = _instantiated(path, folder, name)
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     fmu.setReal([vr['engine.throttle']], [throttle])    # simulate twists by its first input
@@ -209,10 +212,9 @@ def _started(path, folder, name, throttle):
 
 def test_the_swing_is_in_the_fmu_state_rollback_and_reset(pendulum_fmu, tmp_path):
     folder = fmpy.extract(pendulum_fmu.path, unzipdir=str(tmp_path / 'x'))
-    fmu, vr = _slave(pendulum_fmu.path, folder, 'a')
+    fmu, vr = _started(pendulum_fmu.path, folder, 'a', 0.8)
     at_start = _swing(fmu, vr)
     assert at_start[:2] == [0.0, 0.0]                 # the steady start: at rest
-    fmu.setReal([vr['engine.throttle']], [0.8])
     fmu.doStep(0.0, 0.2)
     state = fmu.getFMUstate()
     fmu.doStep(0.2, 0.05)
@@ -222,35 +224,40 @@ def test_the_swing_is_in_the_fmu_state_rollback_and_reset(pendulum_fmu, tmp_path
     fmu.doStep(0.2, 0.05)
     assert _swing(fmu, vr) == first
     fmu.freeFMUstate(state)
-    fmu.reset()
+    fmu.reset()                                        # every variable to its start
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
+    assert fmu.getReal([vr['engine.throttle']]) == [0.0]
+    fmu.setReal([vr['engine.throttle']], [0.8])
     fmu.exitInitializationMode()
     assert _swing(fmu, vr) == at_start
     fmu.terminate()
 
 
 def test_two_instances_swing_on_their_own(pendulum_fmu, tmp_path):
+    """Interleaved in one process (the library loaded once), each gives what it gives alone."""
     folder = fmpy.extract(pendulum_fmu.path, unzipdir=str(tmp_path / 'x'))
-    a, vr = _slave(pendulum_fmu.path, folder, 'a')
-    b, _ = _slave(pendulum_fmu.path, folder, 'b')
-    a.setReal([vr['engine.throttle']], [0.8])
-    b.setReal([vr['engine.throttle']], [0.3])
-    b.setReal([vr['pendulum.damping']], [0.02])         # a tuned row of its own
+    runs = (('a', 0.8, 0.002), ('b', 0.3, 0.02))          # b: a tuned row of its own
+
+    def started(name, throttle, damping):
+        fmu, vr = _started(pendulum_fmu.path, folder, name, throttle)
+        fmu.setReal([vr['pendulum.damping']], [damping])
+        return fmu, vr
+
+    together = [started(*run) for run in runs]
     for k in range(300):
-        a.doStep(k * PERIOD, PERIOD)
-        b.doStep(k * PERIOD, PERIOD)
-    both = _swing(a, vr), _swing(b, vr)
+        for fmu, _ in together:
+            fmu.doStep(k * PERIOD, PERIOD)
+    both = [_swing(fmu, vr) for fmu, vr in together]
     alone = []
-    for throttle, damping in ((0.8, 0.002), (0.3, 0.02)):
-        c, _ = _slave(pendulum_fmu.path, folder, 'c')
-        c.setReal([vr['engine.throttle'], vr['pendulum.damping']], [throttle, damping])
+    for run in runs:
+        fmu, vr = started(*run)
         for k in range(300):
-            c.doStep(k * PERIOD, PERIOD)
-        alone.append(_swing(c, vr))
-        c.terminate()
-    assert both[0] == alone[0] and both[1] == alone[1] and both[0] != both[1]
-    for fmu in (a, b):
+            fmu.doStep(k * PERIOD, PERIOD)
+        alone.append(_swing(fmu, vr))
+        fmu.terminate()
+    assert both == alone and both[0] != both[1]
+    for fmu, _ in together:
         fmu.terminate()
 
 
@@ -258,8 +265,7 @@ def test_a_step_whose_swing_goes_non_finite_is_refused_and_rolled_back(
         pendulum_fmu, tmp_path, capfd):
     """Stops far too stiff for the step: the swing's RK4 blows up; the FMU keeps its state."""
     folder = fmpy.extract(pendulum_fmu.path, unzipdir=str(tmp_path / 'x'))
-    fmu, vr = _slave(pendulum_fmu.path, folder, 'stiff')
-    fmu.setReal([vr['engine.throttle']], [0.8])
+    fmu, vr = _started(pendulum_fmu.path, folder, 'stiff', 0.8)
     fmu.doStep(0.0, 0.1)
     before = _swing(fmu, vr)
     names = ['pendulum.mass', 'pendulum.length', 'pendulum.travel', 'pendulum.stop_stiffness']
@@ -318,11 +324,7 @@ def test_tuning_the_pendulum_mid_run_does_what_simulates_live_change_does(pendul
 def test_a_pendulum_quantity_out_of_its_range_is_refused_in_a_log_line(pendulum_fmu, tmp_path,
                                                                        capfd):
     folder = fmpy.extract(pendulum_fmu.path, unzipdir=str(tmp_path / 'x'))
-    md = read_model_description(pendulum_fmu.path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    from fmpy.fmi2 import FMU2Slave
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier='drivetrain_sim')
-    fmu.instantiate(loggingOn=True)
+    fmu, vr = _instantiated(pendulum_fmu.path, folder, 'ranges')
     with pytest.raises(FMICallException):
         fmu.setReal([vr['pendulum.travel']], [5.0])
     with pytest.raises(FMICallException):
