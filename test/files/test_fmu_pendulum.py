@@ -145,6 +145,23 @@ def test_simulate_fmu_equals_simulate_to_the_starts_rounding(pendulum_fmu, scena
     assert np.max(np.abs(outputs.swing('pendulum'))) > 0.1       # it did swing
 
 
+def from_the_fmus_start(config, model, inputs):
+    """Return ChainSimulator.drive's outputs (the compiled kernel) from the FMU's start."""
+    from drivetrain_sim.core.chain_runtime import ChainRuntime
+    from drivetrain_sim.core.loads import ThrottleTorque
+    from drivetrain_sim.core.runtime import steps_per_cycle
+    runtime = ChainRuntime(config.description, config.values)
+    sim, engine_map = runtime.chain, runtime.components.engine_map
+    sim.set_engine(ThrottleTorque(float(inputs[0]), engine_map))
+    speed = runtime.values['initial.speed']
+    start = sim.engine.torque(speed) * model.per_torque + speed * model.per_speed
+    sim.set_state(start[:-2], crank_angle=0.0)          # the FMU's steady_start()
+    outputs, done = sim.drive(steps_per_cycle(runtime.values), inputs, np.zeros(len(inputs)),
+                              engine_map)
+    assert done == len(inputs) and sim.compiled
+    return outputs
+
+
 #: Outputs the FMU sums in another order than simulate's numpy (of their peak): the
 #: engine torque's orders (measured 8.8e-14) and P, whose host acceleration is A·x + B·u
 #: (matmul) and whose swing's sine is np.sin (measured 1.1e-13).
@@ -155,20 +172,8 @@ ROUNDED = {'drivetrain.engine_torque': 1e-12, 'pendulum.torque': 1e-12}
 def test_from_the_fmus_own_start_the_kernels_pendulum_path_gives_its_numbers_to_the_bit(
         pendulum_fmu, scenario):
     """The tolerance above is the start's alone: the step is advance_pendulum_chain's."""
-    from drivetrain_sim.core.chain_runtime import ChainRuntime
-    from drivetrain_sim.core.loads import ThrottleTorque
-    from drivetrain_sim.core.runtime import steps_per_cycle
     _, reference, inputs = simulated(scenario)
-    config = read_config(None, ASSIGNMENTS)
-    runtime = ChainRuntime(config.description, config.values)
-    sim, engine_map = runtime.chain, runtime.components.engine_map
-    sim.set_engine(ThrottleTorque(float(inputs[0]), engine_map))
-    speed, model = runtime.values['initial.speed'], pendulum_fmu.model
-    start = sim.engine.torque(speed) * model.per_torque + speed * model.per_speed
-    sim.set_state(start[:-2], crank_angle=0.0)          # the FMU's steady_start()
-    outputs, done = sim.drive(steps_per_cycle(runtime.values), inputs, np.zeros(len(inputs)),
-                              engine_map)
-    assert done == len(inputs) and sim.compiled
+    outputs = from_the_fmus_start(read_config(None, ASSIGNMENTS), pendulum_fmu.model, inputs)
     result = under_fmpy(pendulum_fmu.path, inputs)
     differences = worst(result, outputs)
     for name, difference in differences.items():
@@ -348,3 +353,34 @@ def test_setting_a_full_load_point_to_its_value_changes_nothing(pendulum_fmu, tm
         runs.append(_swing(fmu, vr) + fmu.getReal([vr['engine.speed']]))
         fmu.terminate()
     assert runs[0] == runs[1]
+
+
+def test_two_pendulums_each_their_own_row_outputs_and_tuning(tmp_path):
+    """A second pendulum (order 4, on the engine), tuned at the start: the kernel's, bitwise."""
+    import pathlib
+    import yaml
+    text = yaml.safe_load(pathlib.Path(CAR).read_text(encoding='utf-8'))
+    text['absorbers'].append({'name': 'second', 'kind': 'pendulum_absorber', 'on': 'engine',
+                              'order': 4.0, 'mass': 0.3, 'length': 0.005, 'damping': 0.001})
+    car = tmp_path / 'two.yaml'
+    car.write_text(yaml.safe_dump(text))
+    config = read_config(None, [f'model.file={car}'])
+    built = F.build(str(tmp_path / 'two.fmu'), config.values, config.description)
+    assert built.model.pendulum_names == ('pendulum', 'second')
+    tuned = {'second.order': 4.1, 'second.damping': 0.004, 'pendulum.length': 0.019}
+    inputs, model = np.full(2000, 0.7), built.model
+    outputs = from_the_fmus_start(
+        read_config(None, [f'model.file={car}'] + [f'{k}={v}' for k, v in tuned.items()]),
+        model, inputs)
+    names = [f'{p}.{q}' for p in model.pendulum_names for q in ('swing', 'swing_speed')]
+    table = np.array([(PERIOD * k, v, 0.0, False) for k, v in enumerate(inputs)],
+                     dtype=[('time', float), ('engine.throttle', float),
+                            ('engine.torque', float), ('engine.use_torque', bool)])
+    result = simulate_fmu(built.path, stop_time=2.0, output_interval=PERIOD, input=table,
+                          start_values=tuned, output=names + ['second.torque'])
+    for j, name in enumerate(model.pendulum_names):
+        assert np.array_equal(result[f'{name}.swing'][1:], outputs.swings[:, j]), name
+        assert np.array_equal(result[f'{name}.swing_speed'][1:], outputs.swing_speeds[:, j])
+    column = outputs.pendulum_torque('second')
+    assert np.max(np.abs(result['second.torque'][1:] - column)) <= 1e-12 * np.abs(column).max()
+    assert np.abs(outputs.swing('second')).max() > 1e-3          # the second one swings too
