@@ -97,7 +97,7 @@ KERNEL_MUTANTS = [
 #: Hand-listed mutants of one element's sign, by group: (tests, [(name, file, text, new)]).
 #: Each text occurs once in its file; a mutant of a .c file is compiled before its tests.
 HAND_MUTANTS = {
-    # The pendulum absorbers' reaction on their hosts in pendulum_chain_step.
+    # The pendulum absorbers' reaction on their hosts in pendulum_chain_step (and pd_reactions).
     'pendulum-kernel': (['test/core/test_pendulum_kernel.py', 'test/core/test_pendulum.py'], [
         ('pendulum reaction subtracted from the new state', KERNEL,
          'sum[r] += pw[r] * p[j][0] + pw[n2 + r] * p[j][1];',
