@@ -17,8 +17,8 @@ built here, then in the same run:
 
 Before it measures, it checks that the FMU's shaft torque equals simulate's
 bit for bit. Then the pendulum car (config/drivetrain_rwd_pendulum.yaml): its
-FMU's swing through the tip-in held to simulate's (docs/fmu.md: 2e-9 of the
-peak, the steady start's rounding), and one doStep of 1 ms of it from C (a
+FMU's swing through the tip-in checked equal to simulate's bit for bit
+(docs/fmu.md), and one doStep of 1 ms of it from C (a
 figure, no goal). Goals: the FMU under fmpy at least real time (a simulated second
 per wall second at a 1-ms step), and one doStep of 1 ms from C under 50 µs
 (a twentieth of a 1-kHz rig's period).
@@ -46,8 +46,8 @@ CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config'
 RUNUP = os.path.join(CONFIG, 'scenario_runup_paper.yaml')
 TIPIN = os.path.join(CONFIG, 'scenario_tipin.yaml')
 PENDULUM_CAR = os.path.join(CONFIG, 'drivetrain_rwd_pendulum.yaml')
-#: The pendulum car's FMU against simulate, of the swing's peak (test_fmu_pendulum's bound).
-PENDULUM_AGREEMENT = 2e-9
+#: The pendulum car's FMU against simulate, of the swing's peak: the same floats.
+PENDULUM_AGREEMENT = 0.0
 GOAL_REAL_TIME = 1.0       # simulated s per wall s of the FMU under fmpy
 GOAL_DO_STEP_US = 50.0     # one doStep of 1 ms, called from C
 
@@ -228,7 +228,7 @@ def main(argv=None):
         pendulum, swing_worst, swing_ticks = pendulum_check(work, min(args.duration, 10.0))
         if not swing_worst <= PENDULUM_AGREEMENT:
             sys.exit(f"the pendulum car's FMU departs from simulate by {swing_worst:g} of the "
-                     f'peak swing (more than {PENDULUM_AGREEMENT:g}): nothing more measured')
+                     f'peak swing (it should be bit for bit): nothing more measured')
         pendulum_folder = fmpy.extract(pendulum.path, unzipdir=os.path.join(work, 'p'))
         pendulum_us = min(do_step_c(pendulum.path, pendulum_folder, work, args.steps,
                                     'pendulum.swing') for _ in range(args.repeat))

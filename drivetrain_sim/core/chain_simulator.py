@@ -155,25 +155,47 @@ class ChainSimulator:
 
         The springs carry the mean torque (Mg at the engine, the torque that
         balances it at the load, the load inertia's angle 0), as the paper's
-        start does for its chain; the crank angle is 0.
+        start does for its chain; the crank angle is 0. The state is
+        Mg·(per N·m) + speed·(per rad/s) of start_directions(), the sum an
+        FMU of the chain computes in C: the two starts are the same floats.
         """
         check_finite('speed', speed)
-        a = self.assembly
         mg = self.engine.torque(speed) if mean_torque is None else mean_torque
+        per_torque, per_speed = self.start_directions()
+        x = mg * per_torque + speed * per_speed
+        self.z[:-2] = x
+        ce, fe = self.engine_at
+        self.crank_offset = -fe * x[2 * ce]
+        self.w[:] = 0.0
+        self._set_time(0.0)
+        self._refresh()
+
+    def start_directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return the steady start's state x (2n,) per N·m of Mg and per rad/s (linear in both).
+
+        Per N·m: the twists of K·q = Mg at the engine and the balancing
+        torque at the load (least squares: K is singular by the rigid
+        mode), the load inertia's angle 0, at rest. Per rad/s: the rigid
+        mode, untwisted, scaled to 1 rad/s at the engine.
+        """
+        a = self.assembly
+        cached = getattr(self, '_start_directions', None)
+        if cached is not None and cached[0] is a:
+            return cached[1]
         rigid = _rigid_mode(a)
         n = a.size
         (ce, fe), (cl, fl) = self.engine_at, self.load_at
         te, tl = np.zeros(n), np.zeros(n)
         te[ce], tl[cl] = fe, fl
-        force = te * mg - tl * (mg * (rigid @ te) / (rigid @ tl))
+        force = te - tl * ((rigid @ te) / (rigid @ tl))
         q = np.linalg.lstsq(a.stiffness, force, rcond=None)[0]
         q = q - rigid * (q[cl] / rigid[cl])
-        self.z[:2 * n:2] = q
-        self.z[1:2 * n:2] = rigid * (speed / (fe * rigid[ce]))
-        self.crank_offset = -fe * q[ce]
-        self.w[:] = 0.0
-        self._set_time(0.0)
-        self._refresh()
+        per_torque, per_speed = np.zeros(2 * n), np.zeros(2 * n)
+        per_torque[0::2] = q
+        per_speed[1::2] = rigid * (1.0 / (fe * rigid[ce]))
+        self._start_directions = (a, (per_torque, per_speed))
+        return per_torque, per_speed
 
     def set_state(self, x: ArrayLike, crank_angle: float = 0.0, time: float = 0.0,
                   pendulums: ArrayLike | None = None) -> None:

@@ -390,15 +390,8 @@ def refuse_nonlinear(description) -> None:
 
 
 def _chain_directions(sim):
-    """Return the chain's steady start per N·m of Mg and per rad/s (linear in both)."""
-    from ..core.chain_simulator import ChainSimulator
-    from ..core.loads import ConstantTorque
-    probe = ChainSimulator(sim.assembly, step=sim.h, load=ConstantTorque(0.0), compiled=False)
-    probe.steady_start(0.0, mean_torque=1.0)
-    per_torque = probe.z.copy()
-    probe.steady_start(1.0, mean_torque=0.0)
-    per_speed = probe.z.copy()
-    per_torque[-2:] = per_speed[-2:] = 0.0
+    """Return the chain's steady start per N·m of Mg and per rad/s, with Mg and Tload 0."""
+    per_torque, per_speed = (np.append(d, [0.0, 0.0]) for d in sim.start_directions())
     return per_torque, per_speed
 
 

@@ -247,8 +247,8 @@ def test_a_baked_parameter_is_refused_with_how_to_rebuild_and_a_tunable_one_acts
     fmu.terminate()
 
 
-def test_a_described_drivetrain_matches_simulate_to_rounding(tmp_path):
-    """The RWD car through the tip-in: the chain kernel, the start from its directions."""
+def test_a_described_drivetrain_matches_simulate_bit_for_bit(tmp_path):
+    """The RWD car through the tip-in: the chain kernel from the same start's floats."""
     from drivetrain_sim.files.scenario import load
     from drivetrain_sim.ros.simulate_chain import drive as chain_drive
     scenario = load(TIPIN)
@@ -265,11 +265,8 @@ def test_a_described_drivetrain_matches_simulate_to_rounding(tmp_path):
                           output_interval=period, input=table, output=names)
     expected = [outputs.torque('propshaft'), outputs.speed('engine'), outputs.angle('vehicle')]
     for name, column in zip(names, expected):
-        got = result[name][1:]
-        scale = np.abs(column).max()
-        # The start's rounding (mg·direction against a least-squares solve) carried
-        # through 10 s: the kernel's own floor between its two paths is 1e-12 of scale.
-        assert np.max(np.abs(got - column)) <= 1e-9 * scale, name
+        # Both start at Mg·(per N·m) + ω·(per rad/s) of ChainSimulator.start_directions.
+        assert np.array_equal(result[name][1:], column), name
 
 
 def test_no_compiler_is_one_line(tmp_path):

@@ -5,14 +5,11 @@ config/drivetrain_rwd_pendulum.yaml (the RWD car, 1 kg of pendulums on its
 flywheel tuned to order 2) built by `drivetrain-sim fmu` steps the kernel's
 own pendulum path (pendulum_chain_run, what advance_pendulum_chain runs). Its
 outputs under fmpy's master are held to `drivetrain-sim simulate`'s
-(simulate_chain.drive) through the run-up and the tip-in, at stated
-tolerances: the step is the same kernel arithmetic (from the FMU's own start
-the kernel's pendulum path gives its numbers bit for bit, tested), but the
-FMU's steady start comes from the start's two directions where simulate
-solves a least squares problem (an ulp apart in four angles: docs/fmu.md),
-and the swing, a nearly undamped oscillator, carries that rounding in its
-phase. The swing states are
-part of the FMU state (rollback, reset, two instances, the non-finite step);
+(simulate_chain.drive) through the run-up and the tip-in: the same kernel
+arithmetic from the same start (Mg and ω times the start's two directions,
+ChainSimulator.start_directions, in both), so bit for bit but for the two
+outputs the FMU sums in another order than numpy (ROUNDED). The swing
+states are part of the FMU state (rollback, reset, two instances, the non-finite step);
 the pendulum's own quantities are tunable (its row of the kernel's pendulum
 buffer, not its weights), so tuning one is building with it, bit for bit.
 """
@@ -40,12 +37,6 @@ CAR = os.path.join(REPO, 'config', 'drivetrain_rwd_pendulum.yaml')
 RUNUP = os.path.join(REPO, 'config', 'scenario_runup_paper.yaml')
 TIPIN = os.path.join(REPO, 'config', 'scenario_tipin.yaml')
 ASSIGNMENTS = [f'model.file={CAR}']
-#: The chain's outputs, of their peak: the start's rounding carried by the run-up's
-#: resonance (measured 4.8e-10, the input shaft's torque after 20 s), as the RWD car's.
-CHAIN = 1e-9
-#: The pendulum's swing, its speed and its reaction P, of their peak: the same
-#: rounding in the phase of a nearly undamped swing (measured 7.4e-10, P in both runs).
-SWING = 2e-9
 PERIOD = 1e-3
 #: The FMU's outputs and simulate's column of each (ChainOutputs).
 OUTPUTS = {
@@ -130,38 +121,6 @@ def test_the_model_description_validates_and_carries_the_pendulum(pendulum_fmu):
     assert 'pendulum.damping' in pendulum_fmu.as_json()['tunable']
 
 
-@pytest.mark.parametrize('scenario', [RUNUP, TIPIN])
-def test_simulate_fmu_equals_simulate_to_the_starts_rounding(pendulum_fmu, scenario):
-    """The run-up (20 s) and the tip-in (10 s): the pendulum swings to its stops in both."""
-    _, outputs, inputs = simulated(scenario)
-    result = under_fmpy(pendulum_fmu.path, inputs)
-    assert np.allclose(result['time'][1:], outputs.time, rtol=0, atol=1e-9)
-    differences = worst(result, outputs)
-    for name, difference in differences.items():
-        bound = SWING if name.startswith('pendulum.') else CHAIN
-        assert difference <= bound, (name, difference)
-    # The engine speed of the first tick: the same kernel from one start, to the bit.
-    assert result['engine.speed'][1] == outputs.speed('engine')[0]
-    assert np.max(np.abs(outputs.swing('pendulum'))) > 0.1       # it did swing
-
-
-def from_the_fmus_start(config, model, inputs):
-    """Return ChainSimulator.drive's outputs (the compiled kernel) from the FMU's start."""
-    from drivetrain_sim.core.chain_runtime import ChainRuntime
-    from drivetrain_sim.core.loads import ThrottleTorque
-    from drivetrain_sim.core.runtime import steps_per_cycle
-    runtime = ChainRuntime(config.description, config.values)
-    sim, engine_map = runtime.chain, runtime.components.engine_map
-    sim.set_engine(ThrottleTorque(float(inputs[0]), engine_map))
-    speed = runtime.values['initial.speed']
-    start = sim.engine.torque(speed) * model.per_torque + speed * model.per_speed
-    sim.set_state(start[:-2], crank_angle=0.0)          # the FMU's steady_start()
-    outputs, done = sim.drive(steps_per_cycle(runtime.values), inputs, np.zeros(len(inputs)),
-                              engine_map)
-    assert done == len(inputs) and sim.compiled
-    return outputs
-
-
 #: Outputs the FMU sums in another order than simulate's numpy (of their peak): the
 #: engine torque's orders (measured 8.8e-14) and P, whose host acceleration is A·x + B·u
 #: (matmul) and whose swing's sine is np.sin (measured 1.1e-13).
@@ -169,17 +128,30 @@ ROUNDED = {'drivetrain.engine_torque': 1e-12, 'pendulum.torque': 1e-12}
 
 
 @pytest.mark.parametrize('scenario', [RUNUP, TIPIN])
-def test_from_the_fmus_own_start_the_kernels_pendulum_path_gives_its_numbers_to_the_bit(
-        pendulum_fmu, scenario):
-    """The tolerance above is the start's alone: the step is advance_pendulum_chain's."""
-    _, reference, inputs = simulated(scenario)
-    outputs = from_the_fmus_start(read_config(None, ASSIGNMENTS), pendulum_fmu.model, inputs)
+def test_simulate_fmu_equals_simulate_bit_for_bit(pendulum_fmu, scenario):
+    """The run-up (20 s) and the tip-in (10 s): the pendulum swings to its stops in both."""
+    _, outputs, inputs = simulated(scenario)
     result = under_fmpy(pendulum_fmu.path, inputs)
+    assert np.allclose(result['time'][1:], outputs.time, rtol=0, atol=1e-9)
     differences = worst(result, outputs)
     for name, difference in differences.items():
         assert difference <= ROUNDED.get(name, 0.0), (name, difference)
-    # simulate's own start is another by a rounding (the tolerance of the test above).
-    assert not np.array_equal(reference.swing('pendulum'), outputs.swing('pendulum'))
+    assert np.max(np.abs(outputs.swing('pendulum'))) > 0.1       # it did swing
+
+
+def kernel_drive(config, inputs):
+    """Return ChainSimulator.drive's outputs (the compiled kernel) from the steady start."""
+    from drivetrain_sim.core.chain_runtime import ChainRuntime
+    from drivetrain_sim.core.loads import ThrottleTorque
+    from drivetrain_sim.core.runtime import steps_per_cycle
+    runtime = ChainRuntime(config.description, config.values)
+    sim, engine_map = runtime.chain, runtime.components.engine_map
+    sim.set_engine(ThrottleTorque(float(inputs[0]), engine_map))
+    sim.steady_start(runtime.values['initial.speed'])
+    outputs, done = sim.drive(steps_per_cycle(runtime.values), inputs, np.zeros(len(inputs)),
+                              engine_map)
+    assert done == len(inputs) and sim.compiled
+    return outputs
 
 
 def test_fmi3_gives_fmi2s_numbers_bit_for_bit(pendulum_fmu, pendulum_fmu3):
@@ -322,7 +294,7 @@ def test_tuning_the_pendulum_mid_run_does_what_simulates_live_change_does(pendul
     fmu.terminate()
     swing, column = np.array(swing), expected.swing('pendulum')
     peak = np.abs(column).max()
-    assert np.max(np.abs(swing - column)) <= SWING * peak
+    assert np.array_equal(swing, column)
     assert np.max(np.abs(swing[1000:] - unchanged.swing('pendulum')[1000:])) > 1e-3 * peak
 
 
@@ -369,9 +341,9 @@ def test_two_pendulums_each_their_own_row_outputs_and_tuning(tmp_path):
     assert built.model.pendulum_names == ('pendulum', 'second')
     tuned = {'second.order': 4.1, 'second.damping': 0.004, 'pendulum.length': 0.019}
     inputs, model = np.full(2000, 0.7), built.model
-    outputs = from_the_fmus_start(
+    outputs = kernel_drive(
         read_config(None, [f'model.file={car}'] + [f'{k}={v}' for k, v in tuned.items()]),
-        model, inputs)
+        inputs)
     names = [f'{p}.{q}' for p in model.pendulum_names for q in ('swing', 'swing_speed')]
     table = np.array([(PERIOD * k, v, 0.0, False) for k, v in enumerate(inputs)],
                      dtype=[('time', float), ('engine.throttle', float),
