@@ -628,11 +628,16 @@ def test_non_finite_state_is_reset_never_published_and_reported():
                    'the car accelerating above 70 rad/s')
         with h.node.lock:
             h.node.runtime.sim.z[1] = math.nan
+            injected = len(h.joints)
         h.wait_for(lambda: h.stop_event.is_set()
                    or (h.diagnostic('drivetrain_sim: simulation') or (0,))[0] == ERROR,
                    5.0, 'simulation ERROR in /diagnostics')
         assert not h.stop_event.is_set(), 'the simulation loop died (its FATAL log says why)'
         level, message, values = h.diagnostic('drivetrain_sim: simulation')
+        # The joint stream may trail /diagnostics (a loaded machine): wait for the first
+        # cycle after the reset (back near 60 rad/s, where the car ran above 70 before).
+        h.wait_for(lambda: any(m.velocity[1] < 65.0 for m in list(h.joints)[injected:]), 20.0,
+                   'a joint_states message after the reset')
         joints = list(h.joints)
     finally:
         h.close()
