@@ -40,6 +40,20 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 PYTEST = [sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider', '-m', 'not ros']
 
+#: The pendulum's tests but its three run-ups of the small swing (7 s of the file's 20 s;
+#: the linearized swing and the free rotor check the same order, in closed form).
+_PENDULUM_TESTS = ['test/core/test_pendulum_kernel.py'] + [
+    f'test/core/test_pendulum.py::{name}' for name in (
+        'test_the_run_up_agrees_with_dop853_of_the_full_equations',
+        'test_the_references_energy_balance_closes',
+        'test_the_steppers_energy_balance_from_its_outputs',
+        'test_the_stops_hold_the_swing',
+        'test_a_bad_pendulum_is_one_line',
+        'test_the_linearized_swing_is_at_the_order_sqrt_r_over_l_to_1e_6',
+        'test_a_pendulum_on_a_free_rotor_has_the_closed_form_frequency',
+        'test_the_campbell_diagram_of_the_pendulum_car_has_its_order_line',
+        'test_a_pendulum_at_its_stops_is_reported_once_with_its_numbers')]
+
 #: Each mutated module and the fast tests that must catch a change of it.
 MODULES = {
     'drivetrain_sim/core/model.py': ['test/core/test_model.py', 'test/core/test_outputs.py',
@@ -61,6 +75,42 @@ MODULES = {
     'drivetrain_sim/files/cdr_encode.py': ['test/files/test_output_encoding.py'],
     'drivetrain_sim/files/output_encoding.py': ['test/files/test_output_encoding.py'],
     'drivetrain_sim/sweep/table.py': ['test/sweep/test_sweep_table.py'],
+    # The described drivetrains: the element library, the chain and pendulum steps (the
+    # Python references the kernel is held to), the hybrid modes, the driver's inputs and
+    # the plausibility verdicts. A test id (file::name) keeps a slow file's list short.
+    'drivetrain_sim/core/elements/assembly.py': ['test/core/test_chain.py',
+                                                 'test/files/test_description.py'],
+    'drivetrain_sim/core/elements/excitation.py': ['test/core/test_chain_kernel.py',
+                                                   'test/core/test_chain.py',
+                                                   'test/files/test_description.py'],
+    'drivetrain_sim/core/elements/pendulum.py': _PENDULUM_TESTS,
+    'drivetrain_sim/core/elements/clutch.py': ['test/core/test_clutch_torque_sign.py',
+                                               'test/core/test_hybrid.py',
+                                               'test/core/test_hybrid_kernel.py',
+                                               'test/files/test_description_switching.py'],
+    'drivetrain_sim/core/elements/elasto_backlash.py': [
+        'test/core/test_hybrid.py', 'test/core/test_hybrid_kernel.py',
+        'test/files/test_description_switching.py'],
+    'drivetrain_sim/core/elements/gearbox.py': ['test/core/test_hybrid.py',
+                                                'test/core/test_hybrid_schedule.py',
+                                                'test/files/test_description_switching.py'],
+    'drivetrain_sim/core/chain_step.py': ['test/core/test_chain_kernel.py',
+                                          'test/core/test_chain.py'],
+    'drivetrain_sim/core/pendulum_step.py': _PENDULUM_TESTS,
+    'drivetrain_sim/core/chain_simulator.py': ['test/core/test_chain.py',
+                                               'test/core/test_chain_kernel.py',
+                                               'test/core/test_chain_runtime.py'],
+    'drivetrain_sim/core/hybrid_modes.py': ['test/core/test_hybrid.py',
+                                            'test/core/test_hybrid_kernel.py',
+                                            'test/core/test_hybrid_pendulum.py'],
+    'drivetrain_sim/core/driver_inputs.py': [
+        'test/core/test_hybrid.py::test_the_driver_s_clutch_and_gear_through_the_chain_runtime'],
+    'drivetrain_sim/core/plausibility.py': [
+        'test/core/test_plausibility_messages.py',
+        'test/core/test_hybrid.py::'
+        'test_a_clutch_past_its_slip_energy_limit_is_reported_once_with_its_numbers',
+        'test/core/test_pendulum.py::'
+        'test_a_pendulum_at_its_stops_is_reported_once_with_its_numbers'],
 }
 
 KERNEL = 'drivetrain_sim/core/_kernel.c'

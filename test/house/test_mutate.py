@@ -25,11 +25,16 @@ def load_tool():
 
 
 def test_the_mutated_modules_their_tests_and_the_kernel_mutants_exist():
-    """Every listed module and test file exists; each kernel mutant's text is once in it."""
+    """Every listed module and test exists; each kernel mutant's text is once in it."""
     tool = load_tool()
     for module, tests in tool.MODULES.items():
         assert (REPO / module).is_file(), module
-        assert tests and all((REPO / t).is_file() for t in tests), (module, tests)
+        assert tests, module
+        for test in tests:
+            # A file, or a test id (file::name) whose function is in that file.
+            file, _, name = test.partition('::')
+            assert (REPO / file).is_file(), (module, test)
+            assert not name or f'def {name}(' in (REPO / file).read_text(), (module, test)
     source = (REPO / tool.KERNEL).read_text()
     for name, old, new in tool.KERNEL_MUTANTS:
         assert source.count(old) == 1 and old != new, name
