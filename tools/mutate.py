@@ -104,9 +104,10 @@ MODULES = {
                                             'test/core/test_hybrid_kernel.py',
                                             'test/core/test_hybrid_pendulum.py'],
     'drivetrain_sim/core/driver_inputs.py': [
+        'test/core/test_driver_inputs.py',
         'test/core/test_hybrid.py::test_the_driver_s_clutch_and_gear_through_the_chain_runtime'],
     'drivetrain_sim/core/plausibility.py': [
-        'test/core/test_plausibility_messages.py',
+        'test/core/test_plausibility_verdicts.py', 'test/core/test_plausibility_messages.py',
         'test/core/test_hybrid.py::'
         'test_a_clutch_past_its_slip_energy_limit_is_reported_once_with_its_numbers',
         'test/core/test_pendulum.py::'
