@@ -42,7 +42,7 @@ PYTEST = [sys.executable, '-m', 'pytest', '-x', '-q', '-p', 'no:cacheprovider', 
 
 #: The pendulum's tests but its three run-ups of the small swing (7 s of the file's 20 s;
 #: the linearized swing and the free rotor check the same order, in closed form).
-_PENDULUM_TESTS = ['test/core/test_pendulum_kernel.py'] + [
+_PENDULUM_TESTS = ['test/core/test_pendulum_by_hand.py', 'test/core/test_pendulum_kernel.py'] + [
     f'test/core/test_pendulum.py::{name}' for name in (
         'test_the_run_up_agrees_with_dop853_of_the_full_equations',
         'test_the_references_energy_balance_closes',
@@ -78,7 +78,8 @@ MODULES = {
     # The described drivetrains: the element library, the chain and pendulum steps (the
     # Python references the kernel is held to), the hybrid modes, the driver's inputs and
     # the plausibility verdicts. A test id (file::name) keeps a slow file's list short.
-    'drivetrain_sim/core/elements/assembly.py': ['test/core/test_chain.py',
+    'drivetrain_sim/core/elements/assembly.py': ['test/core/test_assembly_by_hand.py',
+                                                 'test/core/test_chain.py',
                                                  'test/files/test_description.py'],
     'drivetrain_sim/core/elements/excitation.py': ['test/core/test_chain_kernel.py',
                                                    'test/core/test_chain.py',
