@@ -53,8 +53,7 @@ def _newton_of_the_load(d, load_torque, x):
     start = sim.outputs()
     run = sim.run(2)
     speed = np.concatenate([start.speeds[None, a.load], run.speeds[:, a.load]])
-    inertia = dict(d.inertias[i].inertias()[0] for i in range(len(d.inertias)))[
-        a.names[a.load]]
+    inertia = {e.name: e.inertia for e in d.inertias}[a.names[a.load]]
     torque_in = run.torques[0] @ a.load_springs()
     return inertia * (speed[2] - speed[0]) / (2.0 * h), torque_in - run.load_torque[0]
 
