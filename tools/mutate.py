@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """
-Mutation testing of the core, the encoders, the sweep's table and the C kernel (`make mutate`).
+Mutation testing: core, described drivetrains, encoders, sweep table, C kernel (`make mutate`).
 
 Usage (from the checkout, with the venv's Python)::
 
