@@ -79,6 +79,7 @@ MODULES = {
     # Python references the kernel is held to), the hybrid modes, the driver's inputs and
     # the plausibility verdicts. A test id (file::name) keeps a slow file's list short.
     'drivetrain_sim/core/elements/assembly.py': ['test/core/test_assembly_by_hand.py',
+                                                 'test/core/test_pendulum_steps_by_hand.py',
                                                  'test/core/test_chain.py',
                                                  'test/files/test_description.py'],
     'drivetrain_sim/core/elements/excitation.py': ['test/core/test_element_checks.py',
@@ -89,6 +90,7 @@ MODULES = {
     'drivetrain_sim/core/elements/pendulum.py': _PENDULUM_TESTS,
     'drivetrain_sim/core/elements/clutch.py': ['test/core/test_element_checks.py',
                                                'test/core/test_clutch_torque_sign.py',
+                                               'test/core/test_clutch_backward_slip.py',
                                                'test/core/test_hybrid.py',
                                                'test/core/test_hybrid_kernel.py',
                                                'test/files/test_description_switching.py'],
@@ -109,7 +111,9 @@ MODULES = {
                                                'test/core/test_chain.py',
                                                'test/core/test_chain_kernel.py',
                                                'test/core/test_chain_runtime.py'],
-    'drivetrain_sim/core/hybrid_modes.py': ['test/core/test_hybrid.py',
+    'drivetrain_sim/core/hybrid_modes.py': ['test/core/test_clutch_backward_slip.py',
+                                            'test/core/test_hybrid_lock.py',
+                                            'test/core/test_hybrid.py',
                                             'test/core/test_hybrid_kernel.py',
                                             'test/core/test_hybrid_pendulum.py'],
     'drivetrain_sim/core/driver_inputs.py': [

@@ -2,7 +2,8 @@
 The assembly's gear loops and its torque into the load (elements.assembly), by hand.
 
 - Gears around a loop: accepted when the ratios multiply up (2·3 = 6),
-  refused in one line when they do not (2·3 ≠ 5).
+  refused in one line when they do not (2·3 ≠ 5), nor by 1e-9 between factors
+  of 1e-3; a gear written from the later inertia to the earlier.
 - Assembly.load_springs (the torque into the load inertia, the node's shaft
   torque of a described chain) against Newton's law of the load inertia,
   J·ω' = torque in − Tload, its ω' a central difference of a Python run: the
@@ -85,3 +86,30 @@ def test_a_load_inertia_driving_a_geared_spring_feels_it_through_the_ratio():
     x = np.array([0.03, 50.0, 0.0, 48.0, -0.04, 30.0])
     measured, balance = _newton_of_the_load(d, 20.0, x)
     assert measured == pytest.approx(balance, abs=1e-5 * 100.0)
+
+
+def test_a_gear_written_from_the_later_inertia_is_the_same_constraint():
+    """Gear (b, a) of ratio 2: φb = 2·φa; a stays the coordinate, J = Ja + 4·Jb."""
+    d = Description(
+        inertias=(Inertia('a', 1.0), Inertia('b', 0.5), Inertia('c', 2.0)),
+        couplings=(IdealGear('ba', between=('b', 'a'), ratio=2.0),
+                   SpringDamper('shaft', between=('b', 'c'), stiffness=100.0)))
+    a = assemble(d)
+    assert a.coordinates == ('a', 'c')
+    assert a.transform[1, 0] == 2.0
+    assert a.mass[0, 0] == 1.0 + 4.0 * 0.5
+
+
+def test_a_loop_of_large_ratios_off_by_1e_9_is_refused():
+    """Both 1000 times slower than a, then b to c: the check is relative to their factors."""
+    def loop(ratio):
+        return Description(
+            inertias=(Inertia('a', 1.0), Inertia('b', 1.0), Inertia('c', 1.0),
+                      Inertia('d', 1.0)),
+            couplings=(IdealGear('ab', between=('a', 'b'), ratio=1000.0),
+                       IdealGear('ac', between=('a', 'c'), ratio=1000.0),
+                       IdealGear('bc', between=('b', 'c'), ratio=ratio),
+                       SpringDamper('shaft', between=('c', 'd'), stiffness=1.0)))
+    assert assemble(loop(1.0)).coordinates == ('a', 'd')
+    with pytest.raises(ParameterError, match='ratios around the loop disagree'):
+        assemble(loop(1.0 + 1e-9))

@@ -8,6 +8,9 @@ A described chain's published engine torque and pendulum torque, by hand.
   torque, and of the pendulum's host, J·θ'' = τ_in − τ_out + P: θ'' a
   five-point difference of the published speeds at a step of 1e-5 s
   (its error h⁴·θ⁽⁵⁾/30, below 1e-7 of the torques here).
+- An order's speed table read at the engine's speed, and the Python step's Mg
+  of the engine map at the speed it ends on, by hand; the time, n·h from the
+  start or from the state's own time.
 """
 
 import math
@@ -16,7 +19,12 @@ import numpy as np
 import pytest
 
 from drivetrain_sim.core.chain_simulator import ChainSimulator
-from drivetrain_sim.core.loads import RoadLoad
+from drivetrain_sim.core.elements.assembly import Description
+from drivetrain_sim.core.elements.excitation import Order
+from drivetrain_sim.core.elements.gear import IdealGear
+from drivetrain_sim.core.elements.inertia import Inertia
+from drivetrain_sim.core.elements.spring_damper import SpringDamper
+from drivetrain_sim.core.loads import EngineMap, RoadLoad, ThrottleTorque
 from drivetrain_sim.files import description
 
 H = 1e-5
@@ -84,3 +92,67 @@ def test_the_pendulum_torque_is_what_its_host_feels():
     assert abs(p) > 50.0
     assert 0.10 * acc == pytest.approx(run.torques[1, into] - run.torques[1, out] + p,
                                        abs=1e-7 * abs(p))
+
+
+def test_an_order_s_speed_table_scales_its_torque_by_hand():
+    """Amplitude 100 N·m scaled 0 → 3 over 100 … 200 rad/s, read at the engine's speed."""
+    d = Description(
+        inertias=(Inertia('engine', 0.1), Inertia('vehicle', 2.0)),
+        couplings=(SpringDamper('shaft', between=('engine', 'vehicle'), stiffness=5000.0,
+                                damping=1.0),),
+        orders=(Order('order_2', order=2.0, amplitude=100.0, speeds=(0.0, 100.0, 200.0),
+                      scale=(0.0, 0.0, 3.0)),))
+    sim = ChainSimulator(d, step=5e-4)
+    sim.set_mean_torque(50.0)
+    sim.steady_start(150.0)
+    start = sim.outputs().angles[0]
+    run = sim.run(200, every=10)
+    angle, speed = run.angles[:, 0], run.speeds[:, 0]
+    scale = np.where(speed <= 100.0, 0.0, 3.0 * (speed - 100.0) / 100.0)
+    expected = 50.0 + 100.0 * scale * np.cos(2.0 * (angle - start))
+    assert np.min(scale) > 0.5
+    assert np.allclose(run.engine_torque, expected, rtol=0.0, atol=1e-12 * 300.0)
+
+
+def test_the_python_step_keeps_mg_of_the_map_at_its_new_speed():
+    """Half throttle at 1000 … 1600 rpm of the default map (150 → 172 N·m): Mg by hand."""
+    d = Description(
+        inertias=(Inertia('engine', 0.2), Inertia('vehicle', 3.0)),
+        couplings=(SpringDamper('shaft', between=('engine', 'vehicle'), stiffness=4000.0,
+                                damping=2.0),))
+    sim = ChainSimulator(d, step=5e-4, compiled=False)
+    sim.set_engine(ThrottleTorque(0.5, EngineMap()))
+    sim.steady_start(150.0)
+    for _ in range(3):
+        sim.advance(7)
+        out = sim.outputs()
+        rpm = out.speeds[0] * 60.0 / (2.0 * math.pi)
+        assert 1000.0 < rpm < 1600.0
+        full = 150.0 + (172.0 - 150.0) * (rpm - 1000.0) / 600.0
+        assert float(out.engine_torque) == pytest.approx(0.5 * full, rel=1e-13)
+
+
+def test_the_time_counts_the_python_steps_from_the_start_or_the_state_s_time():
+    """From a steady start: 0, then n·h; from set_state(time=2): 2 + n·h; in both paths."""
+    for compiled in (False, True):
+        sim = ChainSimulator(description.load('config/drivetrain_rwd.yaml'), step=H,
+                             compiled=compiled)
+        sim.set_state(sim.z[:-2], time=5.0)
+        sim.steady_start(100.0)
+        assert sim.time == 0.0 and sim.outputs().time == 0.0
+        assert float(sim.advance(3).time) == pytest.approx(3 * H, rel=1e-15)
+        sim.set_state(sim.z[:-2], time=2.0)
+        assert float(sim.advance(30).time) == pytest.approx(2.0 + 30 * H, rel=1e-15)
+
+
+def test_a_description_with_a_gear_for_a_shaft_is_refused_while_running():
+    """The same inertias, one coordinate fewer: set_description refuses it, state kept."""
+    d = Description(
+        inertias=(Inertia('engine', 0.2), Inertia('vehicle', 3.0)),
+        couplings=(SpringDamper('shaft', between=('engine', 'vehicle'), stiffness=4000.0),))
+    geared = Description(inertias=d.inertias,
+                         couplings=(IdealGear('shaft', between=('engine', 'vehicle')),))
+    sim = ChainSimulator(d)
+    with pytest.raises(ValueError, match='set_description: the elements must stay the same'):
+        sim.set_description(geared)
+    assert sim.assembly.description is d

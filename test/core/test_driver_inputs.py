@@ -44,6 +44,9 @@ def test_neutral_is_a_gear_and_every_change_wants_the_clutch_released():
         d.offer(GEAR, 0, 0.2, 0.2)
     d.offer(GEAR, 3, 0.3, 1.0)                           # no change: allowed engaged
     assert d.gear == 3 and d.refused == 1
-    with pytest.raises(ParameterError, match=r'driver/gear = -1 is not allowed: a whole '
-                                             r'number 0 \(neutral\) to 3'):
-        d.offer(GEAR, -1, 0.4, 0.0)
+    for bad in (-1, 2.5):
+        with pytest.raises(ParameterError, match=rf'driver/gear = {bad} is not allowed: a '
+                                                 r'whole number 0 \(neutral\) to 3'):
+            d.offer(GEAR, bad, 0.4, 0.0)
+    d.offer(GEAR, 2.0, 0.5, 0.0)                         # a whole float (a Float64 topic)
+    assert d.gear == 2 and isinstance(d.gear, int)

@@ -44,8 +44,9 @@ def test_each_kind_s_defaults_are_its_quantity_table_s_and_pass_its_checks(kind)
 
 def test_the_defaults_a_user_reads():
     """docs/model.md's defaults: an order of phase 0, no Mg term; a 30 kJ clutch; direct drive."""
-    order = Order('o')
-    assert (order.amplitude, order.phase, order.per_mean_torque) == (0.0, 0.0, 0.0)
+    order = Order('o')                  # the firing order of a four-cylinder four-stroke
+    assert (order.order, order.amplitude, order.phase, order.per_mean_torque) == (
+        2.0, 0.0, 0.0, 0.0)
     assert Clutch('c', between=('a', 'b')).energy_limit == 30000.0
     box = Gearbox('g', between=('a', 'b'))
     assert (box.ratios, box.gear, box.constraints()) == ((1.0,), 1, (('a', 'b', 1.0),))
@@ -73,6 +74,15 @@ def test_a_clutch_refuses_a_table_not_starting_at_one_unequal_lists_three_sides(
              friction=(1.0, 0.8, 0.6))
     _refused(table, Clutch, between=('a', 'b'), slip_speeds=(0.0, 10.0, 20.0),
              friction=(1.0, 0.8))
+    _refused(table, Clutch, between=('a', 'b'), slip_speeds=(0.0, 20.0, 10.0),
+             friction=(1.0, 0.8, 0.6))
+    _refused(table, Clutch, between=('a', 'b'), slip_speeds=(0.0, 10.0),
+             friction=(1.0, math.nan))
+    # A measured curve of 300 points (lengths beyond CPython's cached small ints).
+    speeds = tuple(float(k) for k in range(300))
+    long = Clutch('part', between=('a', 'b'), slip_speeds=speeds,
+                  friction=tuple(1.0 / (1.0 + 0.01 * w) for w in speeds))
+    assert len(long.friction) == 300
     _refused(r"part\.between = \['a', 'b', 'a'\] is not allowed: two different inertias",
              Clutch, between=('a', 'b', 'a'))
     _refused(r'part\.engagement = -0\.5 is not allowed: it must be a number in \[0, 1\]',
@@ -93,5 +103,8 @@ def test_a_gearbox_takes_its_top_gear_and_ratios_from_1e_3_to_1e3_only():
     for bad in (1e-4, 5000.0, math.inf):
         _refused(r'part\.ratios = .* is not allowed: a list of gear ratios, each of size '
                  '0.001 to 1000', Gearbox, between=('a', 'b'), ratios=(2.0, bad))
-    _refused(r'part\.gear = 4 is not allowed: an integer 0 \(neutral\) to 3', Gearbox,
-             between=('a', 'b'), ratios=(3.5, 2.1, 1.4), gear=4)
+    for bad in (4, 1.5, True):
+        _refused(rf'part\.gear = {bad} is not allowed: an integer 0 \(neutral\) to 3',
+                 Gearbox, between=('a', 'b'), ratios=(3.5, 2.1, 1.4), gear=bad)
+    neutral = Gearbox('part', between=('a', 'b'), ratios=(3.5, 2.1, 1.4), gear=0)
+    assert neutral.check_gear(0) == 0 and neutral.constraints() == ()

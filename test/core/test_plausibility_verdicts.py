@@ -44,6 +44,7 @@ def test_each_speed_rule_on_both_sides_of_its_threshold():
         return judge(Window(w1, w2, samples), 30.0, load, 80.0).warnings
 
     assert said(100.0, 10.0, 200.0) == ()              # forwards under a constant load
+    assert said(100.0, 0.0, 200.0) == ()               # standing: not moving backwards
     assert said(100.0, -1.0, None) == ()               # a road load may roll it back
     assert said(100.0, -1.0, 0.0) == ()                # no load pushes it
     (back,) = said(100.0, -1.0, 200.0)
@@ -73,3 +74,5 @@ def test_a_pendulum_beyond_its_travel_and_a_clutch_beyond_its_limit_once():
     assert warning.startswith('clutch clutch dissipated 1.5 kJ slipping, beyond its limit '
                               'clutch.energy_limit = 0.5 kJ')
     assert judge_clutches([hot, off], [2500.0, 1e9], reported) == [] and reported == {'clutch'}
+    (again,) = judge_clutches([hot], [12960.0], set())       # 12.96 kJ: '13.0', not '12.9'
+    assert again.startswith('clutch clutch dissipated 13.0 kJ slipping')
