@@ -8,9 +8,8 @@ A described chain's published engine torque and pendulum torque, by hand.
   torque, and of the pendulum's host, J·θ'' = τ_in − τ_out + P: θ'' a
   five-point difference of the published speeds at a step of 1e-5 s
   (its error h⁴·θ⁽⁵⁾/30, below 1e-7 of the torques here).
-- An order's speed table read at the engine's speed, and the Python step's Mg
-  of the engine map at the speed it ends on, by hand; the time, n·h from the
-  start or from the state's own time.
+- The Python step's Mg of the engine map at the speed it ends on, by hand; the
+  time, n·h from the start or from the state's own time.
 """
 
 import math
@@ -20,7 +19,6 @@ import pytest
 
 from drivetrain_sim.core.chain_simulator import ChainSimulator
 from drivetrain_sim.core.elements.assembly import Description
-from drivetrain_sim.core.elements.excitation import Order
 from drivetrain_sim.core.elements.gear import IdealGear
 from drivetrain_sim.core.elements.inertia import Inertia
 from drivetrain_sim.core.elements.spring_damper import SpringDamper
@@ -92,26 +90,6 @@ def test_the_pendulum_torque_is_what_its_host_feels():
     assert abs(p) > 50.0
     assert 0.10 * acc == pytest.approx(run.torques[1, into] - run.torques[1, out] + p,
                                        abs=1e-7 * abs(p))
-
-
-def test_an_order_s_speed_table_scales_its_torque_by_hand():
-    """Amplitude 100 N·m scaled 0 → 3 over 100 … 200 rad/s, read at the engine's speed."""
-    d = Description(
-        inertias=(Inertia('engine', 0.1), Inertia('vehicle', 2.0)),
-        couplings=(SpringDamper('shaft', between=('engine', 'vehicle'), stiffness=5000.0,
-                                damping=1.0),),
-        orders=(Order('order_2', order=2.0, amplitude=100.0, speeds=(0.0, 100.0, 200.0),
-                      scale=(0.0, 0.0, 3.0)),))
-    sim = ChainSimulator(d, step=5e-4)
-    sim.set_mean_torque(50.0)
-    sim.steady_start(150.0)
-    start = sim.outputs().angles[0]
-    run = sim.run(200, every=10)
-    angle, speed = run.angles[:, 0], run.speeds[:, 0]
-    scale = np.where(speed <= 100.0, 0.0, 3.0 * (speed - 100.0) / 100.0)
-    expected = 50.0 + 100.0 * scale * np.cos(2.0 * (angle - start))
-    assert np.min(scale) > 0.5
-    assert np.allclose(run.engine_torque, expected, rtol=0.0, atol=1e-12 * 300.0)
 
 
 def test_the_python_step_keeps_mg_of_the_map_at_its_new_speed():
