@@ -257,6 +257,7 @@ def profile_child(spec):
     import drivetrain_sim
     from drivetrain_sim.ros import node as node_module
     from drivetrain_sim.core import timing
+    from drivetrain_sim.ros.spinning import BackgroundSpin
     from drivetrain_sim.ros.take import float64
 
     spec = json.loads(spec)
@@ -346,12 +347,12 @@ def profile_child(spec):
         section.enabled = False
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, name='drivetrain_executor', daemon=True)
+    spinner = BackgroundSpin(executor, name='drivetrain_executor')
     spinner.start()
     node.start()
     process = psutil.Process()
     time.sleep(1.0)
-    ids['executor'] = spinner.native_id
+    ids['executor'] = spinner.thread.native_id
     if node.recorder is not None:
         ids['recorder'] = node.recorder._thread.native_id
     ids['main'] = threading.main_thread().native_id
@@ -438,8 +439,7 @@ def profile_child(spec):
     node.stop()
     if state['loop_on']:
         loop_profile.disable()
-    executor.shutdown()
-    spinner.join()
+    spinner.stop()
     node.destroy_node()
     rclpy.try_shutdown()
 
@@ -502,6 +502,7 @@ class Listener:
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
+        from drivetrain_sim.ros.spinning import BackgroundSpin
         self.Float64 = Float64
         self.node = rclpy.create_node('bench_listener', namespace=ns)
         self.joints = []           # (callback mono ns, stamp ns, source ns, received ns,
@@ -528,8 +529,8 @@ class Listener:
                        if steps else None)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = BackgroundSpin(self.executor)
+        self.spinner.start()
         if self._take_thread is not None:
             self._take_thread.start()
         self._stepping = threading.Event()
@@ -592,8 +593,7 @@ class Listener:
             self._taker.wake()
             self._take_thread.join()
             self._taker.destroy()
-        self.executor.shutdown()
-        self.thread.join()
+        self.spinner.stop()
         self.node.destroy_node()
 
 

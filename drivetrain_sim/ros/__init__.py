@@ -28,5 +28,6 @@ __all__ = [
     'simulate',
     'simulate_chain',
     'simulation_services',
+    'spinning',
     'take',
 ]

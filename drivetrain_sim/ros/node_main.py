@@ -23,6 +23,7 @@ from ..core import parameters as P
 from ..core.model import ParameterError
 from .node_diagnostics import duplicate_of
 from .node_publishing import rcl_error_text
+from .spinning import spin_while
 
 #: Longest the executor thread waits before it looks at the stop flag, s.
 SPIN_SLICE = 0.05
@@ -88,12 +89,6 @@ def params_file_refusal(node, argv):
                     f'sections are {", ".join(repr(str(k)) for k in sections)}; name the '
                     f"node ('{node.get_name()}:' or '{full}:') or use '/**:'")
     return None
-
-
-def _spin(executor, spinning):
-    """Spin `executor` in slices of SPIN_SLICE s while `spinning` is set."""
-    while spinning.is_set():
-        executor.spin_once(timeout_sec=SPIN_SLICE)
 
 
 def arm_stop_watchdog(seconds=STOP_WATCHDOG):
@@ -180,7 +175,7 @@ def main(args=None, node_class=None):
     executor.add_node(node)
     spinning = threading.Event()
     spinning.set()
-    spinner = threading.Thread(target=_spin, args=(executor, spinning),
+    spinner = threading.Thread(target=spin_while, args=(executor, spinning, SPIN_SLICE),
                                name='drivetrain_executor', daemon=True)
     spinner.start()
     if node.starts_at_once:

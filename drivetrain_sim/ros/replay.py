@@ -43,6 +43,7 @@ import time
 from ..core.errors import FAILED, UserError
 from ..core.inputs import TORQUE
 from .simulate import read_recording
+from .spinning import BackgroundSpin
 
 #: Pause after an input before the next /clock, s: the input is taken first.
 INPUT_GAP = 0.002
@@ -150,7 +151,7 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
             done.notify_all()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner = BackgroundSpin(executor)
     try:
         pubs = {'torque': node.create_publisher(Float64, 'engine/torque', 10),
                 'throttle': node.create_publisher(Float64, 'engine/throttle', 10)}
@@ -227,9 +228,7 @@ def _replay(rclpy, schedule, namespace, clock, rate, wait_for_subscribers, param
             previous = kind
         return counts
     finally:
-        executor.shutdown()
-        if spinner.is_alive():
-            spinner.join()
+        spinner.stop()
         node.destroy_node()
 
 
