@@ -23,7 +23,7 @@ from ..core import parameters as P
 from ..core.model import ParameterError
 from .node_diagnostics import duplicate_of
 from .node_publishing import rcl_error_text
-from .spinning import spin_while
+from .spinning import BackgroundSpin
 
 #: Longest the executor thread waits before it looks at the stop flag, s.
 SPIN_SLICE = 0.05
@@ -173,10 +173,7 @@ def main(args=None, node_class=None):
             return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    spinning = threading.Event()
-    spinning.set()
-    spinner = threading.Thread(target=spin_while, args=(executor, spinning, SPIN_SLICE),
-                               name='drivetrain_executor', daemon=True)
+    spinner = BackgroundSpin(executor, name='drivetrain_executor', slice_s=SPIN_SLICE)
     spinner.start()
     if node.starts_at_once:
         node.start()
@@ -188,9 +185,7 @@ def main(args=None, node_class=None):
     # The spinner ends first, then the executor: shutdown() under a spin() still in
     # its wait destroyed the guard condition it waited on, and left the process hanging
     # for over 20 s in about one stop in 20 (tools/stop_cycles.py counts them).
-    spinning.clear()
-    spinner.join(SPIN_SLICE + 1.0)
-    executor.shutdown(timeout_sec=1.0)
+    spinner.stop(bounded=True)
     failed = node.failed
     node.destroy_node()
     rclpy.try_shutdown()

@@ -25,20 +25,28 @@ def spin_while(executor, spinning, slice_s=SLICE):
 class BackgroundSpin:
     """`executor` spun on a daemon thread from start() until stop()."""
 
-    def __init__(self, executor, name=None):
+    def __init__(self, executor, name=None, slice_s=SLICE):
         self.executor = executor
         self._spinning = threading.Event()
-        self.thread = threading.Thread(target=spin_while, args=(executor, self._spinning),
+        self.thread = threading.Thread(target=spin_while,
+                                       args=(executor, self._spinning, slice_s),
                                        name=name, daemon=True)
+        self.slice_s = slice_s
 
     def start(self):
         """Start spinning."""
         self._spinning.set()
         self.thread.start()
 
-    def stop(self):
-        """End the spinning thread, then shut the executor down."""
+    def stop(self, bounded=False):
+        """
+        End the spinning thread, then shut the executor down.
+
+        bounded: wait at most a slice and a second for the thread, and a
+        second for the executor's shutdown (a process that must end even if
+        a callback hangs); else wait as long as they take.
+        """
         self._spinning.clear()
         if self.thread.is_alive():
-            self.thread.join()
-        self.executor.shutdown()
+            self.thread.join(self.slice_s + 1.0 if bounded else None)
+        self.executor.shutdown(timeout_sec=1.0 if bounded else None)

@@ -28,6 +28,7 @@ from std_srvs.srv import Trigger
 
 from drivetrain_sim.ros.diagnostics import named
 from drivetrain_sim.ros.node import DrivetrainNode
+from drivetrain_sim.ros.spinning import BackgroundSpin
 from drivetrain_sim.files.config import load_parameter_file
 from testkit import wait_for
 
@@ -48,30 +49,19 @@ def params_from_file(path):
     return [Parameter(name, value=value) for name, value in load_parameter_file(path).items()]
 
 
-class Spinner:
-    """Nodes spun by one SingleThreadedExecutor on a background thread."""
+class Spinner(BackgroundSpin):
+    """Nodes spun by one SingleThreadedExecutor on a background thread, from creation."""
 
     def __init__(self, *nodes):
         """Add `nodes` to a new executor and start spinning it."""
-        self.executor = SingleThreadedExecutor()
+        super().__init__(SingleThreadedExecutor())
         for node in nodes:
             self.executor.add_node(node)
-        self._spinning = True
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        # Not executor.spin(): shutdown() destroys the executor's guard condition while
-        # spin() may still be in a callback (an InvalidHandle in that thread); this loop
-        # ends first.
-        while self._spinning:
-            self.executor.spin_once(timeout_sec=0.05)
+        self.start()
 
     def close(self):
         """Stop spinning, then shut the executor down."""
-        self._spinning = False
-        self.thread.join()
-        self.executor.shutdown()
+        self.stop()
 
 
 class Harness:
