@@ -69,8 +69,12 @@ $(IFACE_STAMP): $(REQS_STAMP) tools/build_interfaces.py $(IFACE_SOURCES)
 	touch $@
 
 # --durations: the slowest tests, named in every run's log (where the suite's minutes go).
+# Workers: one a core and one more, since many tests wait on nodes running in real time;
+# worksteal hands a worker that is done the tests another has not started (TEST_WORKERS=0:
+# in this process, one test after another).
+TEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
 test: venv
-	$(VENV_PY) -m pytest test -q --durations=15
+	$(VENV_PY) -m pytest test -q -n $(TEST_WORKERS) --dist worksteal --durations=15
 
 # The pure parts alone, no DDS: seconds.
 test-core: venv

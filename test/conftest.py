@@ -3,8 +3,10 @@ Session-wide test environment, set before any test module imports rclpy.
 
 DDS must stay on loopback here, and a test run picks its own ROS domain
 (from its process id; DRIVETRAIN_SIM_TEST_DOMAIN overrides it), so it never
-talks to a node a person runs on the Makefile's domain. Plots never open a
-window.
+talks to a node a person runs on the Makefile's domain; under pytest-xdist
+(`make test` runs two workers) each worker has a domain of its own, so the
+nodes of one never meet, or clash by name with, the other's. Plots never
+open a window.
 """
 
 import os
@@ -14,8 +16,25 @@ import sys
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
-os.environ['ROS_DOMAIN_ID'] = os.environ.get('DRIVETRAIN_SIM_TEST_DOMAIN',
-                                             str(1 + os.getpid() % 100))
+
+
+def _test_domain():
+    """
+    Return this process's ROS domain: the run's, plus the xdist worker's index.
+
+    1 to 89: the benchmarks a test runs in smoke mode take 90 to 99 of their own.
+    """
+    worker = os.environ.get('PYTEST_XDIST_WORKER', '')      # 'gw0', 'gw1', ... or unset
+    if worker:
+        # The workers are children of the run's controller: its pid is the run's.
+        run, index = os.getppid(), int(worker[2:])
+    else:
+        run, index = os.getpid(), 0
+    first = int(os.environ.get('DRIVETRAIN_SIM_TEST_DOMAIN', 1 + run % 89))
+    return str(1 + (first - 1 + index) % 89)
+
+
+os.environ['ROS_DOMAIN_ID'] = _test_domain()
 os.environ['MPLBACKEND'] = 'Agg'
 # A suite started with SIGINT ignored (a background job of a script, nohup) hands that on
 # to every process it starts, and the Ctrl-C tests would send a Ctrl-C nobody hears: an

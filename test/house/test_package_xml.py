@@ -39,6 +39,8 @@ NOT_DECLARED = {
     'hypothesis': 'a test library from pip (no rosdep key checked)',
     'psutil': 'the tests measure memory with it (pip)',
     'duckdb': 'a second Parquet reader in the tests (pip)',
+    'pytest-xdist': "`make test`'s parallel workers; the tests run without it (colcon test)",
+    'execnet': "pytest-xdist's process channels",
     'cosmic-ray': 'the mutation tool of `make mutate`, a developer tool (pip)',
     'colcon-core': 'the build tool, not a dependency',
     'colcon-ros': 'the build tool', 'colcon-python-setup-py': 'the build tool',
