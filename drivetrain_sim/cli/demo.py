@@ -99,6 +99,8 @@ def recording_paths(directory, cases=CASES, prefix='runup'):
 READY_TIMEOUT = 30.0
 #: Publish period of the ramp, s (the pedal moves 0.0005 a period over 20 s).
 RAMP_PERIOD = 0.02
+#: How long the demo waits, after the ramp, for the nodes to put its last pedal in effect, s.
+END_TIMEOUT = 10.0
 
 
 class NotReady(RuntimeError):
@@ -180,7 +182,14 @@ class _Driver:
             self.rclpy.spin_once(self.node, timeout_sec=0.01)
 
     def ramp(self, duration, procs):
-        """Publish the ramp to both nodes by this process's clock; False if a node died."""
+        """
+        Publish the ramp to both nodes by this process's clock; False if a node died.
+
+        Returns once both nodes have the ramp's last pedal in effect (their
+        drivetrain/state says so), so that stopping them then leaves the
+        whole ramp in their recordings: on a loaded machine the last
+        message may still be on its way when the clock says the ramp is over.
+        """
         start = time.monotonic()
         while True:
             elapsed = time.monotonic() - start
@@ -188,8 +197,34 @@ class _Driver:
             for pub in self.pubs.values():
                 pub.publish(self.Float64(data=pedal))
             if elapsed >= duration or any(p.poll() is not None for p in procs.values()):
-                return all(p.poll() is None for p in procs.values())
+                break
             time.sleep(RAMP_PERIOD)
+        if all(p.poll() is None for p in procs.values()):
+            self._wait_in_effect(pedal, procs)
+        return all(p.poll() is None for p in procs.values())
+
+    def _wait_in_effect(self, pedal, procs, timeout=END_TIMEOUT):
+        """Spin until every node's drivetrain/state shows `pedal` in effect (or `timeout` s)."""
+        from drivetrain_sim_interfaces.msg import DrivetrainState
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from ..files.output_encoding import STATE_TOPIC
+        effect = {name: None for name, _ in CASES}
+
+        def heard(message, name):
+            effect[name] = message.throttle
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        states = [self.node.create_subscription(
+            DrivetrainState, f'/{name}/{STATE_TOPIC[0]}', lambda m, n=name: heard(m, n), qos)
+            for name, _ in CASES]
+        deadline = time.monotonic() + timeout
+        try:
+            while any(v != pedal for v in effect.values()) and time.monotonic() < deadline:
+                if any(p.poll() is not None for p in procs.values()):
+                    return
+                self.rclpy.spin_once(self.node, timeout_sec=0.05)
+        finally:
+            for state in states:
+                self.node.destroy_subscription(state)
 
     def close(self):
         """Destroy the node."""

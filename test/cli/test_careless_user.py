@@ -727,6 +727,10 @@ def test_ctrl_c_while_the_command_starts_is_one_line(tmp_path, delay):
     if process.returncode == -signal.SIGINT:
         pytest.skip('the signal came before Python took SIGINT over (its default ends the '
                     'process at once)')
+    if 'init_import_site' in err:
+        # Python's own start-up (the site module), before the first line of the program:
+        # the interpreter reports it as a fatal error with its traceback, not the program.
+        pytest.skip('the signal came while Python itself started, before the program ran')
     if process.returncode == 0:
         pytest.skip(f'paper finished within {delay} s: nothing left to interrupt')
     assert 'Traceback' not in err, err
