@@ -2,9 +2,10 @@
 Case H of bench_core: a node's 1-ms cycle of the launch cars, per phase of a launch.
 
 What ChainRuntime.advance does each cycle, as the node's loop runs it: the
-clutch's engagement put in force through set_description (a Description
-with_values of the pedal's engagement), then run(2, every=2) (two 0.5-ms
-steps and one output row with the clutch's record). The launch car with
+clutch's engagement put in force through set_driver (a Description
+with_values of the pedal's engagement where it changed, nothing where the
+pedal is held), then run(2, every=2) (two 0.5-ms steps and one output row
+with the clutch's record). The launch car with
 its spring absorber (config/drivetrain_rwd_launch_absorber.yaml) and with
 its pendulum absorber (..._launch_pendulum.yaml), first gear, on the road,
 the engine idling under its governor at throttle 0.3: 500 cycles idling
@@ -48,7 +49,7 @@ def _cycles(sim, first, end, ramp):
     start, length = ramp
     for c in range(first, end):
         e = min(1.0, max(0.0, (c - start) / length))
-        sim.set_description(sim.description.with_values({'clutch.engagement': e}))
+        sim.set_driver({'clutch.engagement': e})      # as ChainRuntime._apply_driver
         sim.run(2, every=2)
 
 
@@ -89,7 +90,7 @@ def case_h(smoke=False, repeat=3):
 
 def lines(cars, peer):
     """Return case H's printed lines."""
-    out = ["H. A node's 1-ms cycle of the launch cars (set_description of the engagement, "
+    out = ["H. A node's 1-ms cycle of the launch cars (set_driver of the engagement, "
            'run(2, every=2)), best of 3, a cycle in each phase:']
     for name, best in cars.items():
         out.append(f'   {name:<30} ' + '  '.join(

@@ -49,9 +49,9 @@ G  case F's car with a centrifugal pendulum absorber on its flywheel (order 2,
    HybridSimulator.drive() at 1 ms.
 
 H  a node's 1-ms cycle of the launch cars (benchmarks/_node_cycle.py): the
-   clutch's engagement through set_description and run(2, every=2), as
-   ChainRuntime.advance does, per phase of a launch (idle, the clutch coming
-   in, stuck), best of 3; the peer the RWD car's ChainSimulator cycle.
+   clutch's engagement through set_driver (where it changed) and run(2,
+   every=2), as ChainRuntime.advance does, per phase of a launch (idle, the
+   clutch coming in, stuck), best of 3; the peer the RWD car's ChainSimulator cycle.
 
 Peers, each on a ladder of settings, cheapest first, stopping at the first
 rung that is at least as accurate as the project in every error metric

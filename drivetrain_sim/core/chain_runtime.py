@@ -179,10 +179,10 @@ class ChainRuntime:
             changes[key] = d.engagement_at(now, self.values[key])
         if d.gearbox is not None and d.gear is not None:
             changes[f'{d.gearbox.name}.gear'] = d.gear
-        described = self.chain.description
-        if any(getattr(described.element(k.rpartition('.')[0]), k.rpartition('.')[2]) != v
-               for k, v in changes.items()):
-            self.chain.set_description(described.with_values(changes))
+        if changes:
+            # Only a chain with a clutch or a gearbox has changes (a HybridSimulator); a
+            # pedal held still builds nothing (HybridSimulator.set_driver).
+            self.chain.set_driver(changes)
 
     def cycle(self, now: float) -> Cycle:
         """Advance one publish period with the mean torque the inputs give at `now`."""

@@ -179,6 +179,31 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             self._enter((key[0], key[1], gears), 0.0)
         self._refresh()
 
+    def set_driver(self, changes):
+        """
+        Put {'clutch.engagement': e, 'gearbox.gear': g} in force from the next step on.
+
+        As set_description(description.with_values(changes)), which a node's
+        cycle does with the driver's inputs, without its element-by-element
+        comparison (only driver fields change), and nothing at all where
+        each value is in force already: a node's pedal held still (idling
+        released, or stuck at 1) costs no new Description a cycle, and the
+        steps are the same either way (_set_driver keeps the mode and the
+        state as they were).
+        """
+        f, d = self.fine, self.description
+        fields = {c.name: 'engagement' for c in f.clutches}
+        fields.update({g.name: 'gear' for g in f.gearboxes})
+        changed = False
+        for full, value in changes.items():
+            name, _, key = full.rpartition('.')
+            if fields.get(name) != key:
+                raise ValueError(f'set_driver: {full} is not a clutch engagement or a gear '
+                                 '(set_description changes the other quantities)')
+            changed = changed or getattr(d.element(name), key) != value
+        if changed:
+            self._set_driver(d.with_values(changes))
+
     def set_engagement(self, clutch, engagement):
         """Set a clutch's engagement 0..1 (the pedal) from the next step on."""
         self._set_driver(self.description.with_values({f'{clutch}.engagement': engagement}))
