@@ -843,7 +843,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             ce, fe = self.engine_at
             mean = fine[:, -2]
             te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
-            u = np.column_stack([te, -fine[:, -1], torques])
+            # (Te, −Tload, τ of each clutch) a row; np.column_stack's, filled in place.
+            u = np.empty((len(fine), 2 + torques.shape[1]))
+            u[:, 0], u[:, 1], u[:, 2:] = te, -fine[:, -1], torques
             for i in stuck:
                 out[:, 2, i] = self._holding_many(key, i, q_f, v_f, u, swings)
         return out

@@ -404,13 +404,18 @@ class CompiledModes:
         state is still that row (the same _q, which every change of state
         replaces), the engine (or a constant one of the same torque), the
         load and the engagements the same: its start check would repeat it.
+        An engagement that rose is the same here if its clutch is stuck: a
+        stuck clutch's holding torque does not depend on its own engagement
+        (its input is the unknown), its static limit only grows with it (a
+        node's cycles while the pedal comes up with the clutch stuck).
         """
         stamp = getattr(self, '_checked', None)
         if stamp is None:
             return False
         now = self._check_stamp()
-        if now[0] is not stamp[0] or now[1] != stamp[1] or now[3] is not stamp[3] or (
-                now[4] != stamp[4]):
+        if now[0] is not stamp[0] or now[1] != stamp[1] or now[3] is not stamp[3] or any(
+                e != before and not (state == STUCK and e > before)
+                for e, before, state in zip(now[4], stamp[4], now[1][0])):
             return False
         a, b = now[2], stamp[2]
         return a is b or (type(a) is type(b) is ConstantTorque and a.value == b.value)
@@ -673,7 +678,7 @@ class CompiledModes:
                            m.p.T @ weights]),
                 w_row @ m.p, m.p.T @ c_row)
         g0, linear, wp, pc = cached
-        x = np.hstack([q_f, v_f, u])
+        x = np.concatenate([q_f, v_f, u], axis=1)
         if not self.hosts:
             # −wp·M⁻¹·(g0 + L·x) / (wp·M⁻¹·Pᵀc), folded into one weight a row's entry.
             folded = m.matrices.get(('holding folded', i))
@@ -683,7 +688,8 @@ class CompiledModes:
             c0, weights, den = folded
             return -(c0 + np.sum(x * weights, axis=-1)) / den
         g = g0 + _rows_times(x, linear)
-        masses = np.tile(np.diag(m.mass), (len(g), 1))
+        masses = np.empty_like(g)       # the mode's masses a row (np.tile's copies, cheaper)
+        masses[:] = np.diag(m.mass)
         for k, ((e, c, f), (_, j, factor)) in enumerate(zip(
                 self.hosts, H.pendulum_hosts(m, self.hosts))):
             free, host = e.reaction_parts(wrows[:, k, 0], wrows[:, k, 1], f * v_f[:, c])
