@@ -52,12 +52,19 @@ class ChainTorques:
             # One sample (a node's cycle): the same operations on floats, np.cos on
             # the orders' array as on many samples' (the same function's bits).
             c, w, g = float(crank.flat[0]), float(speed.flat[0]), float(mean.flat[0])
+            # A node's cycle asks for its end's sample twice (a stuck clutch's record,
+            # the outputs' engine torque): the last one's value, kept with its inputs.
+            last = _LAST_SAMPLE[0]
+            if last is not None and last[0] is self.orders and last[1] == (c, w, g):
+                total[...] = last[2]
+                return total
             a = [x + y * g for x, y in zip(amplitude.tolist(), per_mean.tolist())]
             for k, speeds, scale in tables:
                 a[k] = a[k] * float(np.interp(w, speeds, scale))
             value = 0.0
             for x, y in zip(a, np.cos(order * c + phase).tolist()):
                 value = value + x * y
+            _LAST_SAMPLE[0] = (self.orders, (c, w, g), value)
             total[...] = value
             return total
         a = amplitude + per_mean * mean[..., None]
@@ -78,6 +85,9 @@ class ChainTorques:
 
 
 _ORDER_ARRAYS = {}
+#: excitation_many's last sample of one: (orders, (crank, speed, Mg), value). Equal inputs
+#: give equal bits (a signed zero among them too: it leaves the sum as it is).
+_LAST_SAMPLE = [None]
 
 
 def cached_by_identity(cache, key, build):

@@ -316,7 +316,11 @@ class CompiledModes:
         if good == 0:
             return 0
         q, v = rows[:good, 0:n2:2], rows[:good, 1:n2:2]
-        if self.fine.clutches:
+        # Every clutch stuck or open passes no torque: the slip energy gains 0·w, which
+        # leaves it as it is (it starts at +0 and sums to −0 never); a node's idle and
+        # stuck cycles spare its products.
+        if self.fine.clutches and (any(torques) or (
+                self._held_pair and rows[:good, n2 + 2].any())):
             speeds = np.vstack([self._v, v]) @ m.p.T @ self._slip_rows.T
             spent = np.empty((good, len(torques)))
             spent[:] = torques
