@@ -931,11 +931,11 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             a, self.torques(), z)
         if f.lashes and z.size <= 4 * z.shape[-1]:
             # A few rows (a node's cycle): spring by spring, the same floats.
-            flat, flat_t, flat_r = (x.reshape(-1, x.shape[-1]) for x in (torques, twists, rates))
-            for r in range(len(flat)):
+            flat = torques.reshape(-1, torques.shape[-1])
+            for r, (t, rate) in enumerate(zip(twists.reshape(flat.shape).tolist(),
+                                              rates.reshape(flat.shape).tolist())):
                 for i in f.lashes:
-                    flat[r, i] = f.springs[i][0].torque_at(float(flat_t[r, i]),
-                                                           float(flat_r[r, i]))
+                    flat[r, i] = f.springs[i][0].torque_at(t[i], rate[i])
         elif f.lashes:
             lashes = list(f.lashes)
             elements = [f.springs[i][0] for i in lashes]
