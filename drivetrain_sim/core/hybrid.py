@@ -157,6 +157,12 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._lash_rows = f.twists[list(f.lashes)] if f.lashes else np.zeros((0, f.size))
         if self.slip_energy is None or len(self.slip_energy) != len(f.clutches):
             self.slip_energy = np.zeros(len(f.clutches))
+        # Each clutch's and gearbox's driver field and place among the couplings (None:
+        # elsewhere): set_driver's and _set_driver's elements without a search by name.
+        driver = {c.name: 'engagement' for c in f.clutches}
+        driver.update({g.name: 'gear' for g in f.gearboxes})
+        places = {e.name: i for i, e in enumerate(description.couplings) if e.name in driver}
+        self._driver_at = {name: (key, places.get(name)) for name, key in driver.items()}
         self._key = None
 
     def set_description(self, description):
@@ -191,18 +197,26 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         steps are the same either way (_set_driver keeps the mode and the
         state as they were).
         """
-        f, d = self.fine, self.description
-        fields = {c.name: 'engagement' for c in f.clutches}
-        fields.update({g.name: 'gear' for g in f.gearboxes})
-        changed = False
+        d = self.description
+        couplings = list(d.couplings)
+        changed, elsewhere = False, False
         for full, value in changes.items():
             name, _, key = full.rpartition('.')
-            if fields.get(name) != key:
+            at = self._driver_at.get(name)
+            if at is None or at[0] != key:
                 raise ValueError(f'set_driver: {full} is not a clutch engagement or a gear '
                                  '(set_description changes the other quantities)')
-            changed = changed or getattr(d.element(name), key) != value
-        if changed:
+            if at[1] is None:
+                elsewhere = elsewhere or getattr(d.element(name), key) != value
+            elif getattr(couplings[at[1]], key) != value:
+                # As Description.with_values: the element's own check of the quantity.
+                couplings[at[1]] = couplings[at[1]].with_values(**{key: value})
+                changed = True
+        if elsewhere:
             self._set_driver(d.with_values(changes))
+        elif changed:
+            self._set_driver(Description(d.inertias, tuple(couplings), d.absorbers, d.orders,
+                                         engine=d.engine, load=d.load))
 
     def set_engagement(self, clutch, engagement):
         """Set a clutch's engagement 0..1 (the pedal) from the next step on."""
@@ -256,9 +270,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         # A copy with its three fields anew (replace() would check and rebuild it whole).
         fine = _shallow_copy(old)
         object.__setattr__(fine, 'description', description)
-        object.__setattr__(fine, 'clutches', tuple(description.element(c.name)
+        object.__setattr__(fine, 'clutches', tuple(self._driver_element(description, c.name)
                                                    for c in old.clutches))
-        object.__setattr__(fine, 'gearboxes', tuple(description.element(g.name)
+        object.__setattr__(fine, 'gearboxes', tuple(self._driver_element(description, g.name)
                                                     for g in old.gearboxes))
         self.fine = fine
         assembly = _shallow_copy(self.assembly)
@@ -271,6 +285,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                 return      # the state is as it was: its Mg and Tload stand
             self._enter((key[0], key[1], gears), 0.0)
         self._refresh()
+
+    def _driver_element(self, description, name):
+        """Return the clutch or gearbox `name` of description (one of ours but for its driver)."""
+        place = self._driver_at[name][1]
+        if place is not None and place < len(description.couplings):
+            e = description.couplings[place]
+            if e.name == name:
+                return e
+        return description.element(name)
 
     @property
     def compiled(self):

@@ -15,7 +15,8 @@ held pedal keeps the Description itself; a changed engagement is in force
 at the next cycle (a slipping clutch of a flat friction table passes
 engagement × capacity, by hand); a gear selected with the clutch open is in
 force at the next cycle (the gearbox's two sides turn at its ratio); a
-quantity other than an engagement or a gear is refused in one line; a
+quantity other than an engagement or a gear is refused in one line, an
+engagement out of range as with_values refuses it; a
 ChainRuntime's cycles with a held and a moving pedal are those of its
 former rule (set_description where a value changed).
 """
@@ -28,6 +29,7 @@ from drivetrain_sim.core.chain_runtime import ChainRuntime
 from drivetrain_sim.core.driver_inputs import CLUTCH
 from drivetrain_sim.core.hybrid import HybridSimulator
 from drivetrain_sim.core.loads import EngineMap, IdleGovernor, RoadLoad, ThrottleTorque
+from drivetrain_sim.core.model import ParameterError
 from drivetrain_sim.files import description
 
 pytestmark = pytest.mark.skipif(not kernel.available(), reason=kernel.status())
@@ -127,9 +129,22 @@ def test_a_held_pedal_keeps_the_description():
         sim.set_driver({'clutch.engagement': 0.0, 'gearbox.gear': 1})
         sim.run(CYCLE, every=CYCLE)
     assert sim.description is before
-    sim.set_driver({'clutch.engagement': 0.25})
+    sim.set_driver({'clutch.engagement': 0.25, 'gearbox.gear': 1})
     assert sim.description is not before
+    assert sim.description == before.with_values({'clutch.engagement': 0.25})
     assert sim.description.element('clutch').engagement == 0.25
+    assert sim.fine.clutches == (sim.description.element('clutch'),)
+
+
+def test_an_engagement_out_of_range_is_refused_as_with_values_refuses_it():
+    """The clutch's own check of the quantity, one line; the engagement in force stays."""
+    sim = launch_car()
+    with pytest.raises(ParameterError) as theirs:
+        sim.description.with_values({'clutch.engagement': 1.5})
+    with pytest.raises(ParameterError) as ours:
+        sim.set_driver({'clutch.engagement': 1.5})
+    assert str(ours.value) == str(theirs.value) and '\n' not in str(ours.value)
+    assert sim.description.element('clutch').engagement == 0.0
 
 
 def test_a_changed_engagement_is_in_force_at_the_next_cycle():
