@@ -216,7 +216,8 @@ class ChainSimulator:
 
     def is_finite(self) -> bool:
         """Tell whether every state is a finite number."""
-        return bool(np.all(np.isfinite(self.z)) and np.all(np.isfinite(self.w)))
+        # The arrays' own all(): np.all's dispatch costs more than a node cycle's check.
+        return bool(np.isfinite(self.z).all() and np.isfinite(self.w).all())
 
     def _set_time(self, time):
         self._time_origin = float(time)

@@ -64,7 +64,10 @@ class Monitor:
         swings = np.asarray(swings, float).reshape(-1, len(names))
         if not len(swings):
             return
-        for name, travel, peak in zip(names, travels, np.max(np.abs(swings), axis=0)):
+        # One row (a node's cycle): its magnitudes in floats, the same numbers as the max.
+        peaks = ([abs(x) for x in swings[0].tolist()] if len(swings) == 1
+                 else np.max(np.abs(swings), axis=0))
+        for name, travel, peak in zip(names, travels, peaks):
             seen = self._swings.get(name, (0.0, travel))[0]
             self._swings[name] = (max(seen, float(peak)), float(travel))
 
