@@ -157,6 +157,12 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._lash_rows = f.twists[list(f.lashes)] if f.lashes else np.zeros((0, f.size))
         if self.slip_energy is None or len(self.slip_energy) != len(f.clutches):
             self.slip_energy = np.zeros(len(f.clutches))
+        # Each clutch's and gearbox's driver field and place among the couplings (None:
+        # elsewhere): set_driver's and _set_driver's elements without a search by name.
+        driver = {c.name: 'engagement' for c in f.clutches}
+        driver.update({g.name: 'gear' for g in f.gearboxes})
+        places = {e.name: i for i, e in enumerate(description.couplings) if e.name in driver}
+        self._driver_at = {name: (key, places.get(name)) for name, key in driver.items()}
         self._key = None
 
     def set_description(self, description):
@@ -178,6 +184,39 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             gears = tuple(g.gear for g in self.fine.gearboxes)
             self._enter((key[0], key[1], gears), 0.0)
         self._refresh()
+
+    def set_driver(self, changes):
+        """
+        Put {'clutch.engagement': e, 'gearbox.gear': g} in force from the next step on.
+
+        As set_description(description.with_values(changes)), which a node's
+        cycle does with the driver's inputs, without its element-by-element
+        comparison (only driver fields change), and nothing at all where
+        each value is in force already: a node's pedal held still (idling
+        released, or stuck at 1) costs no new Description a cycle, and the
+        steps are the same either way (_set_driver keeps the mode and the
+        state as they were).
+        """
+        d = self.description
+        couplings = list(d.couplings)
+        changed, elsewhere = False, False
+        for full, value in changes.items():
+            name, _, key = full.rpartition('.')
+            at = self._driver_at.get(name)
+            if at is None or at[0] != key:
+                raise ValueError(f'set_driver: {full} is not a clutch engagement or a gear '
+                                 '(set_description changes the other quantities)')
+            if at[1] is None:
+                elsewhere = elsewhere or getattr(d.element(name), key) != value
+            elif getattr(couplings[at[1]], key) != value:
+                # As Description.with_values: the element's own check of the quantity.
+                couplings[at[1]] = couplings[at[1]].with_values(**{key: value})
+                changed = True
+        if elsewhere:
+            self._set_driver(d.with_values(changes))
+        elif changed:
+            self._set_driver(Description(d.inertias, tuple(couplings), d.absorbers, d.orders,
+                                         engine=d.engine, load=d.load))
 
     def set_engagement(self, clutch, engagement):
         """Set a clutch's engagement 0..1 (the pedal) from the next step on."""
@@ -231,9 +270,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         # A copy with its three fields anew (replace() would check and rebuild it whole).
         fine = _shallow_copy(old)
         object.__setattr__(fine, 'description', description)
-        object.__setattr__(fine, 'clutches', tuple(description.element(c.name)
+        object.__setattr__(fine, 'clutches', tuple(self._driver_element(description, c.name)
                                                    for c in old.clutches))
-        object.__setattr__(fine, 'gearboxes', tuple(description.element(g.name)
+        object.__setattr__(fine, 'gearboxes', tuple(self._driver_element(description, g.name)
                                                     for g in old.gearboxes))
         self.fine = fine
         assembly = _shallow_copy(self.assembly)
@@ -246,6 +285,15 @@ class HybridSimulator(CompiledModes, ChainSimulator):
                 return      # the state is as it was: its Mg and Tload stand
             self._enter((key[0], key[1], gears), 0.0)
         self._refresh()
+
+    def _driver_element(self, description, name):
+        """Return the clutch or gearbox `name` of description (one of ours but for its driver)."""
+        place = self._driver_at[name][1]
+        if place is not None and place < len(description.couplings):
+            e = description.couplings[place]
+            if e.name == name:
+                return e
+        return description.element(name)
 
     @property
     def compiled(self):
@@ -818,7 +866,9 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             ce, fe = self.engine_at
             mean = fine[:, -2]
             te = mean + self.torques_now.excitation_many(fe * q_f[:, ce], fe * v_f[:, ce], mean)
-            u = np.column_stack([te, -fine[:, -1], torques])
+            # (Te, −Tload, τ of each clutch) a row; np.column_stack's, filled in place.
+            u = np.empty((len(fine), 2 + torques.shape[1]))
+            u[:, 0], u[:, 1], u[:, 2:] = te, -fine[:, -1], torques
             for i in stuck:
                 out[:, 2, i] = self._holding_many(key, i, q_f, v_f, u, swings)
         return out
@@ -904,11 +954,11 @@ class HybridSimulator(CompiledModes, ChainSimulator):
             a, self.torques(), z)
         if f.lashes and z.size <= 4 * z.shape[-1]:
             # A few rows (a node's cycle): spring by spring, the same floats.
-            flat, flat_t, flat_r = (x.reshape(-1, x.shape[-1]) for x in (torques, twists, rates))
-            for r in range(len(flat)):
+            flat = torques.reshape(-1, torques.shape[-1])
+            for r, (t, rate) in enumerate(zip(twists.reshape(flat.shape).tolist(),
+                                              rates.reshape(flat.shape).tolist())):
                 for i in f.lashes:
-                    flat[r, i] = f.springs[i][0].torque_at(float(flat_t[r, i]),
-                                                           float(flat_r[r, i]))
+                    flat[r, i] = f.springs[i][0].torque_at(t[i], rate[i])
         elif f.lashes:
             lashes = list(f.lashes)
             elements = [f.springs[i][0] for i in lashes]
