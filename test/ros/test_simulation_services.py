@@ -227,6 +227,19 @@ def test_quitting_ends_the_node_process_cleanly():
     proc = node_process(ns)         # last before `try`: nothing between can leave it running
     try:
         assert client.wait_for_service(timeout_sec=30.0), 'the node never served the state'
+        # A served request is not yet a reply path: rmw_fastrtps sends a reply only once
+        # its writer has matched this client's reader, waiting 100 ms for that (ros2/
+        # rmw_fastrtps pull requests 390 and 467), and discovery took longer under load.
+        # A reply to PLAYING (what it is in) shows the path is there, so the one to
+        # QUITTING, the node's last, is not lost to discovery.
+        deadline = time.monotonic() + 30.0
+        while True:
+            warm = client.call_async(SetSimulationState.Request(
+                state=SimulationState(state=SimulationState.STATE_PLAYING)))
+            rclpy.spin_until_future_complete(probe, warm, timeout_sec=2.0)
+            if warm.done() or time.monotonic() > deadline:
+                break
+        assert warm.done(), 'no reply to PLAYING within 30 s'
         future = client.call_async(SetSimulationState.Request(
             state=SimulationState(state=SimulationState.STATE_QUITTING)))
         rclpy.spin_until_future_complete(probe, future, timeout_sec=10.0)
