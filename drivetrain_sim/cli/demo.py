@@ -172,13 +172,26 @@ class _Driver:
                 raise NotReady(f'{", ".join(missing)} not discovered, publishing and serving '
                                f'reset within {timeout:g} s')
 
-    def reset_all(self, timeout=5.0):
-        """Reset both nodes to the steady state at initial.speed, back to back."""
-        futures = [c.call_async(self.Trigger.Request()) for c in self.resets.values()]
-        deadline = time.monotonic() + timeout
+    def reset_all(self, timeout=5.0, again=1.0):
+        """
+        Reset both nodes to the steady state at initial.speed, back to back.
+
+        A reset not answered within `again` s is asked again: a node drops a
+        reply whose reader it has not matched within 100 ms of sending
+        (rmw_fastrtps), which discovery on a loaded machine can take, and a
+        second reset before the ramp is the first one's state anew.
+        """
+        clients = list(self.resets.values())
+        futures = [c.call_async(self.Trigger.Request()) for c in clients]
+        deadline, resend = time.monotonic() + timeout, time.monotonic() + again
         while not all(f.done() for f in futures):
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if now > deadline:
                 raise NotReady(f'drivetrain/reset not answered within {timeout:g} s')
+            if now > resend:
+                futures = [f if f.done() else c.call_async(self.Trigger.Request())
+                           for c, f in zip(clients, futures)]
+                resend = now + again
             self.rclpy.spin_once(self.node, timeout_sec=0.01)
 
     def ramp(self, duration, procs):
