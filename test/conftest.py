@@ -4,7 +4,7 @@ Session-wide test environment, set before any test module imports rclpy.
 DDS must stay on loopback here, and a test run picks its own ROS domain
 (from its process id; DRIVETRAIN_SIM_TEST_DOMAIN overrides it), so it never
 talks to a node a person runs on the Makefile's domain; under pytest-xdist
-(`make test` runs two workers) each worker has a domain of its own, so the
+(`make test` runs a worker a core, plus one) each worker has a domain of its own, so the
 nodes of one never meet, or clash by name with, the other's. Plots never
 open a window.
 """
