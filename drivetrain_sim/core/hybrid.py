@@ -157,12 +157,13 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         self._lash_rows = f.twists[list(f.lashes)] if f.lashes else np.zeros((0, f.size))
         if self.slip_energy is None or len(self.slip_energy) != len(f.clutches):
             self.slip_energy = np.zeros(len(f.clutches))
-        # Each clutch's and gearbox's driver field and place among the couplings (None:
-        # elsewhere): set_driver's and _set_driver's elements without a search by name.
+        # Each clutch's and gearbox's driver field and place among the couplings (where
+        # hybrid_modes finds them): set_driver's and _set_driver's elements without a
+        # search by name.
         driver = {c.name: 'engagement' for c in f.clutches}
         driver.update({g.name: 'gear' for g in f.gearboxes})
-        places = {e.name: i for i, e in enumerate(description.couplings) if e.name in driver}
-        self._driver_at = {name: (key, places.get(name)) for name, key in driver.items()}
+        self._driver_at = {e.name: (driver[e.name], i) for i, e in enumerate(description.couplings)
+                           if e.name in driver}
         self._key = None
 
     def set_description(self, description):
@@ -199,24 +200,19 @@ class HybridSimulator(CompiledModes, ChainSimulator):
         """
         d = self.description
         couplings = list(d.couplings)
-        changed, elsewhere = False, False
+        changed = False
         for full, value in changes.items():
             name, _, key = full.rpartition('.')
             at = self._driver_at.get(name)
             if at is None or at[0] != key:
                 raise ValueError(f'set_driver: {full} is not a clutch engagement or a gear '
                                  '(set_description changes the other quantities)')
-            if at[1] is None:
-                elsewhere = elsewhere or getattr(d.element(name), key) != value
-            elif getattr(couplings[at[1]], key) != value:
+            if getattr(couplings[at[1]], key) != value:
                 # As Description.with_values: the element's own check of the quantity.
                 couplings[at[1]] = couplings[at[1]].with_values(**{key: value})
                 changed = True
-        if elsewhere:
-            self._set_driver(d.with_values(changes))
-        elif changed:
-            self._set_driver(Description(d.inertias, tuple(couplings), d.absorbers, d.orders,
-                                         engine=d.engine, load=d.load))
+        if changed:
+            self._set_driver(replace(d, couplings=tuple(couplings)))
 
     def set_engagement(self, clutch, engagement):
         """Set a clutch's engagement 0..1 (the pedal) from the next step on."""
@@ -289,7 +285,7 @@ class HybridSimulator(CompiledModes, ChainSimulator):
     def _driver_element(self, description, name):
         """Return the clutch or gearbox `name` of description (one of ours but for its driver)."""
         place = self._driver_at[name][1]
-        if place is not None and place < len(description.couplings):
+        if place < len(description.couplings):
             e = description.couplings[place]
             if e.name == name:
                 return e
